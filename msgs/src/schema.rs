@@ -1,0 +1,191 @@
+//! Type names, `.msg` definitions and the rosbag2 `ros2msg` schema text.
+
+use serde::{Serialize, de::DeserializeOwned};
+
+/// Static description of one ROS 2 interface type.
+#[derive(Debug)]
+pub struct TypeInfo {
+    /// Package, e.g. `nav_msgs`.
+    pub package: &'static str,
+    /// Interface kind: `msg` or `srv`.
+    pub kind: &'static str,
+    /// Type name, e.g. `Odometry`.
+    pub name: &'static str,
+    /// The `.msg` field lines (constants included), nested types named `pkg/Type`.
+    pub definition: &'static str,
+    /// The message types this one's fields use directly.
+    pub deps: &'static [&'static TypeInfo],
+}
+
+impl TypeInfo {
+    /// Full ROS 2 name, e.g. `nav_msgs/msg/Odometry`.
+    pub fn full_name(&self) -> String {
+        format!("{}/{}/{}", self.package, self.kind, self.name)
+    }
+
+    /// The name used in `MSG:` headers of a concatenated schema, e.g. `nav_msgs/Odometry`
+    /// (rosbag2 writes the short form without the `msg/` part).
+    pub fn short_name(&self) -> String {
+        format!("{}/{}", self.package, self.name)
+    }
+
+    /// The schema text rosbag2 stores for a topic of this type (storage `mcap`, encoding
+    /// `ros2msg`): the type's own definition, then every type it depends on (transitively,
+    /// each once, depth first), each after a line of 80 `=` and a `MSG: pkg/Type` line.
+    pub fn schema_text(&self) -> String {
+        let mut seen: Vec<*const TypeInfo> = vec![self as *const _];
+        let mut order: Vec<&'static TypeInfo> = Vec::new();
+        collect_deps(self.deps, &mut seen, &mut order);
+        let mut text = String::from(self.definition);
+        for dep in order {
+            if !text.ends_with('\n') {
+                text.push('\n');
+            }
+            text.push_str(&"=".repeat(80));
+            text.push('\n');
+            text.push_str("MSG: ");
+            text.push_str(&dep.short_name());
+            text.push('\n');
+            text.push_str(dep.definition);
+        }
+        text
+    }
+}
+
+fn collect_deps(
+    deps: &'static [&'static TypeInfo],
+    seen: &mut Vec<*const TypeInfo>,
+    order: &mut Vec<&'static TypeInfo>,
+) {
+    for dep in deps {
+        let ptr = *dep as *const TypeInfo;
+        if seen.contains(&ptr) {
+            continue;
+        }
+        seen.push(ptr);
+        order.push(dep);
+        collect_deps(dep.deps, seen, order);
+    }
+}
+
+/// A ROS 2 message type with a serde layout that matches its CDR layout.
+pub trait RosMsg:
+    Serialize + DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Send + Sync + 'static
+{
+    /// Static description: names, definition, dependencies.
+    const INFO: &'static TypeInfo;
+}
+
+/// A CDR (de)serialisation failure.
+#[derive(Debug, thiserror::Error)]
+pub enum CdrError {
+    /// The payload is shorter than 4 bytes, or its encapsulation header is not CDR.
+    #[error("bad CDR encapsulation header: {0}")]
+    Header(String),
+    /// The body does not decode as the named type.
+    #[error("payload does not decode as {type_name}: {reason}")]
+    Decode {
+        /// Full ROS type name.
+        type_name: String,
+        /// What the decoder said.
+        reason: String,
+    },
+}
+
+/// Serialises `msg` as a complete CDR payload: the 4-byte encapsulation header
+/// (`00 01 00 00`, CDR little endian) followed by the body, as rclpy's
+/// `serialize_message` and rosbag2 produce it.
+pub fn to_cdr<M: RosMsg>(msg: &M) -> Vec<u8> {
+    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    // Serialising plain data structs into a Vec cannot fail.
+    match cdr_encoding::to_vec::<M, byteorder_le::LE>(msg) {
+        Ok(body) => out.extend_from_slice(&body),
+        Err(e) => unreachable_serialise(M::INFO, &e),
+    }
+    out
+}
+
+#[cold]
+fn unreachable_serialise(info: &TypeInfo, e: &dyn std::fmt::Display) -> ! {
+    panic!("CDR serialisation of {} failed: {e}", info.full_name())
+}
+
+/// Deserialises a complete CDR payload (header + body), big or little endian.
+pub fn from_cdr<M: RosMsg>(payload: &[u8]) -> Result<M, CdrError> {
+    if payload.len() < 4 {
+        return Err(CdrError::Header(format!("{} bytes", payload.len())));
+    }
+    let body = &payload[4..];
+    let decoded = match (payload[0], payload[1]) {
+        (0x00, 0x01) => cdr_encoding::from_bytes::<M, byteorder_le::LE>(body),
+        (0x00, 0x00) => cdr_encoding::from_bytes::<M, byteorder_le::BE>(body),
+        (a, b) => return Err(CdrError::Header(format!("representation {a:02x}{b:02x}"))),
+    };
+    decoded.map(|(m, _)| m).map_err(|e| CdrError::Decode {
+        type_name: M::INFO.full_name(),
+        reason: e.to_string(),
+    })
+}
+
+mod byteorder_le {
+    pub use byteorder::{BigEndian as BE, LittleEndian as LE};
+}
+
+/// Every type this crate defines, for lookup by name (the recorder's schema source).
+pub fn all_types() -> &'static [&'static TypeInfo] {
+    use crate::*;
+    static ALL: &[&TypeInfo] = &[
+        Time::INFO,
+        Duration::INFO,
+        Header::INFO,
+        StringMsg::INFO,
+        Bool::INFO,
+        MultiArrayDimension::INFO,
+        MultiArrayLayout::INFO,
+        Float64MultiArray::INFO,
+        Vector3::INFO,
+        Point::INFO,
+        Quaternion::INFO,
+        Pose::INFO,
+        PoseStamped::INFO,
+        PoseWithCovariance::INFO,
+        Twist::INFO,
+        TwistWithCovariance::INFO,
+        Transform::INFO,
+        TransformStamped::INFO,
+        PointStamped::INFO,
+        Range::INFO,
+        JointState::INFO,
+        Odometry::INFO,
+        Path::INFO,
+        TfMessage::INFO,
+        Clock::INFO,
+        TriggerRequest::INFO,
+        TriggerResponse::INFO,
+    ];
+    ALL
+}
+
+/// Looks a type up by its full (`pkg/msg/Type`) or short (`pkg/Type`) name.
+pub fn type_info(name: &str) -> Option<&'static TypeInfo> {
+    all_types()
+        .iter()
+        .copied()
+        .find(|t| t.full_name() == name || t.short_name() == name)
+}
+
+/// Implements [`RosMsg`] for a struct with a static [`TypeInfo`].
+macro_rules! ros_msg {
+    ($ty:ty, $pkg:literal, $name:literal, $def:expr, [$($dep:ty),* $(,)?]) => {
+        impl $crate::schema::RosMsg for $ty {
+            const INFO: &'static $crate::schema::TypeInfo = &$crate::schema::TypeInfo {
+                package: $pkg,
+                kind: "msg",
+                name: $name,
+                definition: $def,
+                deps: &[$(<$dep as $crate::schema::RosMsg>::INFO),*],
+            };
+        }
+    };
+}
+pub(crate) use ros_msg;
