@@ -27,7 +27,7 @@ pub use rosgraph_msgs::Clock;
 pub use schema::{CdrError, RosMsg, TypeInfo, all_types, from_cdr, to_cdr, type_info};
 pub use sensor_msgs::{JointState, Range};
 pub use std_msgs::{
-    Bool, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, String as StringMsg,
+    Bool, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, StringMsg,
 };
 pub use std_srvs::{TriggerRequest, TriggerResponse};
 pub use tf2_msgs::TfMessage;

@@ -31,13 +31,13 @@ impl Header {
     }
 }
 
-/// std_msgs/msg/String.
+/// std_msgs/msg/String (named `StringMsg` here so it does not shadow Rust's `String`).
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq, Eq)]
-pub struct String {
+pub struct StringMsg {
     /// The text (UTF-8).
-    pub data: std::string::String,
+    pub data: String,
 }
-ros_msg!(String, "std_msgs", "String", "string data\n", []);
+ros_msg!(StringMsg, "std_msgs", "String", "string data\n", []);
 
 /// std_msgs/msg/Bool.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -51,7 +51,7 @@ ros_msg!(Bool, "std_msgs", "Bool", "bool data\n", []);
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq, Eq)]
 pub struct MultiArrayDimension {
     /// Label of the dimension.
-    pub label: std::string::String,
+    pub label: String,
     /// Size of the dimension.
     pub size: u32,
     /// Stride of the dimension.

@@ -1,1 +1,29 @@
+//! What every pioneer-rl node binary shares: the ROS 2 command line (`--ros-args`),
+//! parameters (files, `-p`, typed and validated, served to `ros2 param`), name resolution
+//! (namespaces, remaps), the QoS presets of DESIGN.md, the node clock (`use_sim_time` from a
+//! rosgraph_msgs/msg/Clock `/clock`), logging to stderr and `/rosout`, and shutdown on
+//! SIGINT/SIGTERM that leaves the DDS graph.
+//!
+//! ros2-client reads neither `ROS_DOMAIN_ID` nor `--ros-args`; this crate does.
 
+pub mod args;
+pub mod clock;
+pub mod log;
+pub mod names;
+mod node;
+pub mod params;
+pub mod qos;
+pub mod shutdown;
+
+pub use clock::Clock;
+pub use log::Logger;
+pub use node::{
+    InitError, NodeRuntime, NodeRuntimeCore, Pub, ServiceServer, Sub, Wire, configure,
+    domain_id_from_env,
+};
+pub use params::{Invalid, NodeParams, ParamValue, check_positive, check_range};
+pub use shutdown::Shutdown;
+
+pub use futures;
+pub use ros2_client;
+pub use smol;

@@ -1,0 +1,593 @@
+//! The DDS side of a node: context on `ROS_DOMAIN_ID`, the ros2-client node with parameter
+//! services and `/rosout`, typed publishers/subscriptions/services on resolved names, the
+//! sim-time feed, and clean shutdown.
+
+use std::sync::{Arc, Mutex, RwLock};
+use std::time::Duration;
+
+use futures::StreamExt;
+use msgs::{RosMsg, Time};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions,
+    ParameterValue as RosValue, QosProfile, ServiceMapping, ServiceTypeName,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::args::{ArgsError, RosArgs};
+use crate::clock::Clock;
+use crate::log::{Level, Logger};
+use crate::names::{self, NameError};
+use crate::params::{NodeParams, ParamError, ParamTable, ParamValue, Source};
+use crate::qos;
+use crate::shutdown::Shutdown;
+
+/// Why a node could not start. Each is printed as one line before a non-zero exit.
+#[derive(Debug, thiserror::Error)]
+pub enum InitError {
+    /// Bad `--ros-args`.
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    /// Bad parameters.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// Bad `ROS_DOMAIN_ID`.
+    #[error("ROS_DOMAIN_ID='{0}': expected an integer in 0..=232")]
+    DomainId(String),
+    /// Bad node name or namespace.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// DDS refused.
+    #[error("DDS: {0}")]
+    Dds(String),
+}
+
+/// Converts a runtime value to the ros2-client one.
+fn to_ros(v: &ParamValue) -> RosValue {
+    match v {
+        ParamValue::Bool(b) => RosValue::Boolean(*b),
+        ParamValue::Int(i) => RosValue::Integer(*i),
+        ParamValue::Double(d) => RosValue::Double(*d),
+        ParamValue::Str(s) => RosValue::String(s.clone()),
+        ParamValue::BoolArray(a) => RosValue::BooleanArray(a.clone()),
+        ParamValue::IntArray(a) => RosValue::IntegerArray(a.clone()),
+        ParamValue::DoubleArray(a) => RosValue::DoubleArray(a.clone()),
+        ParamValue::StrArray(a) => RosValue::StringArray(a.clone()),
+    }
+}
+
+fn from_ros(v: &RosValue) -> Option<ParamValue> {
+    Some(match v {
+        RosValue::Boolean(b) => ParamValue::Bool(*b),
+        RosValue::Integer(i) => ParamValue::Int(*i),
+        RosValue::Double(d) => ParamValue::Double(*d),
+        RosValue::String(s) => ParamValue::Str(s.clone()),
+        RosValue::BooleanArray(a) => ParamValue::BoolArray(a.clone()),
+        RosValue::IntegerArray(a) => ParamValue::IntArray(a.clone()),
+        RosValue::DoubleArray(a) => ParamValue::DoubleArray(a.clone()),
+        RosValue::StringArray(a) => ParamValue::StrArray(a.clone()),
+        RosValue::NotSet | RosValue::ByteArray(_) => return None,
+    })
+}
+
+/// Reads `ROS_DOMAIN_ID` (unset or empty = 0).
+pub fn domain_id_from_env() -> Result<u16, InitError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or(InitError::DomainId(s)),
+    }
+}
+
+/// A typed publisher on a resolved topic.
+pub struct Pub<M: RosMsg> {
+    inner: ros2_client::Publisher<M>,
+    topic: String,
+}
+
+impl<M: RosMsg> Pub<M> {
+    /// Publishes one message. A full reliable history past its blocking time is an error.
+    pub fn publish(&self, msg: M) -> Result<(), String> {
+        self.inner
+            .publish(msg)
+            .map_err(|e| format!("publish on {}: {e:?}", self.topic))
+    }
+
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Number of matched subscriptions.
+    pub fn subscription_count(&self, node: &NodeRuntimeCore) -> usize {
+        self.inner.get_subscription_count(&node.node)
+    }
+}
+
+/// A typed subscription on a resolved topic.
+pub struct Sub<M: RosMsg> {
+    inner: ros2_client::Subscription<M>,
+    topic: String,
+}
+
+impl<M: RosMsg> Sub<M> {
+    /// Takes one waiting message, if any. A sample that does not decode is reported as an
+    /// error naming the topic (and is dropped; the next one is read on the next call).
+    pub fn try_recv(&self) -> Result<Option<M>, String> {
+        match self.inner.take() {
+            Ok(m) => Ok(m.map(|(m, _)| m)),
+            Err(e) => Err(format!("{}: {e:?}", self.topic)),
+        }
+    }
+
+    /// Waits for the next message.
+    pub async fn recv(&self) -> Result<M, String> {
+        self.inner
+            .async_take()
+            .await
+            .map(|(m, _)| m)
+            .map_err(|e| format!("{}: {e:?}", self.topic))
+    }
+
+    /// Waits for the next message and its source (publish) timestamp.
+    pub async fn recv_with_time(&self) -> Result<(M, Option<Time>), String> {
+        self.inner
+            .async_take()
+            .await
+            .map(|(m, info)| {
+                (
+                    m,
+                    info.source_timestamp()
+                        .map(|t| Time::from_nanos(t.to_nanos())),
+                )
+            })
+            .map_err(|e| format!("{}: {e:?}", self.topic))
+    }
+
+    /// A stream of messages (errors included).
+    pub fn stream(&self) -> impl futures::stream::FusedStream<Item = Result<M, String>> + '_ {
+        self.inner.async_stream().map(|r| {
+            r.map(|(m, _)| m)
+                .map_err(|e| format!("{}: {e:?}", self.topic))
+        })
+    }
+
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Number of matched publishers.
+    pub fn publisher_count(&self, node: &NodeRuntimeCore) -> usize {
+        self.inner.get_publisher_count(&node.node)
+    }
+}
+
+/// A message as ros2-client's service API wants it (`ros2_client::Message`); the CDR is
+/// that of the wrapped type.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(transparent)]
+pub struct Wire<M>(pub M);
+
+impl<M: RosMsg> ros2_client::Message for Wire<M> {}
+
+/// A service server with typed request and response.
+pub struct ServiceServer<Req: RosMsg, Resp: RosMsg> {
+    inner: ros2_client::Server<Wire<Req>, Wire<Resp>>,
+    name: String,
+}
+
+impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
+    /// Answers every waiting request with `handler`; returns how many were answered.
+    pub fn serve_pending(&self, mut handler: impl FnMut(Req) -> Resp) -> Result<usize, String> {
+        let mut n = 0;
+        loop {
+            match self.inner.receive_request() {
+                Ok(Some((id, Wire(req)))) => {
+                    self.inner
+                        .send_response(id, Wire(handler(req)))
+                        .map_err(|e| format!("{}: response: {e:?}", self.name))?;
+                    n += 1;
+                }
+                Ok(None) => return Ok(n),
+                Err(e) => return Err(format!("{}: request: {e:?}", self.name)),
+            }
+        }
+    }
+
+    /// The resolved service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+/// The parts of a running node that do not depend on its parameter type.
+pub struct NodeRuntimeCore {
+    node: ros2_client::Node,
+    context: Context,
+    name: String,
+    namespace: String,
+    remaps: Vec<crate::args::Remap>,
+    clock: Clock,
+    logger: Logger,
+    shutdown: Shutdown,
+    _clock_sub: Option<Arc<ros2_client::Subscription<msgs::Clock>>>,
+}
+
+impl NodeRuntimeCore {
+    /// Resolves a topic or service name with namespace and remaps.
+    pub fn resolve(&self, name: &str) -> Result<String, NameError> {
+        names::resolve(name, &self.namespace, &self.name, &self.remaps)
+    }
+
+    fn ros_name(&self, name: &str) -> Result<(String, Name), String> {
+        let resolved = self.resolve(name).map_err(|e| e.to_string())?;
+        let ros = Name::parse(&resolved).map_err(|e| format!("name {resolved}: {e:?}"))?;
+        Ok((resolved, ros))
+    }
+
+    /// A publisher of `M` on `name` (resolved) with `qos`.
+    pub fn publisher<M: RosMsg>(&mut self, name: &str, qos: QosProfile) -> Result<Pub<M>, String> {
+        let (resolved, ros) = self.ros_name(name)?;
+        let info = M::INFO;
+        let topic = self
+            .node
+            .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
+            .map_err(|e| format!("topic {resolved}: {e:?}"))?;
+        let inner = self
+            .node
+            .create_publisher::<M>(&topic, Some(qos))
+            .map_err(|e| format!("publisher {resolved}: {e:?}"))?;
+        Ok(Pub {
+            inner,
+            topic: resolved,
+        })
+    }
+
+    /// A subscription of `M` on `name` (resolved) with `qos`.
+    pub fn subscription<M: RosMsg>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Sub<M>, String> {
+        let (resolved, ros) = self.ros_name(name)?;
+        let info = M::INFO;
+        let topic = self
+            .node
+            .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
+            .map_err(|e| format!("topic {resolved}: {e:?}"))?;
+        let inner = self
+            .node
+            .create_subscription::<M>(&topic, Some(qos))
+            .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
+        Ok(Sub {
+            inner,
+            topic: resolved,
+        })
+    }
+
+    /// A service server `name` of type `package/srv/type_name`.
+    pub fn service_server<Req: RosMsg, Resp: RosMsg>(
+        &mut self,
+        name: &str,
+        package: &str,
+        type_name: &str,
+    ) -> Result<ServiceServer<Req, Resp>, String> {
+        let (resolved, ros) = self.ros_name(name)?;
+        let inner = self
+            .node
+            .create_server::<Wire<Req>, Wire<Resp>>(
+                ServiceMapping::Enhanced,
+                &ros,
+                &ServiceTypeName::new(package, type_name),
+                qos::services(),
+                qos::services(),
+            )
+            .map_err(|e| format!("service {resolved}: {e:?}"))?;
+        Ok(ServiceServer {
+            inner,
+            name: resolved,
+        })
+    }
+
+    /// The node's clock (sim time when `use_sim_time` is true).
+    pub fn clock(&self) -> &Clock {
+        &self.clock
+    }
+
+    /// The node's logger.
+    pub fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    /// The node's stop flag (set by SIGINT/SIGTERM).
+    pub fn shutdown(&self) -> &Shutdown {
+        &self.shutdown
+    }
+
+    /// Node name (after `__node` remapping).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Namespace (after `__ns` remapping), `/` at the root.
+    pub fn namespace(&self) -> &str {
+        &self.namespace
+    }
+
+    /// Fully qualified node name.
+    pub fn fqn(&self) -> String {
+        fqn(&self.namespace, &self.name)
+    }
+
+    /// DDS domain.
+    pub fn domain_id(&self) -> u16 {
+        self.context.domain_id()
+    }
+
+    /// The underlying ros2-client context (for raw DDS use, e.g. the recorder).
+    pub fn context(&self) -> &Context {
+        &self.context
+    }
+
+    /// The underlying ros2-client node.
+    pub fn ros_node(&mut self) -> &mut ros2_client::Node {
+        &mut self.node
+    }
+}
+
+fn fqn(ns: &str, name: &str) -> String {
+    if ns == "/" {
+        format!("/{name}")
+    } else {
+        format!("{ns}/{name}")
+    }
+}
+
+/// A running node with parameters `P`.
+pub struct NodeRuntime<P: NodeParams> {
+    core: NodeRuntimeCore,
+    params: Arc<RwLock<P>>,
+    updates: async_channel::Receiver<P>,
+    own_args: Vec<String>,
+    use_sim_time: bool,
+}
+
+impl<P: NodeParams> std::ops::Deref for NodeRuntime<P> {
+    type Target = NodeRuntimeCore;
+    fn deref(&self) -> &NodeRuntimeCore {
+        &self.core
+    }
+}
+
+impl<P: NodeParams> std::ops::DerefMut for NodeRuntime<P> {
+    fn deref_mut(&mut self) -> &mut NodeRuntimeCore {
+        &mut self.core
+    }
+}
+
+/// Parses arguments and parameters without touching DDS: the part of start-up that can
+/// fail on user input. Returns the args, the node name, namespace and the parameter table.
+pub fn configure<P: NodeParams>(
+    default_name: &str,
+    argv: Vec<String>,
+) -> Result<(RosArgs, String, String, ParamTable, P), InitError> {
+    let args = RosArgs::parse(argv)?;
+    let name = args
+        .node_name
+        .clone()
+        .unwrap_or_else(|| default_name.to_owned());
+    NodeName::new("/", &name).map_err(|e| NameError {
+        name: name.clone(),
+        reason: leak_reason(e),
+    })?;
+    let namespace = names::normalise_namespace(args.namespace.as_deref().unwrap_or("/"))?;
+    let mut table = ParamTable::defaults::<P>();
+    table.load(&fqn(&namespace, &name), &args.params_files, &args.params)?;
+    let params = table.to_params::<P>()?;
+    Ok((args, name, namespace, table, params))
+}
+
+fn leak_reason(e: ros2_client::names::NameError) -> &'static str {
+    match e {
+        ros2_client::names::NameError::Empty => "empty",
+        _ => "node names use letters, digits and '_', not starting with a digit",
+    }
+}
+
+impl<P: NodeParams> NodeRuntime<P> {
+    /// Starts the node `default_name` from the process's command line and environment.
+    /// On any start-up error prints one line `NAME: error: …` and exits with status 2.
+    pub fn from_env(default_name: &str) -> NodeRuntime<P> {
+        match Self::init(default_name, std::env::args().collect()) {
+            Ok(n) => n,
+            Err(e) => {
+                eprintln!("{default_name}: error: {e}");
+                std::process::exit(2);
+            }
+        }
+    }
+
+    /// Starts the node from `argv` (program name first).
+    pub fn init(default_name: &str, argv: Vec<String>) -> Result<NodeRuntime<P>, InitError> {
+        let (args, name, namespace, table, params) = configure::<P>(default_name, argv)?;
+        let domain_id = domain_id_from_env()?;
+        let use_sim_time = table.use_sim_time();
+
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .map_err(|e| InitError::Dds(format!("{e:?}")))?;
+        let shared_table = Arc::new(Mutex::new(table.clone()));
+        let shared_params = Arc::new(RwLock::new(params));
+        let (tx, updates) = async_channel::unbounded::<P>();
+
+        let mut options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(true);
+        for (key, value) in table.iter() {
+            options = options.declare_parameter(key, to_ros(value));
+        }
+        let node_fqn = fqn(&namespace, &name);
+        let validate_table = Arc::clone(&shared_table);
+        let validate_fqn = node_fqn.clone();
+        options = options.parameter_validator(Box::new(move |key, value| {
+            let v = from_ros(value).ok_or_else(|| format!("{key}: unsupported parameter type"))?;
+            let mut candidate = validate_table
+                .lock()
+                .map_err(|_| "poisoned".to_owned())?
+                .clone();
+            candidate
+                .set(key, &v, Source::Service, &validate_fqn, true)
+                .map_err(|e| e.to_string())?;
+            candidate
+                .to_params::<P>()
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        }));
+        let set_table = Arc::clone(&shared_table);
+        let set_params = Arc::clone(&shared_params);
+        let set_fqn = node_fqn.clone();
+        options = options.parameter_set_action(Box::new(move |key, value| {
+            let v = from_ros(value).ok_or_else(|| format!("{key}: unsupported parameter type"))?;
+            let mut table = set_table.lock().map_err(|_| "poisoned".to_owned())?;
+            table
+                .set(key, &v, Source::Service, &set_fqn, true)
+                .map_err(|e| e.to_string())?;
+            let p = table.to_params::<P>().map_err(|e| e.to_string())?;
+            let mut current = set_params.write().map_err(|_| "poisoned".to_owned())?;
+            if serde_json::to_value(&*current).ok() != serde_json::to_value(&p).ok() {
+                *current = p.clone();
+                let _ = tx.try_send(p);
+            }
+            Ok(())
+        }));
+
+        let node_name = NodeName::new(&namespace, &name)
+            .map_err(|e| InitError::Dds(format!("node name {node_fqn}: {e:?}")))?;
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| InitError::Dds(format!("{e:?}")))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| InitError::Dds(format!("{e:?}")))?;
+        std::thread::Builder::new()
+            .name("spinner".into())
+            .spawn(move || {
+                let _ = smol::block_on(spinner.spin());
+            })
+            .map_err(|e| InitError::Dds(format!("spinner thread: {e}")))?;
+
+        let clock = if use_sim_time {
+            Clock::sim()
+        } else {
+            Clock::wall()
+        };
+        let min_level = args
+            .log_level
+            .as_deref()
+            .and_then(Level::parse)
+            .unwrap_or(Level::Info);
+        let logger = Logger::new(&name, min_level, clock.clone(), Some(node.logging_handle()));
+        let shutdown = Shutdown::new();
+        shutdown
+            .install_signal_handlers()
+            .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
+
+        let mut core = NodeRuntimeCore {
+            node,
+            context,
+            name,
+            namespace,
+            remaps: args.remaps.clone(),
+            clock,
+            logger,
+            shutdown,
+            _clock_sub: None,
+        };
+        if use_sim_time {
+            core.start_sim_time_feed().map_err(InitError::Dds)?;
+        }
+        Ok(NodeRuntime {
+            core,
+            params: shared_params,
+            updates,
+            own_args: args.own,
+            use_sim_time,
+        })
+    }
+
+    /// The current parameters (after any accepted `set_parameters`).
+    pub fn params(&self) -> P {
+        self.params.read().map(|p| p.clone()).unwrap_or_default()
+    }
+
+    /// Parameter sets accepted at run time, each as the whole new parameter struct.
+    pub fn param_updates(&self) -> async_channel::Receiver<P> {
+        self.updates.clone()
+    }
+
+    /// The non-ROS arguments, program name first.
+    pub fn own_args(&self) -> &[String] {
+        &self.own_args
+    }
+
+    /// Whether the node runs on sim time.
+    pub fn use_sim_time(&self) -> bool {
+        self.use_sim_time
+    }
+}
+
+impl NodeRuntimeCore {
+    fn start_sim_time_feed(&mut self) -> Result<(), String> {
+        let sub = Arc::new(
+            self.subscription::<msgs::Clock>("/clock", qos::clock())?
+                .inner,
+        );
+        self._clock_sub = Some(Arc::clone(&sub));
+        let clock = self.clock.clone();
+        let shutdown = self.shutdown.clone();
+        std::thread::Builder::new()
+            .name("sim_time".into())
+            .spawn(move || {
+                smol::block_on(async move {
+                    let stream = sub.async_stream();
+                    futures::pin_mut!(stream);
+                    loop {
+                        futures::select! {
+                            m = stream.select_next_some() => {
+                                if let Ok((c, _)) = m { clock.set_sim_time(c.clock); }
+                            }
+                            () = futures::FutureExt::fuse(shutdown.wait()) => break,
+                        }
+                    }
+                });
+            })
+            .map_err(|e| format!("sim time thread: {e}"))?;
+        Ok(())
+    }
+
+    /// Waits (blocking) for the first `/clock` on a sim-time node; logs while waiting.
+    /// Returns false if shutdown was requested first.
+    pub fn wait_for_clock(&self) -> bool {
+        if !self.clock.is_sim() {
+            return true;
+        }
+        let mut warned = false;
+        while !self
+            .clock
+            .wait_for_first_blocking(Duration::from_millis(200))
+        {
+            if self.shutdown.is_requested() {
+                return false;
+            }
+            if !warned {
+                self.logger.info("use_sim_time is true: waiting for /clock");
+                warned = true;
+            }
+        }
+        true
+    }
+}
