@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# README's test command: installs what the tests need (the rclpy peer venv from PyPI),
+# builds every node once in release, then runs every test of the workspace against those
+# binaries. Usage: tests/run_all.sh [extra cargo test args]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# python3 with venv + pip is on this kind of machine; on a bare Debian, install it.
+if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
+  echo "run_all: installing python3-venv (Debian)" >&2
+  apt-get update -qq && apt-get install -y -qq python3-venv python3-pip >/dev/null
+fi
+tests/peer/setup_venv.sh
+
+echo "run_all: building the workspace (release)" >&2
+cargo build --release --workspace --bins --locked
+echo "run_all: running the tests" >&2
+cargo test --release --workspace --locked "$@"

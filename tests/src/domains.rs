@@ -1,0 +1,45 @@
+//! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
+//! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
+//! 50–79, arm 80–99, recorder 150–169. Add new ones here; `all_distinct` checks them.
+
+/// rclpy Twist → runtime_probe relay → rclpy.
+pub const TWIST_RELAY: u16 = 10;
+/// runtime_probe samples decoded field by field in rclpy.
+pub const SAMPLES_DECODE: u16 = 11;
+/// rclpy parameter client against runtime_probe.
+pub const PARAM_CLIENT: u16 = 12;
+/// `use_sim_time` following an rclpy `/clock`.
+pub const SIM_TIME: u16 = 13;
+/// `-r` remaps and `__ns`.
+pub const REMAP_NS: u16 = 14;
+/// `-p` and `--params-file` seen through the parameter services.
+pub const PARAMS_CLI_FILE: u16 = 15;
+/// SIGINT leaves the graph.
+pub const SHUTDOWN_LEAVES_GRAPH: u16 = 16;
+/// `/rosout` carries the node's log.
+pub const ROSOUT: u16 = 17;
+
+/// Every domain above, for the distinctness check.
+pub const ALL: &[u16] = &[
+    TWIST_RELAY,
+    SAMPLES_DECODE,
+    PARAM_CLIENT,
+    SIM_TIME,
+    REMAP_NS,
+    PARAMS_CLI_FILE,
+    SHUTDOWN_LEAVES_GRAPH,
+    ROSOUT,
+];
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn all_distinct_and_valid() {
+        let mut v = super::ALL.to_vec();
+        v.sort_unstable();
+        let n = v.len();
+        v.dedup();
+        assert_eq!(v.len(), n, "two tests share a ROS_DOMAIN_ID");
+        assert!(v.iter().all(|d| *d <= 232));
+    }
+}

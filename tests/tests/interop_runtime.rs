@@ -1,0 +1,302 @@
+//! The node runtime against a real ROS 2 peer (rclpy on Fast DDS): what crosses the wire in
+//! both directions, parameters through the parameter services, `-p`/`--params-file`/`-r`/
+//! `__ns`, sim time from an rclpy `/clock`, `/rosout`, leaving the graph on SIGINT, and the
+//! one-line refusals of bad parameters. Each test has its own ROS_DOMAIN_ID.
+
+use std::time::Duration;
+
+use pioneer_tests::{Proc, assert_peer_ok, bin, domains, run, run_peer};
+
+const PEER_TIMEOUT: Duration = Duration::from_secs(60);
+
+fn probe(args: &[&str], domain: u16) -> Proc {
+    let mut all = vec!["--ros-args"];
+    all.extend_from_slice(args);
+    Proc::node("runtime_probe", &all, domain)
+}
+
+#[test]
+fn rclpy_twist_is_relayed_back_with_the_cli_gain() {
+    let node = probe(&["-p", "gain:=2.0"], domains::TWIST_RELAY);
+    let out = run_peer(
+        "runtime_peer.py",
+        &["relay", "2.0", "/"],
+        domains::TWIST_RELAY,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    let j = out.json();
+    assert_eq!(j["linear_x"], 1.0);
+    assert_eq!(j["angular_z"], -2.5);
+}
+
+#[test]
+fn rclpy_decodes_every_field_of_our_messages() {
+    let node = probe(&[], domains::SAMPLES_DECODE);
+    let out = run_peer(
+        "runtime_peer.py",
+        &["decode"],
+        domains::SAMPLES_DECODE,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert_eq!(
+        out.json()["decoded"],
+        serde_json::json!(["array", "clock", "joints", "odom", "range"])
+    );
+}
+
+#[test]
+fn rclpy_parameter_client_lists_gets_and_sets() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("probe.yaml");
+    std::fs::write(
+        &file,
+        "runtime_probe:\n  ros__parameters:\n    label: from_file\n    gain: 1.5\n",
+    )
+    .unwrap();
+    let node = probe(
+        &["--params-file", file.to_str().unwrap()],
+        domains::PARAM_CLIENT,
+    );
+    let out = run_peer(
+        "runtime_peer.py",
+        &["params", "/runtime_probe", "from_file"],
+        domains::PARAM_CLIENT,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    let j = out.json();
+    assert_eq!(j["gain"], 3.0);
+    assert!(
+        j["refused"]
+            .as_str()
+            .unwrap()
+            .contains("expected a number in [0, 100]")
+    );
+    assert!(
+        node.stderr().contains("parameters updated: gain 1.5 -> 3"),
+        "{}",
+        node.stderr()
+    );
+}
+
+#[test]
+fn command_line_param_overrides_params_file() {
+    // ROS 2 precedence: file < command line, so gain comes from -p and label from the file.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("probe.yaml");
+    std::fs::write(
+        &file,
+        "/**:\n  ros__parameters:\n    use_sim_time: false\nruntime_probe:\n  ros__parameters:\n    gain: 9.0\n    label: file_label\n",
+    )
+    .unwrap();
+    let node = probe(
+        &["--params-file", file.to_str().unwrap(), "-p", "gain:=4.0"],
+        domains::PARAMS_CLI_FILE,
+    );
+    let out = run_peer(
+        "runtime_peer.py",
+        &["relay", "4.0", "/"],
+        domains::PARAMS_CLI_FILE,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert!(
+        node.stderr().contains("label \"file_label\", gain 4"),
+        "{}",
+        node.stderr()
+    );
+}
+
+#[test]
+fn remaps_node_name_and_namespace_work_as_in_ros2() {
+    let node = probe(
+        &[
+            "-r",
+            "__ns:=/robot1",
+            "-r",
+            "__node:=probe1",
+            "-r",
+            "cmd_vel:=teleop/cmd",
+        ],
+        domains::REMAP_NS,
+    );
+    let out = run_peer(
+        "runtime_peer.py",
+        &[
+            "remap",
+            "probe1",
+            "/robot1",
+            "/robot1/teleop/cmd",
+            "/robot1/cmd_vel_echo",
+        ],
+        domains::REMAP_NS,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert!(
+        node.stderr().contains("started as /robot1/probe1"),
+        "{}",
+        node.stderr()
+    );
+}
+
+#[test]
+fn use_sim_time_follows_an_rclpy_clock_publisher() {
+    let node = probe(&["-p", "use_sim_time:=true"], domains::SIM_TIME);
+    let out = run_peer(
+        "runtime_peer.py",
+        &["simtime"],
+        domains::SIM_TIME,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert!(out.json()["last"].as_f64().unwrap() >= 5020.0);
+}
+
+#[test]
+fn node_logs_reach_rosout() {
+    let node = probe(&[], domains::ROSOUT);
+    let out = run_peer(
+        "runtime_peer.py",
+        &["rosout", "runtime_probe"],
+        domains::ROSOUT,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert!(
+        out.json()["msg"]
+            .as_str()
+            .unwrap()
+            .contains("parameters updated")
+    );
+}
+
+#[test]
+fn sigint_stops_the_node_cleanly_and_it_leaves_the_graph() {
+    let mut node = probe(&[], domains::SHUTDOWN_LEAVES_GRAPH);
+    let peer = std::thread::spawn(|| {
+        run_peer(
+            "runtime_peer.py",
+            &["leave", "runtime_probe"],
+            domains::SHUTDOWN_LEAVES_GRAPH,
+            PEER_TIMEOUT,
+        )
+    });
+    // Let the peer see the node first.
+    std::thread::sleep(Duration::from_secs(4));
+    let (status, by_itself) = node.stop();
+    assert!(by_itself, "runtime_probe did not stop on SIGINT within 5 s");
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "exit status {status:?}\n{}",
+        node.stderr()
+    );
+    let out = peer.join().unwrap();
+    assert_peer_ok(&out, None);
+    assert!(out.stdout.contains("present"));
+}
+
+/// Runs runtime_probe with `args` and expects exit status 2 and exactly one stderr line
+/// containing every fragment in `expect`.
+fn refused(args: &[&str], env: &[(&str, &str)], expect: &[&str]) {
+    let out = run(&bin("runtime_probe"), args, 0, env, Duration::from_secs(20));
+    assert_eq!(
+        out.status.and_then(|s| s.code()),
+        Some(2),
+        "{args:?}: {}",
+        out.stderr
+    );
+    let lines: Vec<&str> = out.stderr.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "{args:?}: expected one line, got:\n{}",
+        out.stderr
+    );
+    for e in expect {
+        assert!(lines[0].contains(e), "{args:?}: '{}' lacks '{e}'", lines[0]);
+    }
+}
+
+fn params_file(text: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.yaml");
+    std::fs::write(&path, text).unwrap();
+    let p = path.to_str().unwrap().to_owned();
+    (dir, p)
+}
+
+#[test]
+fn bad_params_file_unknown_key_is_one_line_and_exit_2() {
+    let (_d, f) = params_file("runtime_probe:\n  ros__parameters:\n    gian: 2.0\n");
+    refused(
+        &["--ros-args", "--params-file", &f],
+        &[],
+        &[&f, "unknown parameter 'gian'", "/runtime_probe", "gain"],
+    );
+}
+
+#[test]
+fn bad_params_file_wrong_type_is_one_line_and_exit_2() {
+    let (_d, f) = params_file("runtime_probe:\n  ros__parameters:\n    gain: fast\n");
+    refused(
+        &["--ros-args", "--params-file", &f],
+        &[],
+        &[&f, "'gain'", "expected double, got string"],
+    );
+}
+
+#[test]
+fn bad_params_file_out_of_range_is_one_line_and_exit_2() {
+    let (_d, f) = params_file("runtime_probe:\n  ros__parameters:\n    gain: 500.0\n");
+    refused(
+        &["--ros-args", "--params-file", &f],
+        &[],
+        &[&f, "'gain' = 500.0", "[0, 100]"],
+    );
+}
+
+#[test]
+fn missing_params_file_is_one_line_and_exit_2() {
+    refused(
+        &["--ros-args", "--params-file", "/nonexistent/probe.yaml"],
+        &[],
+        &["/nonexistent/probe.yaml", "cannot read params file"],
+    );
+}
+
+#[test]
+fn broken_yaml_params_file_is_one_line_and_exit_2() {
+    let (_d, f) = params_file("runtime_probe:\n  ros__parameters:\n    gain: [1.0, 2.0\n");
+    refused(
+        &["--ros-args", "--params-file", &f],
+        &[],
+        &[&f, "not valid YAML"],
+    );
+}
+
+#[test]
+fn bad_command_line_values_are_one_line_and_exit_2() {
+    refused(
+        &["--ros-args", "-p", "gain:=abc"],
+        &[],
+        &["command line", "'gain'", "expected double"],
+    );
+    refused(
+        &["--ros-args", "-p", "gain"],
+        &[],
+        &["not of the form name:=value"],
+    );
+    refused(
+        &["--ros-args", "--frobnicate"],
+        &[],
+        &["unknown argument '--frobnicate'"],
+    );
+    refused(
+        &[],
+        &[("ROS_DOMAIN_ID", "999")],
+        &["ROS_DOMAIN_ID='999'", "0..=232"],
+    );
+}
