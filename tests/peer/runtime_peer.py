@@ -96,7 +96,12 @@ def mode_decode(node):
 
     c = got["clock"]
     check(c.clock.sec == 42 and c.clock.nanosec == 500000000, "clock")
-    return {"decoded": sorted(got)}
+    # The graph must look like ROS 2's: one type per topic, and no stray /clock reader
+    # typed builtin_interfaces/msg/Time (ros2-client's Spinner adds one; we run none).
+    topics = dict(node.get_topic_names_and_types())
+    check(all(len(types) == 1 for types in topics.values()), f"a topic with several types: {topics}")
+    check("/clock" not in topics, f"/clock advertised by a node that does not use it: {topics.get('/clock')}")
+    return {"decoded": sorted(got), "topics": sorted(topics)}
 
 
 def call(node, srv_type, name, request, timeout=15.0):
@@ -122,6 +127,7 @@ def mode_params(node, target, expect_label):
           f"label {vals[1].string_value!r} != {expect_label!r}")
     desc = call(node, DescribeParameters, f"{target}/describe_parameters", DescribeParameters.Request(names=["gain"])).descriptors
     check(desc[0].type == ParameterType.PARAMETER_DOUBLE, "describe gain")
+    check("Factor applied to relayed twists" in desc[0].description, f"describe gain: {desc[0].description!r}")
     res = call(node, SetParameters, f"{target}/set_parameters",
                SetParameters.Request(parameters=[dbl("gain", 3.0), dbl("gain", 250.0)])).results
     check(res[0].successful, f"gain 3.0 refused: {res[0].reason}")

@@ -11,6 +11,7 @@ pub mod clock;
 pub mod log;
 pub mod names;
 mod node;
+mod param_services;
 pub mod params;
 pub mod qos;
 pub mod shutdown;

@@ -8,8 +8,8 @@ use std::time::Duration;
 use futures::StreamExt;
 use msgs::{RosMsg, Time};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions,
-    ParameterValue as RosValue, QosProfile, ServiceMapping, ServiceTypeName,
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
+    ServiceMapping, ServiceTypeName,
 };
 use serde::{Deserialize, Serialize};
 
@@ -17,7 +17,8 @@ use crate::args::{ArgsError, RosArgs};
 use crate::clock::Clock;
 use crate::log::{Level, Logger};
 use crate::names::{self, NameError};
-use crate::params::{NodeParams, ParamError, ParamTable, ParamValue, Source};
+use crate::param_services::{ParamServices, Shared};
+use crate::params::{NodeParams, ParamError, ParamTable};
 use crate::qos;
 use crate::shutdown::Shutdown;
 
@@ -39,34 +40,6 @@ pub enum InitError {
     /// DDS refused.
     #[error("DDS: {0}")]
     Dds(String),
-}
-
-/// Converts a runtime value to the ros2-client one.
-fn to_ros(v: &ParamValue) -> RosValue {
-    match v {
-        ParamValue::Bool(b) => RosValue::Boolean(*b),
-        ParamValue::Int(i) => RosValue::Integer(*i),
-        ParamValue::Double(d) => RosValue::Double(*d),
-        ParamValue::Str(s) => RosValue::String(s.clone()),
-        ParamValue::BoolArray(a) => RosValue::BooleanArray(a.clone()),
-        ParamValue::IntArray(a) => RosValue::IntegerArray(a.clone()),
-        ParamValue::DoubleArray(a) => RosValue::DoubleArray(a.clone()),
-        ParamValue::StrArray(a) => RosValue::StringArray(a.clone()),
-    }
-}
-
-fn from_ros(v: &RosValue) -> Option<ParamValue> {
-    Some(match v {
-        RosValue::Boolean(b) => ParamValue::Bool(*b),
-        RosValue::Integer(i) => ParamValue::Int(*i),
-        RosValue::Double(d) => ParamValue::Double(*d),
-        RosValue::String(s) => ParamValue::Str(s.clone()),
-        RosValue::BooleanArray(a) => ParamValue::BoolArray(a.clone()),
-        RosValue::IntegerArray(a) => ParamValue::IntArray(a.clone()),
-        RosValue::DoubleArray(a) => ParamValue::DoubleArray(a.clone()),
-        RosValue::StringArray(a) => ParamValue::StrArray(a.clone()),
-        RosValue::NotSet | RosValue::ByteArray(_) => return None,
-    })
 }
 
 /// Reads `ROS_DOMAIN_ID` (unset or empty = 0).
@@ -100,11 +73,6 @@ impl<M: RosMsg> Pub<M> {
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
-    }
-
-    /// Number of matched subscriptions.
-    pub fn subscription_count(&self, node: &NodeRuntimeCore) -> usize {
-        self.inner.get_subscription_count(&node.node)
     }
 }
 
@@ -159,11 +127,6 @@ impl<M: RosMsg> Sub<M> {
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
-    }
-
-    /// Number of matched publishers.
-    pub fn publisher_count(&self, node: &NodeRuntimeCore) -> usize {
-        self.inner.get_publisher_count(&node.node)
     }
 }
 
@@ -351,7 +314,7 @@ fn fqn(ns: &str, name: &str) -> String {
 /// A running node with parameters `P`.
 pub struct NodeRuntime<P: NodeParams> {
     core: NodeRuntimeCore,
-    params: Arc<RwLock<P>>,
+    shared: Arc<Shared<P>>,
     updates: async_channel::Receiver<P>,
     own_args: Vec<String>,
     use_sim_time: bool,
@@ -420,65 +383,26 @@ impl<P: NodeParams> NodeRuntime<P> {
 
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
             .map_err(|e| InitError::Dds(format!("{e:?}")))?;
-        let shared_table = Arc::new(Mutex::new(table.clone()));
-        let shared_params = Arc::new(RwLock::new(params));
-        let (tx, updates) = async_channel::unbounded::<P>();
-
-        let mut options = NodeOptions::new()
-            .enable_rosout(true)
-            .start_parameter_services(true);
-        for (key, value) in table.iter() {
-            options = options.declare_parameter(key, to_ros(value));
-        }
         let node_fqn = fqn(&namespace, &name);
-        let validate_table = Arc::clone(&shared_table);
-        let validate_fqn = node_fqn.clone();
-        options = options.parameter_validator(Box::new(move |key, value| {
-            let v = from_ros(value).ok_or_else(|| format!("{key}: unsupported parameter type"))?;
-            let mut candidate = validate_table
-                .lock()
-                .map_err(|_| "poisoned".to_owned())?
-                .clone();
-            candidate
-                .set(key, &v, Source::Service, &validate_fqn, true)
-                .map_err(|e| e.to_string())?;
-            candidate
-                .to_params::<P>()
-                .map(|_| ())
-                .map_err(|e| e.to_string())
-        }));
-        let set_table = Arc::clone(&shared_table);
-        let set_params = Arc::clone(&shared_params);
-        let set_fqn = node_fqn.clone();
-        options = options.parameter_set_action(Box::new(move |key, value| {
-            let v = from_ros(value).ok_or_else(|| format!("{key}: unsupported parameter type"))?;
-            let mut table = set_table.lock().map_err(|_| "poisoned".to_owned())?;
-            table
-                .set(key, &v, Source::Service, &set_fqn, true)
-                .map_err(|e| e.to_string())?;
-            let p = table.to_params::<P>().map_err(|e| e.to_string())?;
-            let mut current = set_params.write().map_err(|_| "poisoned".to_owned())?;
-            if serde_json::to_value(&*current).ok() != serde_json::to_value(&p).ok() {
-                *current = p.clone();
-                let _ = tx.try_send(p);
-            }
-            Ok(())
-        }));
+        let (tx, updates) = async_channel::unbounded::<P>();
+        let shared = Arc::new(Shared {
+            table: Mutex::new(table),
+            params: RwLock::new(params),
+            updates: tx,
+            fqn: node_fqn.clone(),
+        });
 
+        // No ros2-client Spinner: see param_services.rs for why the runtime serves
+        // parameters itself.
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(false);
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| InitError::Dds(format!("node name {node_fqn}: {e:?}")))?;
         let mut node = context
             .new_node(node_name, options)
             .map_err(|e| InitError::Dds(format!("{e:?}")))?;
-        let spinner = node
-            .spinner()
-            .map_err(|e| InitError::Dds(format!("{e:?}")))?;
-        std::thread::Builder::new()
-            .name("spinner".into())
-            .spawn(move || {
-                let _ = smol::block_on(spinner.spin());
-            })
-            .map_err(|e| InitError::Dds(format!("spinner thread: {e}")))?;
+        let services = ParamServices::create(&mut node, &node_fqn).map_err(InitError::Dds)?;
 
         let clock = if use_sim_time {
             Clock::sim()
@@ -495,6 +419,13 @@ impl<P: NodeParams> NodeRuntime<P> {
         shutdown
             .install_signal_handlers()
             .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
+        {
+            let (shared, shutdown, clock) = (Arc::clone(&shared), shutdown.clone(), clock.clone());
+            std::thread::Builder::new()
+                .name("parameters".into())
+                .spawn(move || smol::block_on(services.serve(shared, shutdown, clock)))
+                .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?;
+        }
 
         let mut core = NodeRuntimeCore {
             node,
@@ -512,7 +443,7 @@ impl<P: NodeParams> NodeRuntime<P> {
         }
         Ok(NodeRuntime {
             core,
-            params: shared_params,
+            shared,
             updates,
             own_args: args.own,
             use_sim_time,
@@ -521,7 +452,11 @@ impl<P: NodeParams> NodeRuntime<P> {
 
     /// The current parameters (after any accepted `set_parameters`).
     pub fn params(&self) -> P {
-        self.params.read().map(|p| p.clone()).unwrap_or_default()
+        self.shared
+            .params
+            .read()
+            .map(|p| p.clone())
+            .unwrap_or_default()
     }
 
     /// Parameter sets accepted at run time, each as the whole new parameter struct.

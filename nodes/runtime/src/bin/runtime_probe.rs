@@ -51,6 +51,16 @@ impl NodeParams for Params {
         }
         Ok(())
     }
+
+    fn describe(key: &str) -> Option<&'static str> {
+        Some(match key {
+            "gain" => "Factor applied to relayed twists [-], 0 to 100",
+            "rate_hz" => "Sample publishing rate [Hz], > 0",
+            "frame_id" => "Frame of the samples' headers (no leading '/')",
+            "label" => "Free text, echoed in the log at start",
+            _ => return None,
+        })
+    }
 }
 
 fn stamp() -> Time {

@@ -1,0 +1,327 @@
+//! The six rcl_interfaces parameter services (`~/list_parameters`, `~/get_parameters`,
+//! `~/get_parameter_types`, `~/describe_parameters`, `~/set_parameters`,
+//! `~/set_parameters_atomically`) and `/parameter_events`, served from the node's own
+//! [`ParamTable`] so that rclpy's parameter client and `ros2 param` see exactly the
+//! declared, typed, validated parameters.
+//!
+//! ros2-client can serve parameters from its Spinner, but that Spinner also subscribes
+//! `/clock` as builtin_interfaces/msg/Time, which puts a second, wrong type on `/clock` in
+//! every graph our nodes join (`ros2 topic list -t` then shows two types and `ros2 topic
+//! echo /clock` refuses). So the runtime runs no Spinner and serves parameters here.
+
+use std::sync::{Arc, Mutex, RwLock};
+
+use futures::{FutureExt, StreamExt};
+use ros2_client::parameters::raw;
+use ros2_client::rcl_interfaces as rcl;
+use ros2_client::{MessageTypeName, Name, Server, ServiceMapping, ServiceTypeName};
+
+use crate::params::{NodeParams, ParamTable, ParamValue, Source, USE_SIM_TIME};
+use crate::qos;
+use crate::shutdown::Shutdown;
+
+/// What the services share with the node.
+pub(crate) struct Shared<P: NodeParams> {
+    pub table: Mutex<ParamTable>,
+    pub params: RwLock<P>,
+    pub updates: async_channel::Sender<P>,
+    pub fqn: String,
+}
+
+fn to_raw(v: Option<&ParamValue>) -> raw::ParameterValue {
+    let mut r = raw::ParameterValue {
+        ptype: raw::ParameterType::NOT_SET,
+        boolean_value: false,
+        int_value: 0,
+        double_value: 0.0,
+        string_value: String::new(),
+        byte_array: vec![],
+        bool_array: vec![],
+        int_array: vec![],
+        double_array: vec![],
+        string_array: vec![],
+    };
+    match v {
+        None => {}
+        Some(ParamValue::Bool(b)) => (r.ptype, r.boolean_value) = (raw::ParameterType::BOOL, *b),
+        Some(ParamValue::Int(i)) => (r.ptype, r.int_value) = (raw::ParameterType::INTEGER, *i),
+        Some(ParamValue::Double(d)) => (r.ptype, r.double_value) = (raw::ParameterType::DOUBLE, *d),
+        Some(ParamValue::Str(s)) => {
+            (r.ptype, r.string_value) = (raw::ParameterType::STRING, s.clone())
+        }
+        Some(ParamValue::BoolArray(a)) => {
+            (r.ptype, r.bool_array) = (raw::ParameterType::BOOL_ARRAY, a.clone())
+        }
+        Some(ParamValue::IntArray(a)) => {
+            (r.ptype, r.int_array) = (raw::ParameterType::INTEGER_ARRAY, a.clone())
+        }
+        Some(ParamValue::DoubleArray(a)) => {
+            (r.ptype, r.double_array) = (raw::ParameterType::DOUBLE_ARRAY, a.clone())
+        }
+        Some(ParamValue::StrArray(a)) => {
+            (r.ptype, r.string_array) = (raw::ParameterType::STRING_ARRAY, a.clone())
+        }
+    }
+    r
+}
+
+fn from_raw(r: &raw::ParameterValue) -> Result<ParamValue, String> {
+    Ok(match r.ptype {
+        raw::ParameterType::BOOL => ParamValue::Bool(r.boolean_value),
+        raw::ParameterType::INTEGER => ParamValue::Int(r.int_value),
+        raw::ParameterType::DOUBLE => ParamValue::Double(r.double_value),
+        raw::ParameterType::STRING => ParamValue::Str(r.string_value.clone()),
+        raw::ParameterType::BOOL_ARRAY => ParamValue::BoolArray(r.bool_array.clone()),
+        raw::ParameterType::INTEGER_ARRAY => ParamValue::IntArray(r.int_array.clone()),
+        raw::ParameterType::DOUBLE_ARRAY => ParamValue::DoubleArray(r.double_array.clone()),
+        raw::ParameterType::STRING_ARRAY => ParamValue::StrArray(r.string_array.clone()),
+        raw::ParameterType::NOT_SET => return Err("parameters cannot be undeclared".into()),
+        other => return Err(format!("parameter type {other} is not used by this node")),
+    })
+}
+
+impl<P: NodeParams> Shared<P> {
+    /// Validates `changes` together against a copy of the table; on success applies them
+    /// and publishes the new `P` to the node. Returns the changed (name, value) pairs.
+    fn apply(&self, changes: &[(String, ParamValue)]) -> Result<Vec<(String, ParamValue)>, String> {
+        let mut table = self
+            .table
+            .lock()
+            .map_err(|_| "parameter table poisoned".to_owned())?;
+        let mut candidate = table.clone();
+        for (name, value) in changes {
+            if name == USE_SIM_TIME {
+                return Err(
+                    "use_sim_time is read at start only; restart the node to change it".into(),
+                );
+            }
+            candidate
+                .set(name, value, Source::Service, &self.fqn, true)
+                .map_err(|e| e.to_string())?;
+        }
+        let p = candidate.to_params::<P>().map_err(|e| e.to_string())?;
+        let applied = changes
+            .iter()
+            .filter_map(|(n, _)| candidate.get(n).map(|v| (n.clone(), v.clone())))
+            .collect();
+        *table = candidate;
+        if let Ok(mut current) = self.params.write() {
+            *current = p.clone();
+        }
+        let _ = self.updates.try_send(p);
+        Ok(applied)
+    }
+
+    fn list(&self, prefixes: &[String], depth: u64) -> raw_list::Result {
+        let table = self.table.lock().map(|t| t.clone());
+        let mut names = Vec::new();
+        let mut found_prefixes: Vec<String> = Vec::new();
+        if let Ok(table) = table {
+            for (name, _) in table.iter() {
+                let dots = name.matches('.').count() as u64;
+                let within = depth == 0 || dots < depth;
+                let matches = if prefixes.is_empty() {
+                    within
+                } else {
+                    prefixes.iter().any(|p| {
+                        name == p
+                            || name
+                                .strip_prefix(p.as_str())
+                                .and_then(|r| r.strip_prefix('.'))
+                                .is_some_and(|rest| {
+                                    depth == 0 || (rest.matches('.').count() as u64) < depth
+                                })
+                    })
+                };
+                if matches {
+                    names.push(name.to_owned());
+                    if let Some((prefix, _)) = name.rsplit_once('.')
+                        && !found_prefixes.iter().any(|f| f == prefix)
+                    {
+                        found_prefixes.push(prefix.to_owned());
+                    }
+                }
+            }
+        }
+        rcl::ListParametersResult {
+            names,
+            prefixes: found_prefixes,
+        }
+    }
+
+    fn describe(&self, names: &[String]) -> Vec<raw::ParameterDescriptor> {
+        let table = self.table.lock().map(|t| t.clone()).ok();
+        names
+            .iter()
+            .map(|n| {
+                let v = table.as_ref().and_then(|t| t.get(n).cloned());
+                raw::ParameterDescriptor {
+                    name: n.clone(),
+                    r#type: to_raw(v.as_ref()).ptype,
+                    description: if n == USE_SIM_TIME {
+                        "Follow /clock (rosgraph_msgs/msg/Clock) instead of the wall clock; read at start".into()
+                    } else {
+                        P::describe(n).unwrap_or("").to_owned()
+                    },
+                    additional_constraints: String::new(),
+                    read_only: n == USE_SIM_TIME,
+                    dynamic_typing: false,
+                    floating_point_range: vec![],
+                    integer_range: vec![],
+                }
+            })
+            .collect()
+    }
+}
+
+mod raw_list {
+    pub type Result = super::rcl::ListParametersResult;
+}
+
+type Srv<Q, R> = Server<Q, R>;
+
+/// The six servers and the event publisher.
+pub(crate) struct ParamServices {
+    list: Srv<rcl::ListParametersRequest, rcl::ListParametersResponse>,
+    get: Srv<rcl::GetParametersRequest, rcl::GetParametersResponse>,
+    types: Srv<rcl::GetParameterTypesRequest, rcl::GetParameterTypesResponse>,
+    describe: Srv<rcl::DescribeParametersRequest, rcl::DescribeParametersResponse>,
+    set: Srv<rcl::SetParametersRequest, rcl::SetParametersResponse>,
+    set_atomic: Srv<rcl::SetParametersRequest, rcl::SetParametersAtomicallyResponse>,
+    events: ros2_client::Publisher<raw::ParameterEvent>,
+}
+
+impl ParamServices {
+    /// Creates the services under the node's fully qualified name.
+    pub(crate) fn create(node: &mut ros2_client::Node, fqn: &str) -> Result<ParamServices, String> {
+        fn server<Q, R>(
+            node: &mut ros2_client::Node,
+            fqn: &str,
+            name: &str,
+            ty: &str,
+        ) -> Result<Srv<Q, R>, String>
+        where
+            Q: ros2_client::Message + Clone + 'static,
+            R: ros2_client::Message + 'static,
+        {
+            let full = format!("{fqn}/{name}");
+            let n = Name::parse(&full).map_err(|e| format!("{full}: {e:?}"))?;
+            node.create_server::<Q, R>(
+                ServiceMapping::Enhanced,
+                &n,
+                &ServiceTypeName::new("rcl_interfaces", ty),
+                qos::services(),
+                qos::services(),
+            )
+            .map_err(|e| format!("{full}: {e:?}"))
+        }
+        let events_topic = node
+            .create_topic(
+                &Name::parse("/parameter_events").map_err(|e| format!("{e:?}"))?,
+                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &qos::reliable(1000),
+            )
+            .map_err(|e| format!("/parameter_events: {e:?}"))?;
+        Ok(ParamServices {
+            list: server(node, fqn, "list_parameters", "ListParameters")?,
+            get: server(node, fqn, "get_parameters", "GetParameters")?,
+            types: server(node, fqn, "get_parameter_types", "GetParameterTypes")?,
+            describe: server(node, fqn, "describe_parameters", "DescribeParameters")?,
+            set: server(node, fqn, "set_parameters", "SetParameters")?,
+            set_atomic: server(
+                node,
+                fqn,
+                "set_parameters_atomically",
+                "SetParametersAtomically",
+            )?,
+            events: node
+                .create_publisher(&events_topic, Some(qos::reliable(1000)))
+                .map_err(|e| format!("/parameter_events: {e:?}"))?,
+        })
+    }
+
+    /// Serves requests until `shutdown`.
+    pub(crate) async fn serve<P: NodeParams>(
+        self,
+        shared: Arc<Shared<P>>,
+        shutdown: Shutdown,
+        clock: crate::Clock,
+    ) {
+        let list = self.list.receive_request_stream();
+        let get = self.get.receive_request_stream();
+        let types = self.types.receive_request_stream();
+        let describe = self.describe.receive_request_stream();
+        let set = self.set.receive_request_stream();
+        let set_atomic = self.set_atomic.receive_request_stream();
+        futures::pin_mut!(list, get, types, describe, set, set_atomic);
+        let stop = shutdown.wait().fuse();
+        futures::pin_mut!(stop);
+        let event = |changed: Vec<(String, ParamValue)>| {
+            let t = clock.now();
+            let _ = self.events.publish(raw::ParameterEvent {
+                stamp: ros2_client::builtin_interfaces::Time::new(t.sec, t.nanosec),
+                node: shared.fqn.clone(),
+                new_parameters: vec![],
+                changed_parameters: changed
+                    .into_iter()
+                    .map(|(name, v)| raw::Parameter {
+                        name,
+                        value: to_raw(Some(&v)),
+                    })
+                    .collect(),
+                deleted_parameters: vec![],
+            });
+        };
+        loop {
+            futures::select! {
+                r = list.select_next_some() => if let Ok((id, req)) = r {
+                    let result = shared.list(&req.prefixes, req.depth);
+                    let _ = self.list.async_send_response(id, rcl::ListParametersResponse { result }).await;
+                },
+                r = get.select_next_some() => if let Ok((id, req)) = r {
+                    let table = shared.table.lock().map(|t| t.clone()).ok();
+                    let values = req.names.iter().map(|n| to_raw(table.as_ref().and_then(|t| t.get(n)))).collect();
+                    let _ = self.get.async_send_response(id, rcl::GetParametersResponse { values }).await;
+                },
+                r = types.select_next_some() => if let Ok((id, req)) = r {
+                    let table = shared.table.lock().map(|t| t.clone()).ok();
+                    let values = req.names.iter().map(|n| to_raw(table.as_ref().and_then(|t| t.get(n))).ptype).collect();
+                    let _ = self.types.async_send_response(id, rcl::GetParameterTypesResponse { values }).await;
+                },
+                r = describe.select_next_some() => if let Ok((id, req)) = r {
+                    let values = shared.describe(&req.names);
+                    let _ = self.describe.async_send_response(id, rcl::DescribeParametersResponse { values }).await;
+                },
+                r = set.select_next_some() => if let Ok((id, req)) = r {
+                    // Each parameter of a set_parameters call is accepted or refused alone.
+                    let mut results = Vec::new();
+                    for p in &req.parameter {
+                        let outcome = from_raw(&p.value).and_then(|v| shared.apply(&[(p.name.clone(), v)]));
+                        match outcome {
+                            Ok(changed) => {
+                                event(changed);
+                                results.push(raw::SetParametersResult { successful: true, reason: String::new() });
+                            }
+                            Err(reason) => results.push(raw::SetParametersResult { successful: false, reason }),
+                        }
+                    }
+                    let _ = self.set.async_send_response(id, rcl::SetParametersResponse { results }).await;
+                },
+                r = set_atomic.select_next_some() => if let Ok((id, req)) = r {
+                    let changes: Result<Vec<_>, String> = req.parameter.iter()
+                        .map(|p| from_raw(&p.value).map(|v| (p.name.clone(), v)))
+                        .collect();
+                    let result = match changes.and_then(|c| shared.apply(&c)) {
+                        Ok(changed) => {
+                            event(changed);
+                            raw::SetParametersResult { successful: true, reason: String::new() }
+                        }
+                        Err(reason) => raw::SetParametersResult { successful: false, reason },
+                    };
+                    let _ = self.set_atomic.async_send_response(id, rcl::SetParametersAtomicallyResponse { result }).await;
+                },
+                () = stop => break,
+            }
+        }
+    }
+}
