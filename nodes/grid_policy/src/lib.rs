@@ -1,0 +1,405 @@
+//! The policy file: the contract between `q_trainer` (writer) and `policy_executor`
+//! (reader). The executor needs only this crate (and `gridmap`), never the trainer.
+//!
+//! Layout: one line of JSON ([`PolicyHeader`], self-describing: format, version, task,
+//! state encoding, grid, actions, goal / map identity, γ, training stats, table shape),
+//! a `\n`, then the Q-table as `n_states × n_actions` little-endian f64 (row = state),
+//! exactly `table.byte_len` bytes with an FNV-1a-64 checksum. Binary because Q-values
+//! include −∞ (JSON cannot hold it) and a 100 × 100 task-3 table has millions of entries.
+
+pub mod encoding;
+pub mod navigator;
+
+use std::path::Path;
+
+use gridmap::{Cell, Fnv1a};
+use serde::{Deserialize, Serialize};
+
+pub use encoding::{Action, SonarZones, StateEncoding, Task};
+
+/// First field of every policy file.
+pub const FORMAT_NAME: &str = "pioneer-rl-policy";
+/// Bumped on any incompatible change of header or table.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridInfo {
+    pub rows: usize,
+    pub cols: usize,
+    pub cell_size_m: f64,
+}
+
+/// How the table was learnt (for humans and the README; the executor ignores it).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainingStats {
+    pub method: String,
+    pub mode: String,
+    pub episodes: u64,
+    pub q_updates: u64,
+    pub seed: u64,
+    pub wall_time_s: f64,
+    pub converged: bool,
+    /// Greedy success rate measured at the end of training (0…1).
+    pub success_rate: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableInfo {
+    pub dtype: String,
+    pub n_states: usize,
+    pub n_actions: usize,
+    pub byte_len: usize,
+    pub checksum_fnv1a64: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PolicyHeader {
+    pub format: String,
+    pub version: u32,
+    pub task: Task,
+    pub state_encoding: StateEncoding,
+    pub grid: GridInfo,
+    pub actions: Vec<Action>,
+    /// Task 2's fixed goal.
+    pub goal: Option<Cell>,
+    /// `GridMap::identity()` of task 2's map.
+    pub map_identity: Option<String>,
+    pub gamma: f64,
+    pub training: TrainingStats,
+    pub table: TableInfo,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("{path}: cannot read or write: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a policy file: {reason}")]
+    NotAPolicy { path: String, reason: String },
+    #[error("{path}: format version {found}, this build reads version {expected}")]
+    WrongVersion {
+        path: String,
+        found: u32,
+        expected: u32,
+    },
+    #[error("{path}: truncated: Q-table has {found} of {expected} bytes")]
+    Truncated {
+        path: String,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{path}: {found} bytes after the Q-table's {expected}")]
+    TrailingBytes {
+        path: String,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{path}: checksum mismatch (header {expected}, table {found}): the file is corrupt")]
+    Checksum {
+        path: String,
+        expected: String,
+        found: String,
+    },
+    #[error("{path}: inconsistent header: {reason}")]
+    Inconsistent { path: String, reason: String },
+    #[error("{path}: policy is for {what} {found}, expected {expected}")]
+    Mismatch {
+        path: String,
+        what: &'static str,
+        found: String,
+        expected: String,
+    },
+    #[error("policy table: {reason}")]
+    BadTable { reason: String },
+}
+
+/// A Q-table with its header.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Policy {
+    pub header: PolicyHeader,
+    q: Vec<f64>,
+}
+
+/// What a reader expects (from its own params); `None` fields are not checked.
+#[derive(Clone, Debug, Default)]
+pub struct Expectation {
+    pub task: Option<Task>,
+    pub rows: Option<usize>,
+    pub cols: Option<usize>,
+    pub cell_size_m: Option<f64>,
+    pub map_identity: Option<String>,
+}
+
+fn checksum(bytes: &[u8]) -> String {
+    let mut h = Fnv1a::new();
+    h.write(bytes);
+    format!("{:016x}", h.finish())
+}
+
+impl Policy {
+    /// Builds a policy; `q` is row-major `n_states × actions.len()`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        task: Task,
+        state_encoding: StateEncoding,
+        grid: GridInfo,
+        actions: Vec<Action>,
+        goal: Option<Cell>,
+        map_identity: Option<String>,
+        gamma: f64,
+        training: TrainingStats,
+        q: Vec<f64>,
+    ) -> Result<Policy, PolicyError> {
+        let n_states = state_encoding.n_states();
+        let n_actions = actions.len();
+        if n_actions == 0 || q.len() != n_states * n_actions {
+            return Err(PolicyError::BadTable {
+                reason: format!(
+                    "{} values for {n_states} states × {n_actions} actions",
+                    q.len()
+                ),
+            });
+        }
+        let table = TableInfo {
+            dtype: "f64le".into(),
+            n_states,
+            n_actions,
+            byte_len: q.len() * 8,
+            checksum_fnv1a64: String::new(),
+        };
+        let header = PolicyHeader {
+            format: FORMAT_NAME.into(),
+            version: FORMAT_VERSION,
+            task,
+            state_encoding,
+            grid,
+            actions,
+            goal,
+            map_identity,
+            gamma,
+            training,
+            table,
+        };
+        Ok(Policy { header, q })
+    }
+
+    pub fn n_states(&self) -> usize {
+        self.header.table.n_states
+    }
+
+    pub fn n_actions(&self) -> usize {
+        self.header.table.n_actions
+    }
+
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Q-values of one state, `None` if the state is out of range.
+    pub fn q_row(&self, state: usize) -> Option<&[f64]> {
+        let a = self.n_actions();
+        self.q.get(state * a..(state + 1) * a)
+    }
+
+    /// π(s) = argmax_a Q(s, a) (seed 002, Algorithm 1 / §4.6.1). Ties go to the lowest
+    /// action index (MATLAB's `max`, as in the report's code); NaN entries are skipped;
+    /// `None` for an unknown state or one whose every action is −∞ or NaN.
+    pub fn greedy_action(&self, state: usize) -> Option<usize> {
+        greedy(self.q_row(state)?)
+    }
+
+    /// The robot's cell displacement (Δm, Δn) of the greedy primitive action in `state`;
+    /// `None` for an unknown state, no admissible action, or an options policy (drive those
+    /// with `navigator::Navigator`).
+    pub fn greedy_move(&self, state: usize) -> Option<(i32, i32)> {
+        let a = self.greedy_action(state)?;
+        let act = self.header.actions.get(a)?;
+        (!act.option).then_some((act.dm, act.dn))
+    }
+
+    /// Serialises header + table.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut body = Vec::with_capacity(self.q.len() * 8);
+        for v in &self.q {
+            body.extend_from_slice(&v.to_le_bytes());
+        }
+        let mut header = self.header.clone();
+        header.table.byte_len = body.len();
+        header.table.checksum_fnv1a64 = checksum(&body);
+        // Serialising plain structs of numbers and strings cannot fail; NaN γ would be
+        // written as null and refused on reading.
+        let mut out = serde_json::to_vec(&header).unwrap_or_default();
+        out.push(b'\n');
+        out.extend_from_slice(&body);
+        out
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), PolicyError> {
+        std::fs::write(path, self.to_bytes()).map_err(|source| PolicyError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    pub fn load(path: &Path) -> Result<Policy, PolicyError> {
+        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Policy::from_bytes(&path.display().to_string(), &bytes)
+    }
+
+    /// Parses and checks a policy file; `name` is used in error messages.
+    pub fn from_bytes(name: &str, bytes: &[u8]) -> Result<Policy, PolicyError> {
+        let path = || name.to_string();
+        let Some(nl) = bytes.iter().position(|&b| b == b'\n') else {
+            return Err(PolicyError::NotAPolicy {
+                path: path(),
+                reason: "no header line".into(),
+            });
+        };
+        let raw: serde_json::Value =
+            serde_json::from_slice(&bytes[..nl]).map_err(|e| PolicyError::NotAPolicy {
+                path: path(),
+                reason: format!("header is not JSON: {e}"),
+            })?;
+        if raw.get("format").and_then(|f| f.as_str()) != Some(FORMAT_NAME) {
+            return Err(PolicyError::NotAPolicy {
+                path: path(),
+                reason: format!("format is not `{FORMAT_NAME}`"),
+            });
+        }
+        let version = raw
+            .get("version")
+            .and_then(serde_json::Value::as_u64)
+            .unwrap_or(0) as u32;
+        if version != FORMAT_VERSION {
+            return Err(PolicyError::WrongVersion {
+                path: path(),
+                found: version,
+                expected: FORMAT_VERSION,
+            });
+        }
+        let header: PolicyHeader =
+            serde_json::from_value(raw).map_err(|e| PolicyError::NotAPolicy {
+                path: path(),
+                reason: format!("bad header: {e}"),
+            })?;
+        let t = &header.table;
+        let inconsistent = |reason: String| PolicyError::Inconsistent {
+            path: path(),
+            reason,
+        };
+        if t.dtype != "f64le" {
+            return Err(inconsistent(format!(
+                "table dtype `{}` (expected f64le)",
+                t.dtype
+            )));
+        }
+        if t.n_states != header.state_encoding.n_states() || t.n_actions != header.actions.len() {
+            return Err(inconsistent(format!(
+                "table {}×{} but the state encoding has {} states and {} actions are listed",
+                t.n_states,
+                t.n_actions,
+                header.state_encoding.n_states(),
+                header.actions.len()
+            )));
+        }
+        if t.byte_len != t.n_states * t.n_actions * 8 {
+            return Err(inconsistent(format!(
+                "byte_len {} ≠ {}×{}×8",
+                t.byte_len, t.n_states, t.n_actions
+            )));
+        }
+        let body = &bytes[nl + 1..];
+        if body.len() < t.byte_len {
+            return Err(PolicyError::Truncated {
+                path: path(),
+                expected: t.byte_len,
+                found: body.len(),
+            });
+        }
+        if body.len() > t.byte_len {
+            return Err(PolicyError::TrailingBytes {
+                path: path(),
+                expected: t.byte_len,
+                found: body.len() - t.byte_len,
+            });
+        }
+        let found = checksum(body);
+        if found != t.checksum_fnv1a64 {
+            return Err(PolicyError::Checksum {
+                path: path(),
+                expected: t.checksum_fnv1a64.clone(),
+                found,
+            });
+        }
+        let q = body
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect();
+        Ok(Policy { header, q })
+    }
+
+    /// Refuses a policy that does not fit the reader's task, grid or map, saying which.
+    pub fn check(&self, name: &str, expect: &Expectation) -> Result<(), PolicyError> {
+        let h = &self.header;
+        let mismatch =
+            |what: &'static str, found: String, expected: String| PolicyError::Mismatch {
+                path: name.to_string(),
+                what,
+                found,
+                expected,
+            };
+        if let Some(task) = expect.task.filter(|t| *t != h.task) {
+            return Err(mismatch("task", h.task.name().into(), task.name().into()));
+        }
+        let grid_found = format!("{}×{}", h.grid.rows, h.grid.cols);
+        let rows = expect.rows.unwrap_or(h.grid.rows);
+        let cols = expect.cols.unwrap_or(h.grid.cols);
+        if (rows, cols) != (h.grid.rows, h.grid.cols) {
+            return Err(mismatch("grid", grid_found, format!("{rows}×{cols}")));
+        }
+        if let Some(cs) = expect
+            .cell_size_m
+            .filter(|cs| (cs - h.grid.cell_size_m).abs() > 1e-9)
+        {
+            return Err(mismatch(
+                "cell size [m]",
+                h.grid.cell_size_m.to_string(),
+                cs.to_string(),
+            ));
+        }
+        if let Some(id) = &expect.map_identity
+            && h.map_identity.as_ref() != Some(id)
+        {
+            return Err(mismatch(
+                "map",
+                h.map_identity.clone().unwrap_or_else(|| "none".into()),
+                id.clone(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Greedy index over a row: highest value by `total_cmp`, lowest index on ties, NaN and
+/// −∞ skipped; `None` if nothing is left.
+pub fn greedy(row: &[f64]) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, &v) in row.iter().enumerate() {
+        if v.is_nan() || v == f64::NEG_INFINITY {
+            continue;
+        }
+        if best.is_none_or(|(_, b)| v.total_cmp(&b).is_gt()) {
+            best = Some((i, v));
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+#[cfg(test)]
+mod tests;
