@@ -1,0 +1,71 @@
+//! The one error type of the crate: every failure names what was wrong and what was expected.
+
+use thiserror::Error;
+
+/// Errors of the arm model, the learning problem and the policy file.
+#[derive(Debug, Error)]
+pub enum ArmError {
+    /// A parameter is unknown, mistyped or out of range.
+    #[error("{file}: parameter `{key}`: expected {expected}, got {got}")]
+    Param {
+        /// Where the value came from (a params file path, or `<defaults>` / `<override>`).
+        file: String,
+        /// The parameter name as written in `params/arm.yaml`.
+        key: String,
+        /// What a valid value looks like (type and range).
+        expected: String,
+        /// The offending value as read.
+        got: String,
+    },
+    /// The params file is not YAML of the `arm: ros__parameters:` shape.
+    #[error("{file}: {reason}")]
+    ParamsFile {
+        /// The params file path.
+        file: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A message from the wire does not have the expected shape.
+    #[error("bad message on {topic}: {reason}")]
+    Message {
+        /// Topic (default name) the message came from.
+        topic: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A training or environment setting is out of range.
+    #[error("config `{key}`: expected {expected}, got {got}")]
+    Config {
+        /// Name of the setting.
+        key: &'static str,
+        /// What a valid value looks like.
+        expected: String,
+        /// The offending value.
+        got: String,
+    },
+    /// The policy file is truncated, malformed or does not match the executor's setup.
+    #[error("policy file {path}: {reason}")]
+    PolicyFile {
+        /// Path of the file.
+        path: String,
+        /// Why it was refused.
+        reason: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// Path of the file.
+        path: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Drawing the learning curve failed.
+    #[error("plot {path}: {reason}")]
+    Plot {
+        /// Path of the image.
+        path: String,
+        /// What the drawing backend said.
+        reason: String,
+    },
+}

@@ -1,0 +1,41 @@
+//! The 3-DOF arm of seed 001 (the deep-RL arm draft) and the lecture's reaching example
+//! (seed 000), as pure logic for the `sim`, `q_trainer` and `policy_executor` nodes:
+//!
+//! | module | owns |
+//! | --- | --- |
+//! | [`params`] | arm parameters (`params/arm.yaml`, section `arm`), validation |
+//! | [`kinematics`] | forward kinematics (nalgebra) |
+//! | [`contact`] | capsule/cylinder/ground contacts, the `/arm/contact` strings |
+//! | [`sim`] | joint velocity control, object placement, reset, ROS message builders |
+//! | [`env`] | the draft's episode: `updateAgent` actions, rewards, win/loss, goals |
+//! | [`tiles`] | tile coding (Sherstov & Stone) |
+//! | [`learner`] | tile-coded Q-learning: `train` |
+//! | [`policy`] | the policy file, the greedy executor loop, `evaluate` |
+//! | [`nodeloop`] | the sim ↔ executor message loop in process (optional latency) |
+//! | [`plot`] | learning-curve PNG |
+//! | [`dqn`] | the draft's DQN (experience replay, fixed Q-targets) for comparison |
+//!
+//! No DDS here: the node wrappers call these per tick.
+
+mod codec;
+pub mod contact;
+pub mod dqn;
+pub mod env;
+mod error;
+pub mod kinematics;
+pub mod learner;
+pub mod nodeloop;
+pub mod params;
+pub mod plot;
+pub mod policy;
+pub mod sim;
+pub mod tiles;
+
+pub use contact::{Contact, ObjectCylinder};
+pub use env::{ArmEnv, ArmObservation, EnvConfig, Goal, Outcome, RewardConfig, StepResult};
+pub use error::ArmError;
+pub use kinematics::{ArmPose, forward_kinematics};
+pub use learner::{TrainConfig, TrainProgress, TrainResult, train};
+pub use params::ArmParams;
+pub use policy::{ArmPolicy, EvalReport, PolicyRunner, evaluate};
+pub use sim::ArmSim;
