@@ -18,6 +18,25 @@ pub const PARAMS_CLI_FILE: u16 = 15;
 pub const SHUTDOWN_LEAVES_GRAPH: u16 = 16;
 /// `/rosout` carries the node's log.
 pub const ROSOUT: u16 = 17;
+/// Physical loop through DDS: step response (default gains).
+pub const DDS_STEP: u16 = 30;
+/// Physical loop through DDS: step response with `ki = 0`.
+pub const DDS_STEP_NO_KI: u16 = 31;
+/// Physical loop through DDS: stale `/cmd_vel` brakes.
+pub const DDS_STALE_CMD: u16 = 32;
+/// Physical loop through DDS: NaN `/cmd_vel` is not driven.
+pub const DDS_NAN_CMD: u16 = 33;
+/// Physical loop through DDS: collision and `/bumper`.
+pub const DDS_BUMPER: u16 = 34;
+/// Physical loop through DDS: `/sim/reset`.
+pub const DDS_RESET: u16 = 35;
+/// Physical loop through DDS: rclpy decodes ranges, tf, clock, odometry, wheels.
+pub const DDS_DECODE: u16 = 36;
+/// Physical loop through DDS: controller gains set from rclpy.
+pub const DDS_GAINS: u16 = 37;
+
+/// rclpy listens to `/trainer/progress` while q_trainer trains.
+pub const TRAINER_PROGRESS: u16 = 18;
 
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
@@ -29,6 +48,14 @@ pub const ALL: &[u16] = &[
     PARAMS_CLI_FILE,
     SHUTDOWN_LEAVES_GRAPH,
     ROSOUT,
+    DDS_STEP,
+    DDS_STEP_NO_KI,
+    DDS_STALE_CMD,
+    DDS_NAN_CMD,
+    DDS_BUMPER,
+    DDS_RESET,
+    DDS_DECODE,
+    DDS_GAINS,
 ];
 
 #[cfg(test)]

@@ -130,9 +130,13 @@ pub fn solve(mdp: &FiniteMdp, args: &SolveArgs) -> Result<Solution, SolveError> 
 }
 
 /// Trains with an indicatif bar on stderr when `show_bar` (a terminal), silently otherwise.
-pub fn train_with_progress(cfg: &TrainConfig, show_bar: bool) -> Result<TrainOutcome, TrainError> {
+pub fn train_with_progress(
+    cfg: &TrainConfig,
+    show_bar: bool,
+    progress: &mut dyn FnMut(u64, f64, f64, f64),
+) -> Result<TrainOutcome, TrainError> {
     if !show_bar {
-        return train(cfg, &mut |_, _, _, _| {});
+        return train(cfg, progress);
     }
     let bar = indicatif::ProgressBar::new(cfg.episodes);
     bar.set_style(
@@ -142,7 +146,8 @@ pub fn train_with_progress(cfg: &TrainConfig, show_bar: bool) -> Result<TrainOut
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let every = (cfg.episodes / 200).max(1);
-    let out = train(cfg, &mut |episode, _ret, success, eps| {
+    let out = train(cfg, &mut |episode, ret, success, eps| {
+        progress(episode, ret, success, eps);
         if episode % every == 0 {
             bar.set_position(episode);
             bar.set_message(format!("success {:.0}% ε {eps:.2}", 100.0 * success));

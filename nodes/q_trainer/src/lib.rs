@@ -12,11 +12,13 @@
 //! | `options` | SMDP Q-learning over the options navigator of `grid_policy` (§5.2.2) |
 //! | `train`, `evaluate` | `q_trainer train` / `evaluate`: policy files, convergence, figures |
 //! | `plot`, `report`, `cli` | PNGs, `solve` output, the binary's glue |
+//! | `node_params` | the node's ROS parameters (`params/q_trainer.yaml`) |
 
 pub mod cli;
 pub mod detmodel;
 pub mod evaluate;
 pub mod model;
+pub mod node_params;
 pub mod options;
 pub mod plot;
 pub mod report;

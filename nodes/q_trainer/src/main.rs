@@ -7,8 +7,12 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use grid_policy::{Policy, Task};
 use gridmap::{Cell, GridMap};
+use msgs::Float64MultiArray;
+use node_runtime::args::RosArgs;
+use node_runtime::{NodeRuntime, qos};
 use q_trainer::cli::{self, Method, SolveArgs};
 use q_trainer::evaluate::{EvalConfig, EvalResult, evaluate, results_table};
+use q_trainer::node_params::TrainerParams;
 use q_trainer::tabular::EpsilonSchedule;
 use q_trainer::train::{LearnMode, TrainConfig};
 
@@ -85,10 +89,12 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
-    /// Train a task's policy and write a policy file.
+    /// Train a task's policy and write a policy file. Every flag may instead come from the
+    /// node's parameters (`--ros-args --params-file params/q_trainer.yaml`); a flag wins.
+    /// Publishes `/trainer/progress` while training.
     Train {
         #[arg(long, value_enum)]
-        task: TaskArg,
+        task: Option<TaskArg>,
         /// Arm goal (any|gripper): handled by the `arm` trainer.
         #[arg(long)]
         goal: Option<String>,
@@ -98,31 +104,37 @@ enum Command {
         /// Task 2 goal cell `M,N` (0-based, row 0 = top).
         #[arg(long)]
         goal_cell: Option<String>,
-        /// Arena size in cells (square).
-        #[arg(long, default_value_t = 10)]
-        grid: usize,
-        #[arg(long, default_value_t = 0.5)]
-        cell_size_m: f64,
+        /// Arena size in cells (square) [default: 10].
+        #[arg(long)]
+        grid: Option<usize>,
+        /// Cell size [m] [default: 0.5].
+        #[arg(long)]
+        cell_size_m: Option<f64>,
         #[arg(long)]
         episodes: Option<u64>,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[arg(long, value_enum, default_value_t = ModeArg::SeedFaithful)]
-        mode: ModeArg,
-        /// Task 3 state: the report's four bits, or options.
-        #[arg(long, value_enum, default_value_t = StateArg::Options)]
-        state: StateArg,
-        #[arg(long, default_value_t = 0.95)]
-        gamma: f64,
-        #[arg(long, default_value_t = 0.5)]
-        alpha: f64,
+        /// [default: 1]
+        #[arg(long)]
+        seed: Option<u64>,
+        /// [default: seed-faithful]
+        #[arg(long, value_enum)]
+        mode: Option<ModeArg>,
+        /// Task 3 state: the report's four bits, or options [default: options].
+        #[arg(long, value_enum)]
+        state: Option<StateArg>,
+        /// [default: 0.95]
+        #[arg(long)]
+        gamma: Option<f64>,
+        /// [default: 0.5]
+        #[arg(long)]
+        alpha: Option<f64>,
         #[arg(long)]
         epsilon: Option<String>,
         /// Steps per episode (the report's step_max); default 4 × grid.
         #[arg(long)]
         step_max: Option<u64>,
-        #[arg(long, default_value_t = 2)]
-        threads: usize,
+        /// [default: 2]
+        #[arg(long)]
+        threads: Option<usize>,
         /// Stop as soon as the greedy policy succeeds from every start.
         #[arg(long)]
         until_converged: bool,
@@ -130,7 +142,7 @@ enum Command {
         #[arg(long)]
         expected_obstacles: bool,
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Learning curve PNG; the policy map goes beside it as `<name>_policy.png`.
         #[arg(long)]
         plot: Option<PathBuf>,
@@ -157,6 +169,11 @@ enum Command {
     },
 }
 
+/// A parameter's text as one of clap's value enums (already validated by the params).
+fn parse_enum<T: ValueEnum>(v: &str) -> Result<T> {
+    T::from_str(v, true).map_err(anyhow::Error::msg)
+}
+
 fn parse_cell(s: &str) -> Result<Cell> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [m, n] = parts.as_slice() else {
@@ -179,7 +196,15 @@ fn load_map(map: Option<&PathBuf>, cell_size_m: f64) -> Result<GridMap> {
 }
 
 fn main() -> Result<()> {
-    match Cli::parse().command {
+    // ROS arguments (`--ros-args …`) are the node runtime's; clap sees the rest.
+    let own = match RosArgs::parse(std::env::args()) {
+        Ok(a) => a.own,
+        Err(e) => {
+            eprintln!("q_trainer: error: {e}");
+            std::process::exit(2);
+        }
+    };
+    match Cli::parse_from(own).command {
         Command::Solve {
             spec,
             method,
@@ -243,6 +268,25 @@ fn main() -> Result<()> {
             out,
             plot,
         } => {
+            // The trainer is a ROS node while it trains: params from --ros-args, progress
+            // on /trainer/progress.
+            let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
+            let p = node.params();
+            let task: TaskArg = task.map_or_else(|| parse_enum(&p.task), Ok)?;
+            let state: StateArg = state.map_or_else(|| parse_enum(&p.state), Ok)?;
+            let mode: ModeArg = mode.map_or_else(|| parse_enum(&p.mode), Ok)?;
+            let grid = grid.unwrap_or(p.grid as usize);
+            let cell_size_m = cell_size_m.unwrap_or(p.cell_size_m);
+            let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
+            let map = map.or_else(|| nonempty(&p.map).map(PathBuf::from));
+            let goal_cell = goal_cell.or_else(|| nonempty(&p.goal_cell));
+            let episodes = episodes.or((p.episodes > 0).then_some(p.episodes as u64));
+            let step_max = step_max.or((p.step_max > 0).then_some(p.step_max as u64));
+            let epsilon = epsilon.or_else(|| nonempty(&p.epsilon));
+            let Some(out) = out.or_else(|| nonempty(&p.out).map(PathBuf::from)) else {
+                bail!("no output file: give --out FILE (or the `out` parameter)");
+            };
+            let plot = plot.or_else(|| nonempty(&p.plot).map(PathBuf::from));
             let task = match (task, state) {
                 (TaskArg::Task1, _) => Task::Task1,
                 (TaskArg::Task2, _) => Task::Task2,
@@ -257,12 +301,12 @@ fn main() -> Result<()> {
             cfg.rows = grid;
             cfg.cols = grid;
             cfg.cell_size_m = cell_size_m;
-            cfg.seed = seed;
-            cfg.gamma = gamma;
-            cfg.alpha = alpha;
-            cfg.threads = threads;
-            cfg.stop_when_converged = until_converged;
-            cfg.expected_obstacles = expected_obstacles;
+            cfg.seed = seed.unwrap_or(p.seed as u64);
+            cfg.gamma = gamma.unwrap_or(p.gamma);
+            cfg.alpha = alpha.unwrap_or(p.alpha);
+            cfg.threads = threads.unwrap_or(p.threads as usize);
+            cfg.stop_when_converged = until_converged || p.until_converged;
+            cfg.expected_obstacles = expected_obstacles || p.expected_obstacles;
             cfg.step_max = step_max.unwrap_or(4 * grid as u64);
             cfg.mode = match mode {
                 ModeArg::SeedFaithful => LearnMode::SeedFaithful,
@@ -287,9 +331,28 @@ fn main() -> Result<()> {
                 cfg.map = Some(m);
                 cfg.goal = goal_cell.as_deref().map(parse_cell).transpose()?;
             }
-            let outcome = cli::train_with_progress(&cfg, std::io::stderr().is_terminal())?;
+            let progress = node
+                .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
+                .map_err(anyhow::Error::msg)?;
+            let min_gap = std::time::Duration::from_secs_f64(1.0 / p.progress_rate_hz);
+            let mut last = None::<std::time::Instant>;
+            let mut publish = |episode: u64, ret: f64, success: f64, eps: f64| {
+                let due = last.is_none_or(|t| t.elapsed() >= min_gap);
+                if due || episode + 1 == cfg.episodes {
+                    last = Some(std::time::Instant::now());
+                    let msg = Float64MultiArray::vector(
+                        "episode,return,success_rate,epsilon",
+                        vec![episode as f64, ret, success, eps],
+                    );
+                    if let Err(e) = progress.publish(msg) {
+                        node.logger().warn(e);
+                    }
+                }
+            };
+            let outcome =
+                cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;
             outcome.policy.save(&out)?;
-            eprintln!(
+            node.logger().info(format!(
                 "trained {} ({}) in {:.2} s: {} episodes, {} Q-updates, converged {}; wrote {}",
                 task.name(),
                 outcome.policy.header.training.mode,
@@ -300,7 +363,7 @@ fn main() -> Result<()> {
                     .converged_at
                     .map_or("no".to_string(), |e| format!("after {e} episodes")),
                 out.display()
-            );
+            ));
             if let Some(p) = plot {
                 let map = cfg
                     .map
@@ -308,7 +371,7 @@ fn main() -> Result<()> {
                     .unwrap_or_else(|| GridMap::empty(cfg.rows, cfg.cols, cfg.cell_size_m));
                 let written = q_trainer::plot::plot_training(&p, &outcome, &map)?;
                 for w in written {
-                    eprintln!("wrote {}", w.display());
+                    node.logger().info(format!("wrote {}", w.display()));
                 }
             }
         }

@@ -1,0 +1,75 @@
+//! `q_trainer train` is a ROS node while it trains: rclpy hears `/trainer/progress`, and
+//! the node's parameters come from `--ros-args` (a bad one stops it with one line).
+
+use std::time::Duration;
+
+use pioneer_tests::{Proc, assert_peer_ok, bin, domains, peer_python, peer_script, run};
+
+#[test]
+fn rclpy_hears_trainer_progress_while_training() {
+    let domain = domains::TRAINER_PROGRESS;
+    let dir = tempfile::tempdir().unwrap();
+    let out_file = dir.path().join("t3.policy");
+    let script = peer_script("trainer_peer.py");
+    let peer = std::thread::spawn(move || {
+        run(
+            &peer_python(),
+            &[script.to_str().unwrap(), "60"],
+            domain,
+            &[],
+            Duration::from_secs(90),
+        )
+    });
+    // Give the peer a moment to start listening, then train long enough (a few seconds)
+    // for discovery to complete and several progress messages to go out.
+    std::thread::sleep(Duration::from_secs(2));
+    let mut trainer = Proc::spawn(
+        "q_trainer",
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "task3",
+            "--episodes",
+            "600000",
+            "--out",
+            out_file.to_str().unwrap(),
+            "--ros-args",
+            "-p",
+            "progress_rate_hz:=20.0",
+        ],
+        domain,
+        &[],
+    );
+    let status = trainer
+        .wait_timeout(Duration::from_secs(120))
+        .expect("q_trainer finished");
+    assert!(status.success(), "q_trainer failed:\n{}", trainer.stderr());
+    assert!(out_file.exists());
+    let out = peer.join().unwrap();
+    assert_peer_ok(&out, Some(&trainer));
+    assert!(out.json()["count"].as_u64().unwrap() >= 3);
+}
+
+#[test]
+fn trainer_parameter_errors_stop_it_with_one_line() {
+    let out = run(
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--out",
+            "/tmp/never.policy",
+            "--ros-args",
+            "-p",
+            "task:=task9",
+        ],
+        0,
+        &[],
+        Duration::from_secs(20),
+    );
+    assert_eq!(out.status.and_then(|s| s.code()), Some(2), "{}", out.stderr);
+    assert_eq!(out.stderr.lines().count(), 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("'task'") && out.stderr.contains("one of task1, task2, task3, arm")
+    );
+}
