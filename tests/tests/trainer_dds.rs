@@ -73,3 +73,78 @@ fn trainer_parameter_errors_stop_it_with_one_line() {
         out.stderr.contains("'task'") && out.stderr.contains("one of task1, task2, task3, arm")
     );
 }
+
+#[test]
+fn arm_is_trained_and_evaluated_through_q_trainer() {
+    let dir = tempfile::tempdir().unwrap();
+    let policy = dir.path().join("arm_any.policy");
+    let p = policy.to_str().unwrap();
+    let trained = run(
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "arm",
+            "--goal",
+            "any",
+            "--episodes",
+            "3000",
+            "--seed",
+            "5",
+            "--out",
+            p,
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(trained.success(), "{}", trained.stderr);
+    assert!(
+        trained.stderr.contains("trained arm (any)"),
+        "{}",
+        trained.stderr
+    );
+    let eval = run(
+        &bin("q_trainer"),
+        &[
+            "evaluate",
+            "--policy",
+            p,
+            "--episodes",
+            "50",
+            "--format",
+            "json",
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(eval.success(), "{}", eval.stderr);
+    let j: serde_json::Value = serde_json::from_str(&eval.stdout).unwrap();
+    assert_eq!(j["episodes"], 50);
+    let rate = j["success_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&rate));
+    assert!(
+        j["path_length_ratio"].is_null(),
+        "no path length for the arm"
+    );
+    // A truncated arm policy is refused with the reason, not half-read.
+    let text = std::fs::read(&policy).unwrap();
+    let cut = dir.path().join("cut.policy");
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    let refused = run(
+        &bin("q_trainer"),
+        &[
+            "evaluate",
+            "--policy",
+            cut.to_str().unwrap(),
+            "--format",
+            "json",
+        ],
+        0,
+        &[],
+        Duration::from_secs(60),
+    );
+    assert!(!refused.success());
+    assert!(refused.stderr.contains("cut.policy"), "{}", refused.stderr);
+}

@@ -12,8 +12,10 @@
 //! | `options` | SMDP Q-learning over the options navigator of `grid_policy` (§5.2.2) |
 //! | `train`, `evaluate` | `q_trainer train` / `evaluate`: policy files, convergence, figures |
 //! | `plot`, `report`, `cli` | PNGs, `solve` output, the binary's glue |
+//! | `arm_task` | `train --task arm` / `evaluate` of arm policies, via the `arm` crate |
 //! | `node_params` | the node's ROS parameters (`params/q_trainer.yaml`) |
 
+pub mod arm_task;
 pub mod cli;
 pub mod detmodel;
 pub mod evaluate;

@@ -9,7 +9,7 @@ use grid_policy::{Policy, Task};
 use gridmap::{Cell, GridMap};
 use msgs::Float64MultiArray;
 use node_runtime::args::RosArgs;
-use node_runtime::{NodeRuntime, qos};
+use node_runtime::{NodeRuntime, Pub, qos};
 use q_trainer::cli::{self, Method, SolveArgs};
 use q_trainer::evaluate::{EvalConfig, EvalResult, evaluate, results_table};
 use q_trainer::node_params::TrainerParams;
@@ -95,9 +95,12 @@ enum Command {
     Train {
         #[arg(long, value_enum)]
         task: Option<TaskArg>,
-        /// Arm goal (any|gripper): handled by the `arm` trainer.
+        /// Arm goal: any (any part touches) or gripper (the gripper only) [default: any].
         #[arg(long)]
         goal: Option<String>,
+        /// Arm parameters file (ROS 2 params, section `arm`) [default: params/arm.yaml].
+        #[arg(long)]
+        arm_params: Option<PathBuf>,
         /// Task 2 map (map_server .yaml or ASCII .txt); default params' fixed 10×10 map.
         #[arg(long)]
         map: Option<PathBuf>,
@@ -167,6 +170,29 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+}
+
+/// A `/trainer/progress` publisher callback, `[episode, return, success_rate, epsilon]`,
+/// sending at most `rate_hz` messages per second of wall time.
+fn throttled_progress<'a>(
+    node: &'a NodeRuntime<TrainerParams>,
+    publisher: &'a Pub<Float64MultiArray>,
+    rate_hz: f64,
+) -> impl FnMut(u64, f64, f64, f64) + 'a {
+    let min_gap = std::time::Duration::from_secs_f64(1.0 / rate_hz);
+    let mut last = None::<std::time::Instant>;
+    move |episode, ret, success, eps| {
+        if last.is_none_or(|t| t.elapsed() >= min_gap) {
+            last = Some(std::time::Instant::now());
+            let msg = Float64MultiArray::vector(
+                "episode,return,success_rate,epsilon",
+                vec![episode as f64, ret, success, eps],
+            );
+            if let Err(e) = publisher.publish(msg) {
+                node.logger().warn(e);
+            }
+        }
+    }
 }
 
 /// A parameter's text as one of clap's value enums (already validated by the params).
@@ -250,6 +276,7 @@ fn main() -> Result<()> {
         Command::Train {
             task,
             goal,
+            arm_params,
             map,
             goal_cell,
             grid,
@@ -292,10 +319,38 @@ fn main() -> Result<()> {
                 (TaskArg::Task2, _) => Task::Task2,
                 (TaskArg::Task3, StateArg::Report) => Task::Task3,
                 (TaskArg::Task3, StateArg::Options) => Task::Task3Options,
-                (TaskArg::Arm, _) => bail!(
-                    "--task arm{} is trained by the `arm` crate's trainer, not by this grid trainer yet",
-                    goal.map(|g| format!(" --goal {g}")).unwrap_or_default()
-                ),
+                (TaskArg::Arm, _) => {
+                    // The arm (seed 001): tile-coded Q-learning from the `arm` crate.
+                    let goal_text = goal.unwrap_or_else(|| p.goal.clone());
+                    let goal: arm::Goal = goal_text.parse().map_err(anyhow::Error::msg)?;
+                    let arm_file = arm_params.unwrap_or_else(|| PathBuf::from(&p.arm_params));
+                    let is_default =
+                        arm_file == std::path::Path::new(&TrainerParams::default().arm_params);
+                    let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
+                    let progress = node
+                        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
+                        .map_err(anyhow::Error::msg)?;
+                    let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
+                    let episodes = episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX));
+                    let summary = q_trainer::arm_task::train_arm(
+                        &params,
+                        goal,
+                        episodes,
+                        seed.unwrap_or(p.seed as u64),
+                        &out,
+                        plot.as_deref(),
+                        &mut publish,
+                    )?;
+                    node.logger().info(format!(
+                        "trained arm ({goal_text}) in {:.2} s: {} episodes, {} steps, last-100 success {:.0} %; wrote {}",
+                        summary.wall_time_s,
+                        summary.episodes,
+                        summary.steps,
+                        100.0 * summary.final_success_rate,
+                        out.display()
+                    ));
+                    return Ok(());
+                }
             };
             let mut cfg = TrainConfig::report_defaults(task);
             cfg.rows = grid;
@@ -334,21 +389,7 @@ fn main() -> Result<()> {
             let progress = node
                 .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                 .map_err(anyhow::Error::msg)?;
-            let min_gap = std::time::Duration::from_secs_f64(1.0 / p.progress_rate_hz);
-            let mut last = None::<std::time::Instant>;
-            let mut publish = |episode: u64, ret: f64, success: f64, eps: f64| {
-                let due = last.is_none_or(|t| t.elapsed() >= min_gap);
-                if due || episode + 1 == cfg.episodes {
-                    last = Some(std::time::Instant::now());
-                    let msg = Float64MultiArray::vector(
-                        "episode,return,success_rate,epsilon",
-                        vec![episode as f64, ret, success, eps],
-                    );
-                    if let Err(e) = progress.publish(msg) {
-                        node.logger().warn(e);
-                    }
-                }
-            };
+            let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
             let outcome =
                 cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;
             outcome.policy.save(&out)?;
@@ -385,7 +426,15 @@ fn main() -> Result<()> {
             format,
         } => {
             let mut rows: Vec<EvalResult> = Vec::new();
+            let mut arm_docs = Vec::new();
             for p in &policy {
+                if q_trainer::arm_task::is_arm_policy(p) {
+                    let episodes = u32::try_from(episodes).unwrap_or(u32::MAX);
+                    let doc = q_trainer::arm_task::evaluate_arm(p, episodes, seed)
+                        .with_context(|| format!("evaluating {}", p.display()))?;
+                    arm_docs.push((p.display().to_string(), doc));
+                    continue;
+                }
                 let pol = Policy::load(p)?;
                 let m = if pol.header.task == Task::Task2 {
                     Some(load_map(map.as_ref(), pol.header.grid.cell_size_m)?)
@@ -409,14 +458,26 @@ fn main() -> Result<()> {
                 );
             }
             if format == Format::Json {
-                let docs: Vec<cli::EvalDoc> = rows.iter().map(cli::eval_json).collect();
+                let mut docs: Vec<serde_json::Value> = rows
+                    .iter()
+                    .map(|r| serde_json::to_value(cli::eval_json(r)))
+                    .collect::<Result<_, _>>()?;
+                docs.extend(arm_docs.into_iter().map(|(_, d)| d));
                 let text = match docs.as_slice() {
                     [one] => serde_json::to_string_pretty(one)?,
                     many => serde_json::to_string_pretty(many)?,
                 };
                 println!("{text}");
             } else {
-                print!("{}", results_table(&rows));
+                if !rows.is_empty() {
+                    print!("{}", results_table(&rows));
+                }
+                for (name, d) in &arm_docs {
+                    println!(
+                        "{name}: arm, {} episodes, success rate {:.3}, collision rate {:.3}",
+                        d["episodes"], d["success_rate"], d["collision_rate"]
+                    );
+                }
             }
         }
     }

@@ -13,6 +13,10 @@ pub struct TrainerParams {
     pub task: String,
     /// Task 3 state: `options` or `report`.
     pub state: String,
+    /// Arm goal: `any` or `gripper`.
+    pub goal: String,
+    /// Arm parameters file (ROS 2 params, section `arm`).
+    pub arm_params: String,
     /// `seed-faithful` or `epsilon-greedy`.
     pub mode: String,
     /// Arena size in cells (square).
@@ -54,6 +58,8 @@ impl Default for TrainerParams {
         TrainerParams {
             task: "task3".into(),
             state: "options".into(),
+            goal: "any".into(),
+            arm_params: "params/arm.yaml".into(),
             mode: "seed-faithful".into(),
             grid: 10,
             cell_size_m: 0.5,
@@ -87,6 +93,7 @@ impl NodeParams for TrainerParams {
     fn validate(&self) -> Result<(), Invalid> {
         one_of("task", &self.task, &["task1", "task2", "task3", "arm"])?;
         one_of("state", &self.state, &["options", "report"])?;
+        one_of("goal", &self.goal, &["any", "gripper"])?;
         one_of("mode", &self.mode, &["seed-faithful", "epsilon-greedy"])?;
         check_range("grid", self.grid as f64, 2.0, 1000.0)?;
         check_positive("cell_size_m", self.cell_size_m)?;

@@ -1,0 +1,92 @@
+//! `q_trainer train --task arm` and `evaluate` of arm policies: the draft's arm problem
+//! (seed 001) is learned by the `arm` crate's tile-coded Q-learning; this module is the
+//! trainer node's glue (arm parameters file, progress, learning curve).
+
+use std::path::Path;
+
+use arm::{ArmParams, ArmPolicy, Goal, TrainConfig};
+
+/// What `train_arm` did.
+#[derive(Debug)]
+pub struct ArmTrainSummary {
+    /// Episodes trained.
+    pub episodes: u32,
+    /// Agent steps taken.
+    pub steps: u64,
+    /// Wins over the last 100 training episodes.
+    pub final_success_rate: f64,
+    /// Wall time [s].
+    pub wall_time_s: f64,
+}
+
+/// Loads the arm parameters: `path` if it exists, the built-in defaults if `path` is the
+/// default file and missing, an error naming the file otherwise.
+pub fn load_arm_params(path: &Path, is_default: bool) -> Result<ArmParams, arm::ArmError> {
+    if is_default && !path.exists() {
+        return Ok(ArmParams::default());
+    }
+    ArmParams::from_file(path)
+}
+
+/// Trains the arm for `goal` and writes the policy to `out` (and the learning curve, as
+/// accuracy per 10 episodes, to `plot`). `progress(episode, return, success_rate, ε)`.
+pub fn train_arm(
+    params: &ArmParams,
+    goal: Goal,
+    episodes: Option<u32>,
+    seed: u64,
+    out: &Path,
+    plot: Option<&Path>,
+    progress: &mut dyn FnMut(u64, f64, f64, f64),
+) -> Result<ArmTrainSummary, arm::ArmError> {
+    let mut config = TrainConfig::new(goal);
+    if let Some(e) = episodes {
+        config.episodes = e;
+    }
+    let start = std::time::Instant::now();
+    let mut last_rate = 0.0;
+    let result = arm::train(params, &config, seed, |p| {
+        last_rate = p.success_rate;
+        progress(
+            u64::from(p.episode),
+            p.episode_return,
+            p.success_rate,
+            p.epsilon,
+        );
+    })?;
+    let wall_time_s = start.elapsed().as_secs_f64();
+    result.policy.save(out)?;
+    if let Some(path) = plot {
+        let curve = arm::plot::Curve {
+            wins: &result.wins,
+            color: plotters::style::RGBColor(30, 90, 200),
+        };
+        arm::plot::write_learning_curves(path, &[curve], 10, 1000, 500)?;
+    }
+    Ok(ArmTrainSummary {
+        episodes: config.episodes,
+        steps: result.steps,
+        final_success_rate: last_rate,
+        wall_time_s,
+    })
+}
+
+/// Whether `path` holds an arm policy (by its format field), without loading it all.
+pub fn is_arm_policy(path: &Path) -> bool {
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    String::from_utf8_lossy(&head[..n]).contains(arm::policy::POLICY_FORMAT)
+}
+
+/// Evaluates an arm policy over `episodes` seeded episodes: DESIGN.md's evaluate JSON.
+pub fn evaluate_arm(
+    path: &Path,
+    episodes: u32,
+    seed: u64,
+) -> Result<serde_json::Value, arm::ArmError> {
+    let policy = ArmPolicy::load(path)?;
+    let report = arm::evaluate(&policy, episodes, seed)?;
+    Ok(report.design_json())
+}
