@@ -38,6 +38,19 @@ pub const DDS_GAINS: u16 = 37;
 /// rclpy listens to `/trainer/progress` while q_trainer trains.
 pub const TRAINER_PROGRESS: u16 = 18;
 
+/// Recorder: rclpy + Rust publishers, every field decoded from the bag.
+pub const RECORDER_FIELDS: u16 = 150;
+/// Recorder: 10 000 reliable messages, none lost.
+pub const RECORDER_NO_LOSS: u16 = 151;
+/// Recorder: a bag cut off by kill -9.
+pub const RECORDER_KILL9: u16 = 152;
+/// Recorder: play at --rate 1.
+pub const RECORDER_PLAY_RATE_1: u16 = 153;
+/// Recorder: play at --rate 10.
+pub const RECORDER_PLAY_RATE_10: u16 = 154;
+/// Recorder benchmark (tests/peer/bag_bench.py default).
+pub const RECORDER_BENCH: u16 = 169;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
     TWIST_RELAY,

@@ -3,6 +3,9 @@
 //! rclpy and cross-checked with rosbags), and decode rclpy's own bytes (with Fast CDR's
 //! uninitialised padding) back to the same message. The samples here mirror the script's.
 
+// Integration tests: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
 use std::collections::BTreeMap;
 
 use msgs::*;
@@ -316,8 +319,8 @@ fn samples() -> Vec<Sample> {
                             rotation: Quaternion {
                                 x: 0.0,
                                 y: 0.0,
-                                z: 0.7071067811865476,
-                                w: 0.7071067811865476,
+                                z: std::f64::consts::FRAC_1_SQRT_2,
+                                w: std::f64::consts::FRAC_1_SQRT_2,
                             },
                         },
                     },

@@ -3,6 +3,9 @@
 //! `__ns`, sim time from an rclpy `/clock`, `/rosout`, leaving the graph on SIGINT, and the
 //! one-line refusals of bad parameters. Each test has its own ROS_DOMAIN_ID.
 
+// Integration tests: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
 use std::time::Duration;
 
 use pioneer_tests::{Proc, assert_peer_ok, bin, domains, run, run_peer};

@@ -1,6 +1,9 @@
 //! `q_trainer train` is a ROS node while it trains: rclpy hears `/trainer/progress`, and
 //! the node's parameters come from `--ros-args` (a bad one stops it with one line).
 
+// Integration tests: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
 use std::time::Duration;
 
 use pioneer_tests::{Proc, assert_peer_ok, bin, domains, peer_python, peer_script, run};

@@ -1,0 +1,246 @@
+//! `recorder record|info|play|reindex`: rosbag2 (Jazzy) MCAP bags from and to DDS.
+
+mod dds;
+mod play_dds;
+mod record_dds;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use recorder::info::BagInfo;
+use recorder::play::Remaps;
+use recorder::reader::{self, BagReader};
+use recorder::{BagWriter, ChunkCompression, WriterOptions};
+
+#[derive(Parser)]
+#[command(
+    name = "recorder",
+    version,
+    about = "Record, inspect and play rosbag2 MCAP bags"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Record topics into a new bag directory (like `ros2 bag record`).
+    Record(RecordArgs),
+    /// Describe a bag (like `ros2 bag info`); an interrupted bag is described, with a note.
+    Info {
+        /// Bag directory (or one .mcap file).
+        bag: PathBuf,
+    },
+    /// Publish a bag's messages (like `ros2 bag play`).
+    Play(PlayArgs),
+    /// Rebuild metadata.yaml from the storage files, recovering files cut off by a crash.
+    Reindex {
+        /// Bag directory.
+        bag: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct RecordArgs {
+    /// Output bag directory (must not exist).
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Record every topic in the graph, including topics that appear later.
+    #[arg(short = 'a', long = "all")]
+    all: bool,
+    /// Topics to record (when not -a).
+    topics: Vec<String>,
+    /// Do not record topics matching this regular expression.
+    #[arg(short = 'e', long = "exclude")]
+    exclude: Option<String>,
+    /// Chunk compression: zstd, lz4 or none.
+    #[arg(long, default_value = "zstd")]
+    compression: String,
+    /// Uncompressed chunk size target [bytes].
+    #[arg(long, default_value_t = 1024 * 1024)]
+    chunk_size: u64,
+    /// Split into a new file after this many bytes (0: never).
+    #[arg(short = 'b', long = "max-bag-size", default_value_t = 0)]
+    max_bag_size: u64,
+    /// Split into a new file after this many seconds of messages (0: never).
+    #[arg(short = 'd', long = "max-bag-duration", default_value_t = 0.0)]
+    max_bag_duration: f64,
+    /// Close the open chunk this often [s]: what a kill -9 can lose at most.
+    #[arg(long, default_value_t = 1.0)]
+    flush_period: f64,
+    /// Search the graph for new topics this often [s].
+    #[arg(long, default_value_t = 0.1)]
+    discovery_period: f64,
+    /// Samples per topic DDS holds before dropping the oldest: how far recording may fall
+    /// behind a burst without loss (memory: this × message size per topic).
+    #[arg(long, default_value_t = 20_000)]
+    cache_samples: i32,
+}
+
+#[derive(clap::Args)]
+struct PlayArgs {
+    /// Bag directory (or one .mcap file).
+    bag: PathBuf,
+    /// Playback rate: 2 plays twice as fast.
+    #[arg(short = 'r', long, default_value_t = 1.0)]
+    rate: f64,
+    /// Start again at the end, until interrupted.
+    #[arg(short = 'l', long = "loop")]
+    looped: bool,
+    /// Publish /clock from bag time at this rate [Hz] (default 40 when given without a value).
+    #[arg(long, num_args = 0..=1, default_missing_value = "40")]
+    clock: Option<f64>,
+    /// Topic remaps `from:=to`.
+    #[arg(short = 'm', long = "remap", num_args = 1..)]
+    remap: Vec<String>,
+    /// Wait this long before the first message, so subscribers can match [s].
+    #[arg(long, default_value_t = 0.0)]
+    delay: f64,
+    /// First wait up to this long until every played topic has a subscriber [s].
+    #[arg(long)]
+    wait_for_subscribers: Option<f64>,
+}
+
+fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
+    Duration::try_from_secs_f64(s)
+        .map_err(|_| anyhow::anyhow!("--{name} {s}: expected seconds ≥ 0"))
+}
+
+fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing signal handler")?;
+    }
+    Ok(stop)
+}
+
+fn run_record(args: RecordArgs) -> anyhow::Result<()> {
+    if !args.all && args.topics.is_empty() {
+        anyhow::bail!("give topics to record, or -a for all");
+    }
+    let exclude = args
+        .exclude
+        .as_deref()
+        .map(regex::Regex::new)
+        .transpose()
+        .context("--exclude")?;
+    let options = WriterOptions {
+        compression: ChunkCompression::parse(&args.compression)?,
+        chunk_size_bytes: args.chunk_size,
+        max_file_size_bytes: (args.max_bag_size > 0).then_some(args.max_bag_size),
+        max_file_duration_ns: (args.max_bag_duration > 0.0)
+            .then(|| seconds("max-bag-duration", args.max_bag_duration))
+            .transpose()?
+            .map(|d| d.as_nanos() as u64),
+    };
+    let selection = record_dds::TopicSelection {
+        all: args.all,
+        topics: args
+            .topics
+            .iter()
+            .map(|t| format!("/{}", t.trim_start_matches('/')))
+            .collect(),
+        exclude,
+    };
+    let timing = record_dds::RecordTiming {
+        discovery_period: seconds("discovery-period", args.discovery_period)?,
+        flush_period: seconds("flush-period", args.flush_period)?,
+        cache_samples: args.cache_samples.max(1),
+    };
+    let stop = stop_flag()?;
+    let domain_id = dds::domain_id_from_env()?;
+    let bag = BagWriter::create(&args.output, options)?;
+    let ctx = dds::context(domain_id)?;
+    log::info!("recording to {}", args.output.display());
+    let meta = record_dds::record(&ctx, &selection, bag, &stop, timing)?;
+    log::info!(
+        "bag closed: {} messages in {} file(s)",
+        meta.message_count,
+        meta.files.len()
+    );
+    Ok(())
+}
+
+fn run_play(args: PlayArgs) -> anyhow::Result<()> {
+    let bag = BagReader::open(&args.bag)?;
+    let options = play_dds::PlayOptions {
+        rate: args.rate,
+        looped: args.looped,
+        clock_hz: args.clock,
+        remaps: Remaps::parse(&args.remap)?,
+        delay: seconds("delay", args.delay)?,
+        wait_for_subscribers: args
+            .wait_for_subscribers
+            .map(|s| seconds("wait-for-subscribers", s))
+            .transpose()?,
+    };
+    let stop = stop_flag()?;
+    let ctx = dds::context(dds::domain_id_from_env()?)?;
+    play_dds::play(&ctx, &bag, &options, &stop)?;
+    Ok(())
+}
+
+/// Log lines on stderr (until the node runtime provides logging): ours at info, the DDS
+/// stack's at warn.
+struct StderrLogger;
+
+impl log::Log for StderrLogger {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        let ours = m.target().starts_with("recorder");
+        m.level()
+            <= if ours {
+                log::Level::Info
+            } else {
+                log::Level::Warn
+            }
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!("[{}] [recorder]: {}", r.level(), r.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
+static LOGGER: StderrLogger = StderrLogger;
+
+fn main() {
+    if log::set_logger(&LOGGER).is_ok() {
+        log::set_max_level(log::LevelFilter::Info);
+    }
+    // One line naming what failed, and a non-zero exit.
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("recorder: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Record(args) => run_record(args),
+        Command::Info { bag } => {
+            let info = BagInfo::of(&bag)?;
+            print!("{}", info.render());
+            Ok(())
+        }
+        Command::Play(args) => run_play(args),
+        Command::Reindex { bag } => {
+            let report = reader::reindex(&bag)?;
+            for (path, why) in &report.recovered {
+                println!("recovered {}: {why}", path.display());
+            }
+            println!(
+                "wrote {}/metadata.yaml: {} messages in {} file(s)",
+                bag.display(),
+                report.metadata.message_count,
+                report.metadata.files.len()
+            );
+            Ok(())
+        }
+    }
+}

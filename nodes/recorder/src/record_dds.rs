@@ -1,0 +1,228 @@
+//! `recorder record`: subscribe raw CDR on the selected topics, with the QoS their
+//! publishers offer, and write every sample into a [`BagWriter`].
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use log::{info, warn};
+use recorder::names;
+use recorder::qos::{QosProfile, request_for_offers};
+use recorder::{BagMetadata, BagWriter, TopicId, TopicSpec};
+use regex::Regex;
+use ros2_client::Context;
+use rustdds::discovery::DiscoveredWriterData;
+use rustdds::no_key::SimpleDataReader;
+use rustdds::{QosPolicyBuilder, RTPSEntity, TopicKind};
+
+use crate::dds::{RawAdapter, RawCdr, dds_qos, offered_profile, timestamp_ns};
+
+/// Which topics to record.
+#[derive(Debug, Clone)]
+pub struct TopicSelection {
+    /// Every topic in the graph (`-a`), including ones that appear later.
+    pub all: bool,
+    /// Named topics (absolute names).
+    pub topics: Vec<String>,
+    /// Topics matching this are never recorded.
+    pub exclude: Option<Regex>,
+}
+
+impl TopicSelection {
+    fn wants(&self, topic: &str) -> bool {
+        if self.exclude.as_ref().is_some_and(|re| re.is_match(topic)) {
+            return false;
+        }
+        self.all || self.topics.iter().any(|t| t == topic)
+    }
+}
+
+/// Timing of the record loop.
+#[derive(Debug, Clone, Copy)]
+pub struct RecordTiming {
+    /// How often the graph is searched for new topics.
+    pub discovery_period: Duration,
+    /// How often the open chunk is closed and pushed to disk (bounds what a crash loses).
+    pub flush_period: Duration,
+    /// Samples per topic DDS may hold for us before evicting the oldest (see `dds_qos`).
+    pub cache_samples: i32,
+}
+
+struct Subscribed {
+    reader: SimpleDataReader<RawCdr, RawAdapter>,
+    id: TopicId,
+    name: String,
+}
+
+/// Longest time spent draining readers after a stop request.
+const STOP_DRAIN: Duration = Duration::from_millis(500);
+
+/// Samples taken from one reader per round, so one busy topic cannot starve the others.
+const TAKE_BATCH: usize = 512;
+
+/// Records until `stop` is set, then drains what has arrived and closes the bag.
+pub fn record(
+    ctx: &Context,
+    selection: &TopicSelection,
+    mut bag: BagWriter,
+    stop: &AtomicBool,
+    timing: RecordTiming,
+) -> anyhow::Result<BagMetadata> {
+    let dp = ctx.domain_participant();
+    let own = dp.guid();
+    let subscriber = dp
+        .create_subscriber(&QosPolicyBuilder::new().build())
+        .context("creating the DDS subscriber")?;
+    let mut subs: Vec<Subscribed> = Vec::new();
+    let mut known: BTreeSet<String> = BTreeSet::new();
+    for t in &selection.topics {
+        info!("waiting for a publisher on {t}");
+    }
+    let mut last_discovery: Option<Instant> = None;
+    let mut last_flush = Instant::now();
+    let mut stop_seen: Option<Instant> = None;
+    loop {
+        let stopping = stop.load(Ordering::SeqCst);
+        if !stopping && last_discovery.is_none_or(|t| t.elapsed() >= timing.discovery_period) {
+            last_discovery = Some(Instant::now());
+            let writers = dp.discovered_writers();
+            for (topic, offers) in new_topics(&writers, own, selection, &known) {
+                known.insert(topic.clone());
+                match subscribe(
+                    &dp,
+                    &subscriber,
+                    &mut bag,
+                    &topic,
+                    &offers,
+                    timing.cache_samples,
+                ) {
+                    Ok(s) => subs.push(s),
+                    Err(e) => warn!("not recording {topic}: {e:#}"),
+                }
+            }
+        }
+        let mut taken = 0usize;
+        for s in &subs {
+            for _ in 0..TAKE_BATCH {
+                match s.reader.try_take_one() {
+                    Ok(Some(sample)) => {
+                        let log_ns = timestamp_ns(sample.receive_instant);
+                        let publish_ns = sample.source_timestamp().map_or(log_ns, timestamp_ns);
+                        bag.write(s.id, log_ns, publish_ns, &sample.sample.0)
+                            .with_context(|| format!("writing a message of {}", s.name))?;
+                        taken += 1;
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        warn!("{}: dropped a sample: {e:?}", s.name);
+                        break;
+                    }
+                }
+            }
+        }
+        // Drain what already arrived, but a publisher that never pauses must not keep a
+        // stopped recorder alive: half a second of draining at most.
+        if stopping && stop_seen.is_none() {
+            stop_seen = Some(Instant::now());
+        }
+        if stop_seen.is_some_and(|t| taken == 0 || t.elapsed() >= STOP_DRAIN) {
+            break;
+        }
+        if last_flush.elapsed() >= timing.flush_period {
+            bag.flush().context("flushing the bag")?;
+            last_flush = Instant::now();
+        }
+        if taken == 0 {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    let n = bag.message_count();
+    let metadata = bag.close().context("closing the bag")?;
+    info!("recorded {n} messages on {} topics", subs.len());
+    Ok(metadata)
+}
+
+/// Selected topics not subscribed yet, each with the QoS of every writer offering it.
+fn new_topics(
+    writers: &[DiscoveredWriterData],
+    own: rustdds::GUID,
+    selection: &TopicSelection,
+    known: &BTreeSet<String>,
+) -> BTreeMap<String, Vec<(String, QosProfile, Option<String>)>> {
+    let mut out: BTreeMap<String, Vec<(String, QosProfile, Option<String>)>> = BTreeMap::new();
+    for w in writers {
+        if w.writer_proxy.remote_writer_guid.prefix == own.prefix {
+            continue;
+        }
+        let p = &w.publication_topic_data;
+        let Some(topic) = names::ros_topic_from_dds(&p.topic_name) else {
+            continue;
+        };
+        if known.contains(&topic) || !selection.wants(&topic) {
+            continue;
+        }
+        out.entry(topic).or_default().push((
+            p.type_name.clone(),
+            offered_profile(w),
+            names::type_hash_from_user_data(&w.user_data),
+        ));
+    }
+    out
+}
+
+fn subscribe(
+    dp: &rustdds::DomainParticipant,
+    subscriber: &rustdds::Subscriber,
+    bag: &mut BagWriter,
+    topic: &str,
+    offers: &[(String, QosProfile, Option<String>)],
+    cache_samples: i32,
+) -> anyhow::Result<Subscribed> {
+    let dds_type = offers
+        .first()
+        .map(|o| o.0.clone())
+        .context("no writer offers the topic")?;
+    let ros_type = names::ros_type_from_dds(&dds_type)
+        .with_context(|| format!("DDS type '{dds_type}' is not a ROS 2 message type"))?;
+    let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
+    let request = request_for_offers(&profiles);
+    let qos = dds_qos(&request, Some(cache_samples));
+    let dds_topic = dp
+        .create_topic(
+            names::dds_topic_from_ros(topic),
+            dds_type,
+            &qos,
+            TopicKind::NoKey,
+        )
+        .with_context(|| format!("creating DDS topic for {topic}"))?;
+    let reader = subscriber
+        .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos))
+        .with_context(|| format!("creating a reader for {topic}"))?;
+    let type_hash = offers.iter().find_map(|o| o.2.clone()).unwrap_or_default();
+    let added = bag.add_topic(TopicSpec {
+        name: topic.to_string(),
+        type_name: ros_type.clone(),
+        offered_qos: profiles,
+        type_hash,
+    })?;
+    if added.schema_missing {
+        warn!(
+            "no message definition known for type {ros_type} (topic {topic}): recording it \
+             without a schema; readers need the type from elsewhere to decode it"
+        );
+    }
+    info!(
+        "recording {topic} [{ros_type}] {}",
+        if request.is_reliable() {
+            "reliable"
+        } else {
+            "best effort"
+        }
+    );
+    Ok(Subscribed {
+        reader,
+        id: added.id,
+        name: topic.to_string(),
+    })
+}
