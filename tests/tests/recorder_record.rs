@@ -225,3 +225,36 @@ fn a_recording_killed_with_sigkill_is_described_and_recovered() {
     ));
     assert!(check.contains("\"errors\": []"), "{check}");
 }
+
+/// The recorder is a ROS node like the others: a bad parameter stops it at start with one
+/// line naming the key and the expectation, before any bag is created.
+#[test]
+fn a_bad_recorder_parameter_stops_it_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("never");
+    let out = recorder(
+        0,
+        &[
+            "record",
+            "-a",
+            "-o",
+            bag.to_str().unwrap(),
+            "--ros-args",
+            "-p",
+            "compression:=gzip",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("'compression'") && err.contains("one of zstd, lz4, none"),
+        "{err}"
+    );
+    assert!(
+        !bag.exists(),
+        "a bag directory was created for a refused start"
+    );
+}

@@ -10,7 +10,6 @@
 use std::convert::Infallible;
 
 use recorder::qos::{self as bagqos, QosProfile, RmwTime};
-use ros2_client::{Context, ContextOptions};
 use rustdds::bytes::Bytes;
 use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
 use rustdds::policy::{Durability, History, Lifespan, Liveliness, Reliability, ResourceLimits};
@@ -198,21 +197,4 @@ pub fn dds_qos(profile: &QosProfile, cache_samples: Option<i32>) -> QosPolicies 
         });
     }
     b.build()
-}
-
-/// `ROS_DOMAIN_ID` (default 0). The node runtime will own this; it is the one place to swap.
-pub fn domain_id_from_env() -> anyhow::Result<u16> {
-    match std::env::var("ROS_DOMAIN_ID") {
-        Ok(v) if !v.trim().is_empty() => v
-            .trim()
-            .parse::<u16>()
-            .map_err(|_| anyhow::anyhow!("ROS_DOMAIN_ID='{v}': expected an integer 0..=232")),
-        _ => Ok(0),
-    }
-}
-
-/// The DDS context of this process on `domain_id` (until the node runtime provides it).
-pub fn context(domain_id: u16) -> anyhow::Result<Context> {
-    Context::with_options(ContextOptions::new().domain_id(domain_id))
-        .map_err(|e| anyhow::anyhow!("cannot create DDS context on domain {domain_id}: {e:?}"))
 }

@@ -5,6 +5,7 @@
 pub mod info;
 pub mod metadata;
 pub mod names;
+pub mod node_params;
 pub mod play;
 pub mod qos;
 pub mod reader;

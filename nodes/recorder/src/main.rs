@@ -11,7 +11,9 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
+use node_runtime::NodeRuntime;
 use recorder::info::BagInfo;
+use recorder::node_params::RecorderParams;
 use recorder::play::Remaps;
 use recorder::reader::{self, BagReader};
 use recorder::{BagWriter, ChunkCompression, WriterOptions};
@@ -58,28 +60,28 @@ struct RecordArgs {
     /// Do not record topics matching this regular expression.
     #[arg(short = 'e', long = "exclude")]
     exclude: Option<String>,
-    /// Chunk compression: zstd, lz4 or none.
-    #[arg(long, default_value = "zstd")]
-    compression: String,
-    /// Uncompressed chunk size target [bytes].
-    #[arg(long, default_value_t = 1024 * 1024)]
-    chunk_size: u64,
-    /// Split into a new file after this many bytes (0: never).
-    #[arg(short = 'b', long = "max-bag-size", default_value_t = 0)]
-    max_bag_size: u64,
-    /// Split into a new file after this many seconds of messages (0: never).
-    #[arg(short = 'd', long = "max-bag-duration", default_value_t = 0.0)]
-    max_bag_duration: f64,
-    /// Close the open chunk this often [s]: what a kill -9 can lose at most.
-    #[arg(long, default_value_t = 1.0)]
-    flush_period: f64,
-    /// Search the graph for new topics this often [s].
-    #[arg(long, default_value_t = 0.1)]
-    discovery_period: f64,
+    /// Chunk compression: zstd, lz4 or none [default: parameter `compression`, zstd].
+    #[arg(long)]
+    compression: Option<String>,
+    /// Uncompressed chunk size target [bytes] [default: 1048576].
+    #[arg(long)]
+    chunk_size: Option<u64>,
+    /// Split into a new file after this many bytes (0: never) [default: 0].
+    #[arg(short = 'b', long = "max-bag-size")]
+    max_bag_size: Option<u64>,
+    /// Split into a new file after this many seconds of messages (0: never) [default: 0].
+    #[arg(short = 'd', long = "max-bag-duration")]
+    max_bag_duration: Option<f64>,
+    /// Close the open chunk this often [s]: what a kill -9 can lose at most [default: 1].
+    #[arg(long)]
+    flush_period: Option<f64>,
+    /// Search the graph for new topics this often [s] [default: 0.1].
+    #[arg(long)]
+    discovery_period: Option<f64>,
     /// Samples per topic DDS holds before dropping the oldest: how far recording may fall
-    /// behind a burst without loss (memory: this × message size per topic).
-    #[arg(long, default_value_t = 20_000)]
-    cache_samples: i32,
+    /// behind a burst without loss (memory: this × message size per topic) [default: 20000].
+    #[arg(long)]
+    cache_samples: Option<i32>,
 }
 
 #[derive(clap::Args)]
@@ -111,12 +113,24 @@ fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
         .map_err(|_| anyhow::anyhow!("--{name} {s}: expected seconds ≥ 0"))
 }
 
-fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+/// The node's shutdown (SIGINT/SIGTERM, from the runtime) as the flag the loops poll.
+fn stop_flag(shutdown: &node_runtime::Shutdown) -> anyhow::Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing signal handler")?;
-    }
+    let (flag, shutdown) = (Arc::clone(&stop), shutdown.clone());
+    std::thread::Builder::new()
+        .name("stop".into())
+        .spawn(move || {
+            node_runtime::smol::block_on(shutdown.wait());
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        })
+        .context("starting the stop thread")?;
     Ok(stop)
+}
+
+/// Starts the `recorder` DDS node: `--ros-args` (params file, `-p`, `-r` remaps,
+/// `__ns`, `__node`), ROS_DOMAIN_ID, parameter services, SIGINT/SIGTERM.
+fn start_node() -> NodeRuntime<RecorderParams> {
+    NodeRuntime::<RecorderParams>::from_env("recorder")
 }
 
 fn run_record(args: RecordArgs) -> anyhow::Result<()> {
@@ -129,12 +143,18 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         .map(regex::Regex::new)
         .transpose()
         .context("--exclude")?;
+    let node = start_node();
+    let p = node.params();
+    let max_bag_size = args.max_bag_size.unwrap_or(p.max_bag_size as u64);
+    let max_bag_duration = args.max_bag_duration.unwrap_or(p.max_bag_duration);
     let options = WriterOptions {
-        compression: ChunkCompression::parse(&args.compression)?,
-        chunk_size_bytes: args.chunk_size,
-        max_file_size_bytes: (args.max_bag_size > 0).then_some(args.max_bag_size),
-        max_file_duration_ns: (args.max_bag_duration > 0.0)
-            .then(|| seconds("max-bag-duration", args.max_bag_duration))
+        compression: ChunkCompression::parse(
+            args.compression.as_deref().unwrap_or(&p.compression),
+        )?,
+        chunk_size_bytes: args.chunk_size.unwrap_or(p.chunk_size as u64),
+        max_file_size_bytes: (max_bag_size > 0).then_some(max_bag_size),
+        max_file_duration_ns: (max_bag_duration > 0.0)
+            .then(|| seconds("max-bag-duration", max_bag_duration))
             .transpose()?
             .map(|d| d.as_nanos() as u64),
     };
@@ -148,16 +168,17 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         exclude,
     };
     let timing = record_dds::RecordTiming {
-        discovery_period: seconds("discovery-period", args.discovery_period)?,
-        flush_period: seconds("flush-period", args.flush_period)?,
-        cache_samples: args.cache_samples.max(1),
+        discovery_period: seconds(
+            "discovery-period",
+            args.discovery_period.unwrap_or(p.discovery_period),
+        )?,
+        flush_period: seconds("flush-period", args.flush_period.unwrap_or(p.flush_period))?,
+        cache_samples: args.cache_samples.unwrap_or(p.cache_samples as i32).max(1),
     };
-    let stop = stop_flag()?;
-    let domain_id = dds::domain_id_from_env()?;
+    let stop = stop_flag(node.shutdown())?;
     let bag = BagWriter::create(&args.output, options)?;
-    let ctx = dds::context(domain_id)?;
     log::info!("recording to {}", args.output.display());
-    let meta = record_dds::record(&ctx, &selection, bag, &stop, timing)?;
+    let meta = record_dds::record(node.context(), &selection, bag, &stop, timing)?;
     log::info!(
         "bag closed: {} messages in {} file(s)",
         meta.message_count,
@@ -168,20 +189,37 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
 
 fn run_play(args: PlayArgs) -> anyhow::Result<()> {
     let bag = BagReader::open(&args.bag)?;
+    let node = start_node();
+    // `--remap from:=to` and the ROS way, `--ros-args -r from:=to`: each recorded topic is
+    // resolved through the node's remap rules too.
+    let mut rules = args.remap.clone();
+    let topics: std::collections::BTreeSet<String> = bag
+        .scan()
+        .context("reading the bag")?
+        .iter()
+        .flat_map(|s| s.channels.values().map(|c| c.topic.clone()))
+        .chain(std::iter::once("/clock".to_owned()))
+        .collect();
+    for topic in topics {
+        let resolved = node.resolve(&topic).map_err(anyhow::Error::msg)?;
+        if resolved != topic && !rules.iter().any(|r| r.starts_with(&format!("{topic}:="))) {
+            rules.push(format!("{topic}:={resolved}"));
+        }
+    }
+    let remaps = Remaps::parse(&rules)?;
     let options = play_dds::PlayOptions {
         rate: args.rate,
         looped: args.looped,
         clock_hz: args.clock,
-        remaps: Remaps::parse(&args.remap)?,
+        remaps,
         delay: seconds("delay", args.delay)?,
         wait_for_subscribers: args
             .wait_for_subscribers
             .map(|s| seconds("wait-for-subscribers", s))
             .transpose()?,
     };
-    let stop = stop_flag()?;
-    let ctx = dds::context(dds::domain_id_from_env()?)?;
-    play_dds::play(&ctx, &bag, &options, &stop)?;
+    let stop = stop_flag(node.shutdown())?;
+    play_dds::play(node.context(), &bag, &options, &stop)?;
     Ok(())
 }
 
@@ -214,7 +252,15 @@ fn main() {
         log::set_max_level(log::LevelFilter::Info);
     }
     // One line naming what failed, and a non-zero exit.
-    if let Err(e) = run(Cli::parse()) {
+    // ROS arguments (`--ros-args …`) are the node runtime's; clap sees the rest.
+    let own = match node_runtime::args::RosArgs::parse(std::env::args()) {
+        Ok(a) => a.own,
+        Err(e) => {
+            eprintln!("recorder: error: {e}");
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(Cli::parse_from(own)) {
         eprintln!("recorder: error: {e:#}");
         std::process::exit(1);
     }
