@@ -30,41 +30,34 @@ impl TypeInfo {
     }
 
     /// The schema text rosbag2 stores for a topic of this type (storage `mcap`, encoding
-    /// `ros2msg`): the type's own definition, then every type it depends on (transitively,
-    /// each once, depth first), each after a line of 80 `=` and a `MSG: pkg/Type` line.
+    /// `ros2msg`), built as rosbag2's LocalMessageDefinitionSource builds it: the type's own
+    /// definition, then, depth first and each type once, every dependency in name order
+    /// (rosbag2 keeps them in a sorted set), each after a newline, a line of 80 `=` and a
+    /// `MSG: pkg/Type` line.
     pub fn schema_text(&self) -> String {
-        let mut seen: Vec<*const TypeInfo> = vec![self as *const _];
-        let mut order: Vec<&'static TypeInfo> = Vec::new();
-        collect_deps(self.deps, &mut seen, &mut order);
-        let mut text = String::from(self.definition);
-        for dep in order {
-            if !text.ends_with('\n') {
-                text.push('\n');
-            }
-            text.push_str(&"=".repeat(80));
-            text.push('\n');
-            text.push_str("MSG: ");
-            text.push_str(&dep.short_name());
-            text.push('\n');
-            text.push_str(dep.definition);
-        }
+        let mut seen: Vec<String> = Vec::new();
+        let mut text = String::new();
+        append_with_deps(self, &mut seen, &mut text);
         text
     }
 }
 
-fn collect_deps(
-    deps: &'static [&'static TypeInfo],
-    seen: &mut Vec<*const TypeInfo>,
-    order: &mut Vec<&'static TypeInfo>,
-) {
+fn append_with_deps(info: &TypeInfo, seen: &mut Vec<String>, text: &mut String) {
+    text.push_str(info.definition);
+    let mut deps: Vec<&'static TypeInfo> = info.deps.to_vec();
+    deps.sort_by_key(|d| d.short_name());
     for dep in deps {
-        let ptr = *dep as *const TypeInfo;
-        if seen.contains(&ptr) {
+        let name = dep.short_name();
+        if seen.contains(&name) {
             continue;
         }
-        seen.push(ptr);
-        order.push(dep);
-        collect_deps(dep.deps, seen, order);
+        seen.push(name.clone());
+        text.push('\n');
+        text.push_str(&"=".repeat(80));
+        text.push_str("\nMSG: ");
+        text.push_str(&name);
+        text.push('\n');
+        append_with_deps(dep, seen, text);
     }
 }
 
@@ -189,3 +182,51 @@ macro_rules! ros_msg {
     };
 }
 pub(crate) use ros_msg;
+
+#[cfg(test)]
+mod tests {
+    use crate::{Odometry, PoseStamped, RosMsg, Time, type_info};
+
+    #[test]
+    fn schema_text_is_built_as_rosbag2_builds_it() {
+        // PoseStamped's deps in name order: geometry_msgs/Pose (→ Point, Quaternion), then
+        // std_msgs/Header (→ builtin_interfaces/Time); each after "\n" + 80 '=' + "MSG: ".
+        let bar = "=".repeat(80);
+        let expected = [
+            "std_msgs/Header header\ngeometry_msgs/Pose pose\n".to_owned(),
+            format!("\n{bar}\nMSG: geometry_msgs/Pose\n"),
+            "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n".to_owned(),
+            format!("\n{bar}\nMSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"),
+            format!("\n{bar}\nMSG: geometry_msgs/Quaternion\n"),
+            "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n".to_owned(),
+            format!(
+                "\n{bar}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+            ),
+            format!("\n{bar}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
+        ]
+        .concat();
+        assert_eq!(PoseStamped::INFO.schema_text(), expected);
+    }
+
+    #[test]
+    fn each_dependency_appears_once() {
+        let text = Odometry::INFO.schema_text();
+        assert_eq!(text.matches("MSG: std_msgs/Header\n").count(), 1);
+        assert_eq!(text.matches("MSG: geometry_msgs/Vector3\n").count(), 1);
+        assert_eq!(text.matches("MSG: builtin_interfaces/Time\n").count(), 1);
+        assert_eq!(Time::INFO.schema_text(), "int32 sec\nuint32 nanosec\n");
+    }
+
+    #[test]
+    fn lookup_by_full_or_short_name() {
+        assert_eq!(
+            type_info("nav_msgs/msg/Odometry").map(|t| t.name),
+            Some("Odometry")
+        );
+        assert_eq!(
+            type_info("nav_msgs/Odometry").map(|t| t.name),
+            Some("Odometry")
+        );
+        assert!(type_info("nav_msgs/msg/Nope").is_none());
+    }
+}
