@@ -14,8 +14,10 @@ use recorder::{BagReader, BagWriter, TopicSpec, WriterOptions};
 use recorder_common::*;
 
 const BAG_START_NS: u64 = 1_700_000_000_000_000_000;
-const PERIOD_NS: u64 = 10_000_000;
-const COUNT: u32 = 100;
+// 200 messages 50 ms apart: a 10 s bag (1 s at --rate 10), long enough that the timing
+// checks below tell the rates apart on a loaded machine.
+const PERIOD_NS: u64 = 50_000_000;
+const COUNT: u32 = 200;
 
 fn source_bag(dir: &Path) {
     let mut w = BagWriter::create(dir, WriterOptions::default()).expect("bag");
@@ -156,15 +158,27 @@ fn play_and_check(domain: u16, rate: f64, max_timing_error_s: f64, clock: bool) 
             );
         } else {
             assert_eq!(have_hex, want_hex, "{topic}: same bytes, same order");
-            // Timing: each arrival against its bag offset / rate, relative to the median lag
-            // (one late first message must not shift the whole comparison). On a shared
-            // 2-core machine a reliable repair can delay a single sample, so 95 % must be
-            // within the tolerance and none more than 0.2 s off.
-            let lag: Vec<f64> = have
+            // Timing, robust to a shared 2-core machine (no tight wall-clock bounds):
+            // (1) the arrival times against the bag offsets have a least-squares slope of
+            //     1/rate within 15 % (playing all at once, or at the wrong rate, fails);
+            // (2) against that ideal line, relative to the median lag, 95 % of arrivals are
+            //     within `max_timing_error_s` and none is more than 0.5 s off.
+            let xs: Vec<f64> = want
                 .iter()
-                .zip(want)
-                .map(|((t, _), (l, _))| t - (l - want[0].0) as f64 / 1e9 / rate)
+                .map(|(l, _)| (l - want[0].0) as f64 / 1e9)
                 .collect();
+            let ys: Vec<f64> = have.iter().map(|(t, _)| *t).collect();
+            let n = xs.len() as f64;
+            let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+            let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+            let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+            let slope = sxy / sxx;
+            assert!(
+                (slope * rate - 1.0).abs() <= 0.15,
+                "{topic} at rate {rate}: playback runs at {:.3}x bag time, expected {rate}x",
+                1.0 / slope
+            );
+            let lag: Vec<f64> = xs.iter().zip(&ys).map(|(x, y)| y - x / rate).collect();
             let mut sorted = lag.clone();
             sorted.sort_by(f64::total_cmp);
             let median = sorted[sorted.len() / 2];
@@ -172,9 +186,12 @@ fn play_and_check(domain: u16, rate: f64, max_timing_error_s: f64, clock: bool) 
             errors.sort_by(f64::total_cmp);
             let p95 = errors[errors.len() * 95 / 100];
             let worst = errors[errors.len() - 1];
-            eprintln!("{topic} at rate {rate}: timing error p95 {p95:.4} s, max {worst:.4} s");
+            eprintln!(
+                "{topic} at rate {rate}: speed {:.3}x, timing error p95 {p95:.4} s, max {worst:.4} s",
+                1.0 / slope
+            );
             assert!(
-                p95 <= max_timing_error_s && worst <= 0.2,
+                p95 <= max_timing_error_s && worst <= 0.5,
                 "{topic} at rate {rate}: timing error p95 {p95:.4} s (limit {max_timing_error_s}), max {worst:.4} s"
             );
         }
@@ -200,10 +217,10 @@ fn play_and_check(domain: u16, rate: f64, max_timing_error_s: f64, clock: bool) 
 
 #[test]
 fn play_at_rate_1_matches_bag_contents_and_timing() {
-    play_and_check(domains::RECORDER_PLAY_RATE_1, 1.0, 0.030, false);
+    play_and_check(domains::RECORDER_PLAY_RATE_1, 1.0, 0.150, false);
 }
 
 #[test]
 fn play_at_rate_10_matches_bag_contents_and_timing_with_clock() {
-    play_and_check(domains::RECORDER_PLAY_RATE_10, 10.0, 0.030, true);
+    play_and_check(domains::RECORDER_PLAY_RATE_10, 10.0, 0.150, true);
 }

@@ -444,11 +444,27 @@ impl ParamTable {
             }
             insert_dotted(&mut root, key, value.to_json());
         }
-        let params: P = serde_json::from_value(root).map_err(|e| ParamError::Invalid {
-            origin: Source::Default,
-            key: "?".into(),
-            value: "?".into(),
-            expected: format!("a consistent parameter set ({e})"),
+        // serde_path_to_error names the field a value did not fit (an enum variant that
+        // does not exist, a NaN where a number is needed), so the message can name the key,
+        // its value and where it came from.
+        let params: P = serde_path_to_error::deserialize(root).map_err(|e| {
+            let key = e.path().to_string();
+            let (value, origin) = self
+                .values
+                .get(&key)
+                .map(|(v, s)| (v.to_string(), s.clone()))
+                .unwrap_or_else(|| ("?".into(), Source::Default));
+            let inner = e.into_inner().to_string();
+            // serde's text is "unknown variant `x`, expected one of `a`, `b`": keep the list.
+            let expected = inner
+                .split_once("expected ")
+                .map_or(inner.clone(), |(_, rest)| rest.replace('`', ""));
+            ParamError::Invalid {
+                origin,
+                key,
+                value,
+                expected,
+            }
         })?;
         params.validate().map_err(|bad| {
             let (value, source) = self
@@ -848,6 +864,44 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "command line (-p): parameter 'rate_hz' = 0: expected a finite number > 0"
+        );
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+    #[serde(rename_all = "snake_case")]
+    enum Trigger {
+        #[default]
+        Odom,
+        Timer,
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+    struct WithEnum {
+        control_trigger: Trigger,
+    }
+    impl NodeParams for WithEnum {
+        fn validate(&self) -> Result<(), Invalid> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_bad_enum_value_names_key_value_source_and_choices() {
+        let mut t = ParamTable::defaults::<WithEnum>();
+        t.load(
+            "/c",
+            &[],
+            &[(
+                None,
+                "control_trigger".into(),
+                ParamValue::Str("fast".into()),
+            )],
+        )
+        .unwrap();
+        let err = t.to_params::<WithEnum>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "command line (-p): parameter 'control_trigger' = \"fast\": expected odom or timer"
         );
     }
 
