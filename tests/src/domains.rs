@@ -51,8 +51,42 @@ pub const RECORDER_PLAY_RATE_10: u16 = 154;
 /// Recorder benchmark (tests/peer/bag_bench.py default).
 pub const RECORDER_BENCH: u16 = 169;
 
+/// Executor: task 1, four goals across the empty arena (`executor_dds`).
+pub const EXECUTOR_TASK1: u16 = 50;
+/// Executor: task 2 around the fixed obstacles of params/maps/task2_fixed.txt.
+pub const EXECUTOR_TASK2: u16 = 51;
+/// Executor: task 3 on a map it was not trained on.
+pub const EXECUTOR_TASK3: u16 = 52;
+/// Executor: an rclpy script sends `/goal_pose` and watches `/executor/status`.
+pub const EXECUTOR_RCLPY: u16 = 53;
+/// Executor: goals off the map and in an obstacle fail without moving.
+pub const EXECUTOR_BAD_GOALS: u16 = 54;
+/// Executor: a policy for the wrong grid is refused.
+pub const EXECUTOR_WRONG_GRID: u16 = 55;
+/// Executor: killing `sim` mid-run stops the executor with the reason.
+pub const EXECUTOR_SIM_KILLED: u16 = 56;
+/// `launch_scripts/navigate.sh` stops every node on Ctrl-C.
+pub const EXECUTOR_NAVIGATE_SH: u16 = 57;
+
+/// Arm: any-part policy through DDS (sim + policy_executor) vs in-process evaluate.
+pub const ARM_DDS_ANY: u16 = 80;
+/// Arm: gripper-only policy through DDS vs in-process evaluate.
+pub const ARM_DDS_GRIPPER: u16 = 81;
+/// Arm: rclpy decodes /arm/joint_states, /arm/target, /arm/contact; command and reset.
+pub const ARM_RCLPY_DECODE: u16 = 82;
+/// Arm: the executor refuses a policy trained for another goal.
+pub const ARM_POLICY_REFUSED: u16 = 83;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
+    EXECUTOR_TASK1,
+    EXECUTOR_TASK2,
+    EXECUTOR_TASK3,
+    EXECUTOR_RCLPY,
+    EXECUTOR_BAD_GOALS,
+    EXECUTOR_WRONG_GRID,
+    EXECUTOR_SIM_KILLED,
+    EXECUTOR_NAVIGATE_SH,
     TWIST_RELAY,
     SAMPLES_DECODE,
     PARAM_CLIENT,
@@ -69,6 +103,10 @@ pub const ALL: &[u16] = &[
     DDS_RESET,
     DDS_DECODE,
     DDS_GAINS,
+    ARM_DDS_ANY,
+    ARM_DDS_GRIPPER,
+    ARM_RCLPY_DECODE,
+    ARM_POLICY_REFUSED,
 ];
 
 #[cfg(test)]

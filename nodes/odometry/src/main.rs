@@ -1,0 +1,58 @@
+//! `odometry` node: `/wheel_states` → `/odom` (nav_msgs/Odometry, `odom` → `base_link`) and
+//! the same transform on `/tf`, stamped with the wheel states' stamp. All logic is in the
+//! `odometry` crate's core ([`odometry::OdometryNode`]).
+
+use msgs::{JointState, Odometry, TfMessage};
+use node_runtime::futures::{FutureExt, select};
+use node_runtime::{NodeRuntime, qos, smol};
+use odometry::OdometryNode;
+
+fn main() {
+    let mut node = NodeRuntime::<odometry::Params>::from_env("odometry");
+    if let Err(e) = smol::block_on(run(&mut node)) {
+        node.logger().error(&e);
+        std::process::exit(1);
+    }
+}
+
+async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
+    let mut core = OdometryNode::new(node.params()).map_err(|e| e.to_string())?;
+    let wheels = node.subscription::<JointState>("wheel_states", qos::reliable(10))?;
+    let odom = node.publisher::<Odometry>("odom", qos::reliable(10))?;
+    let tf = node.publisher::<TfMessage>("/tf", qos::tf())?;
+    let (log, shutdown) = (node.logger().clone(), node.shutdown().clone());
+    let updates = node.param_updates();
+    log.info(format!("started: {} -> {}", wheels.topic(), odom.topic()));
+    // The last error logged, so a stream of identical bad inputs gives one line.
+    let mut last_error: Option<String> = None;
+    loop {
+        select! {
+            m = wheels.recv().fuse() => {
+                match core.on_wheel_states(&m?) {
+                    Ok((o, t)) => {
+                        last_error = None;
+                        odom.publish(o)?;
+                        if let Some(t) = t {
+                            tf.publish(t)?;
+                        }
+                    }
+                    Err(e) => {
+                        let e = e.to_string();
+                        if last_error.as_deref() != Some(e.as_str()) {
+                            log.warn(format!("/wheel_states refused: {e}"));
+                            last_error = Some(e);
+                        }
+                    }
+                }
+            }
+            p = updates.recv().fuse() => {
+                let Ok(p) = p else { continue };
+                core = OdometryNode::new(p).map_err(|e| e.to_string())?;
+                log.warn("parameters changed at run time: the estimate restarts at the odom origin");
+            }
+            () = shutdown.wait().fuse() => break,
+        }
+    }
+    log.info("shutting down");
+    Ok(())
+}

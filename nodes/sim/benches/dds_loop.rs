@@ -1,0 +1,234 @@
+//! The four-node physical loop through DDS at `real_time_factor = 0` with lockstep:
+//! simulated seconds per wall second at a 100 Hz control rate
+//! (`cargo bench -p sim --bench dds_loop`; needs `cargo build --release` of the four nodes).
+//!
+//! Starts `sim`, `sonar`, `odometry` and `velocity_controller` from `target/release` with
+//! their params files (the three with `use_sim_time:=true`, as the launch set runs them),
+//! sends one `/cmd_vel` (0.3 m/s, 0.3 rad/s: a 1 m circle; the controller's timeout off),
+//! and reads the figure from the sim's own log: its lines carry wall-clock stamps and the
+//! sim time of the first controller answer and of the shutdown. Also prints each node's
+//! CPU share. Runs strict lockstep (delay 0) and pipelined (delay 1).
+//!
+//! `ROS_DOMAIN_ID` (default 49) and `DDS_LOOP_SECONDS` (wall seconds per run, default 15)
+//! can be set in the environment.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use msgs::Twist;
+use node_runtime::qos;
+use node_runtime::ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions,
+};
+
+const NODES: [&str; 4] = ["sim", "sonar", "odometry", "velocity_controller"];
+const DEFAULT_DOMAIN: u16 = 49;
+const DEFAULT_SECONDS: u64 = 15;
+const CLK_TCK: f64 = 100.0;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn binary(name: &str) -> PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target"));
+    let path = target.join("release").join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: cargo build --release -p sim -p sonar -p odometry -p velocity_controller",
+        path.display()
+    );
+    path
+}
+
+struct Run {
+    children: Vec<Child>,
+    sim_log: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+impl Run {
+    fn start(domain: u16, delay_periods: u32) -> Run {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let sim_log = dir.path().join("sim.log");
+        let mut children = Vec::new();
+        for name in NODES {
+            let params = root().join(format!("params/{name}.yaml"));
+            let mut args: Vec<String> = vec![
+                "--ros-args".into(),
+                "--params-file".into(),
+                params.to_string_lossy().into_owned(),
+            ];
+            let extra: Vec<String> = match name {
+                "sim" => vec![
+                    "real_time_factor:=0.0".into(),
+                    "lockstep:=true".into(),
+                    format!("lockstep_delay_periods:={delay_periods}"),
+                ],
+                "velocity_controller" => {
+                    vec!["use_sim_time:=true".into(), "cmd_vel_timeout_s:=0.0".into()]
+                }
+                _ => vec!["use_sim_time:=true".into()],
+            };
+            for e in extra {
+                args.extend(["-p".into(), e]);
+            }
+            let log = std::fs::File::create(dir.path().join(format!("{name}.log"))).expect("log");
+            let child = Command::new(binary(name))
+                .args(&args)
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(log)
+                .spawn()
+                .expect("spawn node");
+            children.push(child);
+        }
+        Run {
+            children,
+            sim_log,
+            _dir: dir,
+        }
+    }
+
+    fn sim_log(&self) -> String {
+        std::fs::read_to_string(&self.sim_log).unwrap_or_default()
+    }
+
+    fn cpu_ticks(&self) -> Vec<f64> {
+        self.children
+            .iter()
+            .map(|c| {
+                let stat =
+                    std::fs::read_to_string(format!("/proc/{}/stat", c.id())).unwrap_or_default();
+                // Fields after the ")" of the command name: utime and stime are 14 and 15.
+                let rest = stat.rsplit(')').next().unwrap_or("");
+                let f: Vec<&str> = rest.split_whitespace().collect();
+                let get = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+                get(11) + get(12)
+            })
+            .collect()
+    }
+
+    /// SIGINT to the sim first (so its last line is written while the loop still runs),
+    /// then to the others; SIGKILL whatever has not exited after 5 s.
+    fn stop(&mut self) {
+        for mut c in self.children.drain(..) {
+            let _ = Command::new("kill")
+                .args(["-INT", &c.id().to_string()])
+                .status();
+            let end = Instant::now() + Duration::from_secs(5);
+            while Instant::now() < end && !matches!(c.try_wait(), Ok(Some(_))) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// `(wall stamp [s], sim time [s])` of the sim's log line containing `marker`.
+fn log_point(log: &str, marker: &str) -> Option<(f64, f64)> {
+    let line = log.lines().find(|l| l.contains(marker))?;
+    let wall: f64 = line.split(['[', ']']).nth(3)?.parse().ok()?;
+    let sim: f64 = line
+        .split("sim time ")
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    Some((wall, sim))
+}
+
+fn drive(domain: u16) -> Result<(), String> {
+    let ctx = Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| format!("{e:?}"))?;
+    let name = NodeName::new("/", "dds_loop_bench").map_err(|e| format!("{e:?}"))?;
+    let mut node = ctx
+        .new_node(name, NodeOptions::new().enable_rosout(false))
+        .map_err(|e| format!("{e:?}"))?;
+    let topic = node
+        .create_topic(
+            &Name::new("/", "cmd_vel").map_err(|e| format!("{e:?}"))?,
+            MessageTypeName::new("geometry_msgs", "Twist"),
+            &qos::reliable(10),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+    let publisher = node
+        .create_publisher::<Twist>(&topic, Some(qos::reliable(10)))
+        .map_err(|e| format!("{e:?}"))?;
+    // Reliable, but discovery takes a moment: repeat for a second (the timeout is off, so
+    // the last one stays in force).
+    for _ in 0..20 {
+        publisher
+            .publish(Twist::planar(0.3, 0.3))
+            .map_err(|e| format!("{e:?}"))?;
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(())
+}
+
+fn measure(domain: u16, seconds: u64, delay_periods: u32) {
+    let mut run = Run::start(domain, delay_periods);
+    let end = Instant::now() + Duration::from_secs(60);
+    while !run.sim_log().contains("velocity controller answered") {
+        assert!(
+            Instant::now() < end,
+            "the loop never closed:\n{}",
+            run.sim_log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if let Err(e) = drive(domain) {
+        eprintln!("dds_loop: could not send /cmd_vel ({e}); measuring the robot at rest");
+    }
+    let cpu0 = run.cpu_ticks();
+    std::thread::sleep(Duration::from_secs(seconds));
+    let cpu1 = run.cpu_ticks();
+    run.stop();
+    let log = run.sim_log();
+    let (Some(a), Some(b)) = (
+        log_point(&log, "velocity controller answered"),
+        log_point(&log, "shutting down at sim time"),
+    ) else {
+        panic!("sim log lacks its start or end line:\n{log}");
+    };
+    let rate = (b.1 - a.1) / (b.0 - a.0);
+    let cpu: Vec<String> = NODES
+        .iter()
+        .zip(cpu0.iter().zip(&cpu1))
+        .map(|(n, (t0, t1))| format!("{n} {:.0} %", (t1 - t0) / CLK_TCK / seconds as f64 * 100.0))
+        .collect();
+    println!(
+        "four-node DDS loop, rtf 0, lockstep delay {delay_periods}, 100 Hz control: {:.1} sim s in {:.1} wall s = {rate:.1}x real time ({:.0} control periods/s); CPU: {}",
+        b.1 - a.1,
+        b.0 - a.0,
+        rate * 100.0,
+        cpu.join(", ")
+    );
+}
+
+fn main() {
+    let domain = std::env::var("ROS_DOMAIN_ID")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(DEFAULT_DOMAIN);
+    let seconds = std::env::var("DDS_LOOP_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(DEFAULT_SECONDS);
+    // `cargo bench` passes `--bench`; nothing else is read from the command line.
+    for delay in [0, 1] {
+        measure(domain, seconds, delay);
+    }
+}

@@ -1,0 +1,190 @@
+//! Simulator core: a P3-DX on a grid map — dynamics (seed 002, eq. 3.17–3.18), unicycle
+//! kinematics (eq. 3.8–3.10), wheel encoders with tick quantisation and seeded slip, the
+//! 16-transducer sonar ring, disc collisions with a bumper. Fixed-step, deterministic for a
+//! given `seed`, no DDS and no wall clock.
+//!
+//! The DDS wrapper, per physics step of [`Params::step_dt_s`] (paced to
+//! [`Params::wall_time_per_step_s`] unless `real_time_factor` is 0):
+//! 1. applies the newest `/motor_cmd` with [`motor_command_from_msg`] +
+//!    [`World::set_motor_command`];
+//! 2. calls [`World::step`], whose [`StepEvents`] say what to publish: `sonar_fired` →
+//!    [`echo_msg`] on `/sonar/echo`; `clock_due` → [`clock_msg`] on `/clock`;
+//!    `wheel_states_due` → [`wheel_states_msg`], [`ground_truth_msg`], [`bumper_msg`];
+//! 3. on `/sim/reset` calls [`World::reset`];
+//! 4. with `lockstep`, waits for the `/motor_cmd` answering the `/wheel_states` just
+//!    published, as [`LockstepQueue`] says.
+//!
+//! Once at start it publishes the identity `map → odom` on `/tf_static` ([`map_to_odom`]).
+
+mod dynamics;
+mod lockstep;
+mod occupancy;
+mod params;
+mod world;
+
+pub use dynamics::{ChannelStep, Plant, first_order_step};
+pub use lockstep::{Due, LockstepQueue};
+pub use occupancy::Occupancy;
+pub use params::{DESCRIPTIONS, ParamError, Params};
+pub use world::{StepEvents, WheelStates, World};
+
+use msgs::{
+    Bool, Clock, Covariance, Float64MultiArray, Header, JointState, Odometry, Point, Pose,
+    PoseWithCovariance, Quaternion, TfMessage, Time, Transform, TransformStamped, Twist,
+    TwistWithCovariance, Vector3,
+};
+
+/// Errors of the sim core.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The map could not be loaded or parsed.
+    #[error("map: {0}")]
+    Map(#[from] gridmap::MapError),
+    /// The robot's disc would overlap an obstacle or wall at its start pose.
+    #[error(
+        "start pose ({x_m}, {y_m}) puts the robot disc (radius {radius_m} m) into an obstacle or wall: choose start_x_m/start_y_m in a free cell"
+    )]
+    StartInObstacle {
+        /// x [m].
+        x_m: f64,
+        /// y [m].
+        y_m: f64,
+        /// Robot radius [m].
+        radius_m: f64,
+    },
+    /// A `/motor_cmd` with NaN or ±inf (refused; the previous command stays).
+    #[error("motor command ({e_am_v}, {e_ad_v}) V is not finite: ignored")]
+    NonFiniteMotorCommand {
+        /// Mean voltage.
+        e_am_v: f64,
+        /// Differential voltage.
+        e_ad_v: f64,
+    },
+    /// A `/motor_cmd` that is not `[e_am, e_ad]`.
+    #[error("/motor_cmd carried {got} values, expected 2: [e_am, e_ad] in volts")]
+    MotorCmdLength {
+        /// Values received.
+        got: usize,
+    },
+}
+
+/// A rate divider on sim time: `tick(dt)` is true once every `1 / rate_hz` seconds.
+#[derive(Clone, Debug)]
+pub struct Ticker {
+    period_s: f64,
+    accum_s: f64,
+}
+
+impl Ticker {
+    /// A ticker at `rate_hz` (> 0).
+    pub fn new(rate_hz: f64) -> Ticker {
+        Ticker {
+            period_s: 1.0 / rate_hz,
+            accum_s: 0.0,
+        }
+    }
+
+    /// Advances by `dt_s`; true if a period completed. The tolerance of 1e-9 periods keeps
+    /// e.g. 40 steps of 1 ms exactly one 25 Hz period despite rounding in the sum.
+    pub fn tick(&mut self, dt_s: f64) -> bool {
+        self.accum_s += dt_s;
+        if self.accum_s + 1e-9 * self.period_s >= self.period_s {
+            self.accum_s -= self.period_s;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+fn stamp(world: &World) -> Time {
+    Time::from_nanos(world.time_ns())
+}
+
+/// `[e_am, e_ad]` out of a `/motor_cmd` message.
+pub fn motor_command_from_msg(msg: &Float64MultiArray) -> Result<(f64, f64), SimError> {
+    match msg.data.as_slice() {
+        [am, ad] => Ok((*am, *ad)),
+        other => Err(SimError::MotorCmdLength { got: other.len() }),
+    }
+}
+
+/// `/clock` at the world's sim time.
+pub fn clock_msg(world: &World) -> Clock {
+    Clock {
+        clock: stamp(world),
+    }
+}
+
+/// `/wheel_states`: both wheels' quantised positions [rad] and velocities [rad/s].
+pub fn wheel_states_msg(world: &World) -> JointState {
+    let w = world.wheel_states();
+    let p = world.params();
+    JointState {
+        header: Header::new(stamp(world), ""),
+        name: vec![p.left_wheel_joint.clone(), p.right_wheel_joint.clone()],
+        position: vec![w.left_position_rad, w.right_position_rad],
+        velocity: vec![w.left_velocity_radps, w.right_velocity_radps],
+        effort: vec![],
+    }
+}
+
+/// `/ground_truth/odom`: the true pose in `map_frame_id`, true twist in `base_frame_id`,
+/// zero covariance (it is exact).
+pub fn ground_truth_msg(world: &World) -> Odometry {
+    let pose = world.pose();
+    let (v, w) = world.twist();
+    let p = world.params();
+    Odometry {
+        header: Header::new(stamp(world), &p.map_frame_id),
+        child_frame_id: p.base_frame_id.clone(),
+        pose: PoseWithCovariance {
+            pose: Pose {
+                position: Point {
+                    x: pose.x_m,
+                    y: pose.y_m,
+                    z: 0.0,
+                },
+                orientation: Quaternion::from_yaw(pose.yaw_rad),
+            },
+            covariance: Covariance::default(),
+        },
+        twist: TwistWithCovariance {
+            twist: Twist::planar(v, w),
+            covariance: Covariance::default(),
+        },
+    }
+}
+
+/// `/sonar/echo`: the 16 round-trip times [s], NaN = no echo.
+pub fn echo_msg(world: &World) -> Float64MultiArray {
+    Float64MultiArray::vector("echo_round_trip_s", world.echoes_s().to_vec())
+}
+
+/// `/bumper`: true while in collision.
+pub fn bumper_msg(world: &World) -> Bool {
+    Bool {
+        data: world.bumper(),
+    }
+}
+
+/// The identity `map → odom` for `/tf_static` (DESIGN.md: with no localisation node the
+/// two coincide at the start).
+pub fn map_to_odom(world: &World, odom_frame_id: &str) -> TfMessage {
+    TfMessage {
+        transforms: vec![TransformStamped {
+            header: Header::new(stamp(world), &world.params().map_frame_id),
+            child_frame_id: odom_frame_id.to_owned(),
+            transform: Transform {
+                translation: Vector3::default(),
+                rotation: Quaternion::default(),
+            },
+        }],
+    }
+}
+
+#[cfg(test)]
+mod tests;

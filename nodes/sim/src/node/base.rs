@@ -1,0 +1,121 @@
+//! DDS interface of the simulated P3-DX base: `/motor_cmd` in; `/clock`, `/wheel_states`,
+//! `/sonar/echo`, `/ground_truth/odom`, `/bumper` and the `map → odom` `/tf_static` out;
+//! the `/sim/reset` service. Topic names are relative (namespaced, remappable) except the
+//! global `/clock` and `/tf_static`, as in ROS 2.
+
+use std::time::Duration;
+
+use msgs::{
+    Bool, Clock, Float64MultiArray, JointState, Odometry, TfMessage, TriggerRequest,
+    TriggerResponse,
+};
+use node_runtime::futures::{FutureExt, select};
+use node_runtime::{Logger, NodeRuntime, Pub, ServiceServer, Shutdown, Sub, qos, smol};
+use sim::{StepEvents, World};
+
+/// The odometry frame the sim pins to `map` (DESIGN.md: without localisation they coincide).
+const ODOM_FRAME_ID: &str = "odom";
+
+/// Publishers, subscription and service of the base.
+pub struct BaseIo {
+    motor_cmd: Sub<Float64MultiArray>,
+    clock: Pub<Clock>,
+    wheel_states: Pub<JointState>,
+    echo: Pub<Float64MultiArray>,
+    ground_truth: Pub<Odometry>,
+    bumper: Pub<Bool>,
+    reset: ServiceServer<TriggerRequest, TriggerResponse>,
+    _tf_static: Pub<TfMessage>,
+}
+
+impl BaseIo {
+    /// Creates the endpoints and publishes the static `map → odom`.
+    pub fn new(node: &mut NodeRuntime<sim::Params>, world: &World) -> Result<BaseIo, String> {
+        let tf_static = node.publisher::<TfMessage>("/tf_static", qos::tf_static())?;
+        tf_static.publish(sim::map_to_odom(world, ODOM_FRAME_ID))?;
+        Ok(BaseIo {
+            motor_cmd: node.subscription("motor_cmd", qos::reliable(10))?,
+            clock: node.publisher("/clock", qos::clock())?,
+            wheel_states: node.publisher("wheel_states", qos::reliable(10))?,
+            echo: node.publisher("sonar/echo", qos::sensor_data())?,
+            ground_truth: node.publisher("ground_truth/odom", qos::reliable(10))?,
+            bumper: node.publisher("bumper", qos::reliable(10))?,
+            reset: node.service_server("sim/reset", "std_srvs", "Trigger")?,
+            _tf_static: tf_static,
+        })
+    }
+
+    /// Takes every `/motor_cmd` waiting, oldest first.
+    pub fn take_motor_commands(&self) -> Result<Vec<Float64MultiArray>, String> {
+        let mut out = Vec::new();
+        while let Some(m) = self.motor_cmd.try_recv()? {
+            out.push(m);
+        }
+        Ok(out)
+    }
+
+    /// Waits up to `timeout` (wall) for the next `/motor_cmd`; `None` on timeout or
+    /// shutdown.
+    pub async fn next_motor_command(
+        &self,
+        timeout: Duration,
+        shutdown: &Shutdown,
+    ) -> Result<Option<Float64MultiArray>, String> {
+        Ok(select! {
+            m = self.motor_cmd.recv().fuse() => Some(m?),
+            _ = FutureExt::fuse(smol::Timer::after(timeout)) => None,
+            () = shutdown.wait().fuse() => None,
+        })
+    }
+
+    /// Publishes what the step made due. `/wheel_states` goes first: the loop's round trip
+    /// (odometry → controller → `/motor_cmd`) starts with it, and every publish queues behind
+    /// the previous one in the DDS event loop.
+    pub fn publish_step(&self, world: &World, events: StepEvents) -> Result<(), String> {
+        if events.wheel_states_due {
+            self.wheel_states.publish(sim::wheel_states_msg(world))?;
+        }
+        if events.clock_due {
+            self.clock.publish(sim::clock_msg(world))?;
+        }
+        if events.wheel_states_due {
+            self.ground_truth.publish(sim::ground_truth_msg(world))?;
+            self.bumper.publish(sim::bumper_msg(world))?;
+        }
+        if events.sonar_fired {
+            self.echo.publish(sim::echo_msg(world))?;
+        }
+        Ok(())
+    }
+
+    /// Answers waiting `/sim/reset` calls.
+    pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<(), String> {
+        self.reset.serve_pending(|_req| {
+            world.reset();
+            let p = world.params();
+            let message = format!(
+                "robot back at ({}, {}) yaw {} at sim time {:.3} s; encoders keep their counts",
+                p.start_x_m,
+                p.start_y_m,
+                p.start_yaw_rad,
+                world.time_s()
+            );
+            log.info(format!("/sim/reset: {message}"));
+            TriggerResponse {
+                success: true,
+                message,
+            }
+        })?;
+        Ok(())
+    }
+}
+
+/// Puts a `/motor_cmd` in force; a malformed or non-finite one is refused with a warning
+/// (the previous command stays).
+pub fn apply_motor_command(world: &mut World, msg: &Float64MultiArray, log: &Logger) {
+    let result =
+        sim::motor_command_from_msg(msg).and_then(|(am, ad)| world.set_motor_command(am, ad));
+    if let Err(e) = result {
+        log.warn(e.to_string());
+    }
+}

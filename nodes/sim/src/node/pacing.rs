@@ -1,0 +1,156 @@
+//! Wall-clock pacing of the physics steps, and lockstep with the velocity controller.
+
+use std::time::{Duration, Instant};
+
+use msgs::Float64MultiArray;
+use node_runtime::{Logger, Shutdown, smol};
+use sim::{Due, LockstepQueue, World};
+
+use crate::base::{BaseIo, apply_motor_command};
+
+/// Sleep only when this far ahead of schedule: finer sleeps cost more than they pace.
+const MIN_SLEEP: Duration = Duration::from_millis(1);
+/// Further behind than this (a stalled machine, lockstep waits), the schedule restarts
+/// instead of bursting to catch up.
+const MAX_LAG: Duration = Duration::from_millis(100);
+
+/// Keeps step k at `start + k · wall_per_step` (nothing when unpaced).
+pub struct Pacer {
+    wall_per_step: Option<Duration>,
+    start: Instant,
+    steps: u32,
+}
+
+impl Pacer {
+    /// `wall_per_step_s` from [`sim::Params::wall_time_per_step_s`].
+    pub fn new(wall_per_step_s: Option<f64>) -> Pacer {
+        Pacer {
+            wall_per_step: wall_per_step_s.map(Duration::from_secs_f64),
+            start: Instant::now(),
+            steps: 0,
+        }
+    }
+
+    /// Called after every physics step: sleeps until the next step is due.
+    pub async fn after_step(&mut self) {
+        let Some(per_step) = self.wall_per_step else {
+            return;
+        };
+        self.steps += 1;
+        let due = self.start + per_step * self.steps;
+        let now = Instant::now();
+        if due > now + MIN_SLEEP {
+            smol::Timer::at(due).await;
+        } else if now > due + MAX_LAG {
+            self.start = now;
+            self.steps = 0;
+        }
+    }
+}
+
+/// Motor commands in lockstep ([`LockstepQueue`] decides which answer is due); without
+/// lockstep every command is applied as it arrives.
+pub struct Lockstep {
+    enabled: bool,
+    timeout: Duration,
+    queue: LockstepQueue<Float64MultiArray>,
+    ever_answered: bool,
+    missed_in_a_row: u64,
+}
+
+impl Lockstep {
+    /// From the `lockstep`, `lockstep_timeout_s` and `lockstep_delay_periods` parameters.
+    pub fn new(p: &sim::Params) -> Lockstep {
+        Lockstep {
+            enabled: p.lockstep,
+            timeout: Duration::from_secs_f64(p.lockstep_timeout_s),
+            queue: LockstepQueue::new(p.lockstep_delay_periods),
+            ever_answered: false,
+            missed_in_a_row: 0,
+        }
+    }
+
+    /// Every physics step: takes the commands that arrived; applies them at once without
+    /// lockstep, queues them with it.
+    pub fn poll(&mut self, io: &BaseIo, world: &mut World, log: &Logger) -> Result<(), String> {
+        for m in io.take_motor_commands()? {
+            if self.enabled {
+                self.queue.receive(m);
+            } else {
+                apply_motor_command(world, &m, log);
+            }
+        }
+        Ok(())
+    }
+
+    /// Before a `/wheel_states` goes out.
+    pub fn before_wheel_states(&mut self) {
+        if self.enabled {
+            self.queue.publishing();
+        }
+    }
+
+    /// After a `/wheel_states`: applies the answers now due, waiting up to the timeout
+    /// (wall) for each. A missing answer is given up on with one warning per streak (before
+    /// the first answer ever, one note that the sim waits for a controller).
+    pub async fn after_wheel_states(
+        &mut self,
+        io: &BaseIo,
+        world: &mut World,
+        shutdown: &Shutdown,
+        log: &Logger,
+    ) -> Result<(), String> {
+        if !self.enabled {
+            return Ok(());
+        }
+        loop {
+            match self.queue.next_due() {
+                Due::Ready => return Ok(()),
+                Due::Apply(m) => {
+                    apply_motor_command(world, &m, log);
+                    self.answered(world.time_s(), log);
+                }
+                Due::Wait => match io.next_motor_command(self.timeout, shutdown).await? {
+                    Some(m) => self.queue.receive(m),
+                    None => {
+                        self.queue.give_up();
+                        self.missed(world.time_s(), log);
+                        return Ok(());
+                    }
+                },
+            }
+        }
+    }
+
+    fn answered(&mut self, sim_time_s: f64, log: &Logger) {
+        if !self.ever_answered {
+            log.info(format!(
+                "lockstep: velocity controller answered at sim time {sim_time_s:.3} s"
+            ));
+        } else if self.missed_in_a_row > 0 {
+            log.info(format!(
+                "lockstep: answers back after {} missed control periods",
+                self.missed_in_a_row
+            ));
+        }
+        self.ever_answered = true;
+        self.missed_in_a_row = 0;
+    }
+
+    fn missed(&mut self, sim_time_s: f64, log: &Logger) {
+        self.missed_in_a_row += 1;
+        if self.missed_in_a_row > 1 {
+            return;
+        }
+        let t = self.timeout.as_secs_f64();
+        if self.ever_answered {
+            log.warn(format!(
+                "lockstep: no /motor_cmd within {t:.3} s (wall) of /wheel_states at sim time {sim_time_s:.3} s: stepping on without it"
+            ));
+        } else {
+            log.info(format!(
+                "lockstep: waiting up to {t:.3} s (wall) per control period for a /motor_cmd (no velocity_controller yet)"
+            ));
+        }
+    }
+}
