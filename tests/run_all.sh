@@ -15,4 +15,4 @@ tests/peer/setup_venv.sh
 echo "run_all: building the workspace (release)" >&2
 cargo build --release --workspace --bins --locked
 echo "run_all: running the tests" >&2
-cargo test --release --workspace --locked "$@"
+cargo test --release --workspace --locked --no-fail-fast "$@"
