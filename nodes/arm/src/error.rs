@@ -52,13 +52,12 @@ pub enum ArmError {
         reason: String,
     },
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// Path of the file.
         path: String,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
+        /// The OS error (part of the message, not `source()`, so it prints once).
+        error: std::io::Error,
     },
     /// Drawing the learning curve failed.
     #[error("plot {path}: {reason}")]

@@ -261,9 +261,9 @@ impl ArmParams {
     /// Reads and validates a params file from disk.
     pub fn from_file(path: &std::path::Path) -> Result<Self, ArmError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ArmError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ArmError::Io {
             path: file.clone(),
-            source,
+            error,
         })?;
         Self::from_ros_params_yaml(&text, &file)
     }

@@ -189,17 +189,17 @@ impl ArmPolicy {
 
     /// Writes the policy file.
     pub fn save(&self, path: &Path) -> Result<(), ArmError> {
-        std::fs::write(path, self.to_json()).map_err(|source| ArmError::Io {
+        std::fs::write(path, self.to_json()).map_err(|error| ArmError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })
     }
 
     /// Reads a policy file, refusing a truncated, malformed or foreign one with the reason.
     pub fn load(path: &Path) -> Result<Self, ArmError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ArmError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| ArmError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::from_json(&text, &path.display().to_string())
     }

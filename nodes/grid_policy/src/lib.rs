@@ -71,12 +71,10 @@ pub struct PolicyHeader {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
-    #[error("{path}: cannot read or write: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file cannot be read or written (the OS error is the message's tail, kept out of
+    /// `source()` so a `{:#}` chain prints it once).
+    #[error("{path}: cannot read or write: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("{path}: not a policy file: {reason}")]
     NotAPolicy { path: String, reason: String },
     #[error("{path}: format version {found}, this build reads version {expected}")]
@@ -238,16 +236,16 @@ impl Policy {
     }
 
     pub fn save(&self, path: &Path) -> Result<(), PolicyError> {
-        std::fs::write(path, self.to_bytes()).map_err(|source| PolicyError::Io {
+        std::fs::write(path, self.to_bytes()).map_err(|error| PolicyError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })
     }
 
     pub fn load(path: &Path) -> Result<Policy, PolicyError> {
-        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
+        let bytes = std::fs::read(path).map_err(|error| PolicyError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Policy::from_bytes(&path.display().to_string(), &bytes)
     }

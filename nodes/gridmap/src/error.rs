@@ -3,11 +3,10 @@ use std::path::PathBuf;
 /// Everything that can be wrong with a map; each message names the file and the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: not a map_server YAML: {reason}")]
     Yaml { path: PathBuf, reason: String },

@@ -44,9 +44,9 @@ pub(crate) fn load(path: &Path) -> Result<GridMap, MapError> {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, MapError> {
-    std::fs::read(path).map_err(|source| MapError::Io {
+    std::fs::read(path).map_err(|error| MapError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -221,7 +221,15 @@ fn load_map(map: Option<&PathBuf>, cell_size_m: f64) -> Result<GridMap> {
     }
 }
 
-fn main() -> Result<()> {
+fn main() {
+    // One line naming what failed, and a non-zero exit (no backtrace for a user's mistake).
+    if let Err(e) = run() {
+        eprintln!("q_trainer: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<()> {
     // ROS arguments (`--ros-args …`) are the node runtime's; clap sees the rest.
     let own = match RosArgs::parse(std::env::args()) {
         Ok(a) => a.own,

@@ -9,12 +9,8 @@ use crate::model::{FiniteMdp, Outcome};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SpecError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}: not a valid MDP spec: {reason}")]
     Syntax { file: String, reason: String },
     #[error("{file}: {reason}")]
@@ -104,9 +100,9 @@ fn one() -> f64 {
 /// Reads a spec file.
 pub fn load_spec(path: &Path) -> Result<FiniteMdp, SpecError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| SpecError::Io {
         file: file.clone(),
-        source,
+        error,
     })?;
     parse_spec(&file, &text)
 }

@@ -105,25 +105,24 @@ fn train_evaluate_round_trip_and_truncated_policy_refused() {
 }
 
 #[test]
-fn arm_is_left_to_the_arm_trainer_with_a_clear_error() {
+fn an_unknown_arm_goal_is_refused_with_the_choices() {
+    // `train --task arm` runs the arm crate's trainer; a goal it does not know stops it
+    // before any training, naming the value.
     let out = bin()
         .args([
             "train",
             "--task",
             "arm",
             "--goal",
-            "any",
+            "elbow",
             "--out",
             "/dev/null",
         ])
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("arm"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("elbow"), "{err}");
 }
 
 #[test]

@@ -32,7 +32,7 @@ pub enum BagError {
     #[error("{path}: not a ROS 2 bag: {reason}")]
     Foreign { path: String, reason: String },
     /// The MCAP library rejected a record.
-    #[error("MCAP: {0}")]
+    #[error("MCAP")]
     Mcap(#[from] mcap::McapError),
     /// YAML (metadata or QoS) that does not parse.
     #[error("YAML: {0}")]
