@@ -266,6 +266,36 @@ impl Invalid {
     }
 }
 
+/// A value a node's core refuses, in the diff_drive_controller habit: the key, the value,
+/// what is accepted and what would go wrong with the value given. Node cores return it from
+/// their own `validate`; it converts into the runtime's [`Invalid`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("parameter `{key}` = {value}: expected {expected}; {consequence}")]
+pub struct Refusal {
+    /// The parameter key as written in the params file.
+    pub key: &'static str,
+    /// The offending value, printed.
+    pub value: String,
+    /// The accepted range or form.
+    pub expected: &'static str,
+    /// What goes wrong if the value were used.
+    pub consequence: &'static str,
+}
+
+impl From<Refusal> for Invalid {
+    fn from(r: Refusal) -> Invalid {
+        Invalid::new(r.key, format!("{}; {}", r.expected, r.consequence))
+    }
+}
+
+/// The description of `key` in a node's `(key, description)` table.
+pub fn describe_from(
+    table: &'static [(&'static str, &'static str)],
+    key: &str,
+) -> Option<&'static str> {
+    table.iter().find(|(k, _)| *k == key).map(|(_, d)| *d)
+}
+
 /// Checks `lo ≤ value ≤ hi` (and finiteness) for `key`.
 pub fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<(), Invalid> {
     if value.is_finite() && value >= lo && value <= hi {

@@ -2,20 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A parameter that is out of its range: names the key, what was expected and what would go
-/// wrong with the value given (the diff_drive_controller habit).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("parameter `{key}` = {value}: expected {expected}; {consequence}")]
-pub struct ParamError {
-    /// The parameter key as written in the params file.
-    pub key: &'static str,
-    /// The offending value, printed.
-    pub value: String,
-    /// The accepted range or form.
-    pub expected: &'static str,
-    /// What goes wrong if the value were used.
-    pub consequence: &'static str,
-}
+/// A parameter that is out of its range (key, value, expectation, consequence): the
+/// runtime's shared refusal type.
+pub use node_runtime::params::Refusal as ParamError;
 
 /// The four gains of seed 002, eq. 3.21–3.22.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -283,16 +272,11 @@ impl Params {
 /// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
 impl node_runtime::NodeParams for Params {
     fn validate(&self) -> Result<(), node_runtime::Invalid> {
-        Params::validate(self).map_err(|e| {
-            node_runtime::Invalid::new(e.key, format!("{}; {}", e.expected, e.consequence))
-        })
+        Params::validate(self).map_err(Into::into)
     }
 
     fn describe(key: &str) -> Option<&'static str> {
-        DESCRIPTIONS
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, d)| *d)
+        node_runtime::params::describe_from(DESCRIPTIONS, key)
     }
 }
 
