@@ -33,5 +33,5 @@ q_trainer:
     # Worker threads for task 3 (rounds merged deterministically).
     threads: 2
     # Output policy file and optional learning-curve PNG.
-    out: policies/task3_options.policy
+    out: target/policies/task3_options.policy
     plot: ""

@@ -1,0 +1,337 @@
+//! `executor_eval`: the evaluation harness of issue 5. For each of N seeded random maps it
+//! starts the full DDS node set as separate processes (sim with that map, sonar, odometry,
+//! velocity_controller, policy_executor) plus `goal_sender` with a seeded goal sequence,
+//! collects the per-goal figures and prints the results table (success rate, collisions,
+//! path length vs the 8-connected grid optimum, time).
+//!
+//! `executor_eval --policy target/policies/task3_options.policy --maps 50 [--goals 3]
+//!  [--occupancy 0.15] [--seed 1] [--rtf 4] [--out target/eval]`
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use gridmap::{Cell, GridMap};
+use policy_executor::report::{GoalResult, summarise, table_header, table_row};
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "executor_eval",
+    about = "Seeded random maps through the full DDS node set"
+)]
+struct Args {
+    /// Policy file (task 1 or 3; task 3 runs on maps it was not trained on).
+    #[arg(long)]
+    policy: PathBuf,
+    /// Number of random maps.
+    #[arg(long, default_value_t = 50)]
+    maps: usize,
+    /// Goals per map (a sequence: each starts where the last ended).
+    #[arg(long, default_value_t = 3)]
+    goals: usize,
+    /// Fraction of occupied cells (task 1: use 0).
+    #[arg(long, default_value_t = 0.15)]
+    occupancy: f64,
+    /// Arena size [cells].
+    #[arg(long, default_value_t = 10)]
+    grid: usize,
+    /// Seed of the maps and goals (same seed, same cases).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Sim real-time factor.
+    #[arg(long, default_value_t = 4.0)]
+    rtf: f64,
+    /// Sim disc radius [m] (see navigate.sh for why not 0.25).
+    #[arg(long, default_value_t = 0.2)]
+    robot_radius_m: f64,
+    /// Output directory (maps, logs, results.json).
+    #[arg(long, default_value = "target/eval")]
+    out: PathBuf,
+    /// Where the node binaries are (default: beside this one).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+    /// Workspace root (for params/); default the current directory.
+    #[arg(long, default_value = ".")]
+    root: PathBuf,
+    /// Longest wall time per map [s].
+    #[arg(long, default_value_t = 240.0)]
+    map_timeout_s: f64,
+}
+
+/// One random case: the map (start cells free) and the goal sequence (cell centres).
+struct Case {
+    map: GridMap,
+    goals: Vec<(f64, f64)>,
+}
+
+/// The four cells around the start (0, 0) must be free or the sim refuses to start.
+fn start_cells(map: &GridMap) -> Vec<Cell> {
+    let mut v = Vec::new();
+    for (dx, dy) in [(-0.1, -0.1), (-0.1, 0.1), (0.1, -0.1), (0.1, 0.1)] {
+        if let Some(c) = map.cell_at(dx, dy) {
+            v.push(c);
+        }
+    }
+    v
+}
+
+fn make_case(args: &Args, index: usize) -> Case {
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed.wrapping_mul(1_000_003) + index as u64);
+    loop {
+        let mut map = GridMap::random(args.grid, args.grid, 0.5, args.occupancy, rng.random());
+        let starts = start_cells(&map);
+        for &c in &starts {
+            map.set_occupied(c, false);
+        }
+        let free = map.free_cells();
+        let Some(&first) = starts.first() else {
+            continue;
+        };
+        let mut at = first;
+        let mut goals = Vec::new();
+        for _ in 0..50 * args.goals {
+            if goals.len() == args.goals {
+                break;
+            }
+            let g = free[rng.random_range(0..free.len())];
+            // A real trip: reachable and at least two cells away.
+            let far = (g.m - at.m).abs().max((g.n - at.n).abs()) >= 2;
+            if far && map.shortest_path_8(at, g).is_some() {
+                goals.push(map.centre_of(g));
+                at = g;
+            }
+        }
+        if goals.len() == args.goals {
+            return Case { map, goals };
+        }
+    }
+}
+
+/// A started node; stopped with SIGINT (then SIGKILL) when dropped.
+struct Node {
+    child: Child,
+}
+
+impl Node {
+    fn spawn(bin: &Path, args: &[String], log: &Path, domain: &str) -> Result<Node> {
+        let file = std::fs::File::create(log).with_context(|| format!("{}", log.display()))?;
+        let child = Command::new(bin)
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain)
+            .stdin(Stdio::null())
+            .stdout(file.try_clone()?)
+            .stderr(file)
+            .spawn()
+            .with_context(|| format!("spawn {}", bin.display()))?;
+        Ok(Node { child })
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .stderr(Stdio::null())
+            .status();
+        let end = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < end {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn run_case(
+    args: &Args,
+    bin_dir: &Path,
+    index: usize,
+    case: &Case,
+    stop: &node_runtime::Shutdown,
+) -> Result<Vec<GoalResult>> {
+    let dir = args.out.join(format!("map_{index:03}"));
+    std::fs::create_dir_all(&dir)?;
+    let map_file = dir.join("map.txt");
+    let mut text = String::from("cell_size_m: 0.5\n");
+    for row in case.map.to_ascii() {
+        text.push_str(&row);
+        text.push('\n');
+    }
+    std::fs::write(&map_file, text)?;
+    let domain = std::env::var("ROS_DOMAIN_ID").unwrap_or_else(|_| "0".into());
+    let params = |node: &str| args.root.join("params").join(format!("{node}.yaml"));
+    let ros = |node: &str, extra: &[String]| -> Vec<String> {
+        let mut v = vec!["--ros-args".to_string()];
+        let p = params(node);
+        if p.exists() {
+            v.push("--params-file".into());
+            v.push(p.display().to_string());
+        }
+        v.extend_from_slice(extra);
+        v
+    };
+    let sim_time = vec!["-p".to_string(), "use_sim_time:=true".into()];
+    let mut nodes = Vec::new();
+    let sim_args = [
+        "-p".to_string(),
+        format!("map_file:={}", map_file.display()),
+        "-p".into(),
+        format!("robot_radius_m:={}", args.robot_radius_m),
+        "-p".into(),
+        format!("real_time_factor:={}", args.rtf),
+    ];
+    nodes.push(Node::spawn(
+        &bin_dir.join("sim"),
+        &ros("sim", &sim_args),
+        &dir.join("sim.log"),
+        &domain,
+    )?);
+    for n in ["sonar", "odometry", "velocity_controller"] {
+        nodes.push(Node::spawn(
+            &bin_dir.join(n),
+            &ros(n, &sim_time),
+            &dir.join(format!("{n}.log")),
+            &domain,
+        )?);
+    }
+    let mut exec_args = sim_time.clone();
+    exec_args.extend([
+        "-p".to_string(),
+        format!("policy_files:=[{}]", args.policy.display()),
+        "-p".into(),
+        format!("grid_rows:={}", args.grid),
+        "-p".into(),
+        format!("grid_cols:={}", args.grid),
+    ]);
+    nodes.push(Node::spawn(
+        &bin_dir.join("policy_executor"),
+        &ros("policy_executor", &exec_args),
+        &dir.join("policy_executor.log"),
+        &domain,
+    )?);
+    let goals: Vec<String> = case.goals.iter().map(|(x, y)| format!("{x},{y}")).collect();
+    let json = dir.join("results.json");
+    let mut client_args = vec![
+        format!("--goals={}", goals.join(";")),
+        "--map".into(),
+        map_file.display().to_string(),
+        "--json".into(),
+        json.display().to_string(),
+        "--plot".into(),
+        dir.join("trajectory.png").display().to_string(),
+    ];
+    client_args.extend([
+        "--ros-args".to_string(),
+        "-p".into(),
+        "use_sim_time:=true".into(),
+    ]);
+    let mut client = Node::spawn(
+        &bin_dir.join("goal_sender"),
+        &client_args,
+        &dir.join("goal_sender.log"),
+        &domain,
+    )?;
+    let end = Instant::now() + Duration::from_secs_f64(args.map_timeout_s);
+    let status = loop {
+        if let Some(s) = client.child.try_wait()? {
+            break Some(s);
+        }
+        if Instant::now() > end || stop.is_requested() {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    drop(client);
+    drop(nodes);
+    if !status.is_some_and(|s| s.success()) {
+        bail!(
+            "goal_sender did not finish ({status:?}); see {}",
+            dir.display()
+        );
+    }
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json)?)?;
+    let results: Vec<GoalResult> = serde_json::from_value(doc["goals"].clone())?;
+    Ok(results)
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let bin_dir = match &args.bin_dir {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default(),
+    };
+    if !args.policy.exists() {
+        bail!(
+            "{}: no such policy file (q_trainer train … --out it first)",
+            args.policy.display()
+        );
+    }
+    std::fs::create_dir_all(&args.out)?;
+    // Ctrl-C: the running map's nodes are stopped (their `Drop`) and the table printed.
+    let stop = node_runtime::Shutdown::new();
+    stop.install_signal_handlers()?;
+    let mut all = Vec::new();
+    let mut errors = 0;
+    let t0 = Instant::now();
+    for i in 0..args.maps {
+        if stop.is_requested() {
+            println!("interrupted after {i} maps");
+            break;
+        }
+        let case = make_case(&args, i);
+        match run_case(&args, &bin_dir, i, &case, &stop) {
+            Ok(r) => {
+                let s = summarise(&r);
+                println!(
+                    "map {i:>3}: {}/{} reached, {} collisions, path/optimum {:.2}   [{:.0} s wall so far]",
+                    s.reached,
+                    s.goals,
+                    s.collisions,
+                    s.path_length_ratio,
+                    t0.elapsed().as_secs_f64()
+                );
+                for g in r.iter().filter(|g| !g.reached) {
+                    println!("         {}", g.line());
+                }
+                all.extend(r);
+            }
+            Err(e) => {
+                errors += 1;
+                println!("map {i:>3}: run failed: {e:#}");
+            }
+        }
+    }
+    let s = summarise(&all);
+    let label = format!(
+        "{} on {} random {}×{} maps ({:.0} % occupied), {} goals each, seed {}",
+        args.policy.display(),
+        args.maps,
+        args.grid,
+        args.grid,
+        100.0 * args.occupancy,
+        args.goals,
+        args.seed
+    );
+    println!("\n{}\n{}", table_header(), table_row(&label, &s));
+    if errors > 0 {
+        println!("({errors} map runs did not complete; their goals are not counted)");
+    }
+    std::fs::write(
+        args.out.join("results.json"),
+        serde_json::to_string_pretty(
+            &serde_json::json!({ "label": label, "summary": s, "goals": all, "incomplete_runs": errors }),
+        )?,
+    )?;
+    Ok(())
+}

@@ -1,0 +1,24 @@
+//! policy_executor: drives the P3-DX to goals with a policy learnt by `q_trainer`, as the
+//! report's testing stage does (seed 002 §4.6.2, §4.7.2, §4.8.2), through the motion
+//! controller of §3.3.1. Pure logic here; `main.rs` is the DDS wrapper.
+//!
+//! | module | owns |
+//! | --- | --- |
+//! | `params` | the node's parameters and their checks |
+//! | `sensing` | sonar zones of §4.8.2 (`get_mat_pol`), the local obstacle map from echoes |
+//! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
+//! | `executor` | policy loading and checks, the per-cell decision loop, status, failures |
+//! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
+
+pub mod executor;
+pub mod motion;
+pub mod params;
+pub mod report;
+pub mod sensing;
+
+pub use executor::{Executor, Loaded, Outputs, Status, load};
+pub use params::Params;
+pub use sensing::Pose2;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,169 @@
+//! `policy_executor` node: `/goal_pose` + `/odom` + `/sonar/range_NN` + `/bumper` →
+//! `/cmd_vel`, `/executor/status`, `/executor/path`. All decisions are in the crate's
+//! core ([`policy_executor::Executor`]); this file wires topics to it.
+
+use std::time::{Duration, Instant};
+
+use msgs::{
+    Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg, Twist,
+};
+use node_runtime::futures::{FutureExt, StreamExt, select, stream};
+use node_runtime::{NodeRuntime, Pub, qos, smol};
+use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
+
+fn main() {
+    let mut node = NodeRuntime::<Params>::from_env("policy_executor");
+    if let Err(e) = smol::block_on(run(&mut node)) {
+        node.logger().error(&e);
+        std::process::exit(1);
+    }
+}
+
+struct Wires {
+    cmd_vel: Pub<Twist>,
+    status: Pub<StringMsg>,
+    path: Pub<Path>,
+    frame: String,
+}
+
+impl Wires {
+    fn publish(
+        &self,
+        out: Outputs,
+        exec: &Executor,
+        node: &NodeRuntime<Params>,
+    ) -> Result<(), String> {
+        if let Some((v, w)) = out.cmd_vel {
+            self.cmd_vel.publish(Twist::planar(v, w))?;
+        }
+        if let Some(path) = out.path {
+            let header = Header::new(node.clock().now(), self.frame.clone());
+            let poses = path
+                .into_iter()
+                .map(|(x, y)| PoseStamped {
+                    header: header.clone(),
+                    pose: Pose {
+                        position: Point { x, y, z: 0.0 },
+                        orientation: Quaternion::from_yaw(0.0),
+                    },
+                })
+                .collect();
+            self.path.publish(Path { header, poses })?;
+        }
+        if let Some(s) = out.status {
+            match &s {
+                Status::Failed(why) => {
+                    node.logger().warn(format!("failed: {why}"));
+                    if let Some(p) = exec.pose() {
+                        node.logger().info(format!(
+                            "at ({:.3}, {:.3}) m, {:.1}°; sonar map (# = obstacle, R = robot):\n{}",
+                            p.x_m,
+                            p.y_m,
+                            p.yaw_rad.to_degrees(),
+                            exec.belief_ascii().join("\n")
+                        ));
+                    }
+                }
+                other => node.logger().info(other.text()),
+            }
+            self.status.publish(StringMsg { data: s.text() })?;
+        }
+        Ok(())
+    }
+}
+
+async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
+    let params = node.params();
+    let loaded = load(&params);
+    match &loaded {
+        Ok(l) => node.logger().info(format!(
+            "policy {} ({}, {} states × {} actions) on a {}×{} grid of {} m",
+            params.policy_files.join(", "),
+            l.task.name(),
+            l.policies[0].n_states(),
+            l.policies[0].n_actions(),
+            params.grid_rows,
+            params.grid_cols,
+            params.cell_size_m
+        )),
+        Err(e) => node
+            .logger()
+            .error(format!("policy refused: {e}; every goal will fail")),
+    }
+    let mut exec = Executor::new(params.clone(), loaded);
+
+    let odom = node.subscription::<Odometry>("odom", qos::reliable(10))?;
+    let goal = node.subscription::<PoseStamped>("goal_pose", qos::reliable(10))?;
+    let bumper = node.subscription::<Bool>("bumper", qos::reliable(10))?;
+    let ranges = (0..sonar::SONAR_COUNT)
+        .map(|i| {
+            node.subscription::<Range>(
+                sonar::range_topic(i).trim_start_matches('/'),
+                qos::sensor_data(),
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let wires = Wires {
+        cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
+        status: node.publisher::<StringMsg>("executor/status", qos::transient_local(1))?,
+        path: node.publisher::<Path>("executor/path", qos::reliable(1))?,
+        frame: params.map_frame_id.clone(),
+    };
+    wires.status.publish(StringMsg {
+        data: exec.status().text(),
+    })?;
+    let (clock, shutdown) = (node.clock().clone(), node.shutdown().clone());
+    let started = Instant::now();
+    let now_s = || clock.now().to_secs_f64();
+    let wall_s = || started.elapsed().as_secs_f64();
+    let mut range_stream = stream::select_all(
+        ranges
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Box::pin(s.stream().map(move |m| (i, m)))),
+    );
+    let mut tick = smol::Timer::interval(Duration::from_millis(50));
+    node.logger().info(format!(
+        "waiting for goals on {} (use_sim_time {})",
+        goal.topic(),
+        node.use_sim_time()
+    ));
+    loop {
+        select! {
+            m = odom.recv().fuse() => {
+                let o = m?;
+                let p = o.pose.pose;
+                let pose = Pose2 { x_m: p.position.x, y_m: p.position.y, yaw_rad: p.orientation.yaw() };
+                let out = exec.on_odom(pose, now_s(), wall_s());
+                wires.publish(out, &exec, node)?;
+            }
+            r = range_stream.select_next_some() => {
+                let (i, m) = r;
+                if let Ok(m) = m {
+                    exec.on_range(i, f64::from(m.range));
+                }
+            }
+            m = goal.recv().fuse() => {
+                let g = m?;
+                node.logger().info(format!(
+                    "goal ({:.3}, {:.3}) m in `{}`", g.pose.position.x, g.pose.position.y, g.header.frame_id
+                ));
+                let out = exec.on_goal(g.pose.position.x, g.pose.position.y, &g.header.frame_id, now_s(), wall_s());
+                wires.publish(out, &exec, node)?;
+            }
+            m = bumper.recv().fuse() => {
+                let out = exec.on_bumper(m?.data);
+                wires.publish(out, &exec, node)?;
+            }
+            _ = tick.next().fuse() => {
+                let out = exec.on_timer(now_s(), wall_s());
+                wires.publish(out, &exec, node)?;
+            }
+            () = shutdown.wait().fuse() => break,
+        }
+    }
+    // Leave the robot standing.
+    wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
+    node.logger().info("shutting down");
+    Ok(())
+}

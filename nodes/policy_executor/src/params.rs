@@ -1,0 +1,173 @@
+//! The executor's parameters (`params/policy_executor.yaml` documents each one).
+
+use node_runtime::{Invalid, NodeParams, check_positive, check_range};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of `policy_executor`. Units are in the names.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Policy files written by `q_trainer train`. Tasks 1 and 3 use the first; task 2 picks
+    /// the file trained for the requested goal cell.
+    pub policy_files: Vec<String>,
+    /// Expected task: `task1`, `task2`, `task3` (report state or options), or `""` = any.
+    pub task: String,
+    /// Arena size [cells] and cell size [m]; the policy's grid must match.
+    pub grid_rows: i64,
+    pub grid_cols: i64,
+    pub cell_size_m: f64,
+    /// Known map (map_server YAML or ASCII) for goal checks and task 2's map identity;
+    /// `""` = an empty arena of `grid_rows × grid_cols` (task 3 then sees obstacles only
+    /// through sonar).
+    pub map_file: String,
+    /// Seed 002 §4.8.2: an obstacle counts in a zone when nearer than this to the robot
+    /// centre [m].
+    pub obstacle_range_m: f64,
+    /// `nearest` (the report: only the nearest obstacle sets its zone) or `all`.
+    pub zone_mode: String,
+    /// Sonar readings farther than this [m] are not put into the local obstacle map the
+    /// options navigator senses with (cone width grows with range).
+    pub mapping_range_m: f64,
+    /// Most cell moves per goal before `failed: step limit`.
+    pub step_limit: i64,
+    /// No `/odom` for this long [s, sim time] while driving: `failed: lost odometry`.
+    pub odom_timeout_s: f64,
+    /// The same on the wall clock [s]: catches a stopped `/clock` (sim killed), under
+    /// which sim time stands still.
+    pub odom_timeout_wall_s: f64,
+    /// §3.3.1 motion controller: top speeds, gains, tolerances, deceleration.
+    pub max_linear_mps: f64,
+    pub max_angular_radps: f64,
+    pub heading_gain_per_s: f64,
+    pub heading_tolerance_rad: f64,
+    pub position_tolerance_m: f64,
+    pub deceleration_mps2: f64,
+    /// Sonar drift correction against cell edges (`sensing::GridSnap`): fraction of a
+    /// residual applied per echo (0 = off), longest range [m], largest residual [m].
+    pub grid_snap_gain: f64,
+    pub grid_snap_max_range_m: f64,
+    pub grid_snap_max_residual_m: f64,
+    /// Frame of `/executor/path` and of goals (`odom` coincides with it at start).
+    pub map_frame_id: String,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            policy_files: vec!["target/policies/task3_options.policy".into()],
+            task: String::new(),
+            grid_rows: 10,
+            grid_cols: 10,
+            cell_size_m: 0.5,
+            map_file: String::new(),
+            obstacle_range_m: 0.55,
+            zone_mode: "nearest".into(),
+            mapping_range_m: 1.2,
+            step_limit: 200,
+            odom_timeout_s: 1.0,
+            odom_timeout_wall_s: 3.0,
+            max_linear_mps: 0.35,
+            max_angular_radps: 1.5,
+            heading_gain_per_s: 3.0,
+            heading_tolerance_rad: 0.03,
+            position_tolerance_m: 0.03,
+            deceleration_mps2: 0.4,
+            grid_snap_gain: 0.02,
+            grid_snap_max_range_m: 1.2,
+            grid_snap_max_residual_m: 0.06,
+            map_frame_id: "map".into(),
+        }
+    }
+}
+
+impl NodeParams for Params {
+    fn validate(&self) -> Result<(), Invalid> {
+        if self.policy_files.is_empty() || self.policy_files.iter().any(String::is_empty) {
+            return Err(Invalid::new(
+                "policy_files",
+                "one or more policy file paths",
+            ));
+        }
+        if !["", "task1", "task2", "task3"].contains(&self.task.as_str()) {
+            return Err(Invalid::new("task", "task1, task2, task3 or \"\" (any)"));
+        }
+        if !(2..=1000).contains(&self.grid_rows) {
+            return Err(Invalid::new("grid_rows", "an integer in [2, 1000]"));
+        }
+        if !(2..=1000).contains(&self.grid_cols) {
+            return Err(Invalid::new("grid_cols", "an integer in [2, 1000]"));
+        }
+        check_positive("cell_size_m", self.cell_size_m)?;
+        check_range("obstacle_range_m", self.obstacle_range_m, 0.0, 5.0)?;
+        if !["nearest", "all"].contains(&self.zone_mode.as_str()) {
+            return Err(Invalid::new("zone_mode", "nearest or all"));
+        }
+        check_range("mapping_range_m", self.mapping_range_m, 0.0, 5.0)?;
+        if self.step_limit < 1 {
+            return Err(Invalid::new("step_limit", "an integer >= 1"));
+        }
+        check_positive("odom_timeout_s", self.odom_timeout_s)?;
+        check_positive("odom_timeout_wall_s", self.odom_timeout_wall_s)?;
+        check_range("max_linear_mps", self.max_linear_mps, 0.01, 1.2)?;
+        check_range("max_angular_radps", self.max_angular_radps, 0.05, 5.0)?;
+        check_positive("heading_gain_per_s", self.heading_gain_per_s)?;
+        check_range(
+            "heading_tolerance_rad",
+            self.heading_tolerance_rad,
+            0.001,
+            0.5,
+        )?;
+        check_range(
+            "position_tolerance_m",
+            self.position_tolerance_m,
+            0.001,
+            0.2,
+        )?;
+        check_positive("deceleration_mps2", self.deceleration_mps2)?;
+        check_range("grid_snap_gain", self.grid_snap_gain, 0.0, 1.0)?;
+        check_positive("grid_snap_max_range_m", self.grid_snap_max_range_m)?;
+        check_range(
+            "grid_snap_max_residual_m",
+            self.grid_snap_max_residual_m,
+            0.0,
+            0.25,
+        )?;
+        if self.map_frame_id.is_empty() || self.map_frame_id.starts_with('/') {
+            return Err(Invalid::new(
+                "map_frame_id",
+                "a frame id without a leading '/'",
+            ));
+        }
+        Ok(())
+    }
+
+    fn describe(key: &str) -> Option<&'static str> {
+        Some(match key {
+            "policy_files" => "Policy files from q_trainer; task 2 picks the one for the goal",
+            "task" => "Expected task: task1, task2, task3 or empty (any)",
+            "grid_rows" => "Arena rows [cells]; the policy's grid must match",
+            "grid_cols" => "Arena columns [cells]; the policy's grid must match",
+            "cell_size_m" => "Cell size [m] (seed 002: 0.5)",
+            "map_file" => "Known map for goal checks (task 2: must be the policy's map)",
+            "obstacle_range_m" => {
+                "Sonar zone threshold [m] from the robot centre (seed 002 §4.8.2)"
+            }
+            "zone_mode" => "nearest (the report: one zone) or all",
+            "mapping_range_m" => "Longest sonar range [m] put into the local obstacle map",
+            "step_limit" => "Most cell moves per goal",
+            "odom_timeout_s" => "No /odom for this long [s sim] while driving: failed",
+            "odom_timeout_wall_s" => "No /odom for this long [s wall] while driving: failed",
+            "max_linear_mps" => "Top forward speed [m/s]",
+            "max_angular_radps" => "Top turn rate [rad/s]",
+            "heading_gain_per_s" => "Heading P gain [1/s] of the motion controller",
+            "heading_tolerance_rad" => "turn_to is done within this heading error [rad]",
+            "position_tolerance_m" => "move_to_next is done within this distance [m]",
+            "deceleration_mps2" => "Braking before a cell centre where the robot turns [m/s^2]",
+            "grid_snap_gain" => "Sonar drift correction per echo against cell edges [-], 0 = off",
+            "grid_snap_max_range_m" => "Longest echo used for the drift correction [m]",
+            "grid_snap_max_residual_m" => "Largest face-to-edge residual taken as drift [m]",
+            "map_frame_id" => "Frame of goals and /executor/path",
+            _ => return None,
+        })
+    }
+}

@@ -1,0 +1,714 @@
+//! Unit tests of the core: zones at their boundaries, the motion controller, the decision
+//! loop and every failure reason, then the closed loop in-process with the `sim`,
+//! `sonar`, `odometry` and `velocity_controller` cores (the same functions their DDS
+//! wrappers call).
+
+use grid_policy::encoding::{relative_index, task1_actions, task3_actions};
+use grid_policy::navigator::{N_DECISION_STATES, octile_cells, option_actions};
+use grid_policy::{GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
+use gridmap::{Cell, GridMap};
+
+use crate::executor::{Executor, Loaded, Status, load};
+use crate::motion::{MotionConfig, MotionController, MotionPhase};
+use crate::params::Params;
+use crate::sensing::{Echo, GridSnap, LocalMap, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
+
+// ---------------------------------------------------------------- policies built by hand
+
+/// A task-1 table whose greedy action is optimal: Q(s, a) = −(step length + octile
+/// distance left), −∞ off the relative grid. Independent of the trainer on purpose.
+fn task1_policy(rows: usize, cols: usize) -> Policy {
+    let enc = StateEncoding::RelativeCell { rows, cols };
+    let actions = task1_actions();
+    let mut q = vec![f64::NEG_INFINITY; enc.n_states() * actions.len()];
+    for mr in -(rows as i32 - 1)..rows as i32 {
+        for nr in -(cols as i32 - 1)..cols as i32 {
+            let s = relative_index(rows, cols, mr, nr).expect("in range");
+            for (a, act) in actions.iter().enumerate() {
+                // The robot moves by (dm, dn): the relative offset shrinks by it.
+                let (m2, n2) = (mr - act.dm, nr - act.dn);
+                if relative_index(rows, cols, m2, n2).is_some() {
+                    q[s * actions.len() + a] =
+                        -(octile_cells(act.dm, act.dn) + octile_cells(m2, n2));
+                }
+            }
+        }
+    }
+    Policy::new(
+        Task::Task1,
+        enc,
+        GridInfo {
+            rows,
+            cols,
+            cell_size_m: 0.5,
+        },
+        actions,
+        None,
+        None,
+        0.95,
+        TrainingStats::default(),
+        q,
+    )
+    .expect("consistent table")
+}
+
+/// A task-3 (report state) table: Manhattan distance left, −∞ into a sensed zone.
+fn task3_policy(rows: usize, cols: usize) -> Policy {
+    let enc = StateEncoding::RelativeCellSonar4 { rows, cols };
+    let actions = task3_actions();
+    let mut q = vec![f64::NEG_INFINITY; enc.n_states() * actions.len()];
+    for mr in -(rows as i32 - 1)..rows as i32 {
+        for nr in -(cols as i32 - 1)..cols as i32 {
+            let r = relative_index(rows, cols, mr, nr).expect("in range");
+            for bits in 0..16 {
+                let z = SonarZones::from_bits(bits);
+                for (a, act) in actions.iter().enumerate() {
+                    let (m2, n2) = (mr - act.dm, nr - act.dn);
+                    if !z.blocked(a) && relative_index(rows, cols, m2, n2).is_some() {
+                        q[(r * 16 + bits) * 4 + a] = -(1.0 + f64::from(m2.abs() + n2.abs()));
+                    }
+                }
+            }
+        }
+    }
+    Policy::new(
+        Task::Task3,
+        enc,
+        GridInfo {
+            rows,
+            cols,
+            cell_size_m: 0.5,
+        },
+        actions,
+        None,
+        None,
+        0.95,
+        TrainingStats::default(),
+        q,
+    )
+    .expect("consistent table")
+}
+
+/// An options policy that always follows the wall on the left (all-zero table, ties to
+/// the lowest index).
+fn options_policy(rows: usize, cols: usize) -> Policy {
+    Policy::new(
+        Task::Task3Options,
+        StateEncoding::HitPointExtents,
+        GridInfo {
+            rows,
+            cols,
+            cell_size_m: 0.5,
+        },
+        option_actions(),
+        None,
+        None,
+        0.95,
+        TrainingStats::default(),
+        vec![0.0; N_DECISION_STATES * 2],
+    )
+    .expect("consistent table")
+}
+
+fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, String> {
+    Ok(Loaded {
+        task: policy.header.task,
+        policies: vec![policy],
+        arena,
+    })
+}
+
+fn pose(x_m: f64, y_m: f64, yaw_rad: f64) -> Pose2 {
+    Pose2 { x_m, y_m, yaw_rad }
+}
+
+// ---------------------------------------------------------------- §4.8.2 zones
+
+#[test]
+fn zone_boundaries_follow_the_report() {
+    // N [45, 135), W [135, 180) ∪ (−180, −135), E [−45, 45), S [−135, −45).
+    assert_eq!(zone_of(45.0), Zone::North);
+    assert_eq!(zone_of(44.999), Zone::East);
+    assert_eq!(zone_of(134.999), Zone::North);
+    assert_eq!(zone_of(135.0), Zone::West);
+    // 180 is in none of the report's intervals; it borders only W.
+    assert_eq!(zone_of(180.0), Zone::West);
+    assert_eq!(zone_of(-180.0), Zone::West);
+    assert_eq!(zone_of(-135.0), Zone::South);
+    assert_eq!(zone_of(-135.001), Zone::West);
+    assert_eq!(zone_of(-45.0), Zone::East);
+    assert_eq!(zone_of(-45.001), Zone::South);
+    assert_eq!(zone_of(0.0), Zone::East);
+}
+
+#[test]
+fn angle_is_sonar_plus_heading_wrapped_as_the_report_does() {
+    // Angle = ∠sonar + ∠head; ≥ 180 → −360, ≤ −180 → +360 (180 kept).
+    assert_eq!(wrap_deg(170.0 + 20.0), -170.0);
+    assert_eq!(wrap_deg(-170.0 - 20.0), 170.0);
+    assert_eq!(wrap_deg(180.0), 180.0);
+    assert_eq!(wrap_deg(-180.0), 180.0);
+    assert_eq!(wrap_deg(360.0 + 45.0), 45.0);
+    // An obstacle dead ahead of a robot facing +y (90°) is to the north.
+    let ahead = Echo {
+        sonar_angle_deg: 0.0,
+        range_from_centre_m: 0.4,
+    };
+    let z = zones(&[Some(ahead)], 90f64.to_radians(), 0.5, true);
+    assert_eq!(
+        z,
+        SonarZones {
+            north: true,
+            ..SonarZones::default()
+        }
+    );
+    // Behind-left of a robot facing 20°: 170 + 20 = 190 → −170, west.
+    let behind = Echo {
+        sonar_angle_deg: 170.0,
+        range_from_centre_m: 0.4,
+    };
+    let z = zones(&[Some(behind)], 20f64.to_radians(), 0.5, true);
+    assert!(z.west && !z.north && !z.east && !z.south);
+}
+
+#[test]
+fn only_the_nearest_echo_within_the_threshold_sets_a_zone() {
+    let east = Some(Echo {
+        sonar_angle_deg: -10.0,
+        range_from_centre_m: 0.30,
+    });
+    let north = Some(Echo {
+        sonar_angle_deg: 90.0,
+        range_from_centre_m: 0.35,
+    });
+    let far_south = Some(Echo {
+        sonar_angle_deg: -90.0,
+        range_from_centre_m: 0.9,
+    });
+    let all = [east, north, far_south, None];
+    let nearest = zones(&all, 0.0, 0.5, true);
+    assert_eq!(nearest.bits(), 0b0010, "only O_E: {nearest:?}");
+    let every = zones(&all, 0.0, 0.5, false);
+    assert_eq!(
+        every.bits(),
+        0b1010,
+        "O_N and O_E, not the far south: {every:?}"
+    );
+    assert_eq!(zones(&all, 0.0, 0.2, false).bits(), 0, "all beyond 0.2 m");
+}
+
+#[test]
+fn echo_is_taken_about_the_robot_centre() {
+    // Transducer 3: (166, 27) mm, 10°. 1 m along its axis: x = 0.166 + cos 10°,
+    // y = 0.027 + sin 10°.
+    let e = echo_of(3, 1.0).expect("finite");
+    let (x, y) = (
+        0.166 + 10f64.to_radians().cos(),
+        0.027 + 10f64.to_radians().sin(),
+    );
+    assert!((e.range_from_centre_m - x.hypot(y)).abs() < 1e-12);
+    assert!((e.sonar_angle_deg - y.atan2(x).to_degrees()).abs() < 1e-9);
+    assert!(echo_of(3, f64::INFINITY).is_none());
+    assert!(echo_of(3, f64::NEG_INFINITY).is_none());
+    assert!(echo_of(16, 1.0).is_none());
+}
+
+#[test]
+fn local_map_marks_the_echo_cell_and_clears_the_way() {
+    let arena = GridMap::empty(10, 10, 0.5);
+    let mut m = LocalMap::new(&arena);
+    // Robot at the centre of cell (4, 5) = (0.25, 0.25) facing +x; transducer 3 (10°)
+    // and 4 (−10°) see a wall 0.6 m ahead of them → x ≈ 0.25 + 0.166 + 0.59 ≈ 1.0 m,
+    // cell column 7 (x 1.0 … 1.5) or its neighbour.
+    let p = pose(0.25, 0.25, 0.0);
+    for _ in 0..3 {
+        m.add(p, 3, 0.6, 1.5);
+        m.add(p, 4, 0.6, 1.5);
+    }
+    let marked = m.occupied_cells();
+    assert!(!marked.is_empty());
+    assert!(marked.iter().all(|c| c.n >= 6 && c.n <= 7), "{marked:?}");
+    assert!(!m.occupied(Cell::new(4, 5)));
+    assert!(m.occupied(Cell::new(-1, 0)), "off the arena is a wall");
+}
+
+#[test]
+fn grid_snap_measures_the_pose_error_across_a_face_on_a_cell_edge() {
+    let snap = GridSnap {
+        origin_m: (-2.5, -2.5),
+        cell_size_m: 0.5,
+        gain: 0.02,
+        max_range_m: 1.2,
+        max_residual_m: 0.06,
+    };
+    // The robot is truly at x = 0.27 but believes 0.25, facing +x; a face at x = 1.0.
+    // Transducer 3 sits 0.166 m ahead (its 10° axis is within 12° of +x), so it measures
+    // the perpendicular 1.0 − (0.27 + 0.166) = 0.564 m; placed from the belief the face
+    // is at 0.98: 0.02 m short of the edge, which is the pose error.
+    let belief = pose(0.25, 0.25, 0.0);
+    let r = snap.residual(belief, 3, 0.564, None).expect("along +x");
+    assert_eq!(r.axis, 0);
+    assert!((r.residual_m - 0.02).abs() < 1e-9, "{r:?}");
+    // Transducer 1 (50°) is not along an axis at this heading.
+    assert!(snap.residual(belief, 1, 0.564, None).is_none());
+    // Far from any edge: not a face, not drift.
+    assert!(snap.residual(belief, 3, 0.70, None).is_none());
+    // Beyond the range limit.
+    assert!(snap.residual(belief, 3, 1.564, None).is_none());
+    // Facing +y (90°), transducer 0 (+90°) looks along −x.
+    let r = snap
+        .residual(pose(0.25, 0.25, std::f64::consts::FRAC_PI_2), 0, 0.1, None)
+        .expect("along -x");
+    assert_eq!(r.axis, 0);
+}
+
+// ---------------------------------------------------------------- §3.3.1 motion controller
+
+fn config() -> MotionConfig {
+    let p = Params::default();
+    MotionConfig {
+        max_linear_mps: p.max_linear_mps,
+        max_angular_radps: p.max_angular_radps,
+        heading_gain_per_s: p.heading_gain_per_s,
+        heading_tolerance_rad: p.heading_tolerance_rad,
+        position_tolerance_m: p.position_tolerance_m,
+        deceleration_mps2: p.deceleration_mps2,
+    }
+}
+
+/// Ideal unicycle (eq. 3.8–3.10 with perfect velocity tracking), 10 ms steps.
+fn integrate(p: &mut Pose2, v: f64, w: f64, dt: f64) {
+    p.x_m += v * p.yaw_rad.cos() * dt;
+    p.y_m += v * p.yaw_rad.sin() * dt;
+    p.yaw_rad += w * dt;
+}
+
+#[test]
+fn turn_to_then_move_to_next_converges_on_the_centre() {
+    let mut c = MotionController::new(config());
+    let mut p = pose(0.0, 0.0, 0.0);
+    // Target behind-left: the controller must first turn on the spot (v = 0).
+    c.start_leg(p, (-0.25, 0.75), true);
+    assert_eq!(c.phase(), MotionPhase::Turn);
+    let mut turned_without_moving = true;
+    let mut arrived = false;
+    for _ in 0..3000 {
+        let s = c.step(p);
+        if s.phase == MotionPhase::Turn && s.v_mps != 0.0 {
+            turned_without_moving = false;
+        }
+        if s.arrived {
+            arrived = true;
+            break;
+        }
+        integrate(&mut p, s.v_mps, s.w_radps, 0.01);
+    }
+    assert!(turned_without_moving);
+    assert!(arrived);
+    let err = (p.x_m + 0.25).hypot(p.y_m - 0.75);
+    assert!(err <= config().position_tolerance_m + 1e-3, "{err}");
+}
+
+#[test]
+fn a_leg_straight_on_skips_the_turn_and_does_not_brake() {
+    let mut c = MotionController::new(config());
+    let p = pose(0.25, 0.25, 0.0);
+    c.start_leg(p, (0.75, 0.25), false);
+    assert_eq!(c.phase(), MotionPhase::Move);
+    let s = c.step(pose(0.7, 0.25, 0.0));
+    assert!((s.v_mps - config().max_linear_mps).abs() < 1e-9, "{s:?}");
+    // With braking the speed near the centre is √(2 a d).
+    c.start_leg(p, (0.75, 0.25), true);
+    let s = c.step(pose(0.7, 0.25, 0.0));
+    let expected = (2.0 * config().deceleration_mps2 * (0.05 - MotionConfig::BRAKE_LEAD_M)).sqrt();
+    assert!((s.v_mps - expected).abs() < 1e-9, "{s:?}");
+}
+
+// ---------------------------------------------------------------- the decision loop
+
+fn executor_task1() -> Executor {
+    Executor::new(
+        Params::default(),
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    )
+}
+
+#[test]
+fn task1_first_decision_is_the_diagonal_towards_the_goal() {
+    let mut e = executor_task1();
+    // At the centre of cell (4, 5) = (0.25, 0.25), goal (1.25, 1.25) = cell (2, 7):
+    // m_rel = −2, n_rel = 2 → NE.
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    let out = e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    assert_eq!(out.status, Some(Status::Driving));
+    let path = out.path.expect("path published");
+    assert_eq!(path[0], (0.25, 0.25));
+    assert_eq!(path[1], (0.75, 0.75), "first move NE");
+    assert_eq!(*path.last().expect("planned to the goal"), (1.25, 1.25));
+}
+
+#[test]
+fn goal_off_the_map_fails_without_moving() {
+    let mut e = executor_task1();
+    e.on_odom(pose(0.0, 0.0, 0.0), 0.0, 0.0);
+    let out = e.on_goal(3.0, 0.25, "map", 0.0, 0.0);
+    assert_eq!(out.cmd_vel, Some((0.0, 0.0)));
+    let Some(Status::Failed(why)) = out.status else {
+        panic!("{out:?}")
+    };
+    assert!(why.contains("off the map"), "{why}");
+    // No drive: odometry gives no command.
+    assert_eq!(e.on_odom(pose(0.0, 0.0, 0.0), 0.1, 0.1).cmd_vel, None);
+}
+
+#[test]
+fn goal_in_an_obstacle_fails_without_moving() {
+    let map = GridMap::from_ascii(
+        &[
+            "..........",
+            "..........",
+            ".......#..",
+            "..........",
+            "..........",
+            "..........",
+            "..........",
+            "..........",
+            "..........",
+            "..........",
+        ],
+        0.5,
+    )
+    .expect("valid");
+    let mut e = Executor::new(Params::default(), loaded(task1_policy(10, 10), map));
+    e.on_odom(pose(0.0, 0.0, 0.0), 0.0, 0.0);
+    let out = e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    let Some(Status::Failed(why)) = out.status else {
+        panic!("{out:?}")
+    };
+    assert!(
+        why.contains("in an obstacle") && why.contains("(m 2, n 7)"),
+        "{why}"
+    );
+}
+
+#[test]
+fn goal_in_another_frame_fails() {
+    let mut e = executor_task1();
+    let out = e.on_goal(1.25, 1.25, "base_link", 0.0, 0.0);
+    assert!(matches!(out.status, Some(Status::Failed(w)) if w.contains("frame")));
+}
+
+#[test]
+fn wrong_grid_policy_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("t1_12.policy");
+    task1_policy(12, 12).save(&file).expect("write");
+    let params = Params {
+        policy_files: vec![file.display().to_string()],
+        task: "task1".into(),
+        ..Params::default()
+    };
+    let why = load(&params).expect_err("12×12 policy on a 10×10 arena");
+    assert!(why.contains("grid 12×12, expected 10×10"), "{why}");
+    let mut e = Executor::new(params.clone(), load(&params));
+    assert!(matches!(e.status(), Status::Failed(w) if w.contains("policy refused")));
+    let out = e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    assert!(matches!(out.status, Some(Status::Failed(w)) if w.contains("12×12")));
+    assert_eq!(out.cmd_vel, Some((0.0, 0.0)));
+}
+
+#[test]
+fn wrong_task_policy_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("t1.policy");
+    task1_policy(10, 10).save(&file).expect("write");
+    let params = Params {
+        policy_files: vec![file.display().to_string()],
+        task: "task3".into(),
+        ..Params::default()
+    };
+    let why = load(&params).expect_err("task-1 policy for task 3");
+    assert!(why.contains("task task1, expected task3"), "{why}");
+    let ok = Params {
+        task: "task1".into(),
+        ..params
+    };
+    assert!(load(&ok).is_ok());
+}
+
+#[test]
+fn lost_odometry_fails_on_sim_time_and_on_wall_time() {
+    let mut e = executor_task1();
+    e.on_odom(pose(0.25, 0.25, 0.0), 10.0, 100.0);
+    e.on_goal(1.25, 1.25, "map", 10.0, 100.0);
+    assert_eq!(e.on_timer(10.5, 100.5).status, None);
+    let out = e.on_timer(11.2, 101.2);
+    assert!(
+        matches!(&out.status, Some(Status::Failed(w)) if w.starts_with("lost odometry")),
+        "{out:?}"
+    );
+    // Sim killed: sim time stands still, only the wall clock runs on.
+    let mut e = executor_task1();
+    e.on_odom(pose(0.25, 0.25, 0.0), 10.0, 100.0);
+    e.on_goal(1.25, 1.25, "map", 10.0, 100.0);
+    let out = e.on_timer(10.0, 103.5);
+    let Some(Status::Failed(why)) = out.status else {
+        panic!("{out:?}")
+    };
+    assert!(why.contains("/clock stopped too"), "{why}");
+}
+
+#[test]
+fn bumper_hit_fails_the_goal() {
+    let mut e = executor_task1();
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    assert_eq!(e.on_bumper(false).status, None);
+    let out = e.on_bumper(true);
+    assert!(matches!(out.status, Some(Status::Failed(w)) if w.starts_with("bumper hit")));
+    assert_eq!(out.cmd_vel, Some((0.0, 0.0)));
+}
+
+#[test]
+fn step_limit_fails_the_goal() {
+    let params = Params {
+        step_limit: 2,
+        ..Params::default()
+    };
+    let mut e = Executor::new(
+        params,
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let mut p = pose(0.25, 0.25, 0.0);
+    e.on_odom(p, 0.0, 0.0);
+    e.on_goal(2.25, 0.25, "map", 0.0, 0.0);
+    let mut failed = None;
+    for i in 0..5000 {
+        let t = f64::from(i) * 0.01;
+        let out = e.on_odom(p, t, t);
+        if let Some(Status::Failed(w)) = out.status {
+            failed = Some(w);
+            break;
+        }
+        let (v, w) = out.cmd_vel.unwrap_or((0.0, 0.0));
+        integrate(&mut p, v, w, 0.01);
+    }
+    let why = failed.expect("fails");
+    assert!(why.starts_with("step limit of 2 cells"), "{why}");
+}
+
+#[test]
+fn task3_report_state_turns_away_from_a_sensed_obstacle() {
+    let mut e = Executor::new(
+        Params {
+            zone_mode: "nearest".into(),
+            ..Params::default()
+        },
+        loaded(task3_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    // Facing +x at (0.25, 0.25), goal straight east; transducer 3 (10°) sees 0.2 m:
+    // centre range ≈ 0.36 m < 0.55 m at ≈ 7° → O_E, so the move is not E.
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    e.on_range(3, 0.2);
+    let out = e.on_goal(2.25, 0.25, "map", 0.0, 0.0);
+    let path = out.path.expect("decided");
+    assert_ne!(path[1], (0.75, 0.25), "east is blocked: {path:?}");
+    // Without the echo it goes east.
+    let mut e = Executor::new(
+        Params::default(),
+        loaded(task3_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    let path = e
+        .on_goal(2.25, 0.25, "map", 0.0, 0.0)
+        .path
+        .expect("decided");
+    assert_eq!(path[1], (0.75, 0.25));
+}
+
+#[test]
+fn a_new_goal_replaces_the_old_and_the_same_goal_is_ignored() {
+    let mut e = executor_task1();
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    assert_eq!(
+        e.on_goal(1.25, 1.25, "map", 0.0, 0.0).status,
+        Some(Status::Driving)
+    );
+    assert_eq!(
+        e.on_goal(1.3, 1.2, "map", 0.1, 0.1).status,
+        None,
+        "same cell"
+    );
+    assert_eq!(
+        e.on_goal(-1.25, -1.25, "map", 0.2, 0.2).status,
+        Some(Status::Driving)
+    );
+}
+
+// ---------------------------------------------------------------- closed loop in-process
+
+/// sim → sonar → odometry → executor → velocity_controller → sim, 1 kHz physics,
+/// 100 Hz control, sonar at the sim's rate; all in sim time.
+struct Loop {
+    world: sim::World,
+    sonar: sonar::SonarDriver,
+    odom: odometry::OdometryNode,
+    ctrl: velocity_controller::VelocityController,
+    exec: Executor,
+    trace: Vec<(f64, f64)>,
+    bumps: u32,
+    bumper_was: bool,
+}
+
+impl Loop {
+    fn new(map: GridMap, exec: Executor, slip: f64) -> Loop {
+        // A 0.2 m disc (the P3-DX is 381 mm wide): sim.yaml's 0.25 m is half a 0.5 m cell,
+        // so the disc would touch every obstacle beside a cell centre and a millimetre of
+        // odometry error would be a collision.
+        let params = sim::Params {
+            seed: 11,
+            wheel_slip_std: slip,
+            robot_radius_m: 0.2,
+            ..sim::Params::default()
+        };
+        Loop {
+            world: sim::World::new(params, map).expect("free start"),
+            sonar: sonar::SonarDriver::new(sonar::Params::default()).expect("valid"),
+            odom: odometry::OdometryNode::new(odometry::Params::default()).expect("valid"),
+            ctrl: velocity_controller::VelocityController::new(
+                velocity_controller::Params::default(),
+            )
+            .expect("valid"),
+            exec,
+            trace: Vec::new(),
+            bumps: 0,
+            bumper_was: false,
+        }
+    }
+
+    /// Runs until the executor's status is final or `max_s` passes; returns the status.
+    fn run_goal(&mut self, x_m: f64, y_m: f64, max_s: f64) -> Status {
+        let t0 = self.world.time_s();
+        let out = self.exec.on_goal(x_m, y_m, "map", t0, t0);
+        if let Some(s @ Status::Failed(_)) = out.status {
+            return s;
+        }
+        let mut cmd = out.cmd_vel;
+        while self.world.time_s() - t0 < max_s {
+            let now = self.world.time_s();
+            if let Some((v, w)) = cmd.take() {
+                self.ctrl.set_command(v, w, now).expect("finite");
+            }
+            let (o, _) = self
+                .odom
+                .on_wheel_states(&sim::wheel_states_msg(&self.world))
+                .expect("well formed");
+            let tw = o.twist.twist;
+            self.ctrl
+                .set_measurement(tw.linear.x, tw.angular.z, o.header.stamp.to_secs_f64())
+                .expect("finite");
+            let m = self
+                .ctrl
+                .update_from_latest(now, 0.01)
+                .unwrap_or(velocity_controller::MotorCommand::ZERO);
+            let (am, ad) = sim::motor_command_from_msg(&m.to_msg()).expect("two values");
+            self.world.set_motor_command(am, ad).expect("finite");
+            let mut events = Vec::new();
+            for _ in 0..10 {
+                events.push(self.world.step(0.001));
+                if events.last().is_some_and(|e| e.sonar_fired) {
+                    let ranges = self
+                        .sonar
+                        .process(self.world.echoes_s())
+                        .expect("16 echoes");
+                    for (i, r) in ranges.iter().enumerate() {
+                        self.exec.on_range(i, *r);
+                    }
+                }
+            }
+            let truth = self.world.pose();
+            self.trace.push((truth.x_m, truth.y_m));
+            let bump = self.world.bumper();
+            if bump && !self.bumper_was {
+                self.bumps += 1;
+            }
+            self.bumper_was = bump;
+            let b = self.exec.on_bumper(bump);
+            if let Some(s) = b.status {
+                return s;
+            }
+            let p = o.pose.pose;
+            let out = self.exec.on_odom(
+                pose(p.position.x, p.position.y, p.orientation.yaw()),
+                now,
+                now,
+            );
+            cmd = out.cmd_vel;
+            if let Some(s @ (Status::Reached | Status::Failed(_))) = out.status {
+                return s;
+            }
+        }
+        Status::Failed("test timeout".into())
+    }
+
+    fn truth_error_m(&self, x_m: f64, y_m: f64) -> f64 {
+        let p = self.world.pose();
+        (p.x_m - x_m).hypot(p.y_m - y_m)
+    }
+}
+
+#[test]
+fn task1_closed_loop_reaches_the_reports_four_goals_within_half_a_cell() {
+    // Seed 002 §4.6.2 (Figure 4.8): (0,0) → (1250,1250) → (−750,1250) → (−2250,750)
+    // → (250,−250) mm, with the sim's default 1 % wheel slip.
+    let mut l = Loop::new(GridMap::empty(10, 10, 0.5), executor_task1(), 0.01);
+    for &(x, y) in &[(1.25, 1.25), (-0.75, 1.25), (-2.25, 0.75), (0.25, -0.25)] {
+        let s = l.run_goal(x, y, 120.0);
+        let err = l.truth_error_m(x, y);
+        println!(
+            "goal ({x}, {y}): {} at t = {:.1} s, truth error {err:.3} m",
+            s.text(),
+            l.world.time_s()
+        );
+        assert_eq!(s, Status::Reached, "goal ({x}, {y})");
+        assert!(err < 0.25, "{err}");
+    }
+    assert_eq!(l.bumps, 0);
+}
+
+#[test]
+fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
+    let map = GridMap::from_ascii(
+        &[
+            "..........",
+            "..........",
+            "..........",
+            "......#...",
+            "......#...",
+            "......#...",
+            "......#...",
+            "..........",
+            "..........",
+            "..........",
+        ],
+        0.5,
+    )
+    .expect("valid");
+    // The executor knows only the arena size; the wall is for the sim alone.
+    let exec = Executor::new(
+        Params::default(),
+        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let mut l = Loop::new(map, exec, 0.01);
+    let s = l.run_goal(1.75, 0.25, 300.0);
+    let err = l.truth_error_m(1.75, 0.25);
+    println!(
+        "options around the wall: {} at t = {:.1} s, error {err:.3} m, sensed {:?}",
+        s.text(),
+        l.world.time_s(),
+        l.exec.sensed_obstacles()
+    );
+    assert_eq!(s, Status::Reached);
+    assert!(err < 0.25);
+    assert_eq!(l.bumps, 0);
+}

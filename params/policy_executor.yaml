@@ -1,0 +1,39 @@
+# policy_executor (seed 002 §4.6.2, §4.7.2, §4.8.2 testing stage; §3.3.1 motion controller):
+# /goal_pose + /odom + /sonar/range_NN + /bumper -> /cmd_vel, /executor/status, /executor/path.
+# Every key is optional (these are the defaults); an unknown key or an out-of-range value
+# stops the node at start with the key, the file and what was expected.
+policy_executor:
+  ros__parameters:
+    # --- the policy ---
+    policy_files: [target/policies/task3_options.policy]  # [paths] written by `q_trainer train`. Task 2: one file per goal cell, the one
+                                    #   trained for the requested goal is used. Missing or corrupt: every goal fails with the reason.
+    task: ""                        # task1 | task2 | task3 (report state or options) | "" = any. A policy of another task is refused.
+    grid_rows: 10                   # [cells] arena rows; the policy's grid must match or it is refused ("grid 12x12, expected 10x10").
+    grid_cols: 10                   # [cells] arena columns.
+    cell_size_m: 0.5                # [m] cell size (seed: 0.5 m); must match the policy's and the sim's or cells are misplaced.
+    map_file: ""                    # [path] known map (map_server YAML or ASCII) for goal checks; task 2: must be the policy's map.
+                                    #   "" = empty arena: a goal in an obstacle is then only noticed by the sonar on the way.
+    # --- sonar (seed 002 §4.8.2) ---
+    obstacle_range_m: 0.55          # [m] an echo nearer than this to the robot centre sets its zone O_N/O_W/O_E/O_S (report task 3).
+                                    #   Too small: the robot sees an obstacle only once it touches it; too large: far ones block moves.
+    zone_mode: nearest              # nearest (the report: only the nearest obstacle sets a zone) | all (every echo within range).
+    mapping_range_m: 1.2            # [m] echoes beyond this are not put in the local obstacle map of the options navigator
+                                    #   (the 30 deg cone is 0.6 m wide at 1.2 m). Too large: obstacles smeared over free cells.
+    # --- odometry drift correction (our addition: the report relied on negligible wheel slip, §4.6.2) ---
+    grid_snap_gain: 0.02            # [-] per echo, in [0, 1], 0 = off. Every obstacle face lies on a cell edge: an echo along a map axis
+                                    #   measures the pose error across it. High: sonar noise shakes the pose; off: 1 % slip drifts into walls.
+    grid_snap_max_range_m: 1.2      # [m] longest echo used, > 0. Long: a wide cone meets corners instead of faces.
+    grid_snap_max_residual_m: 0.06  # [m] larger face-to-edge residuals are not drift, in [0, 0.25].
+    # --- failures ---
+    step_limit: 200                 # [cells] most moves per goal, then "failed: step limit". Too small: far goals fail.
+    odom_timeout_s: 1.0             # [s sim] no /odom this long (and 0.5 s wall) while driving: "failed: lost odometry".
+    odom_timeout_wall_s: 3.0        # [s wall] the same on the wall clock: a killed sim stops /clock, and sim time with it.
+    # --- motion controller (seed 002 §3.3.1: turn_to, then move_to_next) ---
+    max_linear_mps: 0.35            # [m/s] top forward speed, in [0.01, 1.2]. Faster: more overshoot at the cell centres.
+    max_angular_radps: 1.5          # [rad/s] top turn rate, in [0.05, 5].
+    heading_gain_per_s: 3.0         # [1/s] w_d = gain * heading error, > 0. High: oscillates around the heading; low: slow turns.
+    heading_tolerance_rad: 0.03     # [rad] turn_to is done inside this error, in [0.001, 0.5]. Large: the robot drives off the line.
+    position_tolerance_m: 0.03      # [m] move_to_next is done inside this distance, in [0.001, 0.2].
+    deceleration_mps2: 0.4          # [m/s^2] braking before a centre where the robot turns, > 0; keep below the
+                                    #   velocity_controller's 1.5 m/s^2 ramp or the robot overshoots the centre.
+    map_frame_id: map               # frame of goals and /executor/path (goals in `odom` are accepted: identical at start).
