@@ -67,6 +67,8 @@ pub const EXECUTOR_WRONG_GRID: u16 = 55;
 pub const EXECUTOR_SIM_KILLED: u16 = 56;
 /// `launch_scripts/navigate.sh` stops every node on Ctrl-C.
 pub const EXECUTOR_NAVIGATE_SH: u16 = 57;
+/// `launch_scripts/navigate.sh --record` writes a complete bag.
+pub const EXECUTOR_NAVIGATE_RECORD: u16 = 58;
 
 /// Arm: any-part policy through DDS (sim + policy_executor) vs in-process evaluate.
 pub const ARM_DDS_ANY: u16 = 80;
@@ -87,6 +89,7 @@ pub const ALL: &[u16] = &[
     EXECUTOR_WRONG_GRID,
     EXECUTOR_SIM_KILLED,
     EXECUTOR_NAVIGATE_SH,
+    EXECUTOR_NAVIGATE_RECORD,
     TWIST_RELAY,
     SAMPLES_DECODE,
     PARAM_CLIENT,

@@ -487,3 +487,73 @@ fn navigate_sh_stops_every_node_on_ctrl_c() {
     assert!(log.contains("stopping all nodes"), "{log}");
     assert!(status.is_some_and(|s| s.success()), "{status:?}\n{log}");
 }
+
+/// `navigate.sh --record DIR` records the run as a rosbag2 bag (issue 7, item 5): the bag is
+/// closed complete when the set stops, and holds the robot's topics.
+#[test]
+fn navigate_sh_records_the_run_as_a_bag() {
+    let _g = serial();
+    let dir = tempfile::tempdir().expect("tmp");
+    let script = root().join("launch_scripts/navigate.sh");
+    let pdir = dir.path().display().to_string();
+    let bag = dir.path().join("run_bag");
+    let bag_s = bag.display().to_string();
+    let mut sh = Proc::spawn(
+        "navigate.sh",
+        Path::new("bash"),
+        &[
+            script.to_str().unwrap_or_default(),
+            "--task",
+            "task1",
+            "--rtf",
+            "4",
+            "--goals",
+            "1.25,1.25",
+            "--record",
+            &bag_s,
+        ],
+        domains::EXECUTOR_NAVIGATE_RECORD,
+        &[("PIONEER_NO_BUILD", "1"), ("PIONEER_POLICY_DIR", &pdir)],
+    );
+    let status = sh.wait_timeout(Duration::from_secs(240));
+    let log = sh.stderr();
+    assert!(status.is_some_and(|s| s.success()), "{status:?}\n{log}");
+    assert!(
+        bag.join("metadata.yaml").exists(),
+        "no metadata.yaml: the bag was not closed\n{log}"
+    );
+    let info = pioneer_tests::run(
+        &pioneer_tests::bin("recorder"),
+        &["info", &bag_s],
+        0,
+        &[],
+        Duration::from_secs(60),
+    );
+    assert!(info.success(), "{}", info.stderr);
+    for topic in [
+        "/odom",
+        "/cmd_vel",
+        "/clock",
+        "/sonar/range_00",
+        "/tf",
+        "/ground_truth/odom",
+    ] {
+        let line = info
+            .stdout
+            .lines()
+            .find(|l| l.contains(&format!("Topic: {topic} ")))
+            .unwrap_or_else(|| panic!("{topic} not in the bag:\n{}", info.stdout));
+        let count: u64 = line
+            .split("Count: ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(0);
+        assert!(count > 0, "{topic}: no messages\n{}", info.stdout);
+    }
+    assert!(
+        !info.stdout.contains("Note:"),
+        "the bag needed recovery:\n{}",
+        info.stdout
+    );
+}
