@@ -93,8 +93,11 @@ fn rclpy_and_rust_publishers_recorded_bag_decodes_field_by_field() {
             src.to_str().expect("utf8"),
             "--wait-for-subscribers",
             "20",
+            // The recorder finds /tf only when the player's writer appears (-a), then
+            // subscribes; a reliable, volatile writer sends nothing to a reader whose
+            // match is still one-sided, so give discovery time on a loaded machine.
             "--delay",
-            "0.5",
+            "2.0",
         ],
     ));
     let out = run_ok(python(
