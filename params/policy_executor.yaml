@@ -8,6 +8,7 @@ policy_executor:
     policy_files: [target/policies/task3_options.policy]  # [paths] written by `q_trainer train`. Task 2: one file per goal cell, the one
                                     #   trained for the requested goal is used. Missing or corrupt: every goal fails with the reason.
     task: ""                        # task1 | task2 | task3 (report state or options) | "" = any. A policy of another task is refused.
+                                    #   arm: arm mode (the arm policy policy_files[0] against the sim's arm; keys arm_* below).
     grid_rows: 10                   # [cells] arena rows; the policy's grid must match or it is refused ("grid 12x12, expected 10x10").
     grid_cols: 10                   # [cells] arena columns.
     cell_size_m: 0.5                # [m] cell size (seed: 0.5 m); must match the policy's and the sim's or cells are misplaced.
@@ -37,3 +38,9 @@ policy_executor:
     deceleration_mps2: 0.4          # [m/s^2] braking before a centre where the robot turns, > 0; keep below the
                                     #   velocity_controller's 1.5 m/s^2 ramp or the robot overshoots the centre.
     map_frame_id: map               # frame of goals and /executor/path (goals in `odom` are accepted: identical at start).
+    # --- arm mode (task: arm; seed 001): the arm policy of policy_files[0] against the sim's arm ---
+    arm_goal: ""                    # any | gripper | "" = whichever the policy was trained for. A policy of another goal is refused.
+    arm_episodes: 100               # [episodes] run this many (each reported on /executor/status), then exit 0 with the accuracy;
+                                    #   0 = until Ctrl-C. Each starts with /sim/reset (object re-placed from the sim's object_seed).
+    arm_params_file: params/arm.yaml  # [path] the arm the sim simulates (sim's arm_params_file); "" = built-in defaults. A policy
+                                    #   trained on another arm (geometry, limits, object size) is refused with the keys that differ.

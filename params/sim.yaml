@@ -56,3 +56,12 @@ sim:
     base_frame_id: base_link        # child frame of /ground_truth/odom.
     left_wheel_joint: left_wheel_joint    # JointState name; must match odometry.yaml or no odometry is published.
     right_wheel_joint: right_wheel_joint  # JointState name; must match odometry.yaml.
+    # --- the 3-DOF arm (seed 001; its geometry, limits and object: params/arm.yaml) ---
+    arm_enabled: false              # [-] true: simulate the arm too: publishes /arm/joint_states, /arm/target, /arm/contact, follows /arm/joint_velocity_cmd,
+                                    #     at 100 Hz of sim time, reset by /sim/reset. Off: no arm topics (launch_scripts/arm.sh turns it on).
+    arm_params_file: params/arm.yaml  # [path] arm parameters (section `arm`); "" = built-in defaults (the same values, also used when this
+                                    #     default file is missing). Must be the arm the policy was trained on, or policy_executor refuses it.
+    arm_lockstep: false             # [-] true: before each arm step wait (up to lockstep_timeout_s, wall) for the /arm/joint_velocity_cmd
+                                    #     answering the last /arm/joint_states (policy_executor answers each): the DDS run then equals
+                                    #     `q_trainer evaluate` step for step at any real_time_factor. Off at rtf 0: the executor falls behind.
+    arm_command_timeout_s: 0.5      # [s sim] a joint velocity command older than this stops the arm, >= 0, 0 = never. 0: a dead executor's arm drives on.

@@ -2,6 +2,8 @@
 //! `/cmd_vel`, `/executor/status`, `/executor/path`. All decisions are in the crate's
 //! core ([`policy_executor::Executor`]); this file wires topics to it.
 
+mod arm_mode;
+
 use std::time::{Duration, Instant};
 
 use msgs::{
@@ -13,6 +15,9 @@ use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
 
 fn main() {
     let mut node = NodeRuntime::<Params>::from_env("policy_executor");
+    if node.params().task == "arm" {
+        std::process::exit(arm_mode::main(&mut node));
+    }
     if let Err(e) = smol::block_on(run(&mut node)) {
         node.logger().error(&e);
         std::process::exit(1);

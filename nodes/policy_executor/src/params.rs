@@ -49,6 +49,14 @@ pub struct Params {
     pub grid_snap_max_residual_m: f64,
     /// Frame of `/executor/path` and of goals (`odom` coincides with it at start).
     pub map_frame_id: String,
+    /// `task: arm` only: the goal the arm policy must be trained for (`any`, `gripper`;
+    /// `""` = whichever it was).
+    pub arm_goal: String,
+    /// `task: arm` only: episodes to run, then exit 0 with the summary; 0 = until shutdown.
+    pub arm_episodes: i64,
+    /// `task: arm` only: the arm the sim simulates (its `arm_params_file`); `""` = built-in
+    /// defaults. The policy must have been trained on it.
+    pub arm_params_file: String,
 }
 
 impl Default for Params {
@@ -76,6 +84,9 @@ impl Default for Params {
             grid_snap_max_range_m: 1.2,
             grid_snap_max_residual_m: 0.06,
             map_frame_id: "map".into(),
+            arm_goal: String::new(),
+            arm_episodes: 100,
+            arm_params_file: "params/arm.yaml".into(),
         }
     }
 }
@@ -88,8 +99,23 @@ impl NodeParams for Params {
                 "one or more policy file paths",
             ));
         }
-        if !["", "task1", "task2", "task3"].contains(&self.task.as_str()) {
-            return Err(Invalid::new("task", "task1, task2, task3 or \"\" (any)"));
+        if !["", "task1", "task2", "task3", "arm"].contains(&self.task.as_str()) {
+            return Err(Invalid::new(
+                "task",
+                "task1, task2, task3, \"\" (any grid task) or arm (arm mode)",
+            ));
+        }
+        if !["", "any", "gripper"].contains(&self.arm_goal.as_str()) {
+            return Err(Invalid::new(
+                "arm_goal",
+                "any, gripper or \"\" (as trained)",
+            ));
+        }
+        if !(0..=1_000_000).contains(&self.arm_episodes) {
+            return Err(Invalid::new(
+                "arm_episodes",
+                "an integer in [0, 1000000] (0 = until shutdown)",
+            ));
         }
         if !(2..=1000).contains(&self.grid_rows) {
             return Err(Invalid::new("grid_rows", "an integer in [2, 1000]"));

@@ -115,6 +115,14 @@ pub struct Params {
     pub left_wheel_joint: String,
     /// JointState name of the right wheel.
     pub right_wheel_joint: String,
+    /// Simulate the 3-DOF arm of seed 001 beside the base (`/arm/*` topics).
+    pub arm_enabled: bool,
+    /// Arm parameters file (ROS 2 params, section `arm`); "" = built-in defaults.
+    pub arm_params_file: String,
+    /// Lockstep with the arm's executor: wait for the answer to each `/arm/joint_states`.
+    pub arm_lockstep: bool,
+    /// A joint velocity command older than this stops the arm [s of sim time]; 0 = never.
+    pub arm_command_timeout_s: f64,
 }
 
 impl Default for Params {
@@ -164,6 +172,10 @@ impl Default for Params {
             base_frame_id: "base_link".to_owned(),
             left_wheel_joint: "left_wheel_joint".to_owned(),
             right_wheel_joint: "right_wheel_joint".to_owned(),
+            arm_enabled: false,
+            arm_params_file: "params/arm.yaml".to_owned(),
+            arm_lockstep: false,
+            arm_command_timeout_s: 0.5,
         }
     }
 }
@@ -321,6 +333,22 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
         "right_wheel_joint",
         "name. JointState name of the right wheel; must match odometry's.",
     ),
+    (
+        "arm_enabled",
+        "bool. Simulate the 3-DOF arm (seed 001): /arm/joint_states, /arm/target, /arm/contact, /arm/joint_velocity_cmd. Off: no arm topics.",
+    ),
+    (
+        "arm_params_file",
+        "path. Arm parameters (section `arm`, params/arm.yaml documents them); \"\" = built-in defaults (the same values; also used when the default file is missing). Must be the arm the policy was trained on, or the executor refuses it.",
+    ),
+    (
+        "arm_lockstep",
+        "bool. Wait (up to lockstep_timeout_s, wall) for the /arm/joint_velocity_cmd answering each /arm/joint_states before stepping the arm: the DDS run then equals the in-process one at any real_time_factor. Off at real_time_factor 0 the executor falls behind.",
+    ),
+    (
+        "arm_command_timeout_s",
+        "s of sim time, >= 0 (0 = never). A joint velocity command older than this stops the arm; too short and a slow executor's arm stutters.",
+    ),
 ];
 
 impl Params {
@@ -370,6 +398,13 @@ impl Params {
             self.lockstep_timeout_s > 0.0,
             "a finite value > 0",
             "the sim could not wait for the controller at all",
+        )?;
+        f(
+            "arm_command_timeout_s",
+            self.arm_command_timeout_s,
+            self.arm_command_timeout_s >= 0.0,
+            "a finite value >= 0 (0 = never)",
+            "a negative age is never reached: a dead executor would drive the arm on",
         )?;
         for (key, v) in [
             ("clock_rate_hz", self.clock_rate_hz),

@@ -88,9 +88,9 @@ impl BaseIo {
         Ok(())
     }
 
-    /// Answers waiting `/sim/reset` calls.
-    pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<(), String> {
-        self.reset.serve_pending(|_req| {
+    /// Answers waiting `/sim/reset` calls; returns how many (the arm resets on them too).
+    pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<usize, String> {
+        let served = self.reset.serve_pending(|_req| {
             world.reset();
             let p = world.params();
             let message = format!(
@@ -106,7 +106,7 @@ impl BaseIo {
                 message,
             }
         })?;
-        Ok(())
+        Ok(served)
     }
 }
 

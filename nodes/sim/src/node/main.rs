@@ -3,6 +3,7 @@
 //! controller. Each simulated part has its own I/O module (topics, services) that the loop
 //! calls after every step: [`base`] for the P3-DX base; the arm gets a module beside it.
 
+mod arm_node;
 mod base;
 mod pacing;
 
@@ -34,6 +35,7 @@ async fn run(node: &mut NodeRuntime<sim::Params>, mut world: World) -> Result<()
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
     let base = base::BaseIo::new(node, &world)?;
+    let mut arm = arm_node::start(node, msgs::Time::from_nanos(world.time_ns()))?;
     let mut pacer = pacing::Pacer::new(p.wall_time_per_step_s());
     let mut lockstep = pacing::Lockstep::new(&p);
     let dt_s = p.step_dt_s();
@@ -57,9 +59,17 @@ async fn run(node: &mut NodeRuntime<sim::Params>, mut world: World) -> Result<()
         }
         base.publish_step(&world, events)?;
         if events.wheel_states_due {
-            base.serve_reset(&mut world, &log)?;
+            if base.serve_reset(&mut world, &log)? > 0
+                && let Some(arm) = arm.as_mut()
+            {
+                arm.request_reset();
+            }
             lockstep
                 .after_wheel_states(&base, &mut world, &shutdown, &log)
+                .await?;
+        }
+        if let Some(arm) = arm.as_mut() {
+            arm.tick(msgs::Time::from_nanos(world.time_ns()), &shutdown)
                 .await?;
         }
         pacer.after_step().await;

@@ -1,0 +1,568 @@
+//! Arm mode of `policy_executor` (seed 001; issue 6, item 3): the learned arm policy runs
+//! against the `sim` node's arm through DDS, episode after episode.
+//!
+//! - At start the policy file is loaded and checked against the arm the sim simulates
+//!   (`arm_params_file`) and the requested goal; a mismatch stops the node with the reason.
+//! - Every `/arm/joint_states` is answered with one `/arm/joint_velocity_cmd` (the sim's
+//!   `arm_lockstep` counts on it): on the states stamped at a decision time (the episode's
+//!   start + k · `action_period_s` of sim time) with the policy's next command
+//!   ([`PolicyRunner::decide_msgs`]), on the others with the command in force, between
+//!   episodes with zeros.
+//! - An episode starts with the `/arm/target` the sim publishes when it resets (a newer stamp
+//!   than the last one) and ends on the first `/arm/contact` other than `none` after the
+//!   sim's `none` of the new episode ([`Outcome::of_contact`]), or after `max_steps`
+//!   decisions (timeout). The outcome goes out on `/executor/status` (`reached`,
+//!   `failed: <why>`), then `/sim/reset` (std_srvs/Trigger) starts the next episode.
+//! - After `arm_episodes` episodes the run's counts are returned (the caller prints them).
+//!
+//! The first episode also starts with `/sim/reset`, so episode i uses the sim's placement
+//! i + 1 of its `object_seed`, as `q_trainer evaluate --seed` and `arm::nodeloop` count.
+
+use std::time::{Duration, Instant};
+
+use arm::{ArmParams, ArmPolicy, Contact, EvalReport, Goal, Outcome, PolicyRunner};
+use msgs::{
+    Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
+};
+use node_runtime::futures::{FutureExt, select};
+use node_runtime::ros2_client::{Name, ServiceMapping, ServiceTypeName};
+use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, qos, smol};
+use policy_executor::Params;
+
+/// The `arm_params_file` default; missing, the built-in defaults (the same values) are used.
+pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
+
+/// No `/sim/reset` effect (a new `/arm/target`) for this long [wall]: the request is sent
+/// again (it can be lost while the service is still being discovered).
+const RESET_RETRY: Duration = Duration::from_secs(3);
+/// Nothing on `/arm/joint_states` for this long [wall]: the run stops with the reason.
+const SIM_SILENT: Duration = Duration::from_secs(15);
+
+type ResetClient = node_runtime::ros2_client::Client<Wire<TriggerRequest>, Wire<TriggerResponse>>;
+
+/// What arm mode runs (the executor's `task: arm` parameters).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmModeConfig {
+    /// Arm policy file written by `q_trainer train --task arm`.
+    pub policy_file: String,
+    /// Goal the policy must have been trained for; `None` = whichever it was.
+    pub goal: Option<Goal>,
+    /// Episodes to run, then return; 0 = until shutdown.
+    pub episodes: u32,
+    /// The arm the sim simulates (ROS 2 params, section `arm`); `""` = built-in defaults.
+    pub arm_params_file: String,
+}
+
+impl ArmModeConfig {
+    /// From the executor's parameters (`task: arm`): the first of `policy_files`,
+    /// `arm_goal`, `arm_episodes`, `arm_params_file` (validated by [`Params`]).
+    pub fn from_params(p: &Params) -> ArmModeConfig {
+        ArmModeConfig {
+            policy_file: p.policy_files.first().cloned().unwrap_or_default(),
+            goal: p.arm_goal.parse().ok(),
+            episodes: u32::try_from(p.arm_episodes).unwrap_or(0),
+            arm_params_file: p.arm_params_file.clone(),
+        }
+    }
+}
+
+/// Arm mode as the node's whole run (`task: arm`): runs the episodes, logs the summary and
+/// prints the counts as one JSON line on stdout; returns the exit status (0 after the
+/// episodes or on shutdown, 1 with the reason logged).
+pub fn main(node: &mut NodeRuntime<Params>) -> i32 {
+    let config = ArmModeConfig::from_params(&node.params());
+    match smol::block_on(run(node, &config)) {
+        Ok(report) => {
+            node.logger().info(summary_line(&report));
+            println!("{}", serde_json::to_string(&report).unwrap_or_default());
+            0
+        }
+        Err(e) => {
+            node.logger().error(&e);
+            1
+        }
+    }
+}
+
+/// Loads the policy and refuses it, with the reason, if it does not fit the arm of
+/// `config.arm_params_file` or the requested goal.
+pub fn load_policy(config: &ArmModeConfig) -> Result<ArmPolicy, String> {
+    let file = config.arm_params_file.as_str();
+    let path = std::path::Path::new(file);
+    let params = if file.is_empty() || (file == DEFAULT_ARM_PARAMS_FILE && !path.exists()) {
+        ArmParams::default()
+    } else {
+        ArmParams::from_file(path).map_err(|e| format!("parameter 'arm_params_file': {e}"))?
+    };
+    let policy = ArmPolicy::load(std::path::Path::new(&config.policy_file))
+        .map_err(|e| format!("arm policy refused: {e}"))?;
+    policy
+        .check_matches(&params, config.goal)
+        .map_err(|e| format!("arm policy {} refused: {e}", config.policy_file))?;
+    Ok(policy)
+}
+
+/// Where the run is.
+enum Phase {
+    /// `/sim/reset` sent at `sent`; waiting for a target newer than `after_ns`.
+    Resetting { sent: Instant, after_ns: i64 },
+    /// An episode since `start_ns`.
+    Episode(Episode),
+}
+
+struct Episode {
+    start_ns: i64,
+    next_decision_ns: i64,
+    decisions: u32,
+    /// The sim's `none` of this episode has been seen: contacts count from here on.
+    armed: bool,
+    held_radps: [f64; 3],
+}
+
+/// The endpoints of arm mode.
+struct ArmWires {
+    joint_states: Sub<JointState>,
+    target: Sub<PointStamped>,
+    contact: Sub<StringMsg>,
+    cmd: Pub<Float64MultiArray>,
+    status: Pub<StringMsg>,
+    reset: ResetClient,
+}
+
+/// What the run does to the outside world (the DDS endpoints, or a recorder in tests).
+trait ArmOutputs {
+    /// Publishes `/arm/joint_velocity_cmd` [rad/s].
+    fn send(&self, radps: [f64; 3]) -> Result<(), String>;
+    /// Publishes `/executor/status`.
+    fn status(&self, text: &str) -> Result<(), String>;
+    /// Calls `/sim/reset` (the response is not waited for).
+    fn request_reset(&self) -> Result<(), String>;
+}
+
+impl ArmOutputs for ArmWires {
+    fn send(&self, radps: [f64; 3]) -> Result<(), String> {
+        self.cmd.publish(arm::sim::velocity_msg(radps))
+    }
+
+    fn status(&self, text: &str) -> Result<(), String> {
+        self.status.publish(StringMsg {
+            data: text.to_owned(),
+        })
+    }
+
+    fn request_reset(&self) -> Result<(), String> {
+        self.reset
+            .send_request(Wire(TriggerRequest::default()))
+            .map(|_| ())
+            .map_err(|e| format!("/sim/reset request: {e:?}"))
+    }
+}
+
+impl ArmWires {
+    fn new(node: &mut NodeRuntimeCore) -> Result<ArmWires, String> {
+        let resolved = node.resolve("sim/reset").map_err(|e| e.to_string())?;
+        let name = Name::parse(&resolved).map_err(|e| format!("service name {resolved}: {e:?}"))?;
+        let reset = node
+            .ros_node()
+            .create_client::<Wire<TriggerRequest>, Wire<TriggerResponse>>(
+                ServiceMapping::Enhanced,
+                &name,
+                &ServiceTypeName::new("std_srvs", "Trigger"),
+                qos::services(),
+                qos::services(),
+            )
+            .map_err(|e| format!("service client {resolved}: {e:?}"))?;
+        Ok(ArmWires {
+            joint_states: node.subscription("arm/joint_states", qos::reliable(10))?,
+            target: node.subscription("arm/target", qos::transient_local(1))?,
+            contact: node.subscription("arm/contact", qos::reliable(10))?,
+            cmd: node.publisher("arm/joint_velocity_cmd", qos::reliable(10))?,
+            status: node.publisher("executor/status", qos::transient_local(1))?,
+            reset,
+        })
+    }
+}
+
+/// The run's state between messages.
+struct ArmRun {
+    runner: PolicyRunner,
+    goal: Goal,
+    period_ns: i64,
+    half_tick_ns: i64,
+    max_steps: u32,
+    episodes: u32,
+    target: Option<PointStamped>,
+    /// Newest `/arm/joint_states` stamp [ns of sim time].
+    sim_now_ns: i64,
+    phase: Option<Phase>,
+    outcomes: Vec<(Outcome, u32)>,
+    log: Logger,
+}
+
+impl ArmRun {
+    fn new(policy: ArmPolicy, episodes: u32, log: Logger) -> ArmRun {
+        let env = *policy.env_config();
+        let period_ns = (env.action_period_s * 1e9).round() as i64;
+        ArmRun {
+            goal: env.goal,
+            period_ns,
+            half_tick_ns: period_ns / i64::from(env.substeps) / 2,
+            max_steps: env.max_steps,
+            runner: PolicyRunner::new(policy),
+            episodes,
+            target: None,
+            sim_now_ns: i64::MIN,
+            phase: None,
+            outcomes: Vec::new(),
+            log,
+        }
+    }
+
+    fn done(&self) -> bool {
+        self.episodes > 0 && self.outcomes.len() >= self.episodes as usize
+    }
+
+    /// Calls `/sim/reset`; the episode starts with the first target stamped after
+    /// `sim_now_ns` (the newest sim time seen), so no target of an earlier episode (a late
+    /// joiner may get several from the sim's history) can start it.
+    fn reset(&mut self, wires: &impl ArmOutputs, sim_now_ns: i64) -> Result<(), String> {
+        wires.request_reset()?;
+        self.phase = Some(Phase::Resetting {
+            sent: Instant::now(),
+            after_ns: sim_now_ns,
+        });
+        Ok(())
+    }
+
+    /// A `/arm/target`: one stamped after the reset request starts an episode.
+    fn on_target(&mut self, t: PointStamped, wires: &impl ArmOutputs) -> Result<(), String> {
+        let stamp_ns = t.header.stamp.to_nanos();
+        if self
+            .target
+            .as_ref()
+            .is_some_and(|old| old.header.stamp.to_nanos() > stamp_ns)
+        {
+            return Ok(()); // older than the one in use
+        }
+        self.target = Some(t);
+        match &self.phase {
+            Some(Phase::Resetting { after_ns, .. }) if stamp_ns > *after_ns => {
+                self.runner.reset();
+                self.phase = Some(Phase::Episode(Episode {
+                    start_ns: stamp_ns,
+                    next_decision_ns: stamp_ns,
+                    decisions: 0,
+                    armed: false,
+                    held_radps: [0.0; 3],
+                }));
+                wires.status("driving")?;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn on_contact(&mut self, msg: &StringMsg, wires: &impl ArmOutputs) -> Result<(), String> {
+        let Some(Phase::Episode(ep)) = &mut self.phase else {
+            return Ok(());
+        };
+        let contact: Contact = match msg.data.parse() {
+            Ok(c) => c,
+            Err(e) => {
+                self.log.warn(format!("/arm/contact: {e}"));
+                return Ok(());
+            }
+        };
+        if !ep.armed {
+            // Contacts of the last episode may still be in flight: count from the sim's
+            // `none` of this one.
+            ep.armed = contact == Contact::None;
+            return Ok(());
+        }
+        let outcome = Outcome::of_contact(contact, self.goal);
+        if outcome != Outcome::Running {
+            let decisions = ep.decisions;
+            self.end_episode(outcome, decisions, wires)?;
+        }
+        Ok(())
+    }
+
+    fn end_episode(
+        &mut self,
+        outcome: Outcome,
+        decisions: u32,
+        wires: &impl ArmOutputs,
+    ) -> Result<(), String> {
+        self.outcomes.push((outcome, decisions));
+        let n = self.outcomes.len();
+        let wins = self
+            .outcomes
+            .iter()
+            .filter(|(o, _)| *o == Outcome::Win)
+            .count();
+        let of = if self.episodes > 0 {
+            format!("/{}", self.episodes)
+        } else {
+            String::new()
+        };
+        self.log.info(format!(
+            "episode {n}{of}: {} after {decisions} decisions (accuracy so far {wins}/{n})",
+            outcome.status()
+        ));
+        wires.status(outcome.status())?;
+        if self.done() {
+            self.phase = None;
+            Ok(())
+        } else {
+            self.reset(wires, self.sim_now_ns)
+        }
+    }
+
+    /// A `/arm/joint_states`: answered with exactly one command.
+    fn on_joint_states(&mut self, js: &JointState, wires: &impl ArmOutputs) -> Result<(), String> {
+        let stamp_ns = js.header.stamp.to_nanos();
+        self.sim_now_ns = self.sim_now_ns.max(stamp_ns);
+        if self.phase.is_none() && !self.done() {
+            // The sim is there: the first episode starts with a reset too.
+            self.reset(wires, self.sim_now_ns)?;
+        }
+        let Some(Phase::Episode(ep)) = &mut self.phase else {
+            return wires.send([0.0; 3]);
+        };
+        if stamp_ns < ep.start_ns {
+            return wires.send([0.0; 3]); // of the last episode, still in flight
+        }
+        if stamp_ns + self.half_tick_ns < ep.next_decision_ns {
+            return wires.send(ep.held_radps);
+        }
+        if ep.decisions >= self.max_steps {
+            let decisions = ep.decisions;
+            self.end_episode(Outcome::Timeout, decisions, wires)?;
+            return wires.send([0.0; 3]);
+        }
+        if ep.decisions == 0 && stamp_ns != ep.start_ns {
+            self.log.warn(format!(
+                "episode started {:.3} s late: the arm's first states came before its target",
+                (stamp_ns - ep.start_ns) as f64 * 1e-9
+            ));
+        }
+        let Some(target) = &self.target else {
+            return wires.send([0.0; 3]);
+        };
+        let cmd = self
+            .runner
+            .decide_msgs(js, target)
+            .map_err(|e| e.to_string())?;
+        ep.decisions += 1;
+        ep.next_decision_ns += self.period_ns;
+        ep.held_radps = arm::sim::velocities_from_msg(&cmd).map_err(|e| e.to_string())?;
+        wires.send(ep.held_radps)
+    }
+}
+
+/// Runs arm mode on `node` until `config.episodes` episodes are done (or shutdown); returns
+/// the counts of the episodes run.
+pub async fn run(node: &mut NodeRuntimeCore, config: &ArmModeConfig) -> Result<EvalReport, String> {
+    let policy = load_policy(config)?;
+    let log = node.logger().clone();
+    let shutdown = node.shutdown().clone();
+    let t = policy.training();
+    log.info(format!(
+        "arm mode: policy {} (goal {}, trained {} episodes, seed {}), {} episodes",
+        config.policy_file,
+        policy.goal().as_str(),
+        t.episodes,
+        t.seed,
+        if config.episodes == 0 {
+            "unlimited".to_owned()
+        } else {
+            config.episodes.to_string()
+        }
+    ));
+    let wires = ArmWires::new(node)?;
+    wires.status("idle")?;
+    let mut run = ArmRun::new(policy, config.episodes, log.clone());
+    let mut heard = Instant::now();
+    let mut poll = smol::Timer::interval(Duration::from_millis(100));
+    log.info(format!(
+        "waiting for the sim's arm on {}",
+        wires.target.topic()
+    ));
+    while !run.done() {
+        select! {
+            m = wires.joint_states.recv().fuse() => {
+                let js = m?;
+                heard = Instant::now();
+                // Target and contact go out before the states of the same tick: take them
+                // first, so a decision sees the tick it answers.
+                while let Some(t) = wires.target.try_recv()? {
+                    run.on_target(t, &wires)?;
+                }
+                while let Some(c) = wires.contact.try_recv()? {
+                    run.on_contact(&c, &wires)?;
+                }
+                if !run.done() {
+                    run.on_joint_states(&js, &wires)?;
+                }
+            }
+            m = wires.target.recv().fuse() => run.on_target(m?, &wires)?,
+            m = wires.contact.recv().fuse() => run.on_contact(&m?, &wires)?,
+            _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
+                while let Ok(Some((_, Wire(resp)))) = wires.reset.receive_response() {
+                    if !resp.success {
+                        return Err(format!("/sim/reset refused: {}", resp.message));
+                    }
+                }
+                if let Some(Phase::Resetting { sent, .. }) = &mut run.phase
+                    && sent.elapsed() > RESET_RETRY
+                {
+                    log.warn("no new /arm/target after /sim/reset: calling it again");
+                    *sent = Instant::now();
+                    wires.request_reset()?;
+                }
+                if run.phase.is_some() && heard.elapsed() > SIM_SILENT {
+                    return Err(format!(
+                        "no {} for {} s: is sim running with arm_enabled?",
+                        wires.joint_states.topic(),
+                        SIM_SILENT.as_secs()
+                    ));
+                }
+            }
+            () = shutdown.wait().fuse() => break,
+        }
+    }
+    wires.send([0.0; 3])?;
+    Ok(EvalReport::from_outcomes(&run.outcomes))
+}
+
+/// The summary line of a run (also what `launch_scripts/arm.sh` shows).
+pub fn summary_line(report: &EvalReport) -> String {
+    format!(
+        "arm summary: {} episodes, {} reached, accuracy {:.3} (ground {}, link touch {}, timeout {}), mean {:.1} decisions",
+        report.episodes,
+        report.wins,
+        report.accuracy,
+        report.ground,
+        report.link_touch,
+        report.timeout,
+        report.mean_steps
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::RefCell;
+
+    use arm::{ArmSim, TrainConfig};
+    use msgs::Time;
+    use node_runtime::Clock;
+    use node_runtime::log::Level;
+
+    use super::*;
+
+    #[derive(Default)]
+    struct Recorder {
+        sent: RefCell<Vec<[f64; 3]>>,
+        statuses: RefCell<Vec<String>>,
+        resets: RefCell<u32>,
+    }
+
+    impl ArmOutputs for Recorder {
+        fn send(&self, radps: [f64; 3]) -> Result<(), String> {
+            self.sent.borrow_mut().push(radps);
+            Ok(())
+        }
+        fn status(&self, text: &str) -> Result<(), String> {
+            self.statuses.borrow_mut().push(text.to_owned());
+            Ok(())
+        }
+        fn request_reset(&self) -> Result<(), String> {
+            *self.resets.borrow_mut() += 1;
+            Ok(())
+        }
+    }
+
+    fn run_of(episodes: u32) -> ArmRun {
+        // A few training episodes: only the loop around the policy is under test.
+        let mut config = TrainConfig::new(Goal::Any);
+        config.episodes = 5;
+        let policy = arm::train(&ArmParams::default(), &config, 1, |_| {})
+            .unwrap()
+            .policy;
+        ArmRun::new(
+            policy,
+            episodes,
+            Logger::new("test", Level::Error, Clock::wall(), None),
+        )
+    }
+
+    fn ms(t: i64) -> Time {
+        Time::from_nanos(t * 1_000_000)
+    }
+
+    fn sim() -> ArmSim {
+        ArmSim::new(ArmParams::default(), 6).unwrap()
+    }
+
+    fn contact(s: &str) -> StringMsg {
+        StringMsg { data: s.to_owned() }
+    }
+
+    #[test]
+    fn episode_starts_on_a_target_newer_than_the_reset_request_and_ends_on_a_touch() {
+        let (mut run, out, sim) = (run_of(2), Recorder::default(), sim());
+        // A late joiner may get old targets; none of them starts an episode.
+        run.on_target(sim.target_msg(ms(1000)), &out).unwrap();
+        assert_eq!(*out.resets.borrow(), 0);
+        run.on_joint_states(&sim.joint_state_msg(ms(5000)), &out)
+            .unwrap();
+        assert_eq!(
+            *out.resets.borrow(),
+            1,
+            "the first states trigger /sim/reset"
+        );
+        run.on_target(sim.target_msg(ms(3000)), &out).unwrap();
+        assert!(out.statuses.borrow().is_empty(), "an old target started it");
+        run.on_target(sim.target_msg(ms(5010)), &out).unwrap();
+        assert_eq!(*out.statuses.borrow(), ["driving"]);
+        // A contact of the last episode, still in flight, is not this episode's.
+        run.on_contact(&contact("ground"), &out).unwrap();
+        run.on_contact(&contact("none"), &out).unwrap();
+        for t in [5010, 5020, 5030, 5040, 5050, 5060] {
+            run.on_joint_states(&sim.joint_state_msg(ms(t)), &out)
+                .unwrap();
+        }
+        let sent = out.sent.borrow().clone();
+        assert_eq!(sent.len(), 7, "every /arm/joint_states is answered once");
+        assert_eq!(sent[0], [0.0; 3], "answered with zeros between episodes");
+        // Decisions at 5010 and 5060 (period 50 ms); the ticks between hold the command.
+        assert_eq!(sent[2..6], [sent[1]; 4]);
+        let Some(Phase::Episode(ep)) = &run.phase else {
+            panic!("not in an episode")
+        };
+        assert_eq!(ep.decisions, 2);
+        run.on_contact(&contact("object:link"), &out).unwrap();
+        assert_eq!(out.statuses.borrow().last().unwrap(), "reached");
+        assert_eq!(*out.resets.borrow(), 2, "the next episode is reset");
+        assert_eq!(run.outcomes, [(Outcome::Win, 2)]);
+    }
+
+    #[test]
+    fn no_touch_within_max_steps_decisions_is_a_timeout() {
+        let (mut run, out, sim) = (run_of(1), Recorder::default(), sim());
+        run.on_joint_states(&sim.joint_state_msg(ms(0)), &out)
+            .unwrap();
+        run.on_target(sim.target_msg(ms(10)), &out).unwrap();
+        run.on_contact(&contact("none"), &out).unwrap();
+        let max = run.max_steps as i64;
+        for k in 0..=max {
+            run.on_joint_states(&sim.joint_state_msg(ms(10 + 50 * k)), &out)
+                .unwrap();
+        }
+        assert_eq!(run.outcomes, [(Outcome::Timeout, run.max_steps)]);
+        assert_eq!(out.statuses.borrow().last().unwrap(), "failed: timeout");
+        assert!(run.done());
+        assert_eq!(*out.resets.borrow(), 1, "no reset after the last episode");
+        assert_eq!(out.sent.borrow().last(), Some(&[0.0; 3]));
+    }
+}

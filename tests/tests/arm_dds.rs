@@ -1,0 +1,263 @@
+//! The arm of issue 6 through DDS: `sim` (with `arm_enabled`) and `policy_executor` (with
+//! `task: arm`) as separate processes, and a real rclpy peer (`tests/peer/arm_peer.py`).
+//!
+//! "Wins as often as in-process, within noise" (issue 6, done-when): the sim runs at
+//! `real_time_factor` 0 with `arm_lockstep`, so every `/arm/joint_states` is answered before
+//! the arm steps on, and the DDS loop is the in-process loop (`arm::nodeloop`, which equals
+//! `q_trainer evaluate`) step for step: the same object placements (the sim's
+//! `object_seed` 6 = `evaluate --seed 6`), the same decisions. The one thing DDS can still
+//! change is an episode start: if the first states of an episode reach the executor before
+//! its new `/arm/target`, the episode starts one 10 ms tick late (the executor warns). So
+//! "within noise" here is: at most one of the N episodes ends differently.
+//!
+//! Each test has its own ROS_DOMAIN_ID. Run with `--nocapture` to see the figures.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, root, run, run_peer};
+
+/// Episodes through DDS per test (about 2 s each way at real_time_factor 0).
+const EPISODES: u32 = 10;
+/// The sim's default `object_seed` (params/arm.yaml): `q_trainer evaluate --seed` must match.
+const OBJECT_SEED: u64 = 6;
+/// Training seed and episodes: 30 000 episodes take 3-9 s and give ≥ 99 % in-process.
+const TRAIN_SEED: u64 = 2019;
+const TRAIN_EPISODES: u32 = 30_000;
+/// Generous: nodes and trainers of parallel tests share 2 cores.
+const TIMEOUT: Duration = Duration::from_secs(240);
+
+fn params(node: &str) -> String {
+    root()
+        .join("params")
+        .join(format!("{node}.yaml"))
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn show(out: &Output) -> String {
+    format!(
+        "status {:?}\n--- stdout\n{}\n--- stderr\n{}",
+        out.status, out.stdout, out.stderr
+    )
+}
+
+fn train(goal: &str, dir: &Path, domain: u16) -> PathBuf {
+    let policy = dir.join(format!("arm_{goal}.policy"));
+    let seed = TRAIN_SEED.to_string();
+    let episodes = TRAIN_EPISODES.to_string();
+    let out = run(
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "arm",
+            "--goal",
+            goal,
+            "--episodes",
+            &episodes,
+            "--seed",
+            &seed,
+            "--out",
+            &policy.to_string_lossy(),
+        ],
+        domain,
+        &[],
+        TIMEOUT,
+    );
+    assert!(out.success(), "training failed: {}", show(&out));
+    policy
+}
+
+/// `q_trainer evaluate` in process: the success rate over `episodes` seeded placements.
+fn evaluate(policy: &Path, episodes: u32, seed: u64, domain: u16) -> f64 {
+    let (n, s) = (episodes.to_string(), seed.to_string());
+    let out = run(
+        &bin("q_trainer"),
+        &[
+            "evaluate",
+            "--policy",
+            &policy.to_string_lossy(),
+            "--episodes",
+            &n,
+            "--seed",
+            &s,
+            "--format",
+            "json",
+        ],
+        domain,
+        &[],
+        TIMEOUT,
+    );
+    assert!(out.success(), "evaluate failed: {}", show(&out));
+    // evaluate pretty-prints one JSON document.
+    let doc: serde_json::Value = serde_json::from_str(out.stdout.trim())
+        .unwrap_or_else(|e| panic!("evaluate's JSON: {e}: {}", show(&out)));
+    doc["success_rate"]
+        .as_f64()
+        .expect("success_rate in evaluate's JSON")
+}
+
+/// The sim with its arm, in lockstep with the executor, as fast as it can run.
+fn start_sim(domain: u16, lockstep: bool, rtf: &str) -> Proc {
+    let arm_file = format!("arm_params_file:={}", params("arm"));
+    let lockstep = format!("arm_lockstep:={lockstep}");
+    let rtf = format!("real_time_factor:={rtf}");
+    let sim_params = params("sim");
+    Proc::node(
+        "sim",
+        &[
+            "--ros-args",
+            "--params-file",
+            &sim_params,
+            "-p",
+            "arm_enabled:=true",
+            "-p",
+            &arm_file,
+            "-p",
+            &lockstep,
+            "-p",
+            &rtf,
+        ],
+        domain,
+    )
+}
+
+/// Runs the executor in arm mode to completion; returns its output.
+fn run_executor(policy: &Path, goal: &str, episodes: u32, domain: u16) -> Output {
+    let exec_params = params("policy_executor");
+    let policy_files = format!("policy_files:=[{}]", policy.display());
+    let goal = format!("arm_goal:={goal}");
+    let episodes = format!("arm_episodes:={episodes}");
+    let arm_file = format!("arm_params_file:={}", params("arm"));
+    run(
+        &bin("policy_executor"),
+        &[
+            "--ros-args",
+            "--params-file",
+            &exec_params,
+            "-p",
+            "task:=arm",
+            "-p",
+            &policy_files,
+            "-p",
+            &goal,
+            "-p",
+            &episodes,
+            "-p",
+            &arm_file,
+        ],
+        domain,
+        &[],
+        TIMEOUT,
+    )
+}
+
+fn dds_matches_in_process(goal: &str, domain: u16) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let policy = train(goal, dir.path(), domain);
+    let in_process = evaluate(&policy, EPISODES, OBJECT_SEED, domain);
+
+    let sim = start_sim(domain, true, "0.0");
+    let out = run_executor(&policy, goal, EPISODES, domain);
+    assert!(
+        out.success(),
+        "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
+        show(&out),
+        sim.stderr()
+    );
+    let summary = out.json();
+    let episodes = summary["episodes"].as_u64().expect("episodes");
+    let wins = summary["wins"].as_u64().expect("wins");
+    let dds = summary["accuracy"].as_f64().expect("accuracy");
+    println!(
+        "arm {goal}: {EPISODES} episodes (object_seed {OBJECT_SEED}, training seed {TRAIN_SEED}): \
+         DDS accuracy {dds:.3}, in-process {in_process:.3}; {summary}"
+    );
+    assert_eq!(episodes, u64::from(EPISODES), "{}", show(&out));
+    // Per-episode lines and statuses, as arm.sh shows them.
+    let reported = out.stderr.matches("episode ").count();
+    assert!(
+        reported >= EPISODES as usize,
+        "per-episode lines: {}",
+        out.stderr
+    );
+    let in_process_wins = (in_process * f64::from(EPISODES)).round() as u64;
+    assert!(
+        wins.abs_diff(in_process_wins) <= 1,
+        "DDS won {wins}/{EPISODES}, in-process {in_process_wins}/{EPISODES}: more than one episode apart\n{}\n--- sim stderr\n{}",
+        show(&out),
+        sim.stderr()
+    );
+    // And the trained policy is as good as issue 6 asks, here too.
+    assert!(dds >= 0.9, "DDS accuracy {dds} for goal {goal}");
+}
+
+#[test]
+fn any_part_policy_through_dds_wins_as_often_as_in_process() {
+    dds_matches_in_process("any", domains::ARM_DDS_ANY);
+}
+
+#[test]
+fn gripper_policy_through_dds_wins_as_often_as_in_process() {
+    dds_matches_in_process("gripper", domains::ARM_DDS_GRIPPER);
+}
+
+#[test]
+fn rclpy_decodes_the_arm_topics_drives_and_resets_the_arm() {
+    let domain = domains::ARM_RCLPY_DECODE;
+    // Real time, no lockstep: the peer is the only commander.
+    let sim = start_sim(domain, false, "1.0");
+    let out = run_peer("arm_peer.py", &[], domain, TIMEOUT);
+    assert_peer_ok(&out, Some(&sim));
+    let r = out.json();
+    println!("arm peer: {r}");
+    assert_eq!(
+        r["joint_names"],
+        serde_json::json!(["base_joint", "shoulder_joint", "elbow_joint"])
+    );
+    assert_eq!(r["target_frame"], "arm_base");
+    assert!(
+        sim.stderr().contains("not finite"),
+        "the NaN command was not warned about:\n{}",
+        sim.stderr()
+    );
+}
+
+#[test]
+fn executor_refuses_a_policy_trained_for_another_goal() {
+    let domain = domains::ARM_POLICY_REFUSED;
+    let dir = tempfile::tempdir().expect("temp dir");
+    // A short training is enough: only the goal recorded in the file matters.
+    let policy = dir.path().join("arm_gripper.policy");
+    let out = run(
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "arm",
+            "--goal",
+            "gripper",
+            "--episodes",
+            "50",
+            "--out",
+            &policy.to_string_lossy(),
+        ],
+        domain,
+        &[],
+        TIMEOUT,
+    );
+    assert!(out.success(), "training failed: {}", show(&out));
+    let out = run_executor(&policy, "any", 1, domain);
+    assert!(
+        !out.success(),
+        "a gripper policy ran for goal any: {}",
+        show(&out)
+    );
+    assert!(
+        out.stderr
+            .contains("trained for goal gripper, executor configured for goal any"),
+        "the refusal does not say why: {}",
+        show(&out)
+    );
+}
