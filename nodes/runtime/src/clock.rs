@@ -4,24 +4,69 @@
 //! ros2-client's own sim-time reader subscribes `/clock` as builtin_interfaces/msg/Time,
 //! which Fast DDS publishers of rosgraph_msgs/msg/Clock never match (DESIGN.md, "Known
 //! hazards"), so the runtime feeds this clock from its own, correctly typed subscription.
+//!
+//! That subscription is read lazily: [`Clock::now`] takes whatever `/clock` samples have
+//! arrived, and only a caller waiting for sim time ([`Clock::wait_until`]) waits on the
+//! reader. No thread wakes per `/clock` message. At 100 Hz of sim time and a simulation
+//! running 50x faster than real time that is 5 000 wake-ups a second per node saved, which
+//! on a 2-core machine was a third of the whole lockstep loop's CPU (README, "Results").
 
-use std::sync::{Arc, Mutex};
-use std::time::{Duration as StdDuration, SystemTime, UNIX_EPOCH};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration as StdDuration, Instant, SystemTime, UNIX_EPOCH};
 
 use event_listener::{Event, Listener};
+use futures::FutureExt;
 use msgs::Time;
 
-#[derive(Debug)]
+/// The `/clock` reader a sim clock takes its time from.
+pub type ClockSource = Arc<ros2_client::Subscription<msgs::Clock>>;
+
 struct Inner {
     /// `None` for the wall clock; `Some(latest /clock, or None before the first one)`.
     sim: Option<Mutex<Option<Time>>>,
+    /// The `/clock` subscription, once attached; without one only
+    /// [`Clock::set_sim_time`] feeds the clock.
+    source: OnceLock<ClockSource>,
+    /// Set while one waiter waits on `source` (the others wait on `changed`).
+    pumping: AtomicBool,
     changed: Event,
+}
+
+impl std::fmt::Debug for Inner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Clock")
+            .field("sim", &self.sim)
+            .field("has_source", &self.source.get().is_some())
+            .finish()
+    }
 }
 
 /// A cloneable handle on the node's clock.
 #[derive(Clone, Debug)]
 pub struct Clock {
     inner: Arc<Inner>,
+}
+
+/// The one waiter reading the `/clock` subscription; on drop (done or cancelled) the other
+/// waiters are woken so one of them takes over.
+struct Pump<'a>(&'a Inner);
+
+impl<'a> Pump<'a> {
+    fn try_acquire(inner: &'a Inner) -> Option<Pump<'a>> {
+        inner
+            .pumping
+            .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
+            .ok()
+            .map(|_| Pump(inner))
+    }
+}
+
+impl Drop for Pump<'_> {
+    fn drop(&mut self) {
+        self.0.pumping.store(false, Ordering::Release);
+        self.0.changed.notify(usize::MAX);
+    }
 }
 
 /// Wall-clock time now, as a ROS Time since the Unix epoch.
@@ -35,21 +80,66 @@ pub fn wall_now() -> Time {
 impl Clock {
     /// The system clock.
     pub fn wall() -> Clock {
+        Clock::with(None)
+    }
+
+    /// A simulation clock that reads 0 until its first `/clock` ([`Clock::attach`]) or
+    /// [`Clock::set_sim_time`].
+    pub fn sim() -> Clock {
+        Clock::with(Some(Mutex::new(None)))
+    }
+
+    fn with(sim: Option<Mutex<Option<Time>>>) -> Clock {
         Clock {
             inner: Arc::new(Inner {
-                sim: None,
+                sim,
+                source: OnceLock::new(),
+                pumping: AtomicBool::new(false),
                 changed: Event::new(),
             }),
         }
     }
 
-    /// A simulation clock that reads 0 until [`Clock::set_sim_time`] is first called.
-    pub fn sim() -> Clock {
-        Clock {
-            inner: Arc::new(Inner {
-                sim: Some(Mutex::new(None)),
-                changed: Event::new(),
-            }),
+    /// Makes a sim clock follow the `/clock` samples of `source` (the first call wins;
+    /// a wall clock ignores it).
+    pub fn attach(&self, source: ClockSource) {
+        if self.inner.sim.is_some() {
+            let _ = self.inner.source.set(source);
+        }
+    }
+
+    /// Takes the `/clock` samples that have arrived; the newest is in force.
+    fn refresh(&self) {
+        let Some(source) = self.inner.source.get() else {
+            return;
+        };
+        let mut latest = None;
+        // An undecodable sample is consumed by the take and skipped.
+        while let Ok(Some((c, _))) = source.take() {
+            latest = Some(c.clock);
+        }
+        if let Some(t) = latest {
+            self.set_sim_time(t);
+        }
+    }
+
+    /// Waits for the clock to change: on the `/clock` reader if no one else is, else for
+    /// that one to pass a change on. `listener` was made before the caller last looked at
+    /// the time, so no change in between is missed.
+    async fn next_change(&self, listener: event_listener::EventListener) {
+        let source = self.inner.source.get();
+        match source.and_then(|s| Pump::try_acquire(&self.inner).map(|p| (s, p))) {
+            Some((source, _pump)) => {
+                futures::select! {
+                    m = source.async_take().fuse() => {
+                        if let Ok((c, _)) = m {
+                            self.set_sim_time(c.clock);
+                        }
+                    }
+                    () = listener.fuse() => {}
+                }
+            }
+            None => listener.await,
         }
     }
 
@@ -73,7 +163,10 @@ impl Clock {
     pub fn has_time(&self) -> bool {
         match &self.inner.sim {
             None => true,
-            Some(sim) => sim.lock().map(|g| g.is_some()).unwrap_or(false),
+            Some(sim) => {
+                self.refresh();
+                sim.lock().map(|g| g.is_some()).unwrap_or(false)
+            }
         }
     }
 
@@ -81,7 +174,10 @@ impl Clock {
     pub fn now(&self) -> Time {
         match &self.inner.sim {
             None => wall_now(),
-            Some(sim) => sim.lock().ok().and_then(|g| *g).unwrap_or_default(),
+            Some(sim) => {
+                self.refresh();
+                sim.lock().ok().and_then(|g| *g).unwrap_or_default()
+            }
         }
     }
 
@@ -101,7 +197,7 @@ impl Clock {
             if self.has_time() && self.now() >= deadline {
                 return;
             }
-            listener.await;
+            self.next_change(listener).await;
         }
     }
 
@@ -114,18 +210,35 @@ impl Clock {
     /// Blocks the thread until a sim clock has its first `/clock`, or `timeout` passes.
     /// Returns whether it has time.
     pub fn wait_for_first_blocking(&self, timeout: StdDuration) -> bool {
-        let end = std::time::Instant::now() + timeout;
-        loop {
-            let listener = self.inner.changed.listen();
-            if self.has_time() {
-                return true;
+        let end = Instant::now() + timeout;
+        if self.inner.source.get().is_none() {
+            loop {
+                let listener = self.inner.changed.listen();
+                if self.has_time() {
+                    return true;
+                }
+                let now = Instant::now();
+                if now >= end {
+                    return false;
+                }
+                listener.wait_timeout(end - now);
             }
-            let now = std::time::Instant::now();
-            if now >= end {
-                return false;
-            }
-            listener.wait_timeout(end - now);
         }
+        smol::block_on(async {
+            loop {
+                let listener = self.inner.changed.listen();
+                if self.has_time() {
+                    return true;
+                }
+                if Instant::now() >= end {
+                    return false;
+                }
+                futures::select! {
+                    () = self.next_change(listener).fuse() => {}
+                    _ = smol::Timer::at(end).fuse() => {}
+                }
+            }
+        })
     }
 }
 

@@ -34,6 +34,9 @@ pub enum InitError {
     /// Bad `ROS_DOMAIN_ID`.
     #[error("ROS_DOMAIN_ID='{0}': expected an integer in 0..=232")]
     DomainId(String),
+    /// Bad `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+    #[error("ROS_AUTOMATIC_DISCOVERY_RANGE={0}")]
+    DiscoveryRange(String),
     /// Bad node name or namespace.
     #[error(transparent)]
     Name(#[from] NameError),
@@ -168,6 +171,67 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     }
 }
 
+/// Which peers discovery reaches: ROS 2 Jazzy's `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// `SUBNET` (the default, also unset, empty or `SYSTEM_DEFAULT`): every interface.
+    Subnet,
+    /// `LOCALHOST`: this machine only; the participant advertises and uses loopback only.
+    Localhost,
+}
+
+/// Reads the discovery range from `ROS_AUTOMATIC_DISCOVERY_RANGE` and the deprecated
+/// `ROS_LOCALHOST_ONLY` (`1` means LOCALHOST and wins, as in rcl). `OFF` is refused: ros2-client
+/// cannot keep a participant from discovering others on the same host.
+pub fn discovery_range_from(
+    range: Option<&str>,
+    localhost_only: Option<&str>,
+) -> Result<DiscoveryRange, InitError> {
+    if localhost_only.map(str::trim) == Some("1") {
+        return Ok(DiscoveryRange::Localhost);
+    }
+    match range.map(str::trim).unwrap_or("") {
+        "" | "SUBNET" | "SYSTEM_DEFAULT" => Ok(DiscoveryRange::Subnet),
+        "LOCALHOST" => Ok(DiscoveryRange::Localhost),
+        "OFF" => Err(InitError::DiscoveryRange(
+            "OFF is not supported here (use LOCALHOST or a ROS_DOMAIN_ID of its own)".into(),
+        )),
+        other => Err(InitError::DiscoveryRange(format!(
+            "'{other}': expected SUBNET, LOCALHOST or SYSTEM_DEFAULT"
+        ))),
+    }
+}
+
+/// [`discovery_range_from`] on this process's environment.
+pub fn discovery_range_from_env() -> Result<DiscoveryRange, InitError> {
+    let range = std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok();
+    let localhost_only = std::env::var("ROS_LOCALHOST_ONLY").ok();
+    discovery_range_from(range.as_deref(), localhost_only.as_deref())
+}
+
+/// A DDS context on `domain_id` with discovery limited to `range`.
+///
+/// LOCALHOST advertises only 127.0.0.1: rustdds answers every reliable sample with an
+/// ACKNACK to each unicast address its writer advertised, so on a host with one network
+/// interface the default range sends every ACKNACK twice (once to the interface address,
+/// once to loopback). Same-host peers then find each other through rustdds's unicast
+/// SPDP announcements to the localhost ports, as Fast DDS does through its localhost
+/// initial peers.
+pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, InitError> {
+    match range {
+        DiscoveryRange::Subnet => Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .map_err(|e| InitError::Dds(format!("{e:?}"))),
+        DiscoveryRange::Localhost => {
+            let participant = rustdds::DomainParticipantBuilder::new(domain_id)
+                .with_only_networks([std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
+                .build()
+                .map_err(|e| InitError::Dds(format!("{e:?}")))?;
+            Context::from_domain_participant(participant)
+                .map_err(|e| InitError::Dds(format!("{e:?}")))
+        }
+    }
+}
+
 /// The parts of a running node that do not depend on its parameter type.
 pub struct NodeRuntimeCore {
     node: ros2_client::Node,
@@ -178,7 +242,6 @@ pub struct NodeRuntimeCore {
     clock: Clock,
     logger: Logger,
     shutdown: Shutdown,
-    _clock_sub: Option<Arc<ros2_client::Subscription<msgs::Clock>>>,
 }
 
 impl NodeRuntimeCore {
@@ -381,8 +444,7 @@ impl<P: NodeParams> NodeRuntime<P> {
         let domain_id = domain_id_from_env()?;
         let use_sim_time = table.use_sim_time();
 
-        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
-            .map_err(|e| InitError::Dds(format!("{e:?}")))?;
+        let context = new_context(domain_id, discovery_range_from_env()?)?;
         let node_fqn = fqn(&namespace, &name);
         let (tx, updates) = async_channel::unbounded::<P>();
         let shared = Arc::new(Shared {
@@ -436,7 +498,6 @@ impl<P: NodeParams> NodeRuntime<P> {
             clock,
             logger,
             shutdown,
-            _clock_sub: None,
         };
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
@@ -476,31 +537,13 @@ impl<P: NodeParams> NodeRuntime<P> {
 }
 
 impl NodeRuntimeCore {
+    /// Subscribes `/clock` and makes the node's clock read it (lazily: see clock.rs).
     fn start_sim_time_feed(&mut self) -> Result<(), String> {
         let sub = Arc::new(
             self.subscription::<msgs::Clock>("/clock", qos::clock())?
                 .inner,
         );
-        self._clock_sub = Some(Arc::clone(&sub));
-        let clock = self.clock.clone();
-        let shutdown = self.shutdown.clone();
-        std::thread::Builder::new()
-            .name("sim_time".into())
-            .spawn(move || {
-                smol::block_on(async move {
-                    let stream = sub.async_stream();
-                    futures::pin_mut!(stream);
-                    loop {
-                        futures::select! {
-                            m = stream.select_next_some() => {
-                                if let Ok((c, _)) = m { clock.set_sim_time(c.clock); }
-                            }
-                            () = futures::FutureExt::fuse(shutdown.wait()) => break,
-                        }
-                    }
-                });
-            })
-            .map_err(|e| format!("sim time thread: {e}"))?;
+        self.clock.attach(sub);
         Ok(())
     }
 
@@ -524,5 +567,32 @@ impl NodeRuntimeCore {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discovery_range_follows_rcl_s_variables() {
+        let r = |range, only| discovery_range_from(range, only).map_err(|e| e.to_string());
+        assert_eq!(r(None, None), Ok(DiscoveryRange::Subnet));
+        assert_eq!(r(Some(""), None), Ok(DiscoveryRange::Subnet));
+        assert_eq!(r(Some("SYSTEM_DEFAULT"), None), Ok(DiscoveryRange::Subnet));
+        assert_eq!(r(Some("SUBNET"), Some("0")), Ok(DiscoveryRange::Subnet));
+        assert_eq!(r(Some("LOCALHOST"), None), Ok(DiscoveryRange::Localhost));
+        // The deprecated ROS_LOCALHOST_ONLY=1 still means localhost, whatever the range says.
+        assert_eq!(r(Some("SUBNET"), Some("1")), Ok(DiscoveryRange::Localhost));
+        let off = r(Some("OFF"), None).unwrap_err();
+        assert!(
+            off.starts_with("ROS_AUTOMATIC_DISCOVERY_RANGE=OFF is not supported"),
+            "{off}"
+        );
+        let bad = r(Some("localhost"), None).unwrap_err();
+        assert_eq!(
+            bad,
+            "ROS_AUTOMATIC_DISCOVERY_RANGE='localhost': expected SUBNET, LOCALHOST or SYSTEM_DEFAULT"
+        );
     }
 }
