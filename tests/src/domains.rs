@@ -35,6 +35,9 @@ pub const DDS_DECODE: u16 = 36;
 /// Physical loop through DDS: controller gains set from rclpy.
 pub const DDS_GAINS: u16 = 37;
 
+/// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on both ends: rclpy Twist relayed back.
+pub const LOCALHOST_RELAY: u16 = 19;
+
 /// rclpy listens to `/trainer/progress` while q_trainer trains.
 pub const TRAINER_PROGRESS: u16 = 18;
 
@@ -91,6 +94,7 @@ pub const ALL: &[u16] = &[
     EXECUTOR_NAVIGATE_SH,
     EXECUTOR_NAVIGATE_RECORD,
     TWIST_RELAY,
+    LOCALHOST_RELAY,
     SAMPLES_DECODE,
     PARAM_CLIENT,
     SIM_TIME,

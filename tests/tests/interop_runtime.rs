@@ -33,6 +33,32 @@ fn rclpy_twist_is_relayed_back_with_the_cli_gain() {
     assert_eq!(j["angular_z"], -2.5);
 }
 
+/// Jazzy's localhost-only discovery on both ends: our participant advertises loopback only
+/// and rclpy (Fast DDS) limits itself to localhost; they still find each other and talk.
+#[test]
+fn localhost_discovery_range_talks_to_rclpy_in_the_same_range() {
+    let env = [("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")];
+    let node = Proc::spawn(
+        "runtime_probe",
+        &bin("runtime_probe"),
+        &["--ros-args", "-p", "gain:=2.0"],
+        domains::LOCALHOST_RELAY,
+        &env,
+    );
+    let script = pioneer_tests::peer_script("runtime_peer.py");
+    let out = run(
+        &pioneer_tests::peer_python(),
+        &[script.to_str().unwrap(), "relay", "2.0", "/"],
+        domains::LOCALHOST_RELAY,
+        &env,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    let j = out.json();
+    assert_eq!(j["linear_x"], 1.0);
+    assert_eq!(j["angular_z"], -2.5);
+}
+
 #[test]
 fn rclpy_decodes_every_field_of_our_messages() {
     let node = probe(&[], domains::SAMPLES_DECODE);
@@ -301,5 +327,15 @@ fn bad_command_line_values_are_one_line_and_exit_2() {
         &[],
         &[("ROS_DOMAIN_ID", "999")],
         &["ROS_DOMAIN_ID='999'", "0..=232"],
+    );
+    refused(
+        &[],
+        &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")],
+        &["ROS_AUTOMATIC_DISCOVERY_RANGE='LAN'", "SUBNET, LOCALHOST"],
+    );
+    refused(
+        &[],
+        &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")],
+        &["ROS_AUTOMATIC_DISCOVERY_RANGE=OFF is not supported"],
     );
 }

@@ -7,7 +7,16 @@
 //! sends one `/cmd_vel` (0.3 m/s, 0.3 rad/s: a 1 m circle; the controller's timeout off),
 //! and reads the figure from the sim's own log: its lines carry wall-clock stamps and the
 //! sim time of the first controller answer and of the shutdown. Also prints each node's
-//! CPU share. Runs strict lockstep (delay 0) and pipelined (delay 1).
+//! CPU share. Runs strict lockstep (delay 0) and pipelined (delay 1) in three set-ups:
+//! 1. as started by hand: default discovery, the nodes free to run on any CPU;
+//! 2. `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy's localhost-only discovery): the
+//!    participants advertise loopback only, so rustdds no longer sends each ACKNACK twice
+//!    (to the interface address and to loopback);
+//! 3. as 2, with all four nodes pinned to one CPU (`taskset -c N`, as a user would start
+//!    the launch script). The lockstep loop is a chain of wake-ups (sim → odometry →
+//!    controller → sim, each through a DDS participant thread); on a virtual machine whose
+//!    idle vCPUs halt, every wake-up that crosses to the other core costs tens of
+//!    microseconds, so one core runs the chain faster than two.
 //!
 //! `ROS_DOMAIN_ID` (default 49) and `DDS_LOOP_SECONDS` (wall seconds per run, default 15)
 //! can be set in the environment.
@@ -17,10 +26,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use msgs::Twist;
+use node_runtime::DiscoveryRange;
 use node_runtime::qos;
-use node_runtime::ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions,
-};
+use node_runtime::ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 
 const NODES: [&str; 4] = ["sim", "sonar", "odometry", "velocity_controller"];
 const DEFAULT_DOMAIN: u16 = 49;
@@ -44,6 +52,31 @@ fn binary(name: &str) -> PathBuf {
     path
 }
 
+/// How the four nodes are started.
+#[derive(Clone, Copy)]
+struct Setup {
+    range: DiscoveryRange,
+    /// A CPU for `taskset -c`, or `None` to leave the nodes unpinned.
+    pin: Option<u32>,
+}
+
+impl Setup {
+    fn range_name(&self) -> &'static str {
+        match self.range {
+            DiscoveryRange::Subnet => "SUBNET",
+            DiscoveryRange::Localhost => "LOCALHOST",
+        }
+    }
+
+    fn describe(&self) -> String {
+        let pin = match self.pin {
+            Some(cpu) => format!("pinned to CPU {cpu}"),
+            None => "unpinned".to_string(),
+        };
+        format!("discovery {}, {pin}", self.range_name())
+    }
+}
+
 struct Run {
     children: Vec<Child>,
     sim_log: PathBuf,
@@ -51,7 +84,7 @@ struct Run {
 }
 
 impl Run {
-    fn start(domain: u16, delay_periods: u32) -> Run {
+    fn start(domain: u16, delay_periods: u32, setup: Setup) -> Run {
         let dir = tempfile::tempdir().expect("temp dir");
         let sim_log = dir.path().join("sim.log");
         let mut children = Vec::new();
@@ -77,9 +110,18 @@ impl Run {
                 args.extend(["-p".into(), e]);
             }
             let log = std::fs::File::create(dir.path().join(format!("{name}.log"))).expect("log");
-            let child = Command::new(binary(name))
+            let mut command = match setup.pin {
+                Some(cpu) => {
+                    let mut c = Command::new("taskset");
+                    c.arg("-c").arg(cpu.to_string()).arg(binary(name));
+                    c
+                }
+                None => Command::new(binary(name)),
+            };
+            let child = command
                 .args(&args)
                 .env("ROS_DOMAIN_ID", domain.to_string())
+                .env("ROS_AUTOMATIC_DISCOVERY_RANGE", setup.range_name())
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(log)
@@ -150,9 +192,8 @@ fn log_point(log: &str, marker: &str) -> Option<(f64, f64)> {
     Some((wall, sim))
 }
 
-fn drive(domain: u16) -> Result<(), String> {
-    let ctx = Context::with_options(ContextOptions::new().domain_id(domain))
-        .map_err(|e| format!("{e:?}"))?;
+fn drive(domain: u16, range: DiscoveryRange) -> Result<(), String> {
+    let ctx = node_runtime::new_context(domain, range).map_err(|e| e.to_string())?;
     let name = NodeName::new("/", "dds_loop_bench").map_err(|e| format!("{e:?}"))?;
     let mut node = ctx
         .new_node(name, NodeOptions::new().enable_rosout(false))
@@ -178,8 +219,20 @@ fn drive(domain: u16) -> Result<(), String> {
     Ok(())
 }
 
-fn measure(domain: u16, seconds: u64, delay_periods: u32) {
-    let mut run = Run::start(domain, delay_periods);
+/// The first CPU this process may run on (from `Cpus_allowed_list` in /proc/self/status).
+fn first_allowed_cpu() -> Option<u32> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))?;
+    list.trim()
+        .split([',', '-'])
+        .next()
+        .and_then(|c| c.trim().parse().ok())
+}
+
+fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) {
+    let mut run = Run::start(domain, delay_periods, setup);
     let end = Instant::now() + Duration::from_secs(60);
     while !run.sim_log().contains("velocity controller answered") {
         assert!(
@@ -189,7 +242,7 @@ fn measure(domain: u16, seconds: u64, delay_periods: u32) {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    if let Err(e) = drive(domain) {
+    if let Err(e) = drive(domain, setup.range) {
         eprintln!("dds_loop: could not send /cmd_vel ({e}); measuring the robot at rest");
     }
     let cpu0 = run.cpu_ticks();
@@ -210,7 +263,8 @@ fn measure(domain: u16, seconds: u64, delay_periods: u32) {
         .map(|(n, (t0, t1))| format!("{n} {:.0} %", (t1 - t0) / CLK_TCK / seconds as f64 * 100.0))
         .collect();
     println!(
-        "four-node DDS loop, rtf 0, lockstep delay {delay_periods}, 100 Hz control: {:.1} sim s in {:.1} wall s = {rate:.1}x real time ({:.0} control periods/s); CPU: {}",
+        "four-node DDS loop, {}, rtf 0, lockstep delay {delay_periods}, 100 Hz control: {:.1} sim s in {:.1} wall s = {rate:.1}x real time ({:.0} control periods/s); CPU: {}",
+        setup.describe(),
         b.1 - a.1,
         b.0 - a.0,
         rate * 100.0,
@@ -228,7 +282,29 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(DEFAULT_SECONDS);
     // `cargo bench` passes `--bench`; nothing else is read from the command line.
-    for delay in [0, 1] {
-        measure(domain, seconds, delay);
+    let cpu = first_allowed_cpu();
+    if cpu.is_none() {
+        eprintln!("dds_loop: cannot read this process's CPU list; the pinned runs are skipped");
+    }
+    let mut setups = vec![
+        Setup {
+            range: DiscoveryRange::Subnet,
+            pin: None,
+        },
+        Setup {
+            range: DiscoveryRange::Localhost,
+            pin: None,
+        },
+    ];
+    if let Some(cpu) = cpu {
+        setups.push(Setup {
+            range: DiscoveryRange::Localhost,
+            pin: Some(cpu),
+        });
+    }
+    for setup in setups {
+        for delay in [0, 1] {
+            measure(domain, seconds, delay, setup);
+        }
     }
 }
