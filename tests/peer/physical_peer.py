@@ -16,7 +16,8 @@ usage: physical_peer.py MODE
   decode   at rest: the 16 Range topics, /clock, /wheel_states, /bumper, /odom decoded field
            by field, /tf and /tf_static type and QoS from the graph; then drive at 0.3 m/s
            and check /odom and the wheels
-  gains    drive at 0.5 m/s; set ki_linear to 0 through SetParameters; report the speed
+  gains    drive a 1 m circle (0.5 m/s, 0.5 rad/s); set ki_linear to 0 through SetParameters;
+           report the speeds
            before and after
   tfbag DIR  decode /tf and /tf_static from a bag recorded during decode (no rclpy)
 """
@@ -311,9 +312,11 @@ def get_double(node, target, name):
 
 
 def mode_gains(node):
+    # A 1 m circle: the parameter calls take seconds of wall time, tens of seconds of sim
+    # time at real_time_factor 10, and a straight drive would reach the arena's wall.
     r = Robot(node)
     r.wait_ready()
-    t0 = r.drive_until_moving(0.5, 0.0)
+    t0 = r.drive_until_moving(0.5, 0.5)
     r.wait_until(t0 + 4.0)
     v_before, _ = r.mean(r.odom, t0 + 3.0, t0 + 4.0)
     ki_before = get_double(node, "/velocity_controller", "ki_linear")
@@ -323,9 +326,10 @@ def mode_gains(node):
     check(not bad.successful and "kp_linear" in bad.reason, f"kp_linear -1 should be refused: {bad}")
     t1 = r.sim_now()
     r.wait_until(t1 + 4.0)
-    v_after, _ = r.mean(r.odom, t1 + 3.0, t1 + 4.0)
+    v_after, w_after = r.mean(r.odom, t1 + 3.0, t1 + 4.0)
     return {"ki_before": ki_before, "ki_after": get_double(node, "/velocity_controller", "ki_linear"),
-            "v_before": v_before, "v_after": v_after, "refused": bad.reason}
+            "v_before": v_before, "v_after": v_after, "w_after": w_after, "refused": bad.reason,
+            "sim_s_setting_gains": t1 - (t0 + 4.0)}
 
 
 def tf_bag(bag):

@@ -278,28 +278,19 @@ fn dds_rclpy_decodes_ranges_tf_clock_odometry_and_wheels_with_the_right_values()
 
 #[test]
 fn dds_controller_gains_set_from_rclpy_change_the_loop() {
-    let l = Loop::start(
-        domains::DDS_GAINS,
-        &["arena_rows:=40", "arena_cols:=40", "start_x_m:=-8.0"],
-        &["cmd_vel_timeout_s:=0.0"],
-        None,
-    );
+    let l = Loop::start(domains::DDS_GAINS, &[], &["cmd_vel_timeout_s:=0.0"], None);
     let j = l.peer("gains", domains::DDS_GAINS);
     assert_eq!(f(&j, "ki_before"), 100.0, "{j}");
     assert_eq!(f(&j, "ki_after"), 0.0, "{j}");
     assert!((f(&j, "v_before") - 0.5).abs() < 0.005, "{j}");
-    // Without K_I1 the P loop settles at 2/3 of the command (see the ki = 0 step test), so
-    // the set gain visibly changes the loop: the speed no longer holds 0.5 m/s.
-    // KNOWN DEFECT (issue 3, open): in about one run in three the robot instead comes to a
-    // full stop after the set (v_after = 0, controller alive, no lockstep timeout logged);
-    // until that is found, this asserts the change, and logs the value for the record.
-    let v_after = f(&j, "v_after");
-    eprintln!("v_after {v_after:.4} m/s (P-only steady state 0.3333)");
+    // Without K_I1 the P loop settles at 2/3 of the command (the ki = 0 step test), so the
+    // gain set at run time is the one in force; the angular loop keeps its integral term.
     assert!(
-        v_after < 0.45,
+        (f(&j, "v_after") - 1.0 / 3.0).abs() < 0.01,
         "{j}\n--- controller\n{}",
         l.node("velocity_controller").stderr()
     );
+    assert!((f(&j, "w_after") - 0.5).abs() < 0.01, "{j}");
     assert!(
         l.node("velocity_controller")
             .stderr()
