@@ -261,3 +261,46 @@ fn executor_refuses_a_policy_trained_for_another_goal() {
         show(&out)
     );
 }
+
+#[test]
+fn a_bad_arm_params_file_stops_the_sim_at_start_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("arm.yaml");
+    std::fs::write(
+        &bad,
+        "arm:\n  ros__parameters:\n    forearm_length_m: -0.3\n",
+    )
+    .unwrap();
+    for (file, expect) in [
+        (
+            dir.path()
+                .join("missing.yaml")
+                .to_string_lossy()
+                .into_owned(),
+            "missing.yaml",
+        ),
+        (bad.to_string_lossy().into_owned(), "forearm_length_m"),
+    ] {
+        let arm_file = format!("arm_params_file:={file}");
+        let args = [
+            "--ros-args",
+            "--params-file",
+            &params("sim"),
+            "-p",
+            "arm_enabled:=true",
+            "-p",
+            &arm_file,
+        ];
+        // Domain 0 is never used: the sim stops before it joins the graph.
+        let out = run(&bin("sim"), &args, 0, &[], Duration::from_secs(20));
+        assert_eq!(out.status.and_then(|s| s.code()), Some(2), "{}", show(&out));
+        let lines: Vec<&str> = out.stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "{}", show(&out));
+        assert!(
+            lines[0].starts_with("sim: error: parameter 'arm_params_file'")
+                && lines[0].contains(expect),
+            "{}",
+            lines[0]
+        );
+    }
+}

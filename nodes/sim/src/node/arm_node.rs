@@ -56,15 +56,27 @@ pub fn load_arm_params(params_file: &str) -> Result<ArmParams, String> {
     ArmParams::from_file(path).map_err(|e| format!("parameter 'arm_params_file': {e}"))
 }
 
-/// The arm of the sim's parameters (`arm_enabled`, `arm_params_file`, `arm_lockstep`,
-/// `arm_command_timeout_s`, and `lockstep_timeout_s` for the wait), created at `now`;
-/// `None` when `arm_enabled` is false. A bad arm parameters file is an error naming it.
-pub fn start(node: &mut NodeRuntime<sim::Params>, now: Time) -> Result<Option<ArmIo>, String> {
-    let p = node.params();
+/// The arm parameters when `arm_enabled`, loaded at start so that a bad file stops the
+/// node like any bad parameter (`None` when the arm is off).
+pub fn load(p: &sim::Params) -> Result<Option<ArmParams>, String> {
     if !p.arm_enabled {
         return Ok(None);
     }
-    let params = load_arm_params(&p.arm_params_file)?;
+    load_arm_params(&p.arm_params_file).map(Some)
+}
+
+/// The arm of the sim's parameters (`arm_enabled`, `arm_params_file`, `arm_lockstep`,
+/// `arm_command_timeout_s`, and `lockstep_timeout_s` for the wait) with `params` from
+/// [`load`], created at `now`; `None` when `arm_enabled` is false.
+pub fn start(
+    node: &mut NodeRuntime<sim::Params>,
+    params: Option<ArmParams>,
+    now: Time,
+) -> Result<Option<ArmIo>, String> {
+    let p = node.params();
+    let Some(params) = params else {
+        return Ok(None);
+    };
     let config = ArmNodeConfig {
         params_file: p.arm_params_file.clone(),
         lockstep: p.arm_lockstep,

@@ -12,30 +12,34 @@ use sim::World;
 
 fn main() {
     let mut node = NodeRuntime::<sim::Params>::from_env("sim");
-    let world = match World::from_params(node.params()) {
-        Ok(w) => w,
-        Err(e) => {
-            // One line, as for a bad parameter: the node never runs half-configured.
-            let e = match e {
-                sim::SimError::Map(m) => format!("parameter 'map_file'/'map_ascii': {m}"),
-                other => other.to_string(),
-            };
-            eprintln!("sim: error: {e}");
-            std::process::exit(2);
-        }
+    // One line and status 2, as for a bad parameter: the node never runs half-configured.
+    let refuse = |e: String| -> ! {
+        eprintln!("sim: error: {e}");
+        std::process::exit(2);
     };
-    if let Err(e) = smol::block_on(run(&mut node, world)) {
+    let world = World::from_params(node.params()).unwrap_or_else(|e| {
+        refuse(match e {
+            sim::SimError::Map(m) => format!("parameter 'map_file'/'map_ascii': {m}"),
+            other => other.to_string(),
+        })
+    });
+    let arm = arm_node::load(&node.params()).unwrap_or_else(|e| refuse(e));
+    if let Err(e) = smol::block_on(run(&mut node, world, arm)) {
         node.logger().error(&e);
         std::process::exit(1);
     }
 }
 
-async fn run(node: &mut NodeRuntime<sim::Params>, mut world: World) -> Result<(), String> {
+async fn run(
+    node: &mut NodeRuntime<sim::Params>,
+    mut world: World,
+    arm_params: Option<arm::ArmParams>,
+) -> Result<(), String> {
     let p = node.params();
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
     let base = base::BaseIo::new(node, &world)?;
-    let mut arm = arm_node::start(node, msgs::Time::from_nanos(world.time_ns()))?;
+    let mut arm = arm_node::start(node, arm_params, msgs::Time::from_nanos(world.time_ns()))?;
     let mut pacer = pacing::Pacer::new(p.wall_time_per_step_s());
     let mut lockstep = pacing::Lockstep::new(&p);
     let dt_s = p.step_dt_s();
