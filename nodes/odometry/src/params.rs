@@ -183,17 +183,9 @@ fn positive(key: &'static str, v: f64, consequence: &'static str) -> Result<(), 
     }
 }
 
-/// The runtime's view of these parameters: the core's own checks, reported as the runtime's
-/// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-impl node_runtime::NodeParams for Params {
-    fn validate(&self) -> Result<(), node_runtime::Invalid> {
-        Params::validate(self).map_err(Into::into)
-    }
-
-    fn describe(key: &str) -> Option<&'static str> {
-        node_runtime::params::describe_from(DESCRIPTIONS, key)
-    }
-}
+// The runtime's view of these parameters: the core's own checks, reported as the runtime's
+// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
+node_runtime::node_params!(Params, DESCRIPTIONS);
 
 #[cfg(test)]
 mod tests {
@@ -201,7 +193,10 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_parse_from_a_flat_map() {
-        assert_eq!(Params::default().validate(), Ok(()));
+        assert_eq!(
+            node_runtime::params::check_defaults_and_descriptions::<Params>(DESCRIPTIONS),
+            Ok(())
+        );
         let p: Params = serde_json::from_value(serde_json::json!({
             "wheel_separation_m": 0.4, "integrate_from": "velocity"
         }))

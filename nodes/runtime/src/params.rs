@@ -314,6 +314,44 @@ pub fn check_positive(key: &str, value: f64) -> Result<(), Invalid> {
     }
 }
 
+/// Implements [`NodeParams`] for a node's parameter struct `$ty` that has its own
+/// `validate(&self) -> Result<(), E>` (with `E: Into<Invalid>`, e.g. a [`Refusal`]) and a
+/// `(key, description)` table for `ros2 param describe`.
+#[macro_export]
+macro_rules! node_params {
+    ($ty:ty, $descriptions:expr) => {
+        impl $crate::NodeParams for $ty {
+            fn validate(&self) -> Result<(), $crate::Invalid> {
+                <$ty>::validate(self).map_err(Into::into)
+            }
+
+            fn describe(key: &str) -> Option<&'static str> {
+                $crate::params::describe_from($descriptions, key)
+            }
+        }
+    };
+}
+
+/// For a node's unit tests: the defaults of `P` pass its checks and every key of the
+/// description `table` is a field of `P` (a described key that does not exist would only
+/// show in `ros2 param describe`). The error names the offending key.
+pub fn check_defaults_and_descriptions<P: NodeParams>(
+    table: &[(&str, &str)],
+) -> Result<(), String> {
+    P::default()
+        .validate()
+        .map_err(|e| format!("defaults refused: {e:?}"))?;
+    for (key, _) in table {
+        let probe = serde_json::json!({ *key: serde_json::Value::Null });
+        if let Err(e) = serde_json::from_value::<P>(probe)
+            && e.to_string().contains("unknown field")
+        {
+            return Err(format!("'{key}' is described but is not a parameter: {e}"));
+        }
+    }
+    Ok(())
+}
+
 /// A node's typed parameters.
 pub trait NodeParams:
     Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
@@ -766,6 +804,15 @@ mod tests {
             check_positive("rate_hz", self.rate_hz as f64)?;
             check_range("kp", self.kp, 0.0, 100.0)
         }
+    }
+
+    #[test]
+    fn descriptions_are_checked_against_the_fields() {
+        let good = [("kp", "[-] gain"), ("pid", "[-] nested")];
+        assert_eq!(check_defaults_and_descriptions::<Demo>(&good), Ok(()));
+        let bad = [("kp", "[-] gain"), ("kd", "[-] no such field")];
+        let e = check_defaults_and_descriptions::<Demo>(&bad).unwrap_err();
+        assert!(e.starts_with("'kd' is described but is not a parameter"), "{e}");
     }
 
     fn write(text: &str) -> (tempfile::TempDir, PathBuf) {

@@ -617,17 +617,9 @@ impl Params {
     }
 }
 
-/// The runtime's view of these parameters: the core's own checks, reported as the runtime's
-/// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-impl node_runtime::NodeParams for Params {
-    fn validate(&self) -> Result<(), node_runtime::Invalid> {
-        Params::validate(self).map_err(Into::into)
-    }
-
-    fn describe(key: &str) -> Option<&'static str> {
-        node_runtime::params::describe_from(DESCRIPTIONS, key)
-    }
-}
+// The runtime's view of these parameters: the core's own checks, reported as the runtime's
+// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
+node_runtime::node_params!(Params, DESCRIPTIONS);
 
 #[cfg(test)]
 mod tests {
@@ -635,13 +627,10 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_every_description_is_a_key() {
-        assert_eq!(Params::default().validate(), Ok(()));
-        for (k, _) in DESCRIPTIONS {
-            let r: Result<Params, _> =
-                serde_json::from_value(serde_json::json!({ *k: serde_json::Value::Null }));
-            let msg = r.expect_err("null is never valid").to_string();
-            assert!(!msg.contains("unknown field"), "{k}: {msg}");
-        }
+        assert_eq!(
+            node_runtime::params::check_defaults_and_descriptions::<Params>(DESCRIPTIONS),
+            Ok(())
+        );
     }
 
     #[test]

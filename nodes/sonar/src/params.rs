@@ -161,17 +161,9 @@ impl Params {
     }
 }
 
-/// The runtime's view of these parameters: the core's own checks, reported as the runtime's
-/// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-impl node_runtime::NodeParams for Params {
-    fn validate(&self) -> Result<(), node_runtime::Invalid> {
-        Params::validate(self).map_err(Into::into)
-    }
-
-    fn describe(key: &str) -> Option<&'static str> {
-        node_runtime::params::describe_from(DESCRIPTIONS, key)
-    }
-}
+// The runtime's view of these parameters: the core's own checks, reported as the runtime's
+// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
+node_runtime::node_params!(Params, DESCRIPTIONS);
 
 #[cfg(test)]
 mod tests {
