@@ -328,7 +328,9 @@ impl World {
             for &[ox, oy, dx, dy] in cone {
                 let (wx, wy) = (px + c * ox - s * oy, py + s * ox + c * oy);
                 let (wdx, wdy) = (c * dx - s * dy, s * dx + c * dy);
-                nearest = nearest.min(self.occupancy.cast_ray(wx, wy, wdx, wdy, max_m));
+                // A ray need not look past the nearest echo of the cone so far.
+                let reach = nearest.min(max_m);
+                nearest = nearest.min(self.occupancy.cast_ray(wx, wy, wdx, wdy, reach));
             }
             let noisy =
                 nearest + self.params.sonar_noise_std_m * standard_normal(&mut self.rng_sonar);
