@@ -34,6 +34,8 @@ pub const DDS_RESET: u16 = 35;
 pub const DDS_DECODE: u16 = 36;
 /// Physical loop through DDS: controller gains set from rclpy.
 pub const DDS_GAINS: u16 = 37;
+/// Physical loop through DDS: the controller on its own sim-time timer, no lockstep.
+pub const DDS_TIMER_TRIGGER: u16 = 38;
 
 /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on both ends: rclpy Twist relayed back.
 pub const LOCALHOST_RELAY: u16 = 19;
@@ -110,6 +112,7 @@ pub const ALL: &[u16] = &[
     DDS_RESET,
     DDS_DECODE,
     DDS_GAINS,
+    DDS_TIMER_TRIGGER,
     ARM_DDS_ANY,
     ARM_DDS_GRIPPER,
     ARM_RCLPY_DECODE,

@@ -138,6 +138,25 @@ fn dds_step_response_reaches_half_a_metre_and_half_a_radian_per_second_within_on
     }
 }
 
+/// `control_trigger: timer`: the controller runs on a 100 Hz timer of sim time (waiting on
+/// `/clock`), the sim paced at twice real time without lockstep, as with a sim that knows
+/// nothing of its controller.
+#[test]
+fn dds_timer_triggered_controller_on_sim_time_reaches_the_step() {
+    let mut sim: Vec<&str> = STEP_SIM.to_vec();
+    sim.extend(["lockstep:=false", "real_time_factor:=2.0"]);
+    let l = Loop::start(
+        domains::DDS_TIMER_TRIGGER,
+        &sim,
+        &["cmd_vel_timeout_s:=0.0", "control_trigger:=timer"],
+        None,
+    );
+    let j = l.peer("step", domains::DDS_TIMER_TRIGGER);
+    for key in ["gt_v_err", "gt_w_err", "odom_v_err", "odom_w_err"] {
+        assert!(f(&j, key) < 0.01, "{key} = {} >= 1 %: {j}", f(&j, key));
+    }
+}
+
 #[test]
 fn dds_step_response_without_integral_gain_keeps_a_steady_state_error() {
     let l = Loop::start(
