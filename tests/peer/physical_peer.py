@@ -181,26 +181,39 @@ def mode_bumper(node):
             "max_x": max_x, "final_x": r.gt[-1][1], "final_v": r.gt[-1][4]}
 
 
+def call_trigger(node, service):
+    client = node.create_client(Trigger, service)
+    check(client.wait_for_service(timeout_sec=TIMEOUT_S), f"no {service} service")
+    future = client.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=TIMEOUT_S)
+    check(future.done(), f"no reply from {service}")
+    return future.result()
+
+
 def mode_reset(node):
-    r = Robot(node, odom=False)
+    r = Robot(node)
     r.wait_ready()
     t0 = r.drive_until_moving(0.5, 0.4)
     r.wait_until(t0 + 2.0, step=lambda: r.send(0.5, 0.4, 1))
     moved = r.gt[-1]
     r.send(0.0, 0.0)
     r.wait_until(r.sim_now() + 1.5, step=lambda: r.send(0.0, 0.0, 1))
-    client = node.create_client(Trigger, "/sim/reset")
-    check(client.wait_for_service(timeout_sec=TIMEOUT_S), "no /sim/reset service")
-    future = client.call_async(Trigger.Request())
-    rclpy.spin_until_future_complete(node, future, timeout_sec=TIMEOUT_S)
-    check(future.done(), "no reply from /sim/reset")
-    resp = future.result()
+    odom_moved = r.odom[-1]
+    resp = call_trigger(node, "/sim/reset")
+    # The odometry does not see the robot carried back: its own reset puts /odom back too.
+    odom_resp = call_trigger(node, "/odometry/reset")
     t_reset = r.sim_now()
     r.wait_until(t_reset + 0.5)
     after = r.gt[-1]
+    odom_after = [o for o in r.odom if o[0] >= t_reset + 0.4]
+    check(odom_after, "no /odom after the resets")
+    o = odom_after[-1]
     return {"moved_x": moved[1], "moved_y": moved[2], "success": resp.success,
             "message": resp.message, "x": after[1], "y": after[2], "yaw": after[3],
-            "v": after[4], "w": after[5]}
+            "v": after[4], "w": after[5],
+            "odom_moved_x": odom_moved[1], "odom_moved_y": odom_moved[2],
+            "odom_success": odom_resp.success, "odom_message": odom_resp.message,
+            "odom_x": o[1], "odom_y": o[2], "odom_yaw": o[3]}
 
 
 def mode_decode(node):

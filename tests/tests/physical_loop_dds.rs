@@ -235,7 +235,7 @@ fn dds_collision_sets_bumper_and_the_robot_does_not_pass_the_wall() {
 }
 
 #[test]
-fn dds_sim_reset_puts_the_robot_back_at_its_start_at_rest() {
+fn dds_sim_and_odometry_reset_put_the_robot_and_its_estimate_back_at_the_start() {
     let l = Loop::start(domains::DDS_RESET, &[], &["cmd_vel_timeout_s:=0.0"], None);
     let j = l.peer("reset", domains::DDS_RESET);
     assert!(f(&j, "moved_x").hypot(f(&j, "moved_y")) > 0.3, "{j}");
@@ -248,6 +248,16 @@ fn dds_sim_reset_puts_the_robot_back_at_its_start_at_rest() {
     }
     for key in ["v", "w"] {
         assert!(f(&j, key).abs() < 1e-2, "{key}: {j}");
+    }
+    // `/odometry/reset` after it: `/odom` starts again from the odom origin (the robot
+    // settles by under a millimetre after the reset).
+    assert!(
+        f(&j, "odom_moved_x").hypot(f(&j, "odom_moved_y")) > 0.3,
+        "{j}"
+    );
+    assert_eq!(j["odom_success"], true, "{j}");
+    for key in ["odom_x", "odom_y", "odom_yaw"] {
+        assert!(f(&j, key).abs() < 2e-3, "{key}: {j}");
     }
 }
 

@@ -1,8 +1,9 @@
 //! `odometry` node: `/wheel_states` → `/odom` (nav_msgs/Odometry, `odom` → `base_link`) and
-//! the same transform on `/tf`, stamped with the wheel states' stamp. All logic is in the
-//! `odometry` crate's core ([`odometry::OdometryNode`]).
+//! the same transform on `/tf`, stamped with the wheel states' stamp; `~/reset`
+//! (std_srvs/Trigger) puts the estimate back at the `odom` origin, as after `/sim/reset`.
+//! All logic is in the `odometry` crate's core ([`odometry::OdometryNode`]).
 
-use msgs::{JointState, Odometry, TfMessage};
+use msgs::{JointState, Odometry, TfMessage, TriggerRequest, TriggerResponse};
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{NodeRuntime, qos, smol};
 use odometry::OdometryNode;
@@ -20,6 +21,8 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
     let wheels = node.subscription::<JointState>("wheel_states", qos::reliable(10))?;
     let odom = node.publisher::<Odometry>("odom", qos::reliable(10))?;
     let tf = node.publisher::<TfMessage>("/tf", qos::tf())?;
+    let reset =
+        node.service_server::<TriggerRequest, TriggerResponse>("~/reset", "std_srvs", "Trigger")?;
     let (log, shutdown) = (node.logger().clone(), node.shutdown().clone());
     let updates = node.param_updates();
     log.info(format!("started: {} -> {}", wheels.topic(), odom.topic()));
@@ -44,6 +47,13 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
                         }
                     }
                 }
+            }
+            r = reset.next_request().fuse() => {
+                let pending = r?;
+                core.reset();
+                let message = "odometry back at the odom origin; the next /wheel_states is the new encoder reference";
+                log.info(format!("{}: {message}", reset.name()));
+                reset.respond(pending, TriggerResponse { success: true, message: message.into() })?;
             }
             p = updates.recv().fuse() => {
                 let Ok(p) = p else { continue };

@@ -19,8 +19,9 @@ pub mod shutdown;
 pub use clock::Clock;
 pub use log::Logger;
 pub use node::{
-    DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pub, ServiceServer, Sub, Wire,
-    configure, discovery_range_from, discovery_range_from_env, domain_id_from_env, new_context,
+    DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
+    Wire, configure, discovery_range_from, discovery_range_from_env, domain_id_from_env,
+    new_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, check_positive, check_range};
 pub use shutdown::Shutdown;

@@ -165,10 +165,34 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
         }
     }
 
+    /// Waits for the next request; answer it with [`ServiceServer::respond`].
+    pub async fn next_request(&self) -> Result<Pending<Req>, String> {
+        let (id, Wire(request)) = self
+            .inner
+            .async_receive_request()
+            .await
+            .map_err(|e| format!("{}: request: {e:?}", self.name))?;
+        Ok(Pending { id, request })
+    }
+
+    /// Sends the response to a request from [`ServiceServer::next_request`].
+    pub fn respond(&self, pending: Pending<Req>, response: Resp) -> Result<(), String> {
+        self.inner
+            .send_response(pending.id, Wire(response))
+            .map_err(|e| format!("{}: response: {e:?}", self.name))
+    }
+
     /// The resolved service name.
     pub fn name(&self) -> &str {
         &self.name
     }
+}
+
+/// A service request taken by [`ServiceServer::next_request`], waiting for its response.
+pub struct Pending<Req> {
+    id: ros2_client::service::RmwRequestId,
+    /// The request.
+    pub request: Req,
 }
 
 /// Which peers discovery reaches: ROS 2 Jazzy's `ROS_AUTOMATIC_DISCOVERY_RANGE`.
