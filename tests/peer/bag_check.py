@@ -71,10 +71,7 @@ def main():
         report["decoded"][t] = len(idx)
         if idx != sorted(idx) or len(set(idx)) != len(idx):
             errors.append(f"{t}: messages out of order or duplicated")
-        # KNOWN DEFECT (issue 7, open): /tf comes from our own `recorder play`, and under
-        # load one of its reliable messages is sometimes missing from the bag; until that is
-        # found, /tf is held to the best-effort bound here (in order, no duplicates still).
-        if t in bc.BEST_EFFORT or t == "/tf":
+        if t in bc.BEST_EFFORT:
             if len(idx) < best_min * count:
                 errors.append(f"{t}: {len(idx)} of {count} best-effort messages")
         elif idx != list(range(count)):

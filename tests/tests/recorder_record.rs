@@ -116,12 +116,10 @@ fn rclpy_and_rust_publishers_recorded_bag_decodes_field_by_field() {
         String::from_utf8_lossy(&rec_out.stderr)
     );
     let info = run_ok(recorder(DOMAIN, &["info", bag.to_str().expect("utf8")]));
-    // KNOWN DEFECT (issue 7, open): one of the 50 reliable /tf messages from our own player
-    // is intermittently missing under load (the rclpy topics, and the 10 000-message test,
-    // lose nothing); 49 is accepted until it is found.
+    // All 50, the last too: the player stays in the graph after its acknowledgements until
+    // the recorder has taken it (rustdds drops a departed writer's untaken samples).
     assert!(
-        info.contains("Type: tf2_msgs/msg/TFMessage | Count: 50")
-            || info.contains("Type: tf2_msgs/msg/TFMessage | Count: 49"),
+        info.contains("Type: tf2_msgs/msg/TFMessage | Count: 50"),
         "{info}"
     );
     assert!(!info.contains("Note:"), "{info}");

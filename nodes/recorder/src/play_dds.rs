@@ -31,6 +31,15 @@ pub struct PlayOptions {
     pub wait_for_subscribers: Option<Duration>,
 }
 
+/// How long the player stays in the graph after its last sample is acknowledged.
+///
+/// An acknowledgement says a subscriber's DDS stack holds the sample, not that the
+/// application took it. A rustdds (0.15) reliable reader makes every untaken sample of a
+/// writer untakeable once that writer leaves the graph (the reader forgets the writer's
+/// reliably-received marker), so leaving at once loses the last samples to any rustdds
+/// subscriber that has not polled in the meantime, our own `recorder record` among them.
+const LEAVE_GRACE: Duration = Duration::from_millis(500);
+
 struct TopicWriter {
     name: String,
     topic: rustdds::Topic,
@@ -262,6 +271,9 @@ pub fn play(
     }
     for w in writers.values() {
         w.wait_acked(Duration::from_secs(2));
+    }
+    if writers.values().any(|w| w.reliable) {
+        sleep_unless_stopped(LEAVE_GRACE, stop);
     }
     info!(
         "played {sent} messages, at most {:.1} ms after their due time",
