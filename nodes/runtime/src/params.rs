@@ -812,7 +812,10 @@ mod tests {
         assert_eq!(check_defaults_and_descriptions::<Demo>(&good), Ok(()));
         let bad = [("kp", "[-] gain"), ("kd", "[-] no such field")];
         let e = check_defaults_and_descriptions::<Demo>(&bad).unwrap_err();
-        assert!(e.starts_with("'kd' is described but is not a parameter"), "{e}");
+        assert!(
+            e.starts_with("'kd' is described but is not a parameter"),
+            "{e}"
+        );
     }
 
     fn write(text: &str) -> (tempfile::TempDir, PathBuf) {
