@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use arm::plot::{Curve, write_learning_curves};
+use arm::plot::{Curve, CurveText, write_labelled_learning_curves};
 use arm::{ArmParams, Goal, RewardConfig, TrainConfig, evaluate, train};
 use plotters::style::{BLUE, RED};
 
@@ -129,7 +129,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             color: if *goal == Goal::Any { BLUE } else { RED },
         })
         .collect();
-    write_learning_curves(&png, &drawn, 10, 900, 400)?;
+    let labels: Vec<&str> = curves
+        .iter()
+        .map(|(goal, _)| {
+            if *goal == Goal::Any {
+                "touch with any part"
+            } else {
+                "touch with the gripper"
+            }
+        })
+        .collect();
+    let text = CurveText {
+        title: "Arm learning curves: training accuracy",
+        labels: &labels,
+    };
+    write_labelled_learning_curves(&png, &drawn, &text, 10, 900, 400)?;
     println!(
         "learning curves (accuracy per 10 training episodes; blue any part, red gripper): {}",
         png.display()

@@ -1,10 +1,16 @@
 //! Per-goal figures, the evaluation table and the trajectory PNG, shared by the clients
-//! (`goal_sender`, `executor_eval`). The PNG has no text (no font ships with plotters'
-//! bitmap backend): the legend is in the caption printed beside it.
+//! (`goal_sender`, `executor_eval`). The PNG has a title, x and y axes in metres and a
+//! legend beside the map, in the font of [`arm::plot_font`]; without one it is drawn
+//! without text, and [`LEGEND`], printed beside its path, still says what is what.
 
 use std::path::Path;
 
+use arm::plot_font::{
+    self, MapArea, MapLegend, draw_map_figure, legend_dot, legend_line, legend_square,
+    map_figure_px,
+};
 use gridmap::GridMap;
+use plotters::element::ComposedElement;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -142,91 +148,217 @@ pub fn plot_trajectory(
     goals: &[GoalResult],
     collisions_m: &[(f64, f64)],
 ) -> Result<(), PlotError> {
-    let err = |e: &dyn std::fmt::Display| PlotError {
+    let text = plot_font::text_available();
+    let px_per_cell = (800 / map.rows().max(map.cols()).max(1)).clamp(8, 80) as u32;
+    let plot_px = (
+        px_per_cell * map.cols() as u32,
+        px_per_cell * map.rows() as u32,
+    );
+    let drawn = Trajectory {
+        map,
+        trajectory_m,
+        goals,
+        collisions_m,
+    };
+    let legend = trajectory_legend(&drawn);
+    let size = map_figure_px(plot_px, legend.width_px(text), text);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let title = trajectory_title(goals);
+    draw_map_figure(&root, &title, map.bounds_m(), legend, text, |area| {
+        draw_trajectory(area, &drawn)
+    })
+    .and_then(|()| root.present())
+    .map_err(|e| PlotError {
         path: path.display().to_string(),
         reason: e.to_string(),
-    };
-    let px_per_cell = (800 / map.rows().max(map.cols()).max(1)).clamp(8, 80) as u32;
-    let (w, h) = (
-        px_per_cell * map.cols() as u32 + 20,
-        px_per_cell * map.rows() as u32 + 20,
-    );
-    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (x0, x1, y0, y1) = map.bounds_m();
-    let area = root.margin(10, 10, 10, 10);
-    let mut chart = ChartBuilder::on(&area)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
+    })
+}
+
+/// What [`plot_trajectory`] draws.
+struct Trajectory<'a> {
+    map: &'a GridMap,
+    trajectory_m: &'a [(f64, f64)],
+    goals: &'a [GoalResult],
+    collisions_m: &'a [(f64, f64)],
+}
+
+/// "Driven path (ground truth): 3 of 4 goals reached".
+fn trajectory_title(goals: &[GoalResult]) -> String {
+    let reached = goals.iter().filter(|g| g.reached).count();
+    match goals.len() {
+        0 => "Driven path (ground truth)".to_string(),
+        n => format!("Driven path (ground truth): {reached} of {n} goals reached"),
+    }
+}
+
+/// The map's cells, obstacles, the driven path, its start, goals and collisions.
+fn draw_trajectory<DB: DrawingBackend>(
+    area: &MapArea<DB>,
+    t: &Trajectory<'_>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let map = t.map;
     let c = map.cell_size_m();
-    for i in 0..map.rows() * map.cols() {
-        let cell = map.cell_of_index(i);
-        let (cx, cy) = map.centre_of(cell);
-        let (a, b) = ((cx - c / 2.0, cy - c / 2.0), (cx + c / 2.0, cy + c / 2.0));
-        if map.is_occupied(cell) {
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [a, b],
-                    RGBColor(110, 110, 110).filled(),
-                )))
-                .map_err(|e| err(&e))?;
+    let cell_box = |i: usize| {
+        let (cx, cy) = map.centre_of(map.cell_of_index(i));
+        [(cx - c / 2.0, cy - c / 2.0), (cx + c / 2.0, cy + c / 2.0)]
+    };
+    let cells = 0..map.rows() * map.cols();
+    for i in cells.clone() {
+        if map.is_occupied(map.cell_of_index(i)) {
+            area.draw(&Rectangle::new(cell_box(i), OBSTACLE_GREY.filled()))?;
         }
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [a, b],
-                RGBColor(215, 215, 215).stroke_width(1),
-            )))
-            .map_err(|e| err(&e))?;
     }
-    chart
-        .draw_series(std::iter::once(Rectangle::new(
-            [(x0, y0), (x1, y1)],
-            BLACK.stroke_width(2),
-        )))
-        .map_err(|e| err(&e))?;
-    if trajectory_m.len() > 1 {
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                trajectory_m.to_vec(),
-                BLUE.stroke_width(3),
-            )))
-            .map_err(|e| err(&e))?;
+    let grid_line = RGBColor(215, 215, 215).stroke_width(1);
+    for i in cells {
+        area.draw(&Rectangle::new(cell_box(i), grid_line))?;
     }
-    if let Some(&start) = trajectory_m.first() {
-        chart
-            .draw_series(std::iter::once(Circle::new(start, 7, GREEN.filled())))
-            .map_err(|e| err(&e))?;
+    let (x0, x1, y0, y1) = map.bounds_m();
+    area.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.stroke_width(2)))?;
+    if t.trajectory_m.len() > 1 {
+        area.draw(&PathElement::new(t.trajectory_m.to_vec(), DRIVEN))?;
     }
-    for g in goals {
-        let style = if g.reached {
-            RED.filled()
-        } else {
-            RED.stroke_width(3)
-        };
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (g.goal_x_m, g.goal_y_m),
-                8,
-                style,
-            )))
-            .map_err(|e| err(&e))?;
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (g.goal_x_m, g.goal_y_m),
-                12,
-                RED.stroke_width(2),
-            )))
-            .map_err(|e| err(&e))?;
+    if let Some(&start) = t.trajectory_m.first() {
+        area.draw(&Circle::new(start, 7, GREEN.filled()))?;
     }
-    for &p in collisions_m {
-        chart
-            .draw_series(std::iter::once(Cross::new(
-                p,
-                8,
-                RGBColor(255, 140, 0).stroke_width(3),
-            )))
-            .map_err(|e| err(&e))?;
+    for g in t.goals {
+        area.draw(&goal_mark((g.goal_x_m, g.goal_y_m), g.reached, (8, 12)))?;
     }
-    root.present().map_err(|e| err(&e))?;
+    for &p in t.collisions_m {
+        area.draw(&Cross::new(p, 8, COLLISION))?;
+    }
     Ok(())
+}
+
+/// The legend of the trajectory PNG: an entry for each kind drawn.
+fn trajectory_legend<'a, DB: DrawingBackend + 'a>(t: &Trajectory<'_>) -> MapLegend<'a, DB> {
+    let mut legend = MapLegend::new();
+    if t.map.free_cells().len() < t.map.rows() * t.map.cols() {
+        legend.entry("obstacle", |p| legend_square(p, OBSTACLE_GREY));
+    }
+    if t.trajectory_m.len() > 1 {
+        legend.entry("driven path", |p| legend_line(p, DRIVEN));
+    }
+    if !t.trajectory_m.is_empty() {
+        legend.entry("start", |p| legend_dot(p, 7, GREEN));
+    }
+    for (reached, label) in [(true, "goal reached"), (false, "goal not reached")] {
+        if t.goals.iter().any(|g| g.reached == reached) {
+            legend.entry(label, move |(x, y)| goal_mark((x + 10, y), reached, (5, 8)));
+        }
+    }
+    if !t.collisions_m.is_empty() {
+        legend.entry("collision (bumper)", |(x, y)| {
+            Cross::new((x + 10, y), 7, COLLISION)
+        });
+    }
+    legend
+}
+
+const OBSTACLE_GREY: RGBColor = RGBColor(110, 110, 110);
+const DRIVEN: ShapeStyle = ShapeStyle {
+    color: RGBAColor(0, 0, 255, 1.0),
+    filled: false,
+    stroke_width: 3,
+};
+const COLLISION: ShapeStyle = ShapeStyle {
+    color: RGBAColor(255, 140, 0, 1.0),
+    filled: false,
+    stroke_width: 3,
+};
+
+/// Two rings about a point `C`.
+type GoalMark<C, DB> = ComposedElement<C, DB, Ring, Ring>;
+type Ring = Circle<(i32, i32), i32>;
+
+/// A goal: a red ring, filled inside if reached, in a wider thin ring; radii [px].
+fn goal_mark<C, DB: DrawingBackend>(
+    at: C,
+    reached: bool,
+    (inner_px, outer_px): (i32, i32),
+) -> GoalMark<C, DB> {
+    let inner = if reached {
+        RED.filled()
+    } else {
+        RED.stroke_width(inner_px as u32 * 3 / 8)
+    };
+    EmptyElement::at(at)
+        + Circle::new((0, 0), inner_px, inner)
+        + Circle::new((0, 0), outer_px, RED.stroke_width(2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> (GridMap, Vec<(f64, f64)>, Vec<GoalResult>) {
+        let mut rows = vec!["..........".to_string(); 10];
+        rows[4] = "....##....".into();
+        let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+        let map = GridMap::from_ascii(&rows, 0.5).unwrap();
+        let path = (0..50).map(|i| (-2.0 + 0.07 * f64::from(i), -2.0 + 0.06 * f64::from(i)));
+        let goal = |index, goal_x_m, reached| GoalResult {
+            index,
+            goal_x_m,
+            goal_y_m: 1.0,
+            reached,
+            ..Default::default()
+        };
+        (
+            map,
+            path.collect(),
+            vec![goal(0, 1.25, true), goal(1, -1.5, false)],
+        )
+    }
+
+    #[test]
+    fn the_trajectory_png_has_room_for_title_axes_and_legend() {
+        assert!(
+            plot_font::text_available(),
+            "DejaVu Sans is on this machine"
+        );
+        let (map, path, goals) = sample();
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("t.png");
+        plot_trajectory(&png, &map, &path, &goals, &[(0.0, -0.5)]).unwrap();
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        let be =
+            |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+        // 10 × 10 cells of 80 px: 800 px of map, and more for the text beside it.
+        let drawn = Trajectory {
+            map: &map,
+            trajectory_m: &path,
+            goals: &goals,
+            collisions_m: &[(0.0, -0.5)],
+        };
+        let legend_px = trajectory_legend::<BitMapBackend>(&drawn).width_px(true);
+        assert!(legend_px > 100, "{legend_px}");
+        assert_eq!((be(16), be(20)), map_figure_px((800, 800), legend_px, true));
+    }
+
+    #[test]
+    fn without_text_the_trajectory_is_drawn_as_before() {
+        let (map, path, goals) = sample();
+        let (w, h) = map_figure_px((800, 800), 0, false);
+        assert_eq!((w, h), (820, 820));
+        let mut rgb = vec![0u8; (w * h * 3) as usize];
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        let drawn = Trajectory {
+            map: &map,
+            trajectory_m: &path,
+            goals: &goals,
+            collisions_m: &[],
+        };
+        let legend = trajectory_legend(&drawn);
+        let bounds = map.bounds_m();
+        draw_map_figure(&root, "", bounds, legend, false, |a| {
+            draw_trajectory(a, &drawn)
+        })
+        .unwrap();
+        root.present().unwrap();
+        drop(root);
+        // The 10 px margin above the map's frame (2 px wide, 1 px of it outside) stays
+        // white: no title.
+        assert!(rgb[..(9 * w * 3) as usize].iter().all(|&c| c == 255));
+    }
 }

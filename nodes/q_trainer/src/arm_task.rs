@@ -61,7 +61,15 @@ pub fn train_arm(
             wins: &result.wins,
             color: plotters::style::RGBColor(30, 90, 200),
         };
-        arm::plot::write_learning_curves(path, &[curve], 10, 1000, 500)?;
+        let title = format!(
+            "Arm learning curve, goal \"{}\": training accuracy",
+            goal.as_str()
+        );
+        let text = arm::plot::CurveText {
+            title: &title,
+            labels: &[],
+        };
+        arm::plot::write_labelled_learning_curves(path, &[curve], &text, 10, 1000, 500)?;
     }
     Ok(ArmTrainSummary {
         episodes: config.episodes,
