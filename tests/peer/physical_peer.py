@@ -205,8 +205,11 @@ def mode_reset(node):
     t_reset = r.sim_now()
     r.wait_until(t_reset + 0.5)
     after = r.gt[-1]
+    # /odom is processed here after /ground_truth/odom of the same instant at the latest.
+    spin_until(node, lambda: r.odom and r.odom[-1][0] >= t_reset + 0.4, TIMEOUT_S)
     odom_after = [o for o in r.odom if o[0] >= t_reset + 0.4]
-    check(odom_after, "no /odom after the resets")
+    check(odom_after, f"no /odom stamped after {t_reset + 0.4:.2f} s (last at "
+                      f"{r.odom[-1][0] if r.odom else None}, ground truth at {r.now():.2f})")
     o = odom_after[-1]
     return {"moved_x": moved[1], "moved_y": moved[2], "success": resp.success,
             "message": resp.message, "x": after[1], "y": after[2], "yaw": after[3],

@@ -4,7 +4,7 @@
 //! All logic is in the `odometry` crate's core ([`odometry::OdometryNode`]).
 
 use msgs::{JointState, Odometry, TfMessage, TriggerRequest, TriggerResponse};
-use node_runtime::futures::{FutureExt, select};
+use node_runtime::futures::{FutureExt, StreamExt, select};
 use node_runtime::{NodeRuntime, qos, smol};
 use odometry::OdometryNode;
 
@@ -25,6 +25,7 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
         node.service_server::<TriggerRequest, TriggerResponse>("~/reset", "std_srvs", "Trigger")?;
     let (log, shutdown) = (node.logger().clone(), node.shutdown().clone());
     let updates = node.param_updates();
+    let mut reset_requests = Box::pin(reset.requests());
     log.info(format!("started: {} -> {}", wheels.topic(), odom.topic()));
     // The last error logged, so a stream of identical bad inputs gives one line.
     let mut last_error: Option<String> = None;
@@ -48,7 +49,7 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
                     }
                 }
             }
-            r = reset.next_request().fuse() => {
+            r = reset_requests.select_next_some() => {
                 let pending = r?;
                 core.reset();
                 let message = "odometry back at the odom origin; the next /wheel_states is the new encoder reference";

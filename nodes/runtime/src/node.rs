@@ -165,17 +165,19 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
         }
     }
 
-    /// Waits for the next request; answer it with [`ServiceServer::respond`].
-    pub async fn next_request(&self) -> Result<Pending<Req>, String> {
-        let (id, Wire(request)) = self
-            .inner
-            .async_receive_request()
-            .await
-            .map_err(|e| format!("{}: request: {e:?}", self.name))?;
-        Ok(Pending { id, request })
+    /// The requests as they arrive; answer each with [`ServiceServer::respond`]. Make the
+    /// stream once, outside the node's loop: it registers with the DDS reader once, not on
+    /// every turn of the loop.
+    pub fn requests(
+        &self,
+    ) -> impl futures::stream::FusedStream<Item = Result<Pending<Req>, String>> + '_ {
+        self.inner.receive_request_stream().map(|r| {
+            r.map(|(id, Wire(request))| Pending { id, request })
+                .map_err(|e| format!("{}: request: {e:?}", self.name))
+        })
     }
 
-    /// Sends the response to a request from [`ServiceServer::next_request`].
+    /// Sends the response to a request from [`ServiceServer::requests`].
     pub fn respond(&self, pending: Pending<Req>, response: Resp) -> Result<(), String> {
         self.inner
             .send_response(pending.id, Wire(response))
@@ -188,7 +190,7 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     }
 }
 
-/// A service request taken by [`ServiceServer::next_request`], waiting for its response.
+/// A service request taken from [`ServiceServer::requests`], waiting for its response.
 pub struct Pending<Req> {
     id: ros2_client::service::RmwRequestId,
     /// The request.
