@@ -107,6 +107,43 @@ enum Phase {
     Driving,
 }
 
+/// What `/ground_truth/odom` and `/bumper` told over all goals: where the robot is, how far
+/// it drove, its path for the plot (points 1 cm apart) and its collisions.
+#[derive(Default)]
+struct Track {
+    /// Position [m] in `map`.
+    cur: (f64, f64),
+    /// Driven length [m].
+    length_m: f64,
+    trajectory: Vec<(f64, f64)>,
+    bumper_on: bool,
+    /// Bumper rising edges, and where they happened [m].
+    collisions: u32,
+    collisions_m: Vec<(f64, f64)>,
+}
+
+impl Track {
+    fn on_truth(&mut self, p: Point) {
+        self.length_m += (p.x - self.cur.0).hypot(p.y - self.cur.1);
+        self.cur = (p.x, p.y);
+        if self
+            .trajectory
+            .last()
+            .is_none_or(|l| (l.0 - p.x).hypot(l.1 - p.y) > 0.01)
+        {
+            self.trajectory.push(self.cur);
+        }
+    }
+
+    fn on_bumper(&mut self, on: bool) {
+        if on && !self.bumper_on {
+            self.collisions += 1;
+            self.collisions_m.push(self.cur);
+        }
+        self.bumper_on = on;
+    }
+}
+
 async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     let goals = parse_goals(&args.goals)?;
     if goals.is_empty() {
@@ -173,12 +210,13 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     smol::Timer::after(Duration::from_millis(500)).await;
 
     let mut results = Vec::new();
-    let mut trajectory: Vec<(f64, f64)> = pose.into_iter().collect();
-    let mut collisions_m = Vec::new();
-    let mut bumper_on = false;
-    let mut cur = pose.unwrap_or_default();
+    let mut track = Track {
+        cur: pose.unwrap_or_default(),
+        trajectory: pose.into_iter().collect(),
+        ..Track::default()
+    };
     for (index, &(gx, gy)) in goals.iter().enumerate() {
-        let start_cell = map.cell_at(cur.0, cur.1);
+        let start_cell = map.cell_at(track.cur.0, track.cur.1);
         let optimal_m = match (start_cell, map.cell_at(gx, gy)) {
             (Some(a), Some(b)) => map.shortest_path_8(a, b).map(|(_, m)| m),
             _ => None,
@@ -198,8 +236,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         let (t0, w0) = (now_s(), Instant::now());
         let mut last_send = Instant::now();
         let mut phase = Phase::Sent;
-        let mut length_m = 0.0;
-        let mut collisions = 0;
+        let (length_before_m, collisions_before) = (track.length_m, track.collisions);
         let final_status;
         loop {
             if now_s() - t0 > args.timeout_s || w0.elapsed().as_secs_f64() > args.wall_timeout_s {
@@ -226,22 +263,8 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                         done = Some(s);
                     }
                 }
-                m = truth.recv().fuse() => {
-                    let p = m.map_err(e)?.pose.pose.position;
-                    length_m += (p.x - cur.0).hypot(p.y - cur.1);
-                    cur = (p.x, p.y);
-                    if trajectory.last().is_none_or(|l: &(f64, f64)| (l.0 - p.x).hypot(l.1 - p.y) > 0.01) {
-                        trajectory.push(cur);
-                    }
-                }
-                m = bumper.recv().fuse() => {
-                    let on = m.map_err(e)?.data;
-                    if on && !bumper_on {
-                        collisions += 1;
-                        collisions_m.push(cur);
-                    }
-                    bumper_on = on;
-                }
+                m = truth.recv().fuse() => track.on_truth(m.map_err(e)?.pose.pose.position),
+                m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
                 () = shutdown.wait().fuse() => bail!("interrupted"),
             }
@@ -255,21 +278,9 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         while settle.elapsed() < Duration::from_millis(300) {
             let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(50)));
             select! {
-                m = truth.recv().fuse() => {
-                    let p = m.map_err(e)?.pose.pose.position;
-                    length_m += (p.x - cur.0).hypot(p.y - cur.1);
-                    cur = (p.x, p.y);
-                    trajectory.push(cur);
-                }
+                m = truth.recv().fuse() => track.on_truth(m.map_err(e)?.pose.pose.position),
                 // A bump that ended the goal may arrive after the status.
-                m = bumper.recv().fuse() => {
-                    let on = m.map_err(e)?.data;
-                    if on && !bumper_on {
-                        collisions += 1;
-                        collisions_m.push(cur);
-                    }
-                    bumper_on = on;
-                }
+                m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
             }
         }
@@ -280,10 +291,10 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
             reached: final_status == "reached",
             status: final_status,
             time_s: now_s() - t0,
-            path_length_m: length_m,
+            path_length_m: track.length_m - length_before_m,
             optimal_m,
-            collisions,
-            final_error_m: (cur.0 - gx).hypot(cur.1 - gy),
+            collisions: track.collisions - collisions_before,
+            final_error_m: (track.cur.0 - gx).hypot(track.cur.1 - gy),
         };
         println!("{}", r.line());
         results.push(r);
@@ -298,7 +309,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         summary.mean_time_s
     );
     if let Some(p) = &args.plot {
-        plot_trajectory(p, &map, &trajectory, &results, &collisions_m)?;
+        plot_trajectory(p, &map, &track.trajectory, &results, &track.collisions_m)?;
         println!("trajectory plot: {} ({LEGEND})", p.display());
     }
     let doc = serde_json::to_string(&Doc {
