@@ -178,7 +178,8 @@ pub struct Executor {
     motion: MotionController,
 }
 
-fn motion_config(p: &Params) -> MotionConfig {
+/// The motion controller's settings among the executor's parameters.
+pub(crate) fn motion_config(p: &Params) -> MotionConfig {
     MotionConfig {
         max_linear_mps: p.max_linear_mps,
         max_angular_radps: p.max_angular_radps,

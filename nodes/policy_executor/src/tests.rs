@@ -265,15 +265,7 @@ fn grid_snap_measures_the_pose_error_across_a_face_on_a_cell_edge() {
 // ---------------------------------------------------------------- §3.3.1 motion controller
 
 fn config() -> MotionConfig {
-    let p = Params::default();
-    MotionConfig {
-        max_linear_mps: p.max_linear_mps,
-        max_angular_radps: p.max_angular_radps,
-        heading_gain_per_s: p.heading_gain_per_s,
-        heading_tolerance_rad: p.heading_tolerance_rad,
-        position_tolerance_m: p.position_tolerance_m,
-        deceleration_mps2: p.deceleration_mps2,
-    }
+    crate::executor::motion_config(&Params::default())
 }
 
 /// Ideal unicycle (eq. 3.8–3.10 with perfect velocity tracking), 10 ms steps.
