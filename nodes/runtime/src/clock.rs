@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration as StdDuration, Instant, SystemTime, UNIX_EPOCH};
 
-use event_listener::{Event, Listener};
+use event_listener::{Event, EventListener};
 use futures::FutureExt;
 use msgs::Time;
 
@@ -126,7 +126,7 @@ impl Clock {
     /// Waits for the clock to change: on the `/clock` reader if no one else is, else for
     /// that one to pass a change on. `listener` was made before the caller last looked at
     /// the time, so no change in between is missed.
-    async fn next_change(&self, listener: event_listener::EventListener) {
+    async fn next_change(&self, listener: EventListener) {
         let source = self.inner.source.get();
         match source.and_then(|s| Pump::try_acquire(&self.inner).map(|p| (s, p))) {
             Some((source, _pump)) => {
@@ -211,19 +211,6 @@ impl Clock {
     /// Returns whether it has time.
     pub fn wait_for_first_blocking(&self, timeout: StdDuration) -> bool {
         let end = Instant::now() + timeout;
-        if self.inner.source.get().is_none() {
-            loop {
-                let listener = self.inner.changed.listen();
-                if self.has_time() {
-                    return true;
-                }
-                let now = Instant::now();
-                if now >= end {
-                    return false;
-                }
-                listener.wait_timeout(end - now);
-            }
-        }
         smol::block_on(async {
             loop {
                 let listener = self.inner.changed.listen();
