@@ -1,5 +1,6 @@
 # Odometry (seed 002, kinematics block 3.3.4): /wheel_states -> V, w (eq. 3.3, 3.5) -> pose
 # by exact-arc integration -> /odom (odom -> base_link) and /tf. Every key is optional.
+# Every key can be set at run time (ros2 param set): the estimate restarts at the odom origin.
 odometry:
   ros__parameters:
     wheel_radius_m: 0.0975              # [m] R, > 0 (P3-DX 195 mm wheels). Wrong: distances scaled wrong. Must equal sim.yaml's.

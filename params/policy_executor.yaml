@@ -2,6 +2,7 @@
 # /goal_pose + /odom + /sonar/range_NN + /bumper -> /cmd_vel, /executor/status, /executor/path.
 # Every key is optional (these are the defaults); an unknown key or an out-of-range value
 # stops the node at start with the key, the file and what was expected.
+# Read at start only: every key is read-only at run time (a ros2 param set is refused).
 policy_executor:
   ros__parameters:
     # --- the policy ---

@@ -1,5 +1,6 @@
 # q_trainer node parameters (ROS 2 format). The same names are the command-line flags of
 # `q_trainer train`; a flag given on the command line wins.
+# Read at start only: every key is read-only while training (a ros2 param set is refused).
 q_trainer:
   ros__parameters:
     # Which problem: task1 | task2 | task3 (arm is trained by the arm crate).

@@ -1,6 +1,7 @@
 # recorder: rosbag2 (Jazzy) MCAP bags. Every key below is also a `recorder record` flag of
 # the same name (dashes for underscores); the defaults here are the built-in defaults, so
 # the node runs without this file.
+# Read at start only: every key is read-only while recording (a ros2 param set is refused).
 recorder:
   ros__parameters:
     # Chunk compression inside the .mcap files: zstd, lz4 or none. zstd writes the smallest

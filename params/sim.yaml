@@ -4,6 +4,8 @@
 # Voltage convention: e_am = (e_r + e_l)/2 (mean), e_ad = e_r - e_l (differential, + = CCW).
 # Every key is optional (these are the defaults); an unknown key or an out-of-range value
 # stops the node at start with the key, the file and the expected range.
+# At run time only real_time_factor can be set (ros2 param set); every other key is
+# read-only (the world is built at start) and a set of it is refused with the reason.
 sim:
   ros__parameters:
     # --- time ---

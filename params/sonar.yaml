@@ -2,6 +2,7 @@
 # (sensor_msgs/Range, frame sonar_NN, ULTRASOUND) and the ring geometry on /tf_static.
 # Out of range as sensor_msgs/Range documents: +inf = nothing within max_range (or no
 # echo), -inf = closer than min_range. Every key is optional (these are the defaults).
+# Every key can be set at run time (ros2 param set): the driver restarts with a new filter history.
 sonar:
   ros__parameters:
     speed_of_sound_mps: 343.0   # [m/s] range = c t / 2, > 0. Wrong: every range scaled; must equal sim.yaml's.

@@ -3,6 +3,7 @@
 # Gains can be set at run time (ros2 param set); invalid gains are refused with the reason.
 # A NaN/inf /cmd_vel is refused with a warning and the last valid command stays in force
 # (and still times out). Every key is optional (these are the defaults).
+# Every other key can be set at run time too: the controller restarts at rest with it.
 velocity_controller:
   ros__parameters:
     # Gains tuned on sim.yaml's plant: linear poles -5, -10 1/s; angular about -5.2, -13.5 1/s.

@@ -75,6 +75,13 @@ pub const EXECUTOR_NAVIGATE_SH: u16 = 57;
 /// `launch_scripts/navigate.sh --record` writes a complete bag.
 pub const EXECUTOR_NAVIGATE_RECORD: u16 = 58;
 
+/// Parameter verbs from rclpy on every node of the set (in a network namespace of its own).
+pub const PARAM_VERBS_ALL_NODES: u16 = 100;
+/// A 64 kB parameter service reply reaches rclpy (in a network namespace of its own).
+pub const PARAM_LARGE_REPLY: u16 = 101;
+/// After a large reply to a small-MTU peer, the server still answers.
+pub const PARAM_AFTER_BIG_REPLY: u16 = 102;
+
 /// Arm: any-part policy through DDS (sim + policy_executor) vs in-process evaluate.
 pub const ARM_DDS_ANY: u16 = 80;
 /// Arm: gripper-only policy through DDS vs in-process evaluate.
@@ -86,6 +93,9 @@ pub const ARM_POLICY_REFUSED: u16 = 83;
 
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
+    PARAM_VERBS_ALL_NODES,
+    PARAM_LARGE_REPLY,
+    PARAM_AFTER_BIG_REPLY,
     EXECUTOR_TASK1,
     EXECUTOR_TASK2,
     EXECUTOR_TASK3,

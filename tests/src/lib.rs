@@ -61,6 +61,15 @@ pub fn peer_python() -> PathBuf {
     path
 }
 
+/// `params/NODE.yaml` of the workspace, as a command-line argument.
+pub fn params_file(node: &str) -> String {
+    root()
+        .join("params")
+        .join(format!("{node}.yaml"))
+        .display()
+        .to_string()
+}
+
 /// A peer script under `tests/peer/`.
 pub fn peer_script(name: &str) -> PathBuf {
     root().join("tests/peer").join(name)
@@ -288,4 +297,79 @@ pub fn assert_peer_ok(out: &Output, node: Option<&Proc>) {
         node.map(Proc::label).unwrap_or("-"),
         node.map(Proc::stderr).unwrap_or_default()
     );
+}
+
+/// A network namespace of the test's own with only loopback (up, multicast on), removed when
+/// dropped. Its only path is loopback (MTU 65536), so DDS samples up to 64 kB go out as one
+/// datagram; processes started with [`NetNs::spawn`] or [`NetNs::run`] live in it.
+pub struct NetNs {
+    name: String,
+}
+
+impl NetNs {
+    /// Makes namespace `pioneer_<tag>_<pid>`; panics with `ip`'s message if that fails
+    /// (the tests run as root, as CI does).
+    pub fn new(tag: &str) -> NetNs {
+        let name = format!("pioneer_{tag}_{}", std::process::id());
+        let ip = |args: &[&str]| {
+            let o = Command::new("ip")
+                .args(args)
+                .output()
+                .unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
+            assert!(
+                o.status.success(),
+                "ip {args:?}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        };
+        let _ = Command::new("ip").args(["netns", "del", &name]).output();
+        ip(&["netns", "add", &name]);
+        ip(&["-n", &name, "link", "set", "lo", "up"]);
+        ip(&["-n", &name, "link", "set", "lo", "multicast", "on"]);
+        ip(&["-n", &name, "route", "add", "224.0.0.0/4", "dev", "lo"]);
+        NetNs { name }
+    }
+
+    fn wrapped<'a>(&'a self, program: &'a Path, args: &[&'a str]) -> Vec<&'a str> {
+        let mut all = vec!["netns", "exec", self.name.as_str()];
+        all.push(program.to_str().expect("utf-8 path"));
+        all.extend_from_slice(args);
+        all
+    }
+
+    /// [`Proc::spawn`] inside the namespace (`ip netns exec` execs the program, so the
+    /// process is the program itself and signals reach it).
+    pub fn spawn(&self, label: &str, program: &Path, args: &[&str], domain: u16) -> Proc {
+        Proc::spawn(
+            label,
+            Path::new("ip"),
+            &self.wrapped(program, args),
+            domain,
+            &[],
+        )
+    }
+
+    /// [`run_peer`] inside the namespace.
+    pub fn run_peer(&self, name: &str, args: &[&str], domain: u16, timeout: Duration) -> Output {
+        let python = peer_python();
+        let script = peer_script(name);
+        let script = script.to_string_lossy().into_owned();
+        let mut all = vec![script.as_str()];
+        all.extend_from_slice(args);
+        run(
+            Path::new("ip"),
+            &self.wrapped(&python, &all),
+            domain,
+            &[],
+            timeout,
+        )
+    }
+}
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = Command::new("ip")
+            .args(["netns", "del", &self.name])
+            .output();
+    }
 }

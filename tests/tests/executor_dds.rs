@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, root, run, run_peer};
+use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, params_file, root, run, run_peer};
 
 static HEAVY: Mutex<()> = Mutex::new(());
 
@@ -28,14 +28,6 @@ fn train(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
     let o = run(&bin("q_trainer"), &all, 0, &[], Duration::from_secs(120));
     assert!(o.success(), "q_trainer {all:?} failed:\n{}", o.stderr);
     out
-}
-
-fn params_file(node: &str) -> String {
-    root()
-        .join("params")
-        .join(format!("{node}.yaml"))
-        .display()
-        .to_string()
 }
 
 /// The node set of navigate.sh: `map` for the sim (and the executor when `exec_knows_map`).

@@ -508,10 +508,15 @@ impl<P: NodeParams> NodeRuntime<P> {
             .install_signal_handlers()
             .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
         {
-            let (shared, shutdown, clock) = (Arc::clone(&shared), shutdown.clone(), clock.clone());
+            let (shared, shutdown, clock, log) = (
+                Arc::clone(&shared),
+                shutdown.clone(),
+                clock.clone(),
+                logger.clone(),
+            );
             std::thread::Builder::new()
                 .name("parameters".into())
-                .spawn(move || smol::block_on(services.serve(shared, shutdown, clock)))
+                .spawn(move || smol::block_on(services.serve(shared, shutdown, clock, log)))
                 .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?;
         }
 

@@ -90,10 +90,13 @@ impl<P: NodeParams> Shared<P> {
             .map_err(|_| "parameter table poisoned".to_owned())?;
         let mut candidate = table.clone();
         for (name, value) in changes {
-            if name == USE_SIM_TIME {
-                return Err(
-                    "use_sim_time is read at start only; restart the node to change it".into(),
-                );
+            // A key the node only reads at start is read-only (as its descriptor says): an
+            // accepted set that changed nothing would tell the user a lie.
+            if table.get(name).is_some() && read_only::<P>(name) {
+                return Err(format!(
+                    "parameter '{name}' is read-only: {} reads it at start only; restart the node with -p {name}:=<value>",
+                    self.fqn
+                ));
             }
             candidate
                 .set(name, value, Source::Service, &self.fqn, true)
@@ -164,7 +167,7 @@ impl<P: NodeParams> Shared<P> {
                         P::describe(n).unwrap_or("").to_owned()
                     },
                     additional_constraints: String::new(),
-                    read_only: n == USE_SIM_TIME,
+                    read_only: read_only::<P>(n),
                     dynamic_typing: false,
                     floating_point_range: vec![],
                     integer_range: vec![],
@@ -172,6 +175,12 @@ impl<P: NodeParams> Shared<P> {
             })
             .collect()
     }
+}
+
+/// `use_sim_time` (chosen at start by the runtime) and every key the node does not apply
+/// while running.
+fn read_only<P: NodeParams>(key: &str) -> bool {
+    key == USE_SIM_TIME || !P::applied_at_run_time(key)
 }
 
 mod raw_list {
@@ -241,11 +250,16 @@ impl ParamServices {
     }
 
     /// Serves requests until `shutdown`.
+    ///
+    /// Replies are written without waiting: a reply that a client never acknowledges (it
+    /// left, or its reader cannot take the sample) must not hold up the answers to every
+    /// other request, as an awaited write did.
     pub(crate) async fn serve<P: NodeParams>(
         self,
         shared: Arc<Shared<P>>,
         shutdown: Shutdown,
         clock: crate::Clock,
+        log: crate::Logger,
     ) {
         let list = self.list.receive_request_stream();
         let get = self.get.receive_request_stream();
@@ -272,25 +286,26 @@ impl ParamServices {
                 deleted_parameters: vec![],
             });
         };
+        let mut replied = ReplyErrors::default();
         loop {
             futures::select! {
                 r = list.select_next_some() => if let Ok((id, req)) = r {
                     let result = shared.list(&req.prefixes, req.depth);
-                    let _ = self.list.async_send_response(id, rcl::ListParametersResponse { result }).await;
+                    replied.outcome(&log, "list", self.list.send_response(id, rcl::ListParametersResponse { result }));
                 },
                 r = get.select_next_some() => if let Ok((id, req)) = r {
                     let table = shared.table.lock().map(|t| t.clone()).ok();
                     let values = req.names.iter().map(|n| to_raw(table.as_ref().and_then(|t| t.get(n)))).collect();
-                    let _ = self.get.async_send_response(id, rcl::GetParametersResponse { values }).await;
+                    replied.outcome(&log, "get", self.get.send_response(id, rcl::GetParametersResponse { values }));
                 },
                 r = types.select_next_some() => if let Ok((id, req)) = r {
                     let table = shared.table.lock().map(|t| t.clone()).ok();
                     let values = req.names.iter().map(|n| to_raw(table.as_ref().and_then(|t| t.get(n))).ptype).collect();
-                    let _ = self.types.async_send_response(id, rcl::GetParameterTypesResponse { values }).await;
+                    replied.outcome(&log, "types", self.types.send_response(id, rcl::GetParameterTypesResponse { values }));
                 },
                 r = describe.select_next_some() => if let Ok((id, req)) = r {
                     let values = shared.describe(&req.names);
-                    let _ = self.describe.async_send_response(id, rcl::DescribeParametersResponse { values }).await;
+                    replied.outcome(&log, "describe", self.describe.send_response(id, rcl::DescribeParametersResponse { values }));
                 },
                 r = set.select_next_some() => if let Ok((id, req)) = r {
                     // Each parameter of a set_parameters call is accepted or refused alone.
@@ -305,7 +320,7 @@ impl ParamServices {
                             Err(reason) => results.push(raw::SetParametersResult { successful: false, reason }),
                         }
                     }
-                    let _ = self.set.async_send_response(id, rcl::SetParametersResponse { results }).await;
+                    replied.outcome(&log, "set", self.set.send_response(id, rcl::SetParametersResponse { results }));
                 },
                 r = set_atomic.select_next_some() => if let Ok((id, req)) = r {
                     let changes: Result<Vec<_>, String> = req.parameter.iter()
@@ -318,10 +333,134 @@ impl ParamServices {
                         }
                         Err(reason) => raw::SetParametersResult { successful: false, reason },
                     };
-                    let _ = self.set_atomic.async_send_response(id, rcl::SetParametersAtomicallyResponse { result }).await;
+                    replied.outcome(&log, "set_atomic", self.set_atomic.send_response(id, rcl::SetParametersAtomicallyResponse { result }));
                 },
                 () = stop => break,
             }
         }
+    }
+}
+
+/// Reply write errors, logged once per streak (a client that keeps failing would otherwise
+/// print one line per request).
+#[derive(Default)]
+struct ReplyErrors {
+    failed_in_a_row: u64,
+}
+
+impl ReplyErrors {
+    fn outcome<E: std::fmt::Debug>(
+        &mut self,
+        log: &crate::Logger,
+        service: &str,
+        r: Result<(), E>,
+    ) {
+        match r {
+            Ok(()) => {
+                if self.failed_in_a_row > 1 {
+                    log.info(format!(
+                        "parameter service replies work again after {} failed",
+                        self.failed_in_a_row
+                    ));
+                }
+                self.failed_in_a_row = 0;
+            }
+            Err(e) => {
+                self.failed_in_a_row += 1;
+                if self.failed_in_a_row == 1 {
+                    log.warn(format!("{service}: reply not sent: {e:?}"));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{Invalid, check_range};
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Demo {
+        gain: f64,
+        rate_hz: f64,
+    }
+    impl Default for Demo {
+        fn default() -> Self {
+            Demo {
+                gain: 1.0,
+                rate_hz: 10.0,
+            }
+        }
+    }
+    impl NodeParams for Demo {
+        fn validate(&self) -> Result<(), Invalid> {
+            check_range("gain", self.gain, 0.0, 100.0)
+        }
+        fn applied_at_run_time(key: &str) -> bool {
+            key == "gain"
+        }
+    }
+
+    fn shared() -> (Shared<Demo>, async_channel::Receiver<Demo>) {
+        let (tx, rx) = async_channel::unbounded();
+        let shared = Shared {
+            table: Mutex::new(ParamTable::defaults::<Demo>()),
+            params: RwLock::new(Demo::default()),
+            updates: tx,
+            fqn: "/demo".into(),
+        };
+        (shared, rx)
+    }
+
+    #[test]
+    fn a_run_time_key_is_applied_and_sent_to_the_node() {
+        let (s, rx) = shared();
+        let changed = s.apply(&[("gain".into(), ParamValue::Double(3.0))]);
+        assert_eq!(changed, Ok(vec![("gain".into(), ParamValue::Double(3.0))]));
+        assert_eq!(rx.try_recv().map(|p| p.gain), Ok(3.0));
+    }
+
+    #[test]
+    fn read_only_keys_are_refused_and_described_read_only() {
+        let (s, rx) = shared();
+        for key in ["rate_hz", USE_SIM_TIME] {
+            let value = if key == USE_SIM_TIME {
+                ParamValue::Bool(true)
+            } else {
+                ParamValue::Double(20.0)
+            };
+            let e = s.apply(&[(key.into(), value)]).unwrap_err();
+            assert_eq!(
+                e,
+                format!(
+                    "parameter '{key}' is read-only: /demo reads it at start only; restart the node with -p {key}:=<value>"
+                )
+            );
+        }
+        assert!(rx.try_recv().is_err(), "a refused set reached the node");
+        let d = s.describe(&["gain".into(), "rate_hz".into(), USE_SIM_TIME.into()]);
+        let flags: Vec<bool> = d.iter().map(|d| d.read_only).collect();
+        assert_eq!(flags, [false, true, true]);
+        assert_eq!(
+            s.table.lock().unwrap().get("rate_hz"),
+            Some(&ParamValue::Double(10.0))
+        );
+    }
+
+    #[test]
+    fn an_atomic_set_with_one_bad_value_changes_nothing() {
+        let (s, _rx) = shared();
+        let e = s.apply(&[
+            ("gain".into(), ParamValue::Double(3.0)),
+            ("gain".into(), ParamValue::Int(4)),
+        ]);
+        assert!(e.unwrap_err().contains("not allowed"));
+        assert_eq!(
+            s.table.lock().unwrap().get("gain"),
+            Some(&ParamValue::Double(1.0))
+        );
     }
 }

@@ -320,6 +320,9 @@ pub fn check_positive(key: &str, value: f64) -> Result<(), Invalid> {
 #[macro_export]
 macro_rules! node_params {
     ($ty:ty, $descriptions:expr) => {
+        $crate::node_params!($ty, $descriptions, run_time: |_key: &str| false);
+    };
+    ($ty:ty, $descriptions:expr, run_time: $applied:expr) => {
         impl $crate::NodeParams for $ty {
             fn validate(&self) -> Result<(), $crate::Invalid> {
                 <$ty>::validate(self).map_err(Into::into)
@@ -327,6 +330,11 @@ macro_rules! node_params {
 
             fn describe(key: &str) -> Option<&'static str> {
                 $crate::params::describe_from($descriptions, key)
+            }
+
+            fn applied_at_run_time(key: &str) -> bool {
+                let applied: fn(&str) -> bool = $applied;
+                applied(key)
             }
         }
     };
@@ -362,6 +370,13 @@ pub trait NodeParams:
     /// One line on a key (unit, meaning), for `ros2 param describe` and error messages.
     fn describe(_key: &str) -> Option<&'static str> {
         None
+    }
+
+    /// Whether the node applies a new value of `key` while it runs. Every other key is
+    /// declared `read_only` in its descriptor and a `set_parameters` of it is refused, as
+    /// rclcpp does, instead of being accepted and then ignored.
+    fn applied_at_run_time(_key: &str) -> bool {
+        false
     }
 }
 
@@ -417,6 +432,18 @@ pub enum ParamError {
         /// The declared type.
         expected: &'static str,
         /// The given type.
+        got: &'static str,
+    },
+    /// A `set_parameters` that would change a parameter's type (refused as in rclcpp).
+    #[error(
+        "set_parameters: parameter '{key}' is of type {declared}; setting it to {got} is not allowed"
+    )]
+    TypeChange {
+        /// Its name.
+        key: String,
+        /// The declared type.
+        declared: &'static str,
+        /// The type of the value sent.
         got: &'static str,
     },
     /// A value `validate` refused.
@@ -492,6 +519,17 @@ impl ParamTable {
                 known: self.values.keys().cloned().collect::<Vec<_>>().join(", "),
             });
         };
+        // rclcpp refuses a set_parameters that changes a parameter's type (an integer for a
+        // double included); from a params file or `-p`, a whole number for a double is fine.
+        if source == Source::Service
+            && std::mem::discriminant(declared) != std::mem::discriminant(value)
+        {
+            return Err(ParamError::TypeChange {
+                key: key.to_owned(),
+                declared: declared.type_name(),
+                got: value.type_name(),
+            });
+        }
         let coerced = value.coerce_to(declared).ok_or_else(|| ParamError::Type {
             origin: source.clone(),
             key: key.to_owned(),
@@ -868,6 +906,39 @@ mod tests {
         let mut t2 = ParamTable::defaults::<Demo>();
         t2.load("/robot2/demo", &[path], &[]).unwrap();
         assert_eq!(t2.get("kp"), Some(&ParamValue::Double(9.0)));
+    }
+
+    #[test]
+    fn a_service_set_may_not_change_a_type_as_in_rclcpp() {
+        let mut t = ParamTable::defaults::<Demo>();
+        // `ros2 param set /demo kp 20` sends an integer for the double kp: refused, named.
+        let e = t
+            .set("kp", &ParamValue::Int(20), Source::Service, "/demo", true)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "set_parameters: parameter 'kp' is of type double; setting it to integer is not allowed"
+        );
+        assert_eq!(t.get("kp"), Some(&ParamValue::Double(1.0)));
+        // The same whole number from the command line is a double, as before.
+        t.set(
+            "kp",
+            &ParamValue::Int(20),
+            Source::CommandLine,
+            "/demo",
+            true,
+        )
+        .unwrap();
+        assert_eq!(t.get("kp"), Some(&ParamValue::Double(20.0)));
+        t.set(
+            "kp",
+            &ParamValue::Double(2.5),
+            Source::Service,
+            "/demo",
+            true,
+        )
+        .unwrap();
+        assert_eq!(t.get("kp"), Some(&ParamValue::Double(2.5)));
     }
 
     #[test]

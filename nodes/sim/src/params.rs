@@ -619,7 +619,9 @@ impl Params {
 
 // The runtime's view of these parameters: the core's own checks, reported as the runtime's
 // one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-node_runtime::node_params!(Params, DESCRIPTIONS);
+// Only the pacing is applied while the sim runs; the world, the robot and the topics are
+// built at start, so every other key is read-only.
+node_runtime::node_params!(Params, DESCRIPTIONS, run_time: |key: &str| key == "real_time_factor");
 
 #[cfg(test)]
 mod tests {

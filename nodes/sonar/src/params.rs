@@ -163,7 +163,8 @@ impl Params {
 
 // The runtime's view of these parameters: the core's own checks, reported as the runtime's
 // one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-node_runtime::node_params!(Params, DESCRIPTIONS);
+// Every key is applied while the node runs (main.rs rebuilds the core or sets the gains).
+node_runtime::node_params!(Params, DESCRIPTIONS, run_time: |_key: &str| true);
 
 #[cfg(test)]
 mod tests {

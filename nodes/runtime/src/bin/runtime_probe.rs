@@ -61,6 +61,11 @@ impl NodeParams for Params {
             _ => return None,
         })
     }
+
+    fn applied_at_run_time(key: &str) -> bool {
+        // rate_hz sets the sample timer, made once at start.
+        matches!(key, "gain" | "frame_id" | "label")
+    }
 }
 
 fn stamp() -> Time {

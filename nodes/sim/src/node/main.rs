@@ -41,6 +41,8 @@ async fn run(
     let base = base::BaseIo::new(node, &world)?;
     let mut arm = arm_node::start(node, arm_params, msgs::Time::from_nanos(world.time_ns()))?;
     let mut pacer = pacing::Pacer::new(p.wall_time_per_step_s());
+    // `real_time_factor` is the one key applied while running (the rest are read-only).
+    let updates = node.param_updates();
     let mut lockstep = pacing::Lockstep::new(&p);
     let dt_s = p.step_dt_s();
     log.info(format!(
@@ -56,6 +58,14 @@ async fn run(
         world.map().rows() as f64 * world.map().cell_size_m(),
     ));
     while !shutdown.is_requested() {
+        if let Ok(newer) = updates.try_recv() {
+            pacer = pacing::Pacer::new(newer.wall_time_per_step_s());
+            log.info(format!(
+                "real_time_factor {} from sim time {:.3} s",
+                newer.real_time_factor,
+                world.time_s()
+            ));
+        }
         lockstep.poll(&base, &mut world, &log)?;
         let events = world.step(dt_s);
         if events.wheel_states_due {
