@@ -32,7 +32,9 @@ pub enum OdomError {
         right: f64,
     },
     /// `dt` is not a positive finite number of seconds.
-    #[error("time step {dt_s} s is not > 0 (stamps going backwards or repeated?)")]
+    #[error(
+        "time step {dt_s} s is not a step (stamps going backwards, repeated or jumping ahead?)"
+    )]
     BadTimeStep {
         /// The offending step [s].
         dt_s: f64,
@@ -197,12 +199,22 @@ pub fn wheel_readings(
     })
 }
 
+/// Integrating wheel *velocities*, consecutive stamps further apart than this [s] are not one
+/// step: a far-future stamp would otherwise move the robot by v·10⁶ s. (Positions are
+/// absolute, so integrating them needs no such bound.)
+pub const MAX_VELOCITY_STEP_S: f64 = 1.0;
+
 /// The node's core: params, odometry state and the stamp of the last wheel state.
 #[derive(Clone, Debug)]
 pub struct OdometryNode {
     params: Params,
     odom: DiffDriveOdometry,
     last_stamp: Option<Time>,
+    /// The stamp of the last refused wheel state: if the next one follows it as a step, the
+    /// stamps have restarted (a far-future outlier was accepted before, or the publisher's
+    /// clock jumped back) and odometry follows the new time line instead of refusing it for
+    /// good.
+    refused_stamp: Option<Time>,
 }
 
 impl OdometryNode {
@@ -214,6 +226,7 @@ impl OdometryNode {
             params,
             odom,
             last_stamp: None,
+            refused_stamp: None,
         })
     }
 
@@ -231,6 +244,14 @@ impl OdometryNode {
     pub fn reset(&mut self) {
         self.odom.reset(Pose2::default());
         self.last_stamp = None;
+        self.refused_stamp = None;
+    }
+
+    /// Whether `dt_s` is one integration step (`dt > 0`, and at most
+    /// [`MAX_VELOCITY_STEP_S`] when integrating velocities).
+    fn is_step(&self, dt_s: f64) -> bool {
+        let by_velocity = self.params.integrate_from == IntegrateFrom::Velocity;
+        dt_s.is_finite() && dt_s > 0.0 && (!by_velocity || dt_s <= MAX_VELOCITY_STEP_S)
     }
 
     /// One `/wheel_states` message → the `/odom` message and, if `enable_odom_tf`, the
@@ -252,7 +273,16 @@ impl OdometryNode {
                 }
             }
             Some(prev) => {
-                let dt_s = (stamp.to_nanos() - prev.to_nanos()) as f64 * 1e-9;
+                let since = |t: Time| (stamp.to_nanos() - t.to_nanos()) as f64 * 1e-9;
+                let mut dt_s = since(prev);
+                if !self.is_step(dt_s) {
+                    // Not a step from the last accepted stamp. If it is one from the last
+                    // refused stamp, the time line restarted there: follow it.
+                    match self.refused_stamp.replace(stamp) {
+                        Some(r) if self.is_step(since(r)) => dt_s = since(r),
+                        _ => return Err(OdomError::BadTimeStep { dt_s }),
+                    }
+                }
                 if by_velocity {
                     self.odom.update_from_velocities(w.left, w.right, dt_s)?;
                 } else {
@@ -260,6 +290,7 @@ impl OdometryNode {
                 }
             }
         }
+        self.refused_stamp = None;
         self.last_stamp = Some(stamp);
         let tf = self.params.enable_odom_tf.then(|| TfMessage {
             transforms: vec![transform_msg(&self.odom, &self.params, stamp)],
@@ -439,6 +470,53 @@ mod tests {
                 field: "position"
             })
         );
+    }
+
+    #[test]
+    fn one_far_future_stamp_is_refused_and_the_next_good_sample_goes_on() {
+        // Integrating velocities: 1 rad/s on both wheels = R m/s forward. Samples at
+        // 1.00, 1.01 s; then one stamped 10⁶ s (an rclpy wall-clock stamp, say); then
+        // 1.02 s. The outlier is refused, 1.02 integrates from 1.01: x = 2 · 0.01 · R.
+        let mut node = OdometryNode::new(Params {
+            integrate_from: IntegrateFrom::Velocity,
+            ..Params::default()
+        })
+        .expect("valid");
+        node.on_wheel_states(&joint_state(1.0, 1.0, 1.0))
+            .expect("ok");
+        node.on_wheel_states(&joint_state(1.01, 1.0, 1.0))
+            .expect("ok");
+        assert!(matches!(
+            node.on_wheel_states(&joint_state(1.0e6, 1.0, 1.0)),
+            Err(OdomError::BadTimeStep { .. })
+        ));
+        let (o, _) = node
+            .on_wheel_states(&joint_state(1.02, 1.0, 1.0))
+            .expect("recovered");
+        assert!((o.pose.pose.position.x - 2.0 * 0.01 * R).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stamps_that_restart_earlier_are_followed_after_one_refused_sample() {
+        // Integrating positions (the default): the far-future stamp is a valid (long) step,
+        // its positions are absolute. Then the stamps restart at 1.02 s: refused once, and
+        // 1.03 s, a step from 1.02 s, is followed; no encoder motion is lost: x = 3 rad · R.
+        let mut node = OdometryNode::new(Params::default()).expect("valid");
+        node.on_wheel_states(&joint_state(1.0, 0.0, 0.0))
+            .expect("ok");
+        node.on_wheel_states(&joint_state(1.0e6, 1.0, 1.0))
+            .expect("ok");
+        assert!(node.on_wheel_states(&joint_state(1.02, 2.0, 2.0)).is_err());
+        let (o, _) = node
+            .on_wheel_states(&joint_state(1.03, 3.0, 3.0))
+            .expect("followed");
+        assert!((o.pose.pose.position.x - 3.0 * R).abs() < 1e-12);
+        // ... and the stamps go on from there.
+        let (o, _) = node
+            .on_wheel_states(&joint_state(1.04, 4.0, 4.0))
+            .expect("ok");
+        assert!((o.pose.pose.position.x - 4.0 * R).abs() < 1e-12);
+        assert!((o.twist.twist.linear.x - R / 0.01).abs() < 1e-9);
     }
 
     #[test]

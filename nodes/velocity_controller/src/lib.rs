@@ -314,6 +314,13 @@ impl VelocityController {
                 dt_s,
             ),
         );
+        // A stale command, once braked to a zero reference, leaves the motors unpowered and
+        // the integrators empty: a robot held against an obstacle would otherwise keep the
+        // wound-up integral on its motors (as volts) for as long as nobody commands it.
+        if target == (0.0, 0.0) && self.reference == (0.0, 0.0) && self.is_stale(now_s) {
+            self.integral = (0.0, 0.0);
+            return Ok(MotorCommand::ZERO);
+        }
         // seed 002, eq. 3.19–3.20: e_v = v − v_d, e_ω = ω − ω_d.
         let e_v = measured_v_mps - self.reference.0;
         let e_w = measured_w_radps - self.reference.1;
@@ -458,6 +465,60 @@ mod tests {
         c.update(0.51, 0.0, 0.0, 0.01).expect("ok");
         assert_eq!(c.reference(), (0.0, 0.0));
         assert!(c.is_stale(0.51));
+    }
+
+    #[test]
+    fn a_stale_command_against_an_obstacle_ends_in_zero_volts_not_a_wound_up_integral() {
+        // Blocked robot: command 0.3 m/s, measured 0 for 2 s, so ∫e_v = −0.6 m and the
+        // linear output is −kp·e_v − ki·∫e_v = 20·0.3 + 100·0.6 = 66 V, clipped to the
+        // battery. Then no command for longer than cmd_vel_timeout_s (0.5 s).
+        let mut c = VelocityController::new(unlimited()).expect("valid");
+        for k in 1..=200 {
+            let t = 0.01 * f64::from(k);
+            c.set_command(0.3, 0.0, t).expect("finite");
+            c.update(t, 0.0, 0.0, 0.01).expect("ok");
+        }
+        assert!(
+            c.integral.0 < 0.0,
+            "the blocked robot wound the integral up"
+        );
+        // The last command was at 2.0 s. Stale (age > 0.5 s): the reference is zero (no
+        // ramp here) and so are the volts, however long the robot stays blocked.
+        for k in 1..=1000 {
+            let t = 2.0 + 0.01 * f64::from(k);
+            let m = c.update(t, 0.0, 0.0, 0.01).expect("ok");
+            if t > 2.5 + 1e-9 {
+                assert_eq!((m.e_am_v, m.e_ad_v), (0.0, 0.0), "at {t} s");
+            }
+        }
+        assert_eq!(c.integral, (0.0, 0.0));
+        // A fresh command drives again from an empty integrator.
+        c.set_command(0.3, 0.0, 12.1).expect("finite");
+        let m = c.update(12.11, 0.0, 0.0, 0.01).expect("ok");
+        assert!(m.e_am_v > 0.0);
+    }
+
+    #[test]
+    fn a_stale_command_still_brakes_a_moving_robot_through_the_ramp() {
+        // With an acceleration limit the reference ramps down first: while it is not yet
+        // zero the PI loop brakes the robot (negative volts at +0.3 m/s measured).
+        let mut c = VelocityController::new(Params {
+            max_linear_acceleration_mps2: 0.5,
+            ..unlimited()
+        })
+        .expect("valid");
+        for k in 1..=100 {
+            let t = 0.01 * f64::from(k);
+            c.set_command(0.3, 0.0, t).expect("finite");
+            c.update(t, 0.3, 0.0, 0.01).expect("ok");
+        }
+        // Stale from 1.5 s on; one step later the reference is 0.3 − 0.5 · 0.01 m/s.
+        let m = c.update(1.52, 0.3, 0.0, 0.01).expect("ok");
+        assert!(
+            c.reference().0 > 0.0 && m.e_am_v < 0.0,
+            "{:?} {m:?}",
+            c.reference()
+        );
     }
 
     #[test]
