@@ -15,6 +15,7 @@ mod sensor_msgs;
 mod std_msgs;
 mod std_srvs;
 mod tf2_msgs;
+mod visualization_msgs;
 
 pub use builtin_interfaces::{Duration, Time};
 pub use covariance::Covariance;
@@ -22,12 +23,13 @@ pub use geometry_msgs::{
     Point, PointStamped, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform,
     TransformStamped, Twist, TwistWithCovariance, Vector3,
 };
-pub use nav_msgs::{Odometry, Path};
+pub use nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path};
 pub use rosgraph_msgs::Clock;
 pub use schema::{CdrError, RosMsg, TypeInfo, all_types, from_cdr, to_cdr, type_info};
-pub use sensor_msgs::{JointState, Range};
+pub use sensor_msgs::{CompressedImage, JointState, Range};
 pub use std_msgs::{
-    Bool, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, StringMsg,
+    Bool, ColorRGBA, Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, StringMsg,
 };
 pub use std_srvs::{TriggerRequest, TriggerResponse};
 pub use tf2_msgs::TfMessage;
+pub use visualization_msgs::{Marker, MarkerArray, MeshFile, UvCoordinate};

@@ -1,9 +1,9 @@
-//! nav_msgs: Odometry and Path.
+//! nav_msgs: Odometry, Path, OccupancyGrid and its MapMetaData.
 
 use serde::{Deserialize, Serialize};
 
 use crate::schema::ros_msg;
-use crate::{Header, PoseStamped, PoseWithCovariance, TwistWithCovariance};
+use crate::{Header, Pose, PoseStamped, PoseWithCovariance, Time, TwistWithCovariance};
 
 /// nav_msgs/msg/Odometry: pose in `header.frame_id`, twist in `child_frame_id`.
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
@@ -40,3 +40,54 @@ ros_msg!(
     "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n",
     [Header, PoseStamped]
 );
+
+/// nav_msgs/msg/MapMetaData: the geometry of an [`OccupancyGrid`].
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct MapMetaData {
+    /// When the map was loaded.
+    pub map_load_time: Time,
+    /// Edge of one cell [m/cell].
+    pub resolution: f32,
+    /// Cells per row (along x) [cells].
+    pub width: u32,
+    /// Rows (along y) [cells].
+    pub height: u32,
+    /// Pose of cell (0, 0)'s outer corner (the lower-left corner of the map) in the
+    /// header's frame; x along a row, y from row to row.
+    pub origin: Pose,
+}
+ros_msg!(
+    MapMetaData,
+    "nav_msgs",
+    "MapMetaData",
+    "builtin_interfaces/Time map_load_time\nfloat32 resolution\nuint32 width\nuint32 height\ngeometry_msgs/Pose origin\n",
+    [Time, Pose]
+);
+
+/// nav_msgs/msg/OccupancyGrid: row-major cells starting at `info.origin`, bottom row first;
+/// each cell 0 (free) … 100 (occupied), −1 unknown.
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct OccupancyGrid {
+    /// Stamp and frame (`map`).
+    pub header: Header,
+    /// Geometry of the grid.
+    pub info: MapMetaData,
+    /// Occupancy probabilities [0, 100], −1 unknown.
+    pub data: Vec<i8>,
+}
+ros_msg!(
+    OccupancyGrid,
+    "nav_msgs",
+    "OccupancyGrid",
+    "std_msgs/Header header\nnav_msgs/MapMetaData info\nint8[] data\n",
+    [Header, MapMetaData]
+);
+
+impl OccupancyGrid {
+    /// Value of an occupied cell.
+    pub const OCCUPIED: i8 = 100;
+    /// Value of a free cell.
+    pub const FREE: i8 = 0;
+    /// Value of a cell of unknown state.
+    pub const UNKNOWN: i8 = -1;
+}

@@ -155,6 +155,14 @@ pub fn all_types() -> &'static [&'static TypeInfo] {
         Clock::INFO,
         TriggerRequest::INFO,
         TriggerResponse::INFO,
+        ColorRGBA::INFO,
+        MapMetaData::INFO,
+        OccupancyGrid::INFO,
+        CompressedImage::INFO,
+        UvCoordinate::INFO,
+        MeshFile::INFO,
+        Marker::INFO,
+        MarkerArray::INFO,
     ];
     ALL
 }

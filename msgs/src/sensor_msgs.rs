@@ -1,4 +1,4 @@
-//! sensor_msgs: Range (Jazzy layout, with `variance`) and JointState.
+//! sensor_msgs: Range (Jazzy layout, with `variance`), JointState and CompressedImage.
 
 use serde::{Deserialize, Serialize};
 
@@ -60,5 +60,23 @@ ros_msg!(
     "sensor_msgs",
     "JointState",
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
+    [Header]
+);
+
+/// sensor_msgs/msg/CompressedImage (here only as a [`crate::Marker`]'s texture).
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct CompressedImage {
+    /// Acquisition time and optical frame.
+    pub header: Header,
+    /// `jpeg`, `png`, …
+    pub format: String,
+    /// The compressed image.
+    pub data: Vec<u8>,
+}
+ros_msg!(
+    CompressedImage,
+    "sensor_msgs",
+    "CompressedImage",
+    "std_msgs/Header header\nstring format\nuint8[] data\n",
     [Header]
 );

@@ -1,4 +1,4 @@
-//! std_msgs: Header, String, Bool, Float64MultiArray and its layout types.
+//! std_msgs: Header, String, Bool, ColorRGBA, Float64MultiArray and its layout types.
 
 use serde::{Deserialize, Serialize};
 
@@ -114,3 +114,23 @@ impl Float64MultiArray {
         }
     }
 }
+
+/// std_msgs/msg/ColorRGBA: each channel 0…1.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct ColorRGBA {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Opacity (0 transparent, 1 opaque).
+    pub a: f32,
+}
+ros_msg!(
+    ColorRGBA,
+    "std_msgs",
+    "ColorRGBA",
+    "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
+    []
+);

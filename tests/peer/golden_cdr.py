@@ -15,11 +15,12 @@ import sys
 
 from rclpy.serialization import deserialize_message, serialize_message
 from builtin_interfaces.msg import Time, Duration
-from std_msgs.msg import Header, String, Bool, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Header, String, Bool, ColorRGBA, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 from geometry_msgs.msg import (Vector3, Point, Quaternion, Pose, PoseStamped, PoseWithCovariance,
                                Twist, TwistWithCovariance, Transform, TransformStamped, PointStamped)
-from sensor_msgs.msg import Range, JointState
-from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import Range, JointState, CompressedImage
+from nav_msgs.msg import Odometry, Path, OccupancyGrid, MapMetaData
+from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from rosbags.typesys import Stores, get_typestore
@@ -96,7 +97,31 @@ def samples():
     s["clock"] = Clock(clock=Time(sec=42, nanosec=500000000))
     s["trigger_request"] = Trigger.Request()
     s["trigger_response"] = Trigger.Response(success=True, message="ok ✓")
+    s["color_rgba"] = ColorRGBA(r=1.0, g=0.5, b=0.25, a=0.75)
+    info = MapMetaData(map_load_time=stamp(), resolution=0.5, width=3, height=2,
+                       origin=Pose(position=Point(x=-0.75, y=-0.5, z=0.0)))
+    s["map_meta_data"] = info
+    s["occupancy_grid"] = OccupancyGrid(header=header("map"), info=info, data=[0, 100, -1, 0, 0, 100])
+    s["occupancy_grid_empty"] = OccupancyGrid()
+    s["compressed_image"] = CompressedImage(header=header("camera"), format="png", data=[0, 1, 254, 255])
+    s["uv_coordinate"] = UVCoordinate(u=0.25, v=0.75)
+    s["mesh_file"] = MeshFile(filename="robot.stl", data=[7, 8, 9])
+    s["marker"] = marker()
+    s["marker_empty"] = Marker()
+    s["marker_array"] = MarkerArray(markers=[marker(), Marker(header=header("map"), ns="plan", id=1,
+                                                              type=Marker.DELETEALL, action=Marker.DELETEALL)])
     return s
+
+
+def marker():
+    return Marker(header=header("sonar_03"), ns="sonar", id=3, type=Marker.TRIANGLE_LIST, action=Marker.ADD,
+                  pose=pose(), scale=Vector3(x=1.0, y=1.0, z=1.0), color=ColorRGBA(r=0.0, g=0.5, b=1.0, a=0.5),
+                  lifetime=Duration(sec=0, nanosec=500000000), frame_locked=True,
+                  points=[Point(x=0.0, y=0.0, z=0.0), Point(x=1.5, y=0.2, z=0.0), Point(x=1.5, y=-0.2, z=0.0)],
+                  colors=[ColorRGBA(r=1.0, g=0.0, b=0.0, a=1.0)], texture_resource="",
+                  texture=CompressedImage(header=header(""), format="", data=[]),
+                  uv_coordinates=[UVCoordinate(u=0.5, v=0.5)], text="ß", mesh_resource="",
+                  mesh_file=MeshFile(filename="", data=[]), mesh_use_embedded_materials=False)
 
 
 def to_plain(msg):
@@ -130,7 +155,8 @@ def rosbags_bytes(store, typename, plain):
         if kind in (3, 4):  # ARRAY / SEQUENCE
             elem = rest[0]
             if elem[0] == 1 and elem[1][0] != "string":
-                dtype = {"float64": np.float64, "float32": np.float32, "uint8": np.uint8, "int32": np.int32,
+                dtype = {"float64": np.float64, "float32": np.float32, "uint8": np.uint8, "int8": np.int8,
+                         "int32": np.int32,
                          "uint32": np.uint32, "bool": np.bool_}[elem[1][0]]
                 return np.array(value, dtype=dtype)
             return [convert(elem, v) for v in value]

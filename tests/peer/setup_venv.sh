@@ -15,9 +15,11 @@ packages=(
   "ros-jazzy-std-msgs==5.3.6"
   "ros-jazzy-std-srvs==5.3.6"
   "ros-jazzy-rosgraph-msgs==2.0.3"
+  "ros-jazzy-visualization-msgs==5.3.6"
   "rosbags==0.11.9"
   "mcap-ros2-support==0.6.0"
   "mcap==1.6.0"
+  "websockets==17.4"
 )
 stamp="$venv/.pioneer-peer-stamp"
 want=$(printf '%s\n' "${packages[@]}")

@@ -82,6 +82,64 @@ fn range(value: f32) -> Range {
 }
 
 /// One sample: its name in the golden file, its full type name, its CDR, and a function
+fn map_meta_data() -> MapMetaData {
+    MapMetaData {
+        map_load_time: stamp(),
+        resolution: 0.5,
+        width: 3,
+        height: 2,
+        origin: Pose {
+            position: Point {
+                x: -0.75,
+                y: -0.5,
+                z: 0.0,
+            },
+            orientation: Quaternion::default(),
+        },
+    }
+}
+fn marker() -> Marker {
+    let point = |x, y| Point { x, y, z: 0.0 };
+    Marker {
+        header: header("sonar_03"),
+        ns: "sonar".into(),
+        id: 3,
+        type_: Marker::TRIANGLE_LIST,
+        action: Marker::ADD,
+        pose: pose(),
+        scale: Vector3 {
+            x: 1.0,
+            y: 1.0,
+            z: 1.0,
+        },
+        color: ColorRGBA {
+            r: 0.0,
+            g: 0.5,
+            b: 1.0,
+            a: 0.5,
+        },
+        lifetime: Duration {
+            sec: 0,
+            nanosec: 500_000_000,
+        },
+        frame_locked: true,
+        points: vec![point(0.0, 0.0), point(1.5, 0.2), point(1.5, -0.2)],
+        colors: vec![ColorRGBA {
+            r: 1.0,
+            g: 0.0,
+            b: 0.0,
+            a: 1.0,
+        }],
+        texture: CompressedImage {
+            header: header(""),
+            ..CompressedImage::default()
+        },
+        uv_coordinates: vec![UvCoordinate { u: 0.5, v: 0.5 }],
+        text: "ß".into(),
+        ..Marker::default()
+    }
+}
+
 /// that decodes a payload as the same type and encodes it again.
 struct Sample {
     name: &'static str,
@@ -296,6 +354,59 @@ fn samples() -> Vec<Sample> {
             TriggerResponse {
                 success: true,
                 message: "ok ✓".into(),
+            },
+        ),
+        sample(
+            "color_rgba",
+            ColorRGBA {
+                r: 1.0,
+                g: 0.5,
+                b: 0.25,
+                a: 0.75,
+            },
+        ),
+        sample("map_meta_data", map_meta_data()),
+        sample(
+            "occupancy_grid",
+            OccupancyGrid {
+                header: header("map"),
+                info: map_meta_data(),
+                data: vec![0, 100, -1, 0, 0, 100],
+            },
+        ),
+        sample("occupancy_grid_empty", OccupancyGrid::default()),
+        sample(
+            "compressed_image",
+            CompressedImage {
+                header: header("camera"),
+                format: "png".into(),
+                data: vec![0, 1, 254, 255],
+            },
+        ),
+        sample("uv_coordinate", UvCoordinate { u: 0.25, v: 0.75 }),
+        sample(
+            "mesh_file",
+            MeshFile {
+                filename: "robot.stl".into(),
+                data: vec![7, 8, 9],
+            },
+        ),
+        sample("marker", marker()),
+        sample("marker_empty", Marker::default()),
+        sample(
+            "marker_array",
+            MarkerArray {
+                markers: vec![
+                    marker(),
+                    Marker {
+                        header: header("map"),
+                        ns: "plan".into(),
+                        id: 1,
+                        type_: Marker::DELETEALL,
+                        action: Marker::DELETEALL,
+                        ..Marker::default()
+                    },
+                ],
             },
         ),
         sample(
