@@ -10,6 +10,7 @@
 mod error;
 mod load;
 mod path;
+pub mod ros;
 
 pub use error::MapError;
 pub use path::{DIAGONAL_COST_CELLS, NEIGHBOURS_8};

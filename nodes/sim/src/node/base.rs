@@ -1,12 +1,13 @@
 //! DDS interface of the simulated P3-DX base: `/motor_cmd` in; `/clock`, `/wheel_states`,
-//! `/sonar/echo`, `/ground_truth/odom`, `/bumper` and the `map → odom` `/tf_static` out;
+//! `/sonar/echo`, `/ground_truth/odom`, `/bumper`, the arena as `/map` (latched) and the
+//! `map → odom` `/tf_static` out;
 //! the `/sim/reset` service. Topic names are relative (namespaced, remappable) except the
 //! global `/clock` and `/tf_static`, as in ROS 2.
 
 use std::time::Duration;
 
 use msgs::{
-    Bool, Clock, Float64MultiArray, JointState, Odometry, TfMessage, TriggerRequest,
+    Bool, Clock, Float64MultiArray, JointState, OccupancyGrid, Odometry, TfMessage, TriggerRequest,
     TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
@@ -26,13 +27,21 @@ pub struct BaseIo {
     bumper: Pub<Bool>,
     reset: ServiceServer<TriggerRequest, TriggerResponse>,
     _tf_static: Pub<TfMessage>,
+    _map: Pub<OccupancyGrid>,
 }
 
 impl BaseIo {
-    /// Creates the endpoints and publishes the static `map → odom`.
+    /// Creates the endpoints and publishes the static `map → odom` and the arena as `/map`
+    /// (transient local, depth 1: a late subscriber gets it once).
     pub fn new(node: &mut NodeRuntime<sim::Params>, world: &World) -> Result<BaseIo, String> {
         let tf_static = node.publisher::<TfMessage>("/tf_static", qos::tf_static())?;
         tf_static.publish(sim::map_to_odom(world, ODOM_FRAME_ID))?;
+        let map = node.publisher::<OccupancyGrid>("map", qos::transient_local(1))?;
+        map.publish(gridmap::ros::arena_grid(
+            world.map(),
+            msgs::Time::from_nanos(world.time_ns()),
+            &world.params().map_frame_id,
+        ))?;
         Ok(BaseIo {
             motor_cmd: node.subscription("motor_cmd", qos::reliable(10))?,
             clock: node.publisher("/clock", qos::clock())?,
@@ -42,6 +51,7 @@ impl BaseIo {
             bumper: node.publisher("bumper", qos::reliable(10))?,
             reset: node.service_server("sim/reset", "std_srvs", "Trigger")?,
             _tf_static: tf_static,
+            _map: map,
         })
     }
 
