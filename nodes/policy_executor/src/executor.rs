@@ -266,6 +266,14 @@ impl Executor {
             .collect()
     }
 
+    /// The sonar belief over the arena's cells as `/executor/sensed_map` (100 believed
+    /// occupied, 0 seen free, −1 unknown).
+    pub fn sensed_map(&self, stamp: msgs::Time, frame_id: &str) -> msgs::OccupancyGrid {
+        gridmap::ros::occupancy_grid(&self.arena, stamp, frame_id, |c| {
+            self.local.occupancy_value(c)
+        })
+    }
+
     /// Cells the sonar map believes occupied.
     pub fn sensed_obstacles(&self) -> Vec<Cell> {
         self.local.occupied_cells()

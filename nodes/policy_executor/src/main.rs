@@ -1,5 +1,5 @@
 //! `policy_executor` node: `/goal_pose` + `/odom` + `/sonar/range_NN` + `/bumper` →
-//! `/cmd_vel`, `/executor/status`, `/executor/path`. All decisions are in the crate's
+//! `/cmd_vel`, `/executor/status`, `/executor/path`, `/executor/sensed_map`. All decisions are in the crate's
 //! core ([`policy_executor::Executor`]); this file wires topics to it.
 
 mod arm_mode;
@@ -23,6 +23,9 @@ fn main() {
         std::process::exit(1);
     }
 }
+
+/// `/executor/sensed_map` is looked at every this many 50 ms ticks.
+const SENSED_MAP_TICKS: u64 = 10;
 
 struct Wires {
     cmd_vel: Pub<Twist>,
@@ -114,6 +117,10 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
         path: node.publisher::<Path>("executor/path", qos::reliable(1))?,
         frame: params.map_frame_id.clone(),
     };
+    let sensed_map =
+        node.publisher::<msgs::OccupancyGrid>("executor/sensed_map", qos::transient_local(1))?;
+    let mut sensed_last: Option<Vec<i8>> = None;
+    let mut ticks: u64 = 0;
     wires.status.publish(StringMsg {
         data: exec.status().text(),
     })?;
@@ -163,6 +170,15 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
             _ = tick.next().fuse() => {
                 let out = exec.on_timer(now_s(), wall_s());
                 wires.publish(out, &exec, node)?;
+                // The belief, twice a second when it changed (and once at the start).
+                ticks += 1;
+                if ticks % SENSED_MAP_TICKS == 1 {
+                    let grid = exec.sensed_map(node.clock().now(), &wires.frame);
+                    if sensed_last.as_ref() != Some(&grid.data) {
+                        sensed_last = Some(grid.data.clone());
+                        sensed_map.publish(grid)?;
+                    }
+                }
             }
             () = shutdown.wait().fuse() => break,
         }

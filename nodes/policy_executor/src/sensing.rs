@@ -224,6 +224,18 @@ impl LocalMap {
         }
     }
 
+    /// The belief about `cell` as an OccupancyGrid value: 100 believed occupied, 0 seen
+    /// free ([`LocalMap::known_free`]), −1 not known yet.
+    pub fn occupancy_value(&self, cell: Cell) -> i8 {
+        if self.occupied(cell) {
+            100
+        } else if self.known_free(cell) {
+            0
+        } else {
+            -1
+        }
+    }
+
     /// The believed obstacles as a map (for plots and the path message).
     pub fn occupied_cells(&self) -> Vec<Cell> {
         (0..self.hits.len())

@@ -233,6 +233,34 @@ fn local_map_marks_the_echo_cell_and_clears_the_way() {
 }
 
 #[test]
+fn sensed_map_says_occupied_free_and_unknown() {
+    let arena = GridMap::empty(10, 10, 0.5);
+    let mut m = LocalMap::new(&arena);
+    // Before any reading every cell is unknown.
+    assert_eq!(m.occupancy_value(Cell::new(4, 5)), -1);
+    let p = pose(0.25, 0.25, 0.0);
+    for _ in 0..3 {
+        m.add(p, 3, 0.6, 1.5);
+        m.add(p, 4, 0.6, 1.5);
+    }
+    // Three readings cross the cell in front of the robot (4, 6): seen free.
+    assert_eq!(m.occupancy_value(Cell::new(4, 6)), 0);
+    let wall = m.occupied_cells()[0];
+    assert_eq!(m.occupancy_value(wall), 100);
+    // Behind the robot nothing was seen.
+    assert_eq!(m.occupancy_value(Cell::new(4, 0)), -1);
+    // The executor's message: bottom row first, so cell (m, n) is at (9 − m)·10 + n.
+    let exec = Executor::new(Params::default(), Err("no policy".into()));
+    let g = exec.sensed_map(msgs::Time::default(), "map");
+    assert_eq!(g.data.len(), 100);
+    assert!(g.data.iter().all(|&v| v == -1));
+    assert_eq!(
+        (g.info.width, g.info.height, g.info.resolution),
+        (10, 10, 0.5)
+    );
+}
+
+#[test]
 fn grid_snap_measures_the_pose_error_across_a_face_on_a_cell_edge() {
     let snap = GridSnap {
         origin_m: (-2.5, -2.5),
