@@ -1,5 +1,7 @@
-//! The DDS side shared by `record` and `play`: raw CDR readers/writers on rustdds, QoS
-//! conversion, and the context (until the node runtime provides it).
+//! The DDS graph as raw CDR, shared by `record`, `play` and the `viz` bridge: raw payload
+//! adapters for rustdds readers and writers, QoS conversion between discovered writers and
+//! rosbag2 profiles, and the topics the graph offers ([`graph_topics`], [`raw_reader`]).
+//! Nothing here opens a participant: callers hand in theirs.
 //!
 //! Raw payloads: rustdds hands a `DeserializerAdapter` the serialized body (after the 4-byte
 //! encapsulation header) and its representation identifier. [`RawAdapter`] keeps the bytes,
@@ -9,11 +11,20 @@
 
 use std::convert::Infallible;
 
-use recorder::qos::{self as bagqos, QosProfile, RmwTime};
+use std::collections::BTreeMap;
+
+use crate::names;
+use crate::qos::{self as bagqos, QosProfile, RmwTime, request_for_offers};
 use rustdds::bytes::Bytes;
-use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
+use rustdds::discovery::DiscoveredWriterData;
+use rustdds::no_key::{
+    Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter, SimpleDataReader,
+};
 use rustdds::policy::{Durability, History, Lifespan, Liveliness, Reliability, ResourceLimits};
-use rustdds::{Duration as DdsDuration, QosPolicies, QosPolicyBuilder, RepresentationIdentifier};
+use rustdds::{
+    Duration as DdsDuration, GUID, QosPolicies, QosPolicyBuilder, RepresentationIdentifier,
+    TopicKind,
+};
 
 /// A complete CDR payload: encapsulation header (representation id + 2 option bytes) + body.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -197,4 +208,94 @@ pub fn dds_qos(profile: &QosProfile, cache_samples: Option<i32>) -> QosPolicies 
         });
     }
     b.build()
+}
+
+/// One writer's offer on a topic: its DDS type name, offered QoS and type hash (if any).
+pub type Offer = (String, QosProfile, Option<String>);
+
+/// Every ROS topic the discovered writers offer (participants other than `own`'s), each with
+/// the offer of every writer on it, in name order.
+pub fn graph_topics(writers: &[DiscoveredWriterData], own: GUID) -> BTreeMap<String, Vec<Offer>> {
+    let mut out: BTreeMap<String, Vec<Offer>> = BTreeMap::new();
+    for w in writers {
+        if w.writer_proxy.remote_writer_guid.prefix == own.prefix {
+            continue;
+        }
+        let p = &w.publication_topic_data;
+        let Some(topic) = names::ros_topic_from_dds(&p.topic_name) else {
+            continue;
+        };
+        out.entry(topic).or_default().push((
+            p.type_name.clone(),
+            offered_profile(w),
+            names::type_hash_from_user_data(&w.user_data),
+        ));
+    }
+    out
+}
+
+/// A raw reader of `topic` matching its writers' `offers`.
+pub struct RawReader {
+    /// The reader; samples come as complete CDR payloads.
+    pub reader: SimpleDataReader<RawCdr, RawAdapter>,
+    /// The ROS type, e.g. `nav_msgs/msg/Odometry`.
+    pub ros_type: String,
+    /// The QoS requested (the strongest every offer can serve).
+    pub request: QosProfile,
+}
+
+/// Why a topic could not be read raw.
+#[derive(Debug, thiserror::Error)]
+pub enum RawReaderError {
+    /// No writer offers the topic (any more).
+    #[error("no writer offers the topic")]
+    NoOffer,
+    /// The DDS type name is not a mangled ROS 2 message type.
+    #[error("DDS type '{0}' is not a ROS 2 message type")]
+    NotRos(String),
+    /// rustdds refused the topic or the reader.
+    #[error("creating the DDS {what}: {reason}")]
+    Dds { what: &'static str, reason: String },
+}
+
+/// Creates a raw reader of `topic` on `subscriber`, with the QoS the `offers` call for;
+/// `cache_samples` as in [`dds_qos`].
+pub fn raw_reader(
+    dp: &rustdds::DomainParticipant,
+    subscriber: &rustdds::Subscriber,
+    topic: &str,
+    offers: &[Offer],
+    cache_samples: Option<i32>,
+) -> Result<RawReader, RawReaderError> {
+    let dds_type = offers
+        .first()
+        .map(|o| o.0.clone())
+        .ok_or(RawReaderError::NoOffer)?;
+    let ros_type = names::ros_type_from_dds(&dds_type)
+        .ok_or_else(|| RawReaderError::NotRos(dds_type.clone()))?;
+    let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
+    let request = request_for_offers(&profiles);
+    let qos = dds_qos(&request, cache_samples);
+    let dds_topic = dp
+        .create_topic(
+            names::dds_topic_from_ros(topic),
+            dds_type,
+            &qos,
+            TopicKind::NoKey,
+        )
+        .map_err(|e| RawReaderError::Dds {
+            what: "topic",
+            reason: e.to_string(),
+        })?;
+    let reader = subscriber
+        .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos))
+        .map_err(|e| RawReaderError::Dds {
+            what: "reader",
+            reason: e.to_string(),
+        })?;
+    Ok(RawReader {
+        reader,
+        ros_type,
+        request,
+    })
 }

@@ -1,7 +1,9 @@
 //! The recorder's bag core, with no DDS in it: rosbag2 (Jazzy) bag directories with MCAP
 //! storage — writing ([`BagWriter`]), reading and scanning damaged files ([`reader`]),
-//! `info` text ([`info`]), `reindex` ([`reader::reindex`]), and playback timing ([`play`]).
+//! `info` text ([`info`]), `reindex` ([`reader::reindex`]), and playback timing ([`play`]);
+//! and the raw-CDR view of the DDS graph that recording and the viz bridge share ([`graph`]).
 
+pub mod graph;
 pub mod info;
 pub mod metadata;
 pub mod names;

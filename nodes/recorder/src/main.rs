@@ -1,6 +1,5 @@
 //! `recorder record|info|play|reindex`: rosbag2 (Jazzy) MCAP bags from and to DDS.
 
-mod dds;
 mod play_dds;
 mod record_dds;
 

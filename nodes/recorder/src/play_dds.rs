@@ -15,7 +15,7 @@ use ros2_client::Context;
 use rustdds::no_key::DataWriter;
 use rustdds::{QosPolicyBuilder, TopicKind};
 
-use crate::dds::{RawBeWriter, RawCdr, RawLeWriter, dds_qos};
+use recorder::graph::{RawBeWriter, RawCdr, RawLeWriter, dds_qos};
 
 /// How to play.
 #[derive(Debug, Clone)]

@@ -7,16 +7,16 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use log::{info, warn};
-use recorder::names;
-use recorder::qos::{QosProfile, request_for_offers};
+use recorder::graph::{
+    Offer, RawAdapter, RawCdr, RawReader, graph_topics, raw_reader, timestamp_ns,
+};
+use recorder::qos::QosProfile;
 use recorder::{BagMetadata, BagWriter, TopicId, TopicSpec};
 use regex::Regex;
 use ros2_client::Context;
 use rustdds::discovery::DiscoveredWriterData;
 use rustdds::no_key::SimpleDataReader;
-use rustdds::{QosPolicyBuilder, RTPSEntity, TopicKind};
-
-use crate::dds::{RawAdapter, RawCdr, dds_qos, offered_profile, timestamp_ns};
+use rustdds::{QosPolicyBuilder, RTPSEntity};
 
 /// Which topics to record.
 #[derive(Debug, Clone)]
@@ -149,26 +149,11 @@ fn new_topics(
     own: rustdds::GUID,
     selection: &TopicSelection,
     known: &BTreeSet<String>,
-) -> BTreeMap<String, Vec<(String, QosProfile, Option<String>)>> {
-    let mut out: BTreeMap<String, Vec<(String, QosProfile, Option<String>)>> = BTreeMap::new();
-    for w in writers {
-        if w.writer_proxy.remote_writer_guid.prefix == own.prefix {
-            continue;
-        }
-        let p = &w.publication_topic_data;
-        let Some(topic) = names::ros_topic_from_dds(&p.topic_name) else {
-            continue;
-        };
-        if known.contains(&topic) || !selection.wants(&topic) {
-            continue;
-        }
-        out.entry(topic).or_default().push((
-            p.type_name.clone(),
-            offered_profile(w),
-            names::type_hash_from_user_data(&w.user_data),
-        ));
-    }
-    out
+) -> BTreeMap<String, Vec<Offer>> {
+    graph_topics(writers, own)
+        .into_iter()
+        .filter(|(topic, _)| !known.contains(topic) && selection.wants(topic))
+        .collect()
 }
 
 fn subscribe(
@@ -176,29 +161,15 @@ fn subscribe(
     subscriber: &rustdds::Subscriber,
     bag: &mut BagWriter,
     topic: &str,
-    offers: &[(String, QosProfile, Option<String>)],
+    offers: &[Offer],
     cache_samples: i32,
 ) -> anyhow::Result<Subscribed> {
-    let dds_type = offers
-        .first()
-        .map(|o| o.0.clone())
-        .context("no writer offers the topic")?;
-    let ros_type = names::ros_type_from_dds(&dds_type)
-        .with_context(|| format!("DDS type '{dds_type}' is not a ROS 2 message type"))?;
+    let RawReader {
+        reader,
+        ros_type,
+        request,
+    } = raw_reader(dp, subscriber, topic, offers, Some(cache_samples))?;
     let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
-    let request = request_for_offers(&profiles);
-    let qos = dds_qos(&request, Some(cache_samples));
-    let dds_topic = dp
-        .create_topic(
-            names::dds_topic_from_ros(topic),
-            dds_type,
-            &qos,
-            TopicKind::NoKey,
-        )
-        .with_context(|| format!("creating DDS topic for {topic}"))?;
-    let reader = subscriber
-        .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos))
-        .with_context(|| format!("creating a reader for {topic}"))?;
     let type_hash = offers.iter().find_map(|o| o.2.clone()).unwrap_or_default();
     let added = bag.add_topic(TopicSpec {
         name: topic.to_string(),
