@@ -1,6 +1,6 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
-//! 50–79, arm 80–99, recorder 150–169. Add new ones here; `all_distinct` checks them.
+//! 50–79, arm 80–99, recorder 150–169, viz 170–179. Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
 pub const TWIST_RELAY: u16 = 10;
@@ -53,6 +53,11 @@ pub const RECORDER_KILL9: u16 = 152;
 pub const RECORDER_PLAY_RATE_1: u16 = 153;
 /// Recorder: play at --rate 10.
 pub const RECORDER_PLAY_RATE_10: u16 = 154;
+/// viz: a Foxglove WebSocket client against the bridge, checked against rclpy.
+pub const VIZ_BRIDGE: u16 = 170;
+/// viz: the executor's /executor/sensed_map and policy arrows on /viz/markers.
+pub const VIZ_MARKERS: u16 = 171;
+
 /// Recorder benchmark (tests/peer/bag_bench.py default).
 pub const RECORDER_BENCH: u16 = 169;
 
@@ -117,6 +122,8 @@ pub const ALL: &[u16] = &[
     ARM_DDS_GRIPPER,
     ARM_RCLPY_DECODE,
     ARM_POLICY_REFUSED,
+    VIZ_BRIDGE,
+    VIZ_MARKERS,
 ];
 
 #[cfg(test)]

@@ -289,3 +289,12 @@ pub fn assert_peer_ok(out: &Output, node: Option<&Proc>) {
         node.map(Proc::stderr).unwrap_or_default()
     );
 }
+
+/// `params/NODE.yaml` of the workspace, as a `--params-file` argument.
+pub fn params_file(node: &str) -> String {
+    root()
+        .join("params")
+        .join(format!("{node}.yaml"))
+        .display()
+        .to_string()
+}

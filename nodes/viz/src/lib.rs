@@ -1,0 +1,169 @@
+//! The `viz` bridge's core, with no DDS and no server in it: its parameters, the channel
+//! bookkeeping (which graph topics to advertise to Foxglove, which to take down, which to
+//! skip for want of a schema), the `ros2msg` schema of a type (the recorder's, from the msgs
+//! crate), and the markers built from the messages that pass through.
+
+mod markers;
+mod params;
+
+use std::collections::{BTreeMap, BTreeSet};
+
+pub use markers::{MarkerState, arrow_segments, sonar_cone};
+pub use params::{DESCRIPTIONS, VizParams};
+
+/// The message encoding of every forwarded channel.
+pub const MESSAGE_ENCODING: &str = "cdr";
+/// The schema encoding of every forwarded channel (the ROS 2 `.msg` text with its
+/// dependencies, as rosbag2 and foxglove_bridge send it).
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+
+/// A channel schema: its name (the full ROS type, e.g. `nav_msgs/msg/Odometry`, as
+/// foxglove_bridge names it) and the `ros2msg` text.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChannelSchema {
+    /// The full ROS type name.
+    pub name: String,
+    /// The same text the recorder writes into a bag for this type.
+    pub text: String,
+}
+
+/// The schema of `ros_type`, if the msgs crate defines the type.
+pub fn schema_for(ros_type: &str) -> Option<ChannelSchema> {
+    msgs::type_info(ros_type).map(|t| ChannelSchema {
+        name: t.full_name(),
+        text: t.schema_text(),
+    })
+}
+
+/// What to do after a look at the graph.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ChannelChanges {
+    /// New topics to advertise: topic, ROS type, schema.
+    pub advertise: Vec<(String, String, ChannelSchema)>,
+    /// Topics gone from the graph (or whose type changed): take their channels down.
+    pub close: Vec<String>,
+    /// Topics seen for the first time whose type has no schema: topic, ROS type (log once).
+    pub skipped: Vec<(String, String)>,
+}
+
+/// Which graph topics are open as channels and which were skipped.
+#[derive(Clone, Debug, Default)]
+pub struct Channels {
+    open: BTreeMap<String, String>,
+    skipped: BTreeSet<(String, String)>,
+}
+
+impl Channels {
+    /// An empty book.
+    pub fn new() -> Channels {
+        Channels::default()
+    }
+
+    /// Compares `graph` (topic → ROS type, as the DDS graph offers now) with what is open.
+    /// A topic whose type changed is closed and advertised again with its new schema. A
+    /// skipped topic is reported once per (topic, type) until it leaves the graph.
+    pub fn update(&mut self, graph: &BTreeMap<String, String>) -> ChannelChanges {
+        let mut changes = ChannelChanges::default();
+        let gone: Vec<String> = self
+            .open
+            .iter()
+            .filter(|(topic, ty)| graph.get(*topic) != Some(*ty))
+            .map(|(topic, _)| topic.clone())
+            .collect();
+        for topic in gone {
+            self.open.remove(&topic);
+            changes.close.push(topic);
+        }
+        self.skipped
+            .retain(|(topic, ty)| graph.get(topic) == Some(ty));
+        for (topic, ty) in graph {
+            if self.open.contains_key(topic) {
+                continue;
+            }
+            match schema_for(ty) {
+                Some(schema) => {
+                    self.open.insert(topic.clone(), ty.clone());
+                    changes.advertise.push((topic.clone(), ty.clone(), schema));
+                }
+                None => {
+                    if self.skipped.insert((topic.clone(), ty.clone())) {
+                        changes.skipped.push((topic.clone(), ty.clone()));
+                    }
+                }
+            }
+        }
+        changes
+    }
+
+    /// Whether `topic` is open.
+    pub fn is_open(&self, topic: &str) -> bool {
+        self.open.contains_key(topic)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn graph(entries: &[(&str, &str)]) -> BTreeMap<String, String> {
+        entries
+            .iter()
+            .map(|(t, ty)| (t.to_string(), ty.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn schema_is_the_recorders_text() {
+        let s = schema_for("nav_msgs/msg/Odometry").unwrap();
+        assert_eq!(s.name, "nav_msgs/msg/Odometry");
+        assert_eq!(
+            s.text,
+            msgs::type_info("nav_msgs/msg/Odometry")
+                .unwrap()
+                .schema_text()
+        );
+        assert!(s.text.starts_with("std_msgs/Header header\n"));
+        assert!(schema_for("rcl_interfaces/msg/ParameterEvent").is_none());
+    }
+
+    #[test]
+    fn new_topics_are_advertised_gone_ones_closed_unknown_ones_skipped_once() {
+        let mut c = Channels::new();
+        let g1 = graph(&[
+            ("/odom", "nav_msgs/msg/Odometry"),
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent"),
+        ]);
+        let ch = c.update(&g1);
+        assert_eq!(ch.advertise.len(), 1);
+        assert_eq!(ch.advertise[0].0, "/odom");
+        assert_eq!(
+            ch.skipped,
+            vec![(
+                "/parameter_events".to_string(),
+                "rcl_interfaces/msg/ParameterEvent".to_string()
+            )]
+        );
+        assert!(ch.close.is_empty());
+        // Same graph again: nothing to do, and the skipped topic is not reported again.
+        assert_eq!(c.update(&g1), ChannelChanges::default());
+        // /odom leaves, /map arrives.
+        let g2 = graph(&[
+            ("/map", "nav_msgs/msg/OccupancyGrid"),
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent"),
+        ]);
+        let ch = c.update(&g2);
+        assert_eq!(ch.close, vec!["/odom".to_string()]);
+        assert_eq!(ch.advertise[0].0, "/map");
+        assert!(ch.skipped.is_empty());
+        assert!(c.is_open("/map") && !c.is_open("/odom"));
+    }
+
+    #[test]
+    fn a_topic_whose_type_changes_is_advertised_again() {
+        let mut c = Channels::new();
+        c.update(&graph(&[("/x", "std_msgs/msg/String")]));
+        let ch = c.update(&graph(&[("/x", "std_msgs/msg/Bool")]));
+        assert_eq!(ch.close, vec!["/x".to_string()]);
+        assert_eq!(ch.advertise[0].2.name, "std_msgs/msg/Bool");
+    }
+}
