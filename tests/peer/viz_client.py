@@ -9,6 +9,7 @@ Usage: viz_client.py PORT VIZ_PID SCHEMAS.json MAP.txt
   each /odom sample among the ones rclpy received from the odometry node itself, field for
   field; /map equals rclpy's /map and MAP.txt (100 on '#', 0 on '.', bottom row first);
 - /viz/markers from rclpy: one cone per sonar in its own frame;
+- a topic that appears is advertised, and unadvertised when its publisher goes;
 - a malformed client message gets an error status and the bridge keeps serving;
 - 100 connect/disconnect cycles: VmRSS of VIZ_PID grows by less than RSS_LIMIT_KB.
 """
@@ -96,6 +97,41 @@ async def session(port, schemas, wanted, want_samples):
         return channels, got
 
 
+async def appear_and_go(port, node):
+    """A topic that appears is advertised; when its only publisher goes, it is unadvertised."""
+    from std_msgs.msg import String
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=OFFERED) as ws:
+        await recv_json(ws)
+        pub = node.create_publisher(String, "/viz_test/appears", 10)
+        loop = asyncio.get_running_loop()
+        end = loop.time() + 20.0
+        channel_id = None
+        while channel_id is None:
+            check(loop.time() < end, "/viz_test/appears was never advertised")
+            pub.publish(String(data="hello"))
+            rclpy_spin(node)
+            try:
+                m = await recv_json(ws, timeout=0.2)
+            except asyncio.TimeoutError:
+                continue
+            if m.get("op") == "advertise":
+                for c in m["channels"]:
+                    if c["topic"] == "/viz_test/appears":
+                        check(c["schemaName"] == "std_msgs/msg/String", f"schema {c['schemaName']}")
+                        channel_id = c["id"]
+        node.destroy_publisher(pub)
+        end = loop.time() + 30.0
+        while True:
+            check(loop.time() < end, "/viz_test/appears was not unadvertised after its publisher left")
+            rclpy_spin(node)
+            try:
+                m = await recv_json(ws, timeout=0.2)
+            except asyncio.TimeoutError:
+                continue
+            if m.get("op") == "unadvertise" and channel_id in m["channelIds"]:
+                return True
+
+
 async def malformed(port):
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=OFFERED) as ws:
         await recv_json(ws)
@@ -162,6 +198,8 @@ def body(node):
     cones = [m for m in marks[-1].markers if m.ns == "sonar"]
     check(sorted(m.header.frame_id for m in cones) == [f"sonar_{i:02d}" for i in range(16)], "cone frames")
     check(all(m.type == 11 and len(m.points) % 3 == 0 and m.points for m in cones), "cones are triangle lists")
+
+    loop.run_until_complete(appear_and_go(port, node))
 
     # A malformed message: an error status, and the bridge keeps serving.
     status = loop.run_until_complete(malformed(port))
