@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# arm.sh [--goal any|gripper] [--episodes N] [--rtf X] [--no-lockstep]
+# arm.sh [--goal any|gripper] [--episodes N] [--rtf X] [--no-lockstep] [--viz]
 #
 # The 3-DOF arm of seed 001 through DDS: starts sim (arm_enabled) and policy_executor in arm
 # mode (task: arm), training the arm policy first if its file is missing
@@ -19,18 +19,20 @@
 #   --rtf X        sim real_time_factor, 0 = as fast as possible (default 0)
 #   --no-lockstep  do not make the sim wait for the executor's answer to each
 #                  /arm/joint_states (then use --rtf 1: at 0 the executor falls behind)
+#   --viz          also start viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765)
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-goal=any episodes=100 rtf=0.0 lockstep=true
+goal=any episodes=100 rtf=0.0 lockstep=true viz=0
 while (($#)); do
   case $1 in
     --goal) goal=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --no-lockstep) lockstep=false; shift ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    --viz) viz=1; shift ;;
+    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -53,5 +55,6 @@ launch sim --ros-args -p arm_enabled:=true -p arm_params_file:=params/arm.yaml \
   -p arm_lockstep:=$lockstep -p real_time_factor:=$rtf
 launch policy_executor --ros-args -p task:=arm -p "policy_files:=[$policy]" \
   -p arm_goal:=$goal -p arm_episodes:=$episodes -p arm_params_file:=params/arm.yaml
+((viz)) && launch viz
 log "arm set running: goal $goal, $episodes episodes, real_time_factor $rtf, lockstep $lockstep"
 supervise

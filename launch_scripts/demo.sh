@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# demo.sh [--record DIR] [--rtf X] [--out DIR] — README's main job.
+# demo.sh [--record DIR] [--rtf X] [--out DIR] [--viz] — README's main job.
 #
 # On a fresh machine: builds everything, trains the policies (q_trainer, seconds), then runs
 # the report's three testing experiments through the full DDS node set (sim, sonar,
@@ -13,19 +13,21 @@
 # collisions, and writes a trajectory PNG per experiment (map, obstacles, driven path from
 # /ground_truth/odom, goals) and the JSON figures into --out (default target/demo).
 # --record DIR records each experiment as a rosbag2 bag DIR/taskN (when the recorder is
-# built). ROS_DOMAIN_ID is honoured; Ctrl-C stops everything.
+# built). --viz also starts viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765), for
+# each experiment. ROS_DOMAIN_ID is honoured; Ctrl-C stops everything.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 source "$here/common.sh"
 cd "$PIONEER_ROOT"
 
-record="" rtf=4.0 out=target/demo
+record="" rtf=4.0 out=target/demo viz=()
 while (($#)); do
   case $1 in
     --record) record=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    --viz) viz=(--viz); shift ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -41,7 +43,7 @@ run() {
   local rec=()
   [[ -n $record ]] && rec=(--record "$record/$name")
   printf '\n=== %s ===\n' "$name"
-  "$here/navigate.sh" "$@" --rtf "$rtf" "${rec[@]}" \
+  "$here/navigate.sh" "$@" --rtf "$rtf" "${rec[@]}" "${viz[@]}" \
     --plot "$out/$name.png" --json "$out/$name.json" | grep -v '^{' || failed=1
 }
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # navigate.sh [--task task1|task2|task3] [--map FILE] [--record DIR] [--goal-cells "M,N M,N"]
-#             [--rtf X] [--goals "x,y;x,y" [--plot PNG] [--json FILE]]
+#             [--rtf X] [--viz] [--goals "x,y;x,y" [--plot PNG] [--json FILE]]
 #
 # Starts sim, sonar, odometry, velocity_controller and policy_executor (training the policy
 # first if its file is missing) and drives to each goal sent on /goal_pose (RViz "2D Goal
@@ -19,11 +19,13 @@
 #   --goal-cells task 2: cells "M,N" to train policies for (default "5,5", the report's)
 #   --record DIR records every topic with the recorder, if it is built
 #   --rtf X      sim real-time factor (default 1)
+#   --viz        also start viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765, see
+#                params/viz.yaml), drawing the policy's greedy actions
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-task=task3 map="" record="" goal_cells="5,5" rtf=1.0 goals="" plot="" json=""
+task=task3 map="" record="" goal_cells="5,5" rtf=1.0 goals="" plot="" json="" viz=0
 while (($#)); do
   case $1 in
     --task) task=$2; shift 2 ;;
@@ -31,10 +33,11 @@ while (($#)); do
     --record) record=$2; shift 2 ;;
     --goal-cells) goal_cells=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
+    --viz) viz=1; shift ;;
     --goals) goals=$2; shift 2 ;;
     --plot) plot=$2; shift 2 ;;
     --json) json=$2; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -93,6 +96,7 @@ launch odometry --ros-args "${sim_time[@]}"
 launch velocity_controller --ros-args "${sim_time[@]}"
 launch policy_executor --ros-args "${sim_time[@]}" -p task:="$task" \
   -p policy_files:="$policy_list" -p map_file:="$exec_map"
+((viz)) && launch viz --ros-args "${sim_time[@]}" -p policy_file:="${policies[0]}"
 if [[ -n $record ]]; then
   if [[ -x $PIONEER_BIN_DIR/recorder ]]; then
     launch recorder record -o "$record" -a --ros-args "${sim_time[@]}"
