@@ -73,3 +73,89 @@ fn foxglove_client_sees_the_graph_as_rclpy_does() {
         viz.stderr()
     );
 }
+
+#[test]
+fn sensed_map_and_policy_arrows_reach_rclpy() {
+    let domain = domains::VIZ_MARKERS;
+    let dir = tempfile::tempdir().unwrap();
+    let map = root().join("params/maps/task2_fixed.txt");
+    let map_s = map.display().to_string();
+    let policy = dir.path().join("task2.policy");
+    let policy_s = policy.display().to_string();
+    let o = pioneer_tests::run(
+        &pioneer_tests::bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "task2",
+            "--map",
+            &map_s,
+            "--goal-cell",
+            "5,5",
+            "--out",
+            &policy_s,
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(o.success(), "q_trainer failed:\n{}", o.stderr);
+    let map_arg = format!("map_file:={map_s}");
+    let (sim_pf, exec_pf, viz_pf) = (
+        params_file("sim"),
+        params_file("policy_executor"),
+        params_file("viz"),
+    );
+    let sim_time = ["-p", "use_sim_time:=true"];
+    let _sim = Proc::node(
+        "sim",
+        &["--ros-args", "--params-file", &sim_pf, "-p", &map_arg],
+        domain,
+    );
+    let _rest: Vec<Proc> = ["sonar", "odometry", "velocity_controller"]
+        .iter()
+        .map(|n| {
+            let pf = params_file(n);
+            let mut args = vec!["--ros-args", "--params-file", pf.as_str()];
+            args.extend(sim_time);
+            Proc::node(n, &args, domain)
+        })
+        .collect();
+    let policies = format!("policy_files:=[{policy_s}]");
+    let mut exec_args = vec![
+        "--ros-args",
+        "--params-file",
+        &exec_pf,
+        "-p",
+        "task:=task2",
+        "-p",
+        &policies,
+        "-p",
+        &map_arg,
+    ];
+    exec_args.extend(sim_time);
+    let exec = Proc::node("policy_executor", &exec_args, domain);
+    let port = format!("port:={}", 18_000 + domain);
+    let policy_arg = format!("policy_file:={policy_s}");
+    let mut viz_args = vec![
+        "--ros-args",
+        "--params-file",
+        &viz_pf,
+        "-p",
+        &port,
+        "-p",
+        &policy_arg,
+    ];
+    viz_args.extend(sim_time);
+    let viz = Proc::node("viz", &viz_args, domain);
+    // Cell (5, 5), the report's task-2 goal: (−2.5 + 5.5·0.5, 2.5 − 5.5·0.5) = (0.25, −0.25).
+    let out = run_peer(
+        "viz_markers.py",
+        &[&map_s, "0.25", "-0.25"],
+        domain,
+        Duration::from_secs(120),
+    );
+    assert_peer_ok(&out, Some(&viz));
+    eprintln!("viz_markers: {}", out.json());
+    drop(exec);
+}
