@@ -158,6 +158,70 @@ mod tests {
         assert!(c.is_open("/map") && !c.is_open("/odom"));
     }
 
+    /// Panel ids in a layout tree (a panel id, or a split with `first` and `second`).
+    fn panels(node: &serde_json::Value, out: &mut Vec<String>) {
+        match node {
+            serde_json::Value::String(id) => out.push(id.clone()),
+            other => {
+                panels(&other["first"], out);
+                panels(&other["second"], out);
+            }
+        }
+    }
+
+    #[test]
+    fn layout_file_configures_every_panel_on_topics_of_the_node_set() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/viz_layout.json");
+        let layout: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let mut ids = Vec::new();
+        panels(&layout["layout"], &mut ids);
+        let kinds: Vec<&str> = ids.iter().filter_map(|i| i.split('!').next()).collect();
+        assert_eq!(kinds, ["3D", "Plot", "StateTransitions", "Plot"]);
+        for id in &ids {
+            assert!(layout["configById"][id].is_object(), "{id} has no config");
+        }
+        let three_d = &layout["configById"]["3D!arena"];
+        assert_eq!(three_d["followTf"], "map");
+        // DESIGN.md's topics with these types; every message path must start with one.
+        let design = [
+            ("/map", "nav_msgs/msg/OccupancyGrid"),
+            ("/executor/sensed_map", "nav_msgs/msg/OccupancyGrid"),
+            ("/viz/markers", "visualization_msgs/msg/MarkerArray"),
+            ("/executor/path", "nav_msgs/msg/Path"),
+            ("/odom", "nav_msgs/msg/Odometry"),
+            ("/ground_truth/odom", "nav_msgs/msg/Odometry"),
+            ("/cmd_vel", "geometry_msgs/msg/Twist"),
+            ("/executor/status", "std_msgs/msg/String"),
+            ("/trainer/progress", "std_msgs/msg/Float64MultiArray"),
+        ];
+        for (topic, ty) in design {
+            assert!(schema_for(ty).is_some(), "{ty}: no schema for {topic}");
+        }
+        let known = |path: &str| {
+            design
+                .iter()
+                .any(|(t, _)| path.starts_with(&format!("{t}.")))
+        };
+        for topic in three_d["topics"].as_object().unwrap().keys() {
+            assert!(design.iter().any(|(t, _)| t == topic), "3D topic {topic}");
+        }
+        let mut plotted = Vec::new();
+        for id in ids.iter().filter(|i| !i.starts_with("3D")) {
+            for p in layout["configById"][id]["paths"].as_array().unwrap() {
+                let v = p["value"].as_str().unwrap();
+                assert!(
+                    known(v),
+                    "{id}: message path {v} is on no topic of the node set"
+                );
+                plotted.push(v.split('.').next().unwrap().to_owned());
+            }
+        }
+        for t in ["/odom", "/cmd_vel", "/executor/status", "/trainer/progress"] {
+            assert!(plotted.iter().any(|p| p == t), "{t} not shown");
+        }
+    }
+
     #[test]
     fn a_topic_whose_type_changes_is_advertised_again() {
         let mut c = Channels::new();
