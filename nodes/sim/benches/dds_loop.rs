@@ -20,6 +20,11 @@
 //!
 //! `ROS_DOMAIN_ID` (default 49) and `DDS_LOOP_SECONDS` (wall seconds per run, default 15)
 //! can be set in the environment.
+//!
+//! With `DDS_LOOP_VIZ=1` it measures the cost of watching instead (issue 16): each of the
+//! LOCALHOST set-ups (delay 0) runs without and then with the `viz` bridge and one
+//! Foxglove client subscribed to every channel (`tests/peer/viz_subscribe_all.py` in the
+//! peer venv), and prints the added wall time per simulated second.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -58,6 +63,9 @@ struct Setup {
     range: DiscoveryRange,
     /// A CPU for `taskset -c`, or `None` to leave the nodes unpinned.
     pin: Option<u32>,
+    /// Also run the viz bridge on this port with one client subscribed to everything
+    /// (both unpinned: they are not part of the loop).
+    viz_port: Option<u16>,
 }
 
 impl Setup {
@@ -73,7 +81,11 @@ impl Setup {
             Some(cpu) => format!("pinned to CPU {cpu}"),
             None => "unpinned".to_string(),
         };
-        format!("discovery {}, {pin}", self.range_name())
+        let viz = match self.viz_port {
+            Some(_) => ", with viz + 1 client subscribed to everything",
+            None => "",
+        };
+        format!("discovery {}, {pin}{viz}", self.range_name())
     }
 }
 
@@ -129,6 +141,9 @@ impl Run {
                 .expect("spawn node");
             children.push(child);
         }
+        if let Some(port) = setup.viz_port {
+            children.extend(start_viz(domain, port, setup, dir.path()));
+        }
         Run {
             children,
             sim_log,
@@ -176,6 +191,39 @@ impl Drop for Run {
     fn drop(&mut self) {
         self.stop();
     }
+}
+
+/// The viz bridge on `port` (with its params file, on sim time) and one client subscribed
+/// to every channel.
+fn start_viz(domain: u16, port: u16, setup: Setup, dir: &Path) -> Vec<Child> {
+    let params = root().join("params/viz.yaml");
+    let log = std::fs::File::create(dir.join("viz.log")).expect("log");
+    let viz = Command::new(binary("viz"))
+        .args(["--ros-args", "--params-file"])
+        .arg(&params)
+        .args(["-p", "use_sim_time:=true", "-p", &format!("port:={port}")])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", setup.range_name())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .expect("spawn viz");
+    let python = root().join("target/peer-venv/bin/python");
+    assert!(
+        python.exists(),
+        "{} is missing: run tests/peer/setup_venv.sh",
+        python.display()
+    );
+    let client = Command::new(python)
+        .arg(root().join("tests/peer/viz_subscribe_all.py"))
+        .arg(port.to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("spawn the Foxglove client");
+    vec![viz, client]
 }
 
 /// `(wall stamp [s], sim time [s])` of the sim's log line containing `marker`.
@@ -231,7 +279,8 @@ fn first_allowed_cpu() -> Option<u32> {
         .and_then(|c| c.trim().parse().ok())
 }
 
-fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) {
+/// Simulated seconds per wall second of one run.
+fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) -> f64 {
     let mut run = Run::start(domain, delay_periods, setup);
     let end = Instant::now() + Duration::from_secs(60);
     while !run.sim_log().contains("velocity controller answered") {
@@ -270,6 +319,7 @@ fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) {
         rate * 100.0,
         cpu.join(", ")
     );
+    rate
 }
 
 fn main() {
@@ -286,21 +336,38 @@ fn main() {
     if cpu.is_none() {
         eprintln!("dds_loop: cannot read this process's CPU list; the pinned runs are skipped");
     }
+    let plain = |range, pin| Setup {
+        range,
+        pin,
+        viz_port: None,
+    };
+    if std::env::var("DDS_LOOP_VIZ").is_ok_and(|v| v == "1") {
+        let mut setups = vec![plain(DiscoveryRange::Localhost, None)];
+        setups.extend(cpu.map(|c| plain(DiscoveryRange::Localhost, Some(c))));
+        for setup in setups {
+            let without = measure(domain, seconds, 0, setup);
+            let watched = Setup {
+                viz_port: Some(18_765),
+                ..setup
+            };
+            let with = measure(domain, seconds, 0, watched);
+            // Wall time per simulated second grows by without / with − 1.
+            println!(
+                "viz overhead, {}: {:.1}x → {:.1}x real time: {:+.1} % wall time",
+                setup.describe(),
+                without,
+                with,
+                (without / with - 1.0) * 100.0
+            );
+        }
+        return;
+    }
     let mut setups = vec![
-        Setup {
-            range: DiscoveryRange::Subnet,
-            pin: None,
-        },
-        Setup {
-            range: DiscoveryRange::Localhost,
-            pin: None,
-        },
+        plain(DiscoveryRange::Subnet, None),
+        plain(DiscoveryRange::Localhost, None),
     ];
     if let Some(cpu) = cpu {
-        setups.push(Setup {
-            range: DiscoveryRange::Localhost,
-            pin: Some(cpu),
-        });
+        setups.push(plain(DiscoveryRange::Localhost, Some(cpu)));
     }
     for setup in setups {
         for delay in [0, 1] {
