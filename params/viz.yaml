@@ -16,6 +16,11 @@ viz:
     discovery_period: 0.5
     # How often /viz/markers (sonar cones, path, policy arrows) is published [s], > 0.
     markers_period: 0.2
+    # Most samples per second (wall clock) forwarded to the clients per topic [Hz], >= 0;
+    # 0 = every sample. At real_time_factor 1 no topic of the node set is faster than 100 Hz,
+    # so all pass; a run at real_time_factor 0 (thousands of samples per second) is thinned
+    # evenly instead of slowing the loop down. Latched topics (/map, /tf_static) always pass.
+    max_rate_hz: 100.0
     # Policy file whose greedy action per cell is drawn as arrows (tasks 1 and 3 towards the
     # current /goal_pose, task 2 everywhere); "" = no arrows. A missing or broken file stops
     # the node at start.

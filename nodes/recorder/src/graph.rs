@@ -240,7 +240,7 @@ pub struct RawReader {
     pub reader: SimpleDataReader<RawCdr, RawAdapter>,
     /// The ROS type, e.g. `nav_msgs/msg/Odometry`.
     pub ros_type: String,
-    /// The QoS requested (the strongest every offer can serve).
+    /// The QoS requested.
     pub request: QosProfile,
 }
 
@@ -258,13 +258,15 @@ pub enum RawReaderError {
     Dds { what: &'static str, reason: String },
 }
 
-/// Creates a raw reader of `topic` on `subscriber`, with the QoS the `offers` call for;
-/// `cache_samples` as in [`dds_qos`].
+/// Creates a raw reader of `topic` on `subscriber` with the QoS `request` (`None`: the
+/// strongest every one of the `offers` can serve, [`request_for_offers`]); `cache_samples`
+/// as in [`dds_qos`].
 pub fn raw_reader(
     dp: &rustdds::DomainParticipant,
     subscriber: &rustdds::Subscriber,
     topic: &str,
     offers: &[Offer],
+    request: Option<QosProfile>,
     cache_samples: Option<i32>,
 ) -> Result<RawReader, RawReaderError> {
     let dds_type = offers
@@ -273,8 +275,10 @@ pub fn raw_reader(
         .ok_or(RawReaderError::NoOffer)?;
     let ros_type = names::ros_type_from_dds(&dds_type)
         .ok_or_else(|| RawReaderError::NotRos(dds_type.clone()))?;
-    let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
-    let request = request_for_offers(&profiles);
+    let request = request.unwrap_or_else(|| {
+        let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
+        request_for_offers(&profiles)
+    });
     let qos = dds_qos(&request, cache_samples);
     let dds_topic = dp
         .create_topic(

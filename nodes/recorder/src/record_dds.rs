@@ -168,7 +168,7 @@ fn subscribe(
         reader,
         ros_type,
         request,
-    } = raw_reader(dp, subscriber, topic, offers, Some(cache_samples))?;
+    } = raw_reader(dp, subscriber, topic, offers, None, Some(cache_samples))?;
     let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
     let type_hash = offers.iter().find_map(|o| o.2.clone()).unwrap_or_default();
     let added = bag.add_topic(TopicSpec {

@@ -308,6 +308,7 @@ fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) -> f64 {
     let rate = (b.1 - a.1) / (b.0 - a.0);
     let cpu: Vec<String> = NODES
         .iter()
+        .chain(&["viz", "client"])
         .zip(cpu0.iter().zip(&cpu1))
         .map(|(n, (t0, t1))| format!("{n} {:.0} %", (t1 - t0) / CLK_TCK / seconds as f64 * 100.0))
         .collect();

@@ -35,6 +35,49 @@ pub fn schema_for(ros_type: &str) -> Option<ChannelSchema> {
     })
 }
 
+/// A per-topic cap on what reaches the clients: a token bucket of `rate_hz` samples per
+/// second with a burst of a tenth of a second's worth (at least one), so a topic arriving
+/// at the cap with jitter passes whole and a flood (a run at `real_time_factor 0`) is
+/// thinned evenly. A rate of 0 passes everything.
+#[derive(Clone, Debug)]
+pub struct RateLimit {
+    rate_hz: f64,
+    burst: f64,
+    tokens: f64,
+    last_s: Option<f64>,
+}
+
+impl RateLimit {
+    /// A full bucket for `rate_hz` samples per second (0: no limit).
+    pub fn new(rate_hz: f64) -> RateLimit {
+        let burst = (rate_hz / 10.0).max(1.0);
+        RateLimit {
+            rate_hz,
+            burst,
+            tokens: burst,
+            last_s: None,
+        }
+    }
+
+    /// Whether a sample arriving at `now_s` [s, any monotonic clock] may be forwarded.
+    pub fn admit(&mut self, now_s: f64) -> bool {
+        if self.rate_hz <= 0.0 {
+            return true;
+        }
+        if let Some(last) = self.last_s {
+            let dt = (now_s - last).max(0.0);
+            self.tokens = (self.tokens + dt * self.rate_hz).min(self.burst);
+        }
+        self.last_s = Some(now_s);
+        if self.tokens >= 1.0 {
+            self.tokens -= 1.0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
 /// What to do after a look at the graph.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ChannelChanges {
@@ -110,6 +153,28 @@ mod tests {
             .iter()
             .map(|(t, ty)| (t.to_string(), ty.to_string()))
             .collect()
+    }
+
+    #[test]
+    fn rate_limit_passes_a_steady_topic_at_the_cap_and_thins_a_flood() {
+        // 100 Hz with ±2 ms jitter against a 100 Hz cap: all 1000 pass.
+        let mut r = RateLimit::new(100.0);
+        let passed = (0..1000)
+            .filter(|&i| {
+                let jitter = if i % 2 == 0 { 0.002 } else { -0.002 };
+                r.admit(f64::from(i) * 0.01 + jitter)
+            })
+            .count();
+        assert_eq!(passed, 1000);
+        // 3 400 Hz for 2 s against 100 Hz: the burst of 10, then 100 per second.
+        let mut r = RateLimit::new(100.0);
+        let passed = (0..6800)
+            .filter(|&i| r.admit(f64::from(i) / 3400.0))
+            .count();
+        assert!((205..=211).contains(&passed), "{passed}");
+        // 0: no limit.
+        let mut r = RateLimit::new(0.0);
+        assert!((0..10).all(|_| r.admit(0.0)));
     }
 
     #[test]

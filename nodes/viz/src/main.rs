@@ -11,9 +11,12 @@ use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use msgs::{MarkerArray, RosMsg, to_cdr};
 use node_runtime::{NodeRuntime, qos};
-use recorder::graph::{RawReader, graph_topics, raw_reader, timestamp_ns};
+use recorder::graph::{Offer, RawReader, graph_topics, raw_reader, timestamp_ns};
+use recorder::qos::{QosProfile, Reliability, request_for_offers};
 use rustdds::{QosPolicyBuilder, RTPSEntity};
-use viz::{ChannelSchema, Channels, MESSAGE_ENCODING, MarkerState, SCHEMA_ENCODING, VizParams};
+use viz::{
+    ChannelSchema, Channels, MESSAGE_ENCODING, MarkerState, RateLimit, SCHEMA_ENCODING, VizParams,
+};
 
 /// Samples per topic DDS holds for the bridge before dropping the oldest.
 const CACHE_SAMPLES: i32 = 64;
@@ -47,6 +50,7 @@ struct Forwarded {
     raw: RawReader,
     channel: Arc<RawChannel>,
     latched: bool,
+    limit: RateLimit,
 }
 
 fn channel(topic: &str, schema: &ChannelSchema) -> Result<Arc<RawChannel>, String> {
@@ -59,6 +63,18 @@ fn channel(topic: &str, schema: &ChannelSchema) -> Result<Arc<RawChannel>, Strin
         ))
         .build_raw()
         .map_err(|e| format!("advertising {topic}: {e}"))
+}
+
+/// The QoS the bridge asks of a topic's writers: a latched (transient local) topic as
+/// offered, so a late joiner gets its sample; any other best effort, so the bridge never
+/// holds up a reliable writer of the loop with acknowledgements it does not need.
+fn request(offers: &[Offer]) -> QosProfile {
+    let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
+    let mut q = request_for_offers(&profiles);
+    if !q.is_transient_local() {
+        q.reliability = Reliability::BestEffort;
+    }
+    q
 }
 
 fn main() {
@@ -111,6 +127,7 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
     let markers_period = Duration::from_secs_f64(p.markers_period);
     let (mut last_discovery, mut last_markers): (Option<Instant>, Instant) = (None, Instant::now());
     let shutdown = node.shutdown().clone();
+    let started = Instant::now();
     while !shutdown.is_requested() {
         if last_discovery.is_none_or(|t| t.elapsed() >= discovery) {
             last_discovery = Some(Instant::now());
@@ -134,11 +151,13 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
                 log.info(format!("not forwarding {topic}: no schema known for {ty}"));
             }
             for (topic, ty, schema) in changes.advertise {
+                let offered = &offers[&topic];
                 let made = raw_reader(
                     &dp,
                     &subscriber,
                     &topic,
-                    &offers[&topic],
+                    offered,
+                    Some(request(offered)),
                     Some(CACHE_SAMPLES),
                 )
                 .map_err(|e| e.to_string())
@@ -153,6 +172,7 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
                                 raw,
                                 channel,
                                 latched,
+                                limit: RateLimit::new(p.max_rate_hz),
                             },
                         );
                     }
@@ -161,10 +181,15 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
             }
         }
         let mut taken = 0usize;
-        for (topic, f) in &forwarded {
+        for (topic, f) in forwarded.iter_mut() {
             for _ in 0..TAKE_BATCH {
                 match f.raw.reader.try_take_one() {
                     Ok(Some(sample)) => {
+                        taken += 1;
+                        // A latched sample always passes: it is what a late client gets.
+                        if !f.latched && !f.limit.admit(started.elapsed().as_secs_f64()) {
+                            continue;
+                        }
                         let payload = &sample.sample.0;
                         let log_ns = timestamp_ns(sample.receive_instant);
                         let publish_ns = sample.source_timestamp().map_or(log_ns, timestamp_ns);
@@ -181,7 +206,6 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
                                 (f.channel.clone(), payload.clone()),
                             );
                         }
-                        taken += 1;
                     }
                     Ok(None) => break,
                     Err(e) => {

@@ -205,16 +205,21 @@ impl MarkerState {
         }
     }
 
-    /// The greedy action per free cell as arrow segments: task 1 and 3 towards the current
-    /// goal (task 3 with no obstacle sensed around), task 2 on its fixed goal; `None` with
+    /// The greedy action per free cell but the goal as arrow segments: task 1 and 3 towards
+    /// the current goal (task 3 with no obstacle sensed around), task 2 towards the goal it
+    /// was trained for; `None` with
     /// no policy, an options policy, or (tasks 1, 3) no goal yet.
     fn policy_arrows(&self) -> Option<Vec<Point>> {
         let policy = self.policy.as_ref()?;
         let arena = self.arena()?;
-        let goal = self
-            .goal
-            .as_ref()
-            .and_then(|g| arena.cell_at(g.pose.position.x, g.pose.position.y));
+        // Task 2's policy is for its own fixed goal; the others head for the current goal.
+        let goal = match (policy.header.task, policy.header.goal) {
+            (Task::Task2, Some(fixed)) => Some(fixed),
+            _ => self
+                .goal
+                .as_ref()
+                .and_then(|g| arena.cell_at(g.pose.position.x, g.pose.position.y)),
+        };
         let enc: &StateEncoding = &policy.header.state_encoding;
         let state = |c: Cell| -> Option<usize> {
             match policy.header.task {

@@ -15,6 +15,8 @@ pub struct VizParams {
     pub discovery_period: f64,
     /// `/viz/markers` period [s].
     pub markers_period: f64,
+    /// Most samples per second forwarded per topic [Hz]; 0 = all.
+    pub max_rate_hz: f64,
     /// Policy file whose greedy actions are drawn; empty = none.
     pub policy_file: String,
     /// Frame of the path, map and policy markers.
@@ -28,6 +30,7 @@ impl Default for VizParams {
             address: "127.0.0.1".into(),
             discovery_period: 0.5,
             markers_period: 0.2,
+            max_rate_hz: 100.0,
             policy_file: String::new(),
             map_frame_id: "map".into(),
         }
@@ -50,6 +53,10 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
     ),
     ("markers_period", "How often /viz/markers is published [s]"),
     (
+        "max_rate_hz",
+        "Most samples per second (wall clock) forwarded to the clients per topic [Hz]; 0 = all",
+    ),
+    (
         "policy_file",
         "Policy file whose greedy action per cell is drawn as arrows; empty: none",
     ),
@@ -68,6 +75,7 @@ impl VizParams {
         }
         check_positive("discovery_period", self.discovery_period)?;
         check_positive("markers_period", self.markers_period)?;
+        check_range("max_rate_hz", self.max_rate_hz, 0.0, 1e6)?;
         if self.map_frame_id.is_empty() || self.map_frame_id.starts_with('/') {
             return Err(Invalid::new(
                 "map_frame_id",
