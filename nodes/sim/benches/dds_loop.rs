@@ -22,9 +22,10 @@
 //! can be set in the environment.
 //!
 //! With `DDS_LOOP_VIZ=1` it measures the cost of watching instead (issue 16): each of the
-//! LOCALHOST set-ups (delay 0) runs without and then with the `viz` bridge and one
+//! LOCALHOST set-ups (delay 0) runs alternately without and with the `viz` bridge and one
 //! Foxglove client subscribed to every channel (`tests/peer/viz_subscribe_all.py` in the
-//! peer venv), and prints the added wall time per simulated second.
+//! peer venv), `DDS_LOOP_VIZ_PAIRS` pairs (default 3), and prints the added wall time per
+//! simulated second between the medians.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -279,6 +280,11 @@ fn first_allowed_cpu() -> Option<u32> {
         .and_then(|c| c.trim().parse().ok())
 }
 
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// Simulated seconds per wall second of one run.
 fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) -> f64 {
     let mut run = Run::start(domain, delay_periods, setup);
@@ -345,20 +351,29 @@ fn main() {
     if std::env::var("DDS_LOOP_VIZ").is_ok_and(|v| v == "1") {
         let mut setups = vec![plain(DiscoveryRange::Localhost, None)];
         setups.extend(cpu.map(|c| plain(DiscoveryRange::Localhost, Some(c))));
+        // Alternating pairs, medians: on a shared machine the loop's own speed drifts
+        // between runs by more than the bridge costs.
+        let pairs: usize = std::env::var("DDS_LOOP_VIZ_PAIRS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(3);
         for setup in setups {
-            let without = measure(domain, seconds, 0, setup);
             let watched = Setup {
                 viz_port: Some(18_765),
                 ..setup
             };
-            let with = measure(domain, seconds, 0, watched);
+            let (mut without, mut with) = (Vec::new(), Vec::new());
+            for _ in 0..pairs.max(1) {
+                without.push(measure(domain, seconds, 0, setup));
+                with.push(measure(domain, seconds, 0, watched));
+            }
+            let (a, b) = (median(&mut without), median(&mut with));
             // Wall time per simulated second grows by without / with − 1.
             println!(
-                "viz overhead, {}: {:.1}x → {:.1}x real time: {:+.1} % wall time",
+                "viz overhead, {}: median of {} pairs {a:.1}x → {b:.1}x real time: {:+.1} % wall time",
                 setup.describe(),
-                without,
-                with,
-                (without / with - 1.0) * 100.0
+                without.len(),
+                (a / b - 1.0) * 100.0
             );
         }
         return;
