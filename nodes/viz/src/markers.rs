@@ -259,7 +259,7 @@ impl MarkerState {
 
 #[cfg(test)]
 mod tests {
-    use grid_policy::encoding::task1_actions;
+    use grid_policy::encoding::{task1_actions, task2_actions};
     use grid_policy::{GridInfo, TrainingStats};
     use msgs::to_cdr;
 
@@ -419,5 +419,39 @@ mod tests {
             assert!(sx * dx + sy * dy > 0.0);
             assert!((sx.hypot(sy) - 0.35).abs() < 1e-12, "0.7 cells long");
         }
+    }
+
+    #[test]
+    fn task2_arrows_leave_out_the_goal_the_policy_was_trained_for() {
+        // 2 × 2 free arena, task 2 (absolute cell) with its fixed goal (0, 1) and no
+        // /goal_pose seen: arrows on the other three cells only.
+        let actions = task2_actions();
+        let enc = StateEncoding::AbsoluteCell { rows: 2, cols: 2 };
+        let mut q = vec![0.0; enc.n_states() * actions.len()];
+        for st in 0..enc.n_states() {
+            q[st * actions.len()] = 1.0;
+        }
+        let policy = Policy::new(
+            Task::Task2,
+            enc,
+            GridInfo {
+                rows: 2,
+                cols: 2,
+                cell_size_m: 0.5,
+            },
+            actions,
+            Some(Cell::new(0, 1)),
+            None,
+            0.9,
+            TrainingStats::default(),
+            q,
+        )
+        .unwrap();
+        let s = MarkerState::new(Some(policy), "map");
+        let m = s.markers(Time::default());
+        let arrows = &m.markers[0].points;
+        assert_eq!(arrows.len(), 3 * 6);
+        // Centred 1 m × 1 m: cell (0, 1)'s centre is (0.25, 0.25); no shaft starts there.
+        assert!(arrows.chunks(6).all(|a| (a[0].x, a[0].y) != (0.25, 0.25)));
     }
 }
