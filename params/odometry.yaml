@@ -9,6 +9,7 @@ odometry:
     integrate_from: position            # position | velocity. Encoder deltas (no accumulation of quantisation) or velocity x dt.
     odom_frame_id: odom                 # frame of the pose. Wrong: tf2 cannot connect map -> odom -> base_link.
     base_frame_id: base_link            # child frame. Wrong: sensors on base_link float free.
+    frame_prefix: ""                    # put before every frame id published (odom, base_link), e.g. robot1/; no leading /. Wrong: two robots share odom/base_link. Read at start.
     enable_odom_tf: true                # publish odom -> base_link on /tf; off only if another node publishes it.
     pose_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01]   # [m^2, rad^2] x y z rx ry rz, each >= 0 (diff_drive_controller defaults).
     twist_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01]  # [(m/s)^2, (rad/s)^2] each >= 0.

@@ -38,6 +38,7 @@ policy_executor:
     deceleration_mps2: 0.4          # [m/s^2] braking before a centre where the robot turns, > 0; keep below the
                                     #   velocity_controller's 1.5 m/s^2 ramp or the robot overshoots the centre.
     map_frame_id: map               # frame of goals and /executor/path (goals in `odom` are accepted: identical at start).
+    frame_prefix: ""                # put before every frame id published and expected of goals (robot1/ -> goals in robot1/map), no leading /. Wrong: goals refused. Read at start.
     # --- arm mode (task: arm; seed 001): the arm policy of policy_files[0] against the sim's arm ---
     arm_goal: ""                    # any | gripper | "" = whichever the policy was trained for. A policy of another goal is refused.
     arm_episodes: 100               # [episodes] run this many (each reported on /executor/status), then exit 0 with the accuracy;

@@ -54,6 +54,7 @@ sim:
     # --- names ---
     map_frame_id: map               # frame of /ground_truth/odom. Wrong: RViz cannot place the ground truth.
     base_frame_id: base_link        # child frame of /ground_truth/odom.
+    frame_prefix: ""                # put before every frame id published (map, odom, base_link, arm frames), e.g. robot1/; no leading /. Wrong: two sims share frames. Read at start.
     left_wheel_joint: left_wheel_joint    # JointState name; must match odometry.yaml or no odometry is published.
     right_wheel_joint: right_wheel_joint  # JointState name; must match odometry.yaml.
     # --- the 3-DOF arm (seed 001; its geometry, limits and object: params/arm.yaml) ---

@@ -12,3 +12,4 @@ sonar:
     filter: median              # none | median. Median over the last median_window readings hides single drop-outs and spikes.
     median_window: 3            # [readings] median window, 1..15. Long: obstacles appear late (window / 25 Hz).
     base_frame_id: base_link    # parent frame of sonar_NN on /tf_static. Wrong: ranges cannot be placed on the robot.
+    frame_prefix: ""            # put before every frame id published (base_link, sonar_NN), e.g. robot1/; no leading /. Wrong: two robots share sonar frames. Read at start.

@@ -121,7 +121,8 @@ ros_msg!(
     "geometry_msgs",
     "PoseStamped",
     "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
-    [Header, Pose]
+    [Header, Pose],
+    frames[header]
 );
 
 /// geometry_msgs/msg/PoseWithCovariance.
@@ -221,7 +222,8 @@ ros_msg!(
     "geometry_msgs",
     "TransformStamped",
     "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform\n",
-    [Header, Transform]
+    [Header, Transform],
+    frames [header, child_frame_id]
 );
 
 /// geometry_msgs/msg/PointStamped.
@@ -237,7 +239,8 @@ ros_msg!(
     "geometry_msgs",
     "PointStamped",
     "std_msgs/Header header\ngeometry_msgs/Point point\n",
-    [Header, Point]
+    [Header, Point],
+    frames[header]
 );
 
 #[cfg(test)]

@@ -22,7 +22,8 @@ ros_msg!(
     "nav_msgs",
     "Odometry",
     "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
-    [Header, PoseWithCovariance, TwistWithCovariance]
+    [Header, PoseWithCovariance, TwistWithCovariance],
+    frames [header, child_frame_id]
 );
 
 /// nav_msgs/msg/Path.
@@ -38,5 +39,6 @@ ros_msg!(
     "nav_msgs",
     "Path",
     "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n",
-    [Header, PoseStamped]
+    [Header, PoseStamped],
+    frames [header, poses]
 );

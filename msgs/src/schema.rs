@@ -15,6 +15,9 @@ pub struct TypeInfo {
     pub definition: &'static str,
     /// The message types this one's fields use directly.
     pub deps: &'static [&'static TypeInfo],
+    /// The fields that hold a frame id or something holding one (`header`,
+    /// `child_frame_id`, `transforms`, …): what [`RosMsg::visit_frame_ids`] visits.
+    pub frame_fields: &'static [&'static str],
 }
 
 impl TypeInfo {
@@ -67,6 +70,37 @@ pub trait RosMsg:
 {
     /// Static description: names, definition, dependencies.
     const INFO: &'static TypeInfo;
+
+    /// Calls `f` on every frame id in the message (`header.frame_id`, `child_frame_id`,
+    /// those of nested headers and transforms), so a node can prefix them all at one place
+    /// (the runtime's `frame_prefix`). Types without frames visit nothing.
+    fn visit_frame_ids(&mut self, _f: &mut dyn FnMut(&mut String)) {}
+}
+
+/// Something that is, or holds, frame ids: a frame id string, a message, a list of them.
+pub trait FrameIds {
+    /// Calls `f` on every frame id in `self`.
+    fn frame_ids(&mut self, f: &mut dyn FnMut(&mut String));
+}
+
+impl FrameIds for String {
+    fn frame_ids(&mut self, f: &mut dyn FnMut(&mut String)) {
+        f(self);
+    }
+}
+
+impl<T: FrameIds> FrameIds for Vec<T> {
+    fn frame_ids(&mut self, f: &mut dyn FnMut(&mut String)) {
+        for item in self {
+            item.frame_ids(f);
+        }
+    }
+}
+
+impl<M: RosMsg> FrameIds for M {
+    fn frame_ids(&mut self, f: &mut dyn FnMut(&mut String)) {
+        self.visit_frame_ids(f);
+    }
 }
 
 /// A CDR (de)serialisation failure.
@@ -167,9 +201,14 @@ pub fn type_info(name: &str) -> Option<&'static TypeInfo> {
         .find(|t| t.full_name() == name || t.short_name() == name)
 }
 
-/// Implements [`RosMsg`] for a struct with a static [`TypeInfo`].
+/// Implements [`RosMsg`] for a struct with a static [`TypeInfo`]; `frames [a, b]` names
+/// the fields that are or hold frame ids (checked against the definition by a test).
 macro_rules! ros_msg {
     ($ty:ty, $pkg:literal, $name:literal, $def:expr, [$($dep:ty),* $(,)?]) => {
+        $crate::schema::ros_msg!($ty, $pkg, $name, $def, [$($dep),*], frames []);
+    };
+    ($ty:ty, $pkg:literal, $name:literal, $def:expr, [$($dep:ty),* $(,)?],
+     frames [$($field:ident),* $(,)?]) => {
         impl $crate::schema::RosMsg for $ty {
             const INFO: &'static $crate::schema::TypeInfo = &$crate::schema::TypeInfo {
                 package: $pkg,
@@ -177,7 +216,12 @@ macro_rules! ros_msg {
                 name: $name,
                 definition: $def,
                 deps: &[$(<$dep as $crate::schema::RosMsg>::INFO),*],
+                frame_fields: &[$(stringify!($field)),*],
             };
+
+            fn visit_frame_ids(&mut self, _f: &mut dyn FnMut(&mut String)) {
+                $($crate::schema::FrameIds::frame_ids(&mut self.$field, _f);)*
+            }
         }
     };
 }
@@ -215,6 +259,90 @@ mod tests {
         assert_eq!(text.matches("MSG: geometry_msgs/Vector3\n").count(), 1);
         assert_eq!(text.matches("MSG: builtin_interfaces/Time\n").count(), 1);
         assert_eq!(Time::INFO.schema_text(), "int32 sec\nuint32 nanosec\n");
+    }
+
+    /// The fields of `info` that are or hold frame ids, read from its definition: a string
+    /// named `*frame_id`, or a field (or array) of a type that has frame fields itself.
+    fn frame_fields_from_definition(info: &crate::TypeInfo) -> Vec<String> {
+        let mut out = Vec::new();
+        for line in info.definition.lines() {
+            let mut words = line.split_whitespace();
+            let (Some(ty), Some(name)) = (words.next(), words.next()) else {
+                continue;
+            };
+            if name.contains('=') {
+                continue; // a constant
+            }
+            let base = ty.split('[').next().unwrap_or(ty);
+            let nested = info
+                .deps
+                .iter()
+                .find(|d| d.short_name() == base)
+                .is_some_and(|d| !d.frame_fields.is_empty());
+            if (base == "string" && name.ends_with("frame_id")) || nested {
+                out.push(name.to_owned());
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_field_holding_a_frame_id_is_declared_for_frame_prefix() {
+        for info in crate::all_types() {
+            let declared: Vec<String> = info.frame_fields.iter().map(|f| f.to_string()).collect();
+            assert_eq!(
+                declared,
+                frame_fields_from_definition(info),
+                "{}: `frames [...]` in ros_msg! must list these fields",
+                info.full_name()
+            );
+        }
+    }
+
+    #[test]
+    fn visit_frame_ids_reaches_nested_headers_and_transforms() {
+        use crate::{Header, Path, TfMessage, TransformStamped};
+        let mut prefix = |f: &mut String| f.insert_str(0, "r1/");
+        let mut tf = TfMessage {
+            transforms: vec![
+                TransformStamped {
+                    header: Header::new(Time::default(), "odom"),
+                    child_frame_id: "base_link".into(),
+                    ..Default::default()
+                };
+                2
+            ],
+        };
+        tf.visit_frame_ids(&mut prefix);
+        for t in &tf.transforms {
+            assert_eq!(
+                (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
+                ("r1/odom", "r1/base_link")
+            );
+        }
+        let mut path = Path {
+            header: Header::new(Time::default(), "map"),
+            poses: vec![PoseStamped {
+                header: Header::new(Time::default(), "map"),
+                ..Default::default()
+            }],
+        };
+        path.visit_frame_ids(&mut prefix);
+        assert_eq!(path.header.frame_id, "r1/map");
+        assert_eq!(path.poses[0].header.frame_id, "r1/map");
+        let mut odom = Odometry {
+            header: Header::new(Time::default(), "odom"),
+            child_frame_id: "base_link".into(),
+            ..Default::default()
+        };
+        odom.visit_frame_ids(&mut prefix);
+        assert_eq!(
+            (odom.header.frame_id.as_str(), odom.child_frame_id.as_str()),
+            ("r1/odom", "r1/base_link")
+        );
+        // A message without frames is left alone.
+        let mut t = Time { sec: 1, nanosec: 2 };
+        t.visit_frame_ids(&mut |_| panic!("Time has no frame"));
     }
 
     #[test]

@@ -31,7 +31,8 @@ ros_msg!(
     "sensor_msgs",
     "Range",
     "std_msgs/Header header\nuint8 ULTRASOUND=0\nuint8 INFRARED=1\nuint8 radiation_type\nfloat32 field_of_view\nfloat32 min_range\nfloat32 max_range\nfloat32 range\nfloat32 variance\n",
-    [Header]
+    [Header],
+    frames[header]
 );
 
 impl Range {
@@ -60,5 +61,6 @@ ros_msg!(
     "sensor_msgs",
     "JointState",
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
-    [Header]
+    [Header],
+    frames[header]
 );

@@ -18,7 +18,8 @@ ros_msg!(
     "std_msgs",
     "Header",
     "builtin_interfaces/Time stamp\nstring frame_id\n",
-    [Time]
+    [Time],
+    frames[frame_id]
 );
 
 impl Header {

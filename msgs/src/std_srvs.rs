@@ -28,6 +28,7 @@ impl RosMsg for TriggerRequest {
         name: "Trigger_Request",
         definition: "uint8 structure_needs_at_least_one_member\n",
         deps: &[],
+        frame_fields: &[],
     };
 }
 
@@ -38,5 +39,6 @@ impl RosMsg for TriggerResponse {
         name: "Trigger_Response",
         definition: "bool success\nstring message\n",
         deps: &[],
+        frame_fields: &[],
     };
 }

@@ -16,5 +16,6 @@ ros_msg!(
     "tf2_msgs",
     "TFMessage",
     "geometry_msgs/TransformStamped[] transforms\n",
-    [TransformStamped]
+    [TransformStamped],
+    frames[transforms]
 );

@@ -57,3 +57,15 @@ def main(body):
         node.destroy_node()
         rclpy.shutdown()
     sys.exit(code)
+
+
+def main_offline(body, *args):
+    """Runs body(*args) -> dict without rclpy (e.g. reading a bag), printing the result as
+    JSON; a failed check or an unreadable file is one line on stderr and exit 1."""
+    try:
+        result = body(*args)
+    except Exception as e:
+        print(f"check failed: {e}", file=sys.stderr)
+        sys.exit(1)
+    print(json.dumps(result, default=str))
+    sys.exit(0)

@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from peerlib import check, close, main, spin_until
+from peerlib import check, close, main, main_offline, spin_until
 
 # Wall-clock bounds: generous timeouts only, never the thing measured.
 TIMEOUT_S = 120.0
@@ -392,13 +392,7 @@ MODES = {"step": mode_step, "stale": mode_stale, "nan": mode_nan, "bumper": mode
 
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "tfbag":
-        import json
-        try:
-            print(json.dumps(tf_bag(sys.argv[2])))
-        except Exception as e:  # a failed check or an unreadable bag: one line, exit 1
-            print(f"check failed: {e}", file=sys.stderr)
-            sys.exit(1)
-        sys.exit(0)
+        main_offline(tf_bag, sys.argv[2])
     if len(sys.argv) != 2 or sys.argv[1] not in MODES:
         print(__doc__, file=sys.stderr)
         sys.exit(2)

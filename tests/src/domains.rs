@@ -37,6 +37,11 @@ pub const DDS_GAINS: u16 = 37;
 /// Physical loop through DDS: the controller on its own sim-time timer, no lockstep.
 pub const DDS_TIMER_TRIGGER: u16 = 38;
 
+/// Two robots in /robot1 and /robot2 with `frame_prefix`: frames and logger names apart.
+pub const FRAME_PREFIX_TWO_ROBOTS: u16 = 20;
+/// A bad `frame_prefix` is refused at start (no DDS traffic, own domain all the same).
+pub const FRAME_PREFIX_REFUSED: u16 = 21;
+
 /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on both ends: rclpy Twist relayed back.
 pub const LOCALHOST_RELAY: u16 = 19;
 
@@ -104,6 +109,8 @@ pub const ALL: &[u16] = &[
     PARAMS_CLI_FILE,
     SHUTDOWN_LEAVES_GRAPH,
     ROSOUT,
+    FRAME_PREFIX_TWO_ROBOTS,
+    FRAME_PREFIX_REFUSED,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

@@ -174,6 +174,11 @@ impl Proc {
     pub fn label(&self) -> &str {
         &self.label
     }
+
+    /// Renames the process in messages (e.g. `robot1/sim` for one of several sims).
+    pub fn set_label(&mut self, label: &str) {
+        label.clone_into(&mut self.label);
+    }
 }
 
 impl Drop for Proc {
@@ -275,6 +280,16 @@ pub fn run_peer(name: &str, args: &[&str], domain: u16, timeout: Duration) -> Ou
     let mut all = vec![script.as_str()];
     all.extend_from_slice(args);
     run(&peer_python(), &all, domain, &[], timeout)
+}
+
+/// Stops a `recorder record` process and asserts it exited cleanly (status 0 after SIGINT).
+pub fn stop_recorder(recorder: &mut Proc) {
+    let (status, clean) = recorder.stop();
+    assert!(
+        clean && status.is_some_and(|s| s.success()),
+        "recorder: {}",
+        recorder.stderr()
+    );
 }
 
 /// Asserts a peer run passed, printing everything it said (and a node's log) if not.

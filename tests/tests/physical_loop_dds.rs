@@ -9,7 +9,7 @@
 
 use std::time::Duration;
 
-use pioneer_tests::{Output, Proc, domains, root, run_peer};
+use pioneer_tests::{Output, Proc, domains, root, run_peer, stop_recorder};
 
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
@@ -289,12 +289,7 @@ fn dds_rclpy_decodes_ranges_tf_clock_odometry_and_wheels_with_the_right_values()
     let j = l.peer("decode", domains::DDS_DECODE);
     assert!((f(&j, "range_00") - 3.864).abs() < 0.05, "{j}");
     assert_eq!(j["range_07"], "inf", "{j}");
-    let (status, clean) = recorder.stop();
-    assert!(
-        clean && status.is_some_and(|s| s.success()),
-        "recorder: {}",
-        recorder.stderr()
-    );
+    stop_recorder(&mut recorder);
     let out = run_peer(
         "physical_peer.py",
         &["tfbag", &bag_arg],

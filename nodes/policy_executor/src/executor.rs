@@ -156,6 +156,8 @@ struct Drive {
 #[derive(Clone, Debug)]
 pub struct Executor {
     params: Params,
+    /// The node's `frame_prefix` (e.g. `robot1/`): goals come in its prefixed frames.
+    frame_prefix: String,
     loaded: Result<Loaded, String>,
     arena: GridMap,
     /// Corrected pose: odometry increments turned by `yaw_correction_rad`, plus the
@@ -221,6 +223,7 @@ impl Executor {
             last_v_mps: 0.0,
             local: LocalMap::new(&arena),
             params,
+            frame_prefix: String::new(),
             loaded,
             arena,
             pose: None,
@@ -230,6 +233,13 @@ impl Executor {
             status,
             drive: None,
         }
+    }
+
+    /// Takes goals in `prefix` + the map frame (or + `odom`) instead of the bare names, for
+    /// a node run with `frame_prefix` (several robots in one graph).
+    pub fn with_frame_prefix(mut self, prefix: &str) -> Executor {
+        prefix.clone_into(&mut self.frame_prefix);
+        self
     }
 
     pub fn status(&self) -> &Status {
@@ -290,10 +300,15 @@ impl Executor {
                 return self.fail(why);
             }
         };
-        if !(frame.is_empty() || frame == self.params.map_frame_id || frame == "odom") {
+        let own = |id: &str| {
+            frame
+                .strip_prefix(self.frame_prefix.as_str())
+                .is_some_and(|rest| rest == id)
+        };
+        if !(frame.is_empty() || own(&self.params.map_frame_id) || own("odom")) {
             return self.fail(format!(
-                "goal frame `{frame}` is not `{}`",
-                self.params.map_frame_id
+                "goal frame `{frame}` is not `{}{}`",
+                self.frame_prefix, self.params.map_frame_id
             ));
         }
         let Some(goal) = self.arena.cell_at(x_m, y_m) else {

@@ -95,7 +95,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
             .logger()
             .error(format!("policy refused: {e}; every goal will fail")),
     }
-    let mut exec = Executor::new(params.clone(), loaded);
+    let mut exec = Executor::new(params.clone(), loaded).with_frame_prefix(node.frame_prefix());
 
     let odom = node.subscription::<Odometry>("odom", qos::reliable(10))?;
     let goal = node.subscription::<PoseStamped>("goal_pose", qos::reliable(10))?;

@@ -391,6 +391,21 @@ fn goal_in_another_frame_fails() {
 }
 
 #[test]
+fn with_a_frame_prefix_goals_come_in_the_prefixed_map_frame() {
+    let mut e = executor_task1().with_frame_prefix("robot1/");
+    let out = e.on_goal(1.25, 1.25, "robot1/map", 0.0, 0.0);
+    assert_eq!(out.status, Some(Status::Driving));
+    // The bare `map` is another robot's (or nobody's) frame.
+    let mut e = executor_task1().with_frame_prefix("robot1/");
+    let out = e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    assert!(
+        matches!(&out.status, Some(Status::Failed(w)) if w == "goal frame `map` is not `robot1/map`"),
+        "{:?}",
+        out.status
+    );
+}
+
+#[test]
 fn wrong_grid_policy_is_refused_with_the_reason() {
     let dir = tempfile::tempdir().expect("tmp");
     let file = dir.path().join("t1_12.policy");

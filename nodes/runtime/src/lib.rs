@@ -21,7 +21,7 @@ pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
     Wire, configure, discovery_range_from, discovery_range_from_env, domain_id_from_env,
-    new_context,
+    logger_name, new_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, check_positive, check_range};
 pub use shutdown::Shutdown;

@@ -63,11 +63,17 @@ pub fn domain_id_from_env() -> Result<u16, InitError> {
 pub struct Pub<M: RosMsg> {
     inner: ros2_client::Publisher<M>,
     topic: String,
+    frame_prefix: Arc<str>,
 }
 
 impl<M: RosMsg> Pub<M> {
-    /// Publishes one message. A full reliable history past its blocking time is an error.
-    pub fn publish(&self, msg: M) -> Result<(), String> {
+    /// Publishes one message, every frame id in it prefixed with the node's `frame_prefix`
+    /// (an empty frame id stays empty: it names no frame). A full reliable history past
+    /// its blocking time is an error.
+    pub fn publish(&self, mut msg: M) -> Result<(), String> {
+        if !self.frame_prefix.is_empty() {
+            msg.visit_frame_ids(&mut |frame| prefix_frame(&self.frame_prefix, frame));
+        }
         self.inner
             .publish(msg)
             .map_err(|e| format!("publish on {}: {e:?}", self.topic))
@@ -76,6 +82,23 @@ impl<M: RosMsg> Pub<M> {
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
+    }
+}
+
+/// Puts `prefix` in front of a non-empty `frame`.
+fn prefix_frame(prefix: &str, frame: &mut String) {
+    if !frame.is_empty() {
+        frame.insert_str(0, prefix);
+    }
+}
+
+/// The logger name rcl gives node `name` in namespace `ns`: the namespace without its
+/// leading `/`, each `/` turned into `.`, then `.name` (`/robot1/sim` → `robot1.sim`);
+/// the bare name at the root (rcl's `rcl_create_node_logger_name`).
+pub fn logger_name(ns: &str, name: &str) -> String {
+    match ns.trim_start_matches('/') {
+        "" => name.to_owned(),
+        rest => format!("{}.{name}", rest.trim_end_matches('/').replace('/', ".")),
     }
 }
 
@@ -268,6 +291,7 @@ pub struct NodeRuntimeCore {
     clock: Clock,
     logger: Logger,
     shutdown: Shutdown,
+    frame_prefix: Arc<str>,
 }
 
 impl NodeRuntimeCore {
@@ -297,6 +321,7 @@ impl NodeRuntimeCore {
         Ok(Pub {
             inner,
             topic: resolved,
+            frame_prefix: Arc::clone(&self.frame_prefix),
         })
     }
 
@@ -354,6 +379,20 @@ impl NodeRuntimeCore {
     /// The node's logger.
     pub fn logger(&self) -> &Logger {
         &self.logger
+    }
+
+    /// The `frame_prefix` parameter (empty by default): every [`Pub`] of this node puts it
+    /// in front of each frame id it publishes. A node comparing a received frame id with
+    /// its own frames compares with [`NodeRuntimeCore::frame`] of them.
+    pub fn frame_prefix(&self) -> &str {
+        &self.frame_prefix
+    }
+
+    /// `id` as this node publishes it: with the `frame_prefix` in front.
+    pub fn frame(&self, id: &str) -> String {
+        let mut frame = id.to_owned();
+        prefix_frame(&self.frame_prefix, &mut frame);
+        frame
     }
 
     /// The node's stop flag (set by SIGINT/SIGTERM).
@@ -440,6 +479,7 @@ pub fn configure<P: NodeParams>(
     let namespace = names::normalise_namespace(args.namespace.as_deref().unwrap_or("/"))?;
     let mut table = ParamTable::defaults::<P>();
     table.load(&fqn(&namespace, &name), &args.params_files, &args.params)?;
+    table.frame_prefix()?;
     let params = table.to_params::<P>()?;
     Ok((args, name, namespace, table, params))
 }
@@ -469,6 +509,7 @@ impl<P: NodeParams> NodeRuntime<P> {
         let (args, name, namespace, table, params) = configure::<P>(default_name, argv)?;
         let domain_id = domain_id_from_env()?;
         let use_sim_time = table.use_sim_time();
+        let frame_prefix: Arc<str> = table.frame_prefix()?.into();
 
         let context = new_context(domain_id, discovery_range_from_env()?)?;
         let node_fqn = fqn(&namespace, &name);
@@ -502,7 +543,12 @@ impl<P: NodeParams> NodeRuntime<P> {
             .as_deref()
             .and_then(Level::parse)
             .unwrap_or(Level::Info);
-        let logger = Logger::new(&name, min_level, clock.clone(), Some(node.logging_handle()));
+        let logger = Logger::new(
+            &logger_name(&namespace, &name),
+            min_level,
+            clock.clone(),
+            Some(node.logging_handle()),
+        );
         let shutdown = Shutdown::new();
         shutdown
             .install_signal_handlers()
@@ -524,6 +570,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             clock,
             logger,
             shutdown,
+            frame_prefix,
         };
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
@@ -599,6 +646,23 @@ impl NodeRuntimeCore {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn logger_names_follow_rcl() {
+        assert_eq!(logger_name("/", "sim"), "sim");
+        assert_eq!(logger_name("/robot1", "sim"), "robot1.sim");
+        assert_eq!(logger_name("/a/b", "c"), "a.b.c");
+    }
+
+    #[test]
+    fn empty_frame_ids_stay_empty() {
+        let mut f = String::new();
+        prefix_frame("robot1/", &mut f);
+        assert_eq!(f, "");
+        let mut f = "odom".to_owned();
+        prefix_frame("robot1/", &mut f);
+        assert_eq!(f, "robot1/odom");
+    }
 
     #[test]
     fn discovery_range_follows_rcl_s_variables() {

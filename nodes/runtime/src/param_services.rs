@@ -16,7 +16,7 @@ use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{MessageTypeName, Name, Server, ServiceMapping, ServiceTypeName};
 
-use crate::params::{NodeParams, ParamTable, ParamValue, Source, USE_SIM_TIME};
+use crate::params::{NodeParams, ParamTable, ParamValue, RUNTIME_PARAMS, Source, is_runtime_param};
 use crate::qos;
 use crate::shutdown::Shutdown;
 
@@ -90,10 +90,10 @@ impl<P: NodeParams> Shared<P> {
             .map_err(|_| "parameter table poisoned".to_owned())?;
         let mut candidate = table.clone();
         for (name, value) in changes {
-            if name == USE_SIM_TIME {
-                return Err(
-                    "use_sim_time is read at start only; restart the node to change it".into(),
-                );
+            if is_runtime_param(name) {
+                return Err(format!(
+                    "{name} is read at start only; restart the node to change it"
+                ));
             }
             candidate
                 .set(name, value, Source::Service, &self.fqn, true)
@@ -158,13 +158,13 @@ impl<P: NodeParams> Shared<P> {
                 raw::ParameterDescriptor {
                     name: n.clone(),
                     r#type: to_raw(v.as_ref()).ptype,
-                    description: if n == USE_SIM_TIME {
-                        "Follow /clock (rosgraph_msgs/msg/Clock) instead of the wall clock; read at start".into()
-                    } else {
-                        P::describe(n).unwrap_or("").to_owned()
-                    },
+                    description: RUNTIME_PARAMS
+                        .iter()
+                        .find(|(k, _)| k == n)
+                        .map_or_else(|| P::describe(n).unwrap_or(""), |(_, d)| *d)
+                        .to_owned(),
                     additional_constraints: String::new(),
-                    read_only: n == USE_SIM_TIME,
+                    read_only: is_runtime_param(n),
                     dynamic_typing: false,
                     floating_point_range: vec![],
                     integer_range: vec![],

@@ -442,8 +442,51 @@ pub struct ParamTable {
 /// The always-declared `use_sim_time` parameter.
 pub const USE_SIM_TIME: &str = "use_sim_time";
 
+/// The always-declared `frame_prefix` parameter: prepended to every frame id the node
+/// publishes (as robot_state_publisher's `frame_prefix`), e.g. `robot1/`.
+pub const FRAME_PREFIX: &str = "frame_prefix";
+
+/// The parameters the runtime declares on every node, read at start only (a set is
+/// refused), with their `ros2 param describe` text.
+pub const RUNTIME_PARAMS: &[(&str, &str)] = &[
+    (
+        USE_SIM_TIME,
+        "Follow /clock (rosgraph_msgs/msg/Clock) instead of the wall clock; read at start",
+    ),
+    (
+        FRAME_PREFIX,
+        "Prefix of every frame id this node publishes, e.g. robot1/ (no leading '/'; empty = none); \
+         wrong: two robots publish the same odom/base_link frames; read at start",
+    ),
+];
+
+/// Whether `key` is one of [`RUNTIME_PARAMS`] (read at start, refused at run time).
+pub fn is_runtime_param(key: &str) -> bool {
+    RUNTIME_PARAMS.iter().any(|(k, _)| *k == key)
+}
+
+/// Checks a `frame_prefix`: empty, or a tf2 frame id start (letters, digits, `_`, `-`, `.`,
+/// `/`) that does not start with `/` (tf2 frame ids never do) and has no `//`.
+pub fn check_frame_prefix(prefix: &str) -> Result<(), &'static str> {
+    if prefix.starts_with('/') {
+        return Err(
+            "a prefix without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/",
+        );
+    }
+    if prefix.contains("//") {
+        return Err("a prefix without '//', e.g. robot1/");
+    }
+    if !prefix
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
+    {
+        return Err("a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/");
+    }
+    Ok(())
+}
+
 impl ParamTable {
-    /// The defaults of `P`, plus `use_sim_time = false`.
+    /// The defaults of `P`, plus `use_sim_time = false` and `frame_prefix = ""`.
     pub fn defaults<P: NodeParams>() -> ParamTable {
         let mut values = BTreeMap::new();
         if let Ok(json) = serde_json::to_value(P::default()) {
@@ -453,7 +496,27 @@ impl ParamTable {
             USE_SIM_TIME.to_owned(),
             (ParamValue::Bool(false), Source::Default),
         );
+        values.insert(
+            FRAME_PREFIX.to_owned(),
+            (ParamValue::Str(String::new()), Source::Default),
+        );
         ParamTable { values }
+    }
+
+    /// `frame_prefix`, checked by [`check_frame_prefix`]; the error names where it came from.
+    pub fn frame_prefix(&self) -> Result<String, ParamError> {
+        match self.values.get(FRAME_PREFIX) {
+            Some((ParamValue::Str(p), source)) => match check_frame_prefix(p) {
+                Ok(()) => Ok(p.clone()),
+                Err(expected) => Err(ParamError::Invalid {
+                    origin: source.clone(),
+                    key: FRAME_PREFIX.to_owned(),
+                    value: format!("{p:?}"),
+                    expected: expected.to_owned(),
+                }),
+            },
+            _ => Ok(String::new()),
+        }
     }
 
     /// All (name, value) pairs in name order.
@@ -507,7 +570,7 @@ impl ParamTable {
     pub fn to_params<P: NodeParams>(&self) -> Result<P, ParamError> {
         let mut root = Json::Object(Default::default());
         for (key, (value, _)) in &self.values {
-            if key == USE_SIM_TIME && !declares_use_sim_time::<P>() {
+            if is_runtime_param(key) && !declares::<P>(key) {
                 continue;
             }
             insert_dotted(&mut root, key, value.to_json());
@@ -573,10 +636,11 @@ impl ParamTable {
     }
 }
 
-fn declares_use_sim_time<P: NodeParams>() -> bool {
+/// Whether `P` has a field `key` of its own (a node may read `use_sim_time` itself).
+fn declares<P: NodeParams>(key: &str) -> bool {
     serde_json::to_value(P::default())
         .ok()
-        .and_then(|j| j.get(USE_SIM_TIME).cloned())
+        .and_then(|j| j.get(key).cloned())
         .is_some()
 }
 
@@ -826,12 +890,20 @@ mod tests {
     }
 
     #[test]
-    fn defaults_flatten_to_dotted_names_with_use_sim_time() {
+    fn defaults_flatten_to_dotted_names_with_use_sim_time_and_frame_prefix() {
         let t = ParamTable::defaults::<Demo>();
         let names: Vec<_> = t.iter().map(|(k, _)| k.to_owned()).collect();
         assert_eq!(
             names,
-            ["frame", "gains", "kp", "pid.ki", "rate_hz", "use_sim_time"]
+            [
+                "frame",
+                "frame_prefix",
+                "gains",
+                "kp",
+                "pid.ki",
+                "rate_hz",
+                "use_sim_time"
+            ]
         );
         assert_eq!(t.to_params::<Demo>().unwrap(), Demo::default());
     }
@@ -999,6 +1071,37 @@ mod tests {
         .unwrap();
         assert_eq!(t.get("kp"), Some(&ParamValue::Double(1.0)));
         assert_eq!(t.get("rate_hz"), Some(&ParamValue::Int(5)));
+    }
+
+    #[test]
+    fn frame_prefix_is_checked_and_names_its_source() {
+        let with_prefix = |prefix: &str| {
+            let mut t = ParamTable::defaults::<Demo>();
+            let cli = [(None, "frame_prefix".into(), ParamValue::Str(prefix.into()))];
+            t.load("/robot1/demo", &[], &cli).unwrap();
+            t
+        };
+        assert_eq!(
+            ParamTable::defaults::<Demo>().frame_prefix(),
+            Ok(String::new())
+        );
+        assert_eq!(
+            with_prefix("robot1/").frame_prefix(),
+            Ok("robot1/".to_owned())
+        );
+        // tf2 frame ids never start with '/': the prefix is refused with one line.
+        let t = with_prefix("/robot1/");
+        let e = t.frame_prefix().unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "command line (-p): parameter 'frame_prefix' = \"/robot1/\": expected a prefix \
+             without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/"
+        );
+        assert_eq!(check_frame_prefix("robot1_"), Ok(()));
+        assert!(check_frame_prefix("a//b").is_err());
+        assert!(check_frame_prefix("robot 1/").is_err());
+        // The typed struct does not see the runtime's keys unless it declares them.
+        assert_eq!(t.to_params::<Demo>().unwrap(), Demo::default());
     }
 
     #[test]
