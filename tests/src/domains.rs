@@ -1,6 +1,7 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
-//! 50–79, arm 80–99, recorder 150–169. Add new ones here; `all_distinct` checks them.
+//! 50–79, arm 80–99, recorder 150–169; `cargo bench -p node_runtime --bench twist_rtt` uses
+//! 200–211 (`TWIST_RTT_DOMAIN`). Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
 pub const TWIST_RELAY: u16 = 10;

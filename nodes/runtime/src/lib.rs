@@ -8,6 +8,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod cpu;
 pub mod log;
 pub mod names;
 mod node;

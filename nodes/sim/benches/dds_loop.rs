@@ -219,18 +219,6 @@ fn drive(domain: u16, range: DiscoveryRange) -> Result<(), String> {
     Ok(())
 }
 
-/// The first CPU this process may run on (from `Cpus_allowed_list` in /proc/self/status).
-fn first_allowed_cpu() -> Option<u32> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let list = status
-        .lines()
-        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))?;
-    list.trim()
-        .split([',', '-'])
-        .next()
-        .and_then(|c| c.trim().parse().ok())
-}
-
 fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) {
     let mut run = Run::start(domain, delay_periods, setup);
     let end = Instant::now() + Duration::from_secs(60);
@@ -282,7 +270,7 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(DEFAULT_SECONDS);
     // `cargo bench` passes `--bench`; nothing else is read from the command line.
-    let cpu = first_allowed_cpu();
+    let cpu = node_runtime::cpu::first_allowed_cpu();
     if cpu.is_none() {
         eprintln!("dds_loop: cannot read this process's CPU list; the pinned runs are skipped");
     }
