@@ -15,6 +15,7 @@ mod sensor_msgs;
 mod std_msgs;
 mod std_srvs;
 mod tf2_msgs;
+pub mod type_description;
 
 pub use builtin_interfaces::{Duration, Time};
 pub use covariance::Covariance;
