@@ -16,6 +16,7 @@ mod std_msgs;
 mod std_srvs;
 mod tf2_msgs;
 pub mod type_description;
+mod type_description_interfaces;
 
 pub use builtin_interfaces::{Duration, Time};
 pub use covariance::Covariance;
@@ -32,3 +33,7 @@ pub use std_msgs::{
 };
 pub use std_srvs::{TriggerRequest, TriggerResponse};
 pub use tf2_msgs::TfMessage;
+pub use type_description_interfaces::{
+    Field, FieldType, GetTypeDescriptionRequest, GetTypeDescriptionResponse,
+    IndividualTypeDescription, KeyValue, TypeDescription, TypeSource,
+};

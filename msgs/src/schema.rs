@@ -189,6 +189,14 @@ pub fn all_types() -> &'static [&'static TypeInfo] {
         Clock::INFO,
         TriggerRequest::INFO,
         TriggerResponse::INFO,
+        FieldType::INFO,
+        Field::INFO,
+        IndividualTypeDescription::INFO,
+        TypeDescription::INFO,
+        TypeSource::INFO,
+        KeyValue::INFO,
+        GetTypeDescriptionRequest::INFO,
+        GetTypeDescriptionResponse::INFO,
     ];
     ALL
 }

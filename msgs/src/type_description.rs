@@ -164,13 +164,16 @@ impl IndividualTypeDesc {
                     n.parse().map_err(|_| bad("bad array size"))?
                 }
             };
-            let default_value = match (default, is_float(base) && array.is_none()) {
+            // rosidl prints defaults as Python does: `0.0` for a float, `True` for a bool.
+            let default_value = match (default, array.is_none()) {
                 ("", _) => String::new(),
-                (d, true) => d
+                (d, true) if is_float(base) => d
                     .parse::<f64>()
                     .map(|v| format!("{v:?}"))
                     .map_err(|_| bad("bad float default"))?,
-                (d, false) => d.to_owned(),
+                ("true", true) if base == "bool" => "True".to_owned(),
+                ("false", true) if base == "bool" => "False".to_owned(),
+                (d, _) => d.to_owned(),
             };
             fields.push(FieldDesc {
                 name: name.to_owned(),

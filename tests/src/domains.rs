@@ -43,6 +43,9 @@ pub const FRAME_PREFIX_TWO_ROBOTS: u16 = 20;
 /// A bad `frame_prefix` is refused at start (no DDS traffic, own domain all the same).
 pub const FRAME_PREFIX_REFUSED: u16 = 21;
 
+/// rclpy asks runtime_probe's `~/get_type_description` for each of its types.
+pub const TYPE_DESCRIPTION: u16 = 22;
+
 /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on both ends: rclpy Twist relayed back.
 pub const LOCALHOST_RELAY: u16 = 19;
 
@@ -112,6 +115,7 @@ pub const ALL: &[u16] = &[
     ROSOUT,
     FRAME_PREFIX_TWO_ROBOTS,
     FRAME_PREFIX_REFUSED,
+    TYPE_DESCRIPTION,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

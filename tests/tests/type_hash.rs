@@ -1,12 +1,13 @@
 //! REP 2011 type hashes and descriptions computed from our own `.msg` definitions
 //! (`msgs::type_description`) against the ones Jazzy's rosidl generated for the same types:
 //! the `share/<pkg>/msg/<Type>.json` files the pip-installed Jazzy packages of the peer venv
-//! ship. No DDS: the venv's files are the test vectors.
+//! ship are the test vectors. Then rclpy reads them from a node's `~/get_type_description`.
 
 // Integration tests: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use msgs::type_description::{IndividualTypeDesc, TypeDesc};
 use serde_json::Value;
@@ -114,4 +115,43 @@ fn our_type_descriptions_equal_the_generated_ones_defaults_included() {
             info.full_name()
         );
     }
+}
+
+#[test]
+fn rclpy_gets_each_type_a_node_uses_from_its_get_type_description_service() {
+    let domain = pioneer_tests::domains::TYPE_DESCRIPTION;
+    let node = pioneer_tests::Proc::node("runtime_probe", &[], domain);
+    // Every message type runtime_probe publishes or subscribes, each asked for by the hash
+    // rosidl generated; Bool it does not use, so that one is refused.
+    let types = [
+        "geometry_msgs/msg/Twist",
+        "nav_msgs/msg/Odometry",
+        "sensor_msgs/msg/Range",
+        "sensor_msgs/msg/JointState",
+        "std_msgs/msg/Float64MultiArray",
+        "rosgraph_msgs/msg/Clock",
+    ];
+    let mut args = vec!["/runtime_probe", "std_msgs/msg/Bool"];
+    args.extend(types);
+    let out = pioneer_tests::run_peer(
+        "type_description_peer.py",
+        &args,
+        domain,
+        Duration::from_secs(90),
+    );
+    pioneer_tests::assert_peer_ok(&out, Some(&node));
+    let j = out.json();
+    println!("{j}");
+    assert_eq!(j["nav_msgs/msg/Odometry"]["referenced"], 9, "{j}");
+    assert_eq!(j["nav_msgs/msg/Odometry"]["sources"], 10, "{j}");
+    for t in types {
+        assert!(j[t]["fields"].as_u64().unwrap() > 0, "{t}: {j}");
+    }
+    assert!(
+        j["unused"]
+            .as_str()
+            .unwrap()
+            .contains("not used by this node"),
+        "{j}"
+    );
 }

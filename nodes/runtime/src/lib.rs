@@ -16,6 +16,7 @@ mod param_services;
 pub mod params;
 pub mod qos;
 pub mod shutdown;
+mod type_description;
 
 pub use clock::Clock;
 pub use log::Logger;

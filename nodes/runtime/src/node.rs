@@ -21,6 +21,7 @@ use crate::param_services::{ParamServices, Shared};
 use crate::params::{NodeParams, ParamError, ParamTable};
 use crate::qos;
 use crate::shutdown::Shutdown;
+use crate::type_description::{self, TypeRegistry};
 
 /// Why a node could not start. Each is printed as one line before a non-zero exit.
 #[derive(Debug, thiserror::Error)]
@@ -292,6 +293,7 @@ pub struct NodeRuntimeCore {
     logger: Logger,
     shutdown: Shutdown,
     frame_prefix: Arc<str>,
+    types: Arc<TypeRegistry>,
 }
 
 impl NodeRuntimeCore {
@@ -310,6 +312,7 @@ impl NodeRuntimeCore {
     pub fn publisher<M: RosMsg>(&mut self, name: &str, qos: QosProfile) -> Result<Pub<M>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
+        self.types.register(info);
         let topic = self
             .node
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
@@ -333,6 +336,7 @@ impl NodeRuntimeCore {
     ) -> Result<Sub<M>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
+        self.types.register(info);
         let topic = self
             .node
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
@@ -571,10 +575,13 @@ impl<P: NodeParams> NodeRuntime<P> {
             logger,
             shutdown,
             frame_prefix,
+            types: Arc::default(),
         };
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
         }
+        core.start_type_description_service()
+            .map_err(InitError::Dds)?;
         Ok(NodeRuntime {
             core,
             shared,
@@ -610,6 +617,25 @@ impl<P: NodeParams> NodeRuntime<P> {
 }
 
 impl NodeRuntimeCore {
+    /// Serves `~/get_type_description` on a thread of its own (see type_description.rs).
+    fn start_type_description_service(&mut self) -> Result<(), String> {
+        let server = self.service_server(
+            "~/get_type_description",
+            "type_description_interfaces",
+            "GetTypeDescription",
+        )?;
+        let (types, shutdown, logger) = (
+            Arc::clone(&self.types),
+            self.shutdown.clone(),
+            self.logger.clone(),
+        );
+        std::thread::Builder::new()
+            .name("type_description".into())
+            .spawn(move || smol::block_on(type_description::serve(server, types, shutdown, logger)))
+            .map_err(|e| format!("type description service thread: {e}"))?;
+        Ok(())
+    }
+
     /// Subscribes `/clock` and makes the node's clock read it (lazily: see clock.rs).
     fn start_sim_time_feed(&mut self) -> Result<(), String> {
         let sub = Arc::new(
