@@ -22,6 +22,9 @@ from sensor_msgs.msg import Range, JointState
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
+from type_description_interfaces.msg import (Field, FieldType, IndividualTypeDescription, KeyValue,
+                                             TypeDescription, TypeSource)
+from type_description_interfaces.srv import GetTypeDescription
 from rosbags.typesys import Stores, get_typestore
 
 NAN = float("nan")
@@ -96,6 +99,26 @@ def samples():
     s["clock"] = Clock(clock=Time(sec=42, nanosec=500000000))
     s["trigger_request"] = Trigger.Request()
     s["trigger_response"] = Trigger.Response(success=True, message="ok ✓")
+    # ~/get_type_description (REP 2011): Twist's description, as the service sends it.
+    nested = FieldType(type_id=1, capacity=0, string_capacity=0, nested_type_name="geometry_msgs/msg/Vector3")
+    s["field_type"] = FieldType(type_id=59, capacity=36, string_capacity=0, nested_type_name="")
+    s["field"] = Field(name="linear", type=nested, default_value="")
+    twist_td = IndividualTypeDescription(type_name="geometry_msgs/msg/Twist",
+                                         fields=[Field(name="linear", type=nested, default_value=""),
+                                                 Field(name="angular", type=nested, default_value="")])
+    vector3_td = IndividualTypeDescription(
+        type_name="geometry_msgs/msg/Vector3",
+        fields=[Field(name=n, type=FieldType(type_id=11), default_value="0.0") for n in ("x", "y", "z")])
+    s["individual_type_description"] = twist_td
+    s["type_description"] = TypeDescription(type_description=twist_td, referenced_type_descriptions=[vector3_td])
+    s["type_source"] = TypeSource(type_name="geometry_msgs/msg/Twist", encoding="msg",
+                                  raw_file_contents="geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n")
+    s["key_value"] = KeyValue(key="k", value="v ✓")
+    s["get_type_description_request"] = GetTypeDescription.Request(
+        type_name="geometry_msgs/msg/Twist", type_hash="RIHS01_00", include_type_sources=True)
+    s["get_type_description_response"] = GetTypeDescription.Response(
+        successful=True, failure_reason="", type_description=s["type_description"],
+        type_sources=[s["type_source"]], extra_information=[s["key_value"]])
     return s
 
 
@@ -154,6 +177,12 @@ def main():
     from rosbags.typesys import get_types_from_msg
     store.register(get_types_from_msg("uint8 structure_needs_at_least_one_member", "std_srvs/msg/Trigger_Request"))
     store.register(get_types_from_msg("bool success\nstring message", "std_srvs/msg/Trigger_Response"))
+    store.register(get_types_from_msg("string type_name\nstring type_hash\nbool include_type_sources",
+                                      "type_description_interfaces/msg/GetTypeDescription_Request"))
+    store.register(get_types_from_msg(
+        "bool successful\nstring failure_reason\ntype_description_interfaces/TypeDescription type_description\n"
+        "type_description_interfaces/TypeSource[] type_sources\ntype_description_interfaces/KeyValue[] extra_information",
+        "type_description_interfaces/msg/GetTypeDescription_Response"))
     out = {}
     for name, msg in samples().items():
         data = bytes(serialize_message(msg))

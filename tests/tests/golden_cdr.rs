@@ -83,6 +83,58 @@ fn range(value: f32) -> Range {
 
 /// One sample: its name in the golden file, its full type name, its CDR, and a function
 /// that decodes a payload as the same type and encodes it again.
+fn field_type(type_id: u8, capacity: u64, nested: &str) -> FieldType {
+    FieldType {
+        type_id,
+        capacity,
+        string_capacity: 0,
+        nested_type_name: nested.into(),
+    }
+}
+fn field(name: &str, field_type: FieldType, default_value: &str) -> Field {
+    Field {
+        name: name.into(),
+        field_type,
+        default_value: default_value.into(),
+    }
+}
+/// Twist's description as `~/get_type_description` sends it (the peer builds the same).
+fn twist_description() -> IndividualTypeDescription {
+    let nested = || field_type(1, 0, "geometry_msgs/msg/Vector3");
+    IndividualTypeDescription {
+        type_name: "geometry_msgs/msg/Twist".into(),
+        fields: vec![
+            field("linear", nested(), ""),
+            field("angular", nested(), ""),
+        ],
+    }
+}
+fn type_description() -> TypeDescription {
+    TypeDescription {
+        type_description: twist_description(),
+        referenced_type_descriptions: vec![IndividualTypeDescription {
+            type_name: "geometry_msgs/msg/Vector3".into(),
+            fields: ["x", "y", "z"]
+                .iter()
+                .map(|n| field(n, field_type(11, 0, ""), "0.0"))
+                .collect(),
+        }],
+    }
+}
+fn twist_source() -> TypeSource {
+    TypeSource {
+        type_name: "geometry_msgs/msg/Twist".into(),
+        encoding: "msg".into(),
+        raw_file_contents: "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n".into(),
+    }
+}
+fn key_value() -> KeyValue {
+    KeyValue {
+        key: "k".into(),
+        value: "v ✓".into(),
+    }
+}
+
 struct Sample {
     name: &'static str,
     type_name: String,
@@ -296,6 +348,37 @@ fn samples() -> Vec<Sample> {
             TriggerResponse {
                 success: true,
                 message: "ok ✓".into(),
+            },
+        ),
+        sample("field_type", field_type(59, 36, "")),
+        sample(
+            "field",
+            Field {
+                name: "linear".into(),
+                field_type: field_type(1, 0, "geometry_msgs/msg/Vector3"),
+                default_value: String::new(),
+            },
+        ),
+        sample("individual_type_description", twist_description()),
+        sample("type_description", type_description()),
+        sample("type_source", twist_source()),
+        sample("key_value", key_value()),
+        sample(
+            "get_type_description_request",
+            GetTypeDescriptionRequest {
+                type_name: "geometry_msgs/msg/Twist".into(),
+                type_hash: "RIHS01_00".into(),
+                include_type_sources: true,
+            },
+        ),
+        sample(
+            "get_type_description_response",
+            GetTypeDescriptionResponse {
+                successful: true,
+                failure_reason: String::new(),
+                type_description: type_description(),
+                type_sources: vec![twist_source()],
+                extra_information: vec![key_value()],
             },
         ),
         sample(
