@@ -352,6 +352,23 @@ pub fn check_defaults_and_descriptions<P: NodeParams>(
     Ok(())
 }
 
+/// For a node's unit tests: the `NODE: ros__parameters:` mapping of the params file at
+/// `path`, without the keys the runtime declares on every node ([`RUNTIME_PARAMS`]: a file
+/// may document them beside the node's own, but they are not fields of the node's struct).
+/// Panics with the reason if the file is missing or not of that shape.
+pub fn node_section_of_params_file(path: &str, node: &str) -> Yaml {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let doc: Yaml = serde_yaml_ng::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let mut section = doc[node]["ros__parameters"].clone();
+    let Yaml::Mapping(map) = &mut section else {
+        panic!("{path}: no mapping {node}: ros__parameters:");
+    };
+    for (key, _) in RUNTIME_PARAMS {
+        map.remove(*key);
+    }
+    section
+}
+
 /// A node's typed parameters.
 pub trait NodeParams:
     Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static

@@ -688,9 +688,7 @@ mod tests {
     #[test]
     fn params_file_parses_validates_and_documents_every_key() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/sim.yaml");
-        let text = std::fs::read_to_string(path).expect("params/sim.yaml exists");
-        let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("valid YAML");
-        let section = doc["sim"]["ros__parameters"].clone();
+        let section = node_runtime::params::node_section_of_params_file(path, "sim");
         let p: Params = serde_yaml_ng::from_value(section.clone()).expect("keys match Params");
         assert_eq!(p.validate(), Ok(()));
         for (k, _) in DESCRIPTIONS {

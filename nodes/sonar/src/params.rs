@@ -216,9 +216,7 @@ mod tests {
     #[test]
     fn params_file_parses_validates_and_documents_every_key() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/sonar.yaml");
-        let text = std::fs::read_to_string(path).expect("params/sonar.yaml exists");
-        let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("valid YAML");
-        let section = doc["sonar"]["ros__parameters"].clone();
+        let section = node_runtime::params::node_section_of_params_file(path, "sonar");
         let p: Params = serde_yaml_ng::from_value(section.clone()).expect("keys match Params");
         assert_eq!(p.validate(), Ok(()));
         for (k, _) in DESCRIPTIONS {
