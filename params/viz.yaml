@@ -2,6 +2,7 @@
 # schemas) and publishes /viz/markers. Every key has a built-in default, so the node runs
 # without this file. In Foxglove: Open connection → Foxglove WebSocket → ws://127.0.0.1:8765,
 # then Layout → Import from file → params/viz_layout.json.
+# Read at start only: every key is read-only while running (a ros2 param set is refused).
 viz:
   ros__parameters:
     # TCP port of the WebSocket server, 0…65535 (0 = any free port, printed at start). A

@@ -15,6 +15,8 @@ mod sensor_msgs;
 mod std_msgs;
 mod std_srvs;
 mod tf2_msgs;
+pub mod type_description;
+mod type_description_interfaces;
 mod visualization_msgs;
 
 pub use builtin_interfaces::{Duration, Time};
@@ -32,4 +34,8 @@ pub use std_msgs::{
 };
 pub use std_srvs::{TriggerRequest, TriggerResponse};
 pub use tf2_msgs::TfMessage;
+pub use type_description_interfaces::{
+    Field, FieldType, GetTypeDescriptionRequest, GetTypeDescriptionResponse,
+    IndividualTypeDescription, KeyValue, TypeDescription, TypeSource,
+};
 pub use visualization_msgs::{Marker, MarkerArray, MeshFile, UvCoordinate};

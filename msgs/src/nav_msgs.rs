@@ -22,7 +22,8 @@ ros_msg!(
     "nav_msgs",
     "Odometry",
     "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
-    [Header, PoseWithCovariance, TwistWithCovariance]
+    [Header, PoseWithCovariance, TwistWithCovariance],
+    frames [header, child_frame_id]
 );
 
 /// nav_msgs/msg/Path.
@@ -38,7 +39,8 @@ ros_msg!(
     "nav_msgs",
     "Path",
     "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n",
-    [Header, PoseStamped]
+    [Header, PoseStamped],
+    frames [header, poses]
 );
 
 /// nav_msgs/msg/MapMetaData: the geometry of an [`OccupancyGrid`].
@@ -80,7 +82,8 @@ ros_msg!(
     "nav_msgs",
     "OccupancyGrid",
     "std_msgs/Header header\nnav_msgs/MapMetaData info\nint8[] data\n",
-    [Header, MapMetaData]
+    [Header, MapMetaData],
+    frames[header]
 );
 
 impl OccupancyGrid {

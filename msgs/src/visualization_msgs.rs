@@ -96,7 +96,8 @@ ros_msg!(
         CompressedImage,
         UvCoordinate,
         MeshFile
-    ]
+    ],
+    frames [header, texture]
 );
 
 impl Marker {
@@ -127,5 +128,6 @@ ros_msg!(
     "visualization_msgs",
     "MarkerArray",
     "visualization_msgs/Marker[] markers\n",
-    [Marker]
+    [Marker],
+    frames[markers]
 );

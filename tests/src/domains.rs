@@ -1,6 +1,8 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
-//! 50–79, arm 80–99, recorder 150–169, viz 170–179. Add new ones here; `all_distinct` checks them.
+//! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
+//! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
+//! Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
 pub const TWIST_RELAY: u16 = 10;
@@ -36,6 +38,14 @@ pub const DDS_DECODE: u16 = 36;
 pub const DDS_GAINS: u16 = 37;
 /// Physical loop through DDS: the controller on its own sim-time timer, no lockstep.
 pub const DDS_TIMER_TRIGGER: u16 = 38;
+
+/// Two robots in /robot1 and /robot2 with `frame_prefix`: frames and logger names apart.
+pub const FRAME_PREFIX_TWO_ROBOTS: u16 = 20;
+/// A bad `frame_prefix` is refused at start (no DDS traffic, own domain all the same).
+pub const FRAME_PREFIX_REFUSED: u16 = 21;
+
+/// rclpy asks runtime_probe's `~/get_type_description` for each of its types.
+pub const TYPE_DESCRIPTION: u16 = 22;
 
 /// ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on both ends: rclpy Twist relayed back.
 pub const LOCALHOST_RELAY: u16 = 19;
@@ -119,6 +129,9 @@ pub const ALL: &[u16] = &[
     PARAMS_CLI_FILE,
     SHUTDOWN_LEAVES_GRAPH,
     ROSOUT,
+    FRAME_PREFIX_TWO_ROBOTS,
+    FRAME_PREFIX_REFUSED,
+    TYPE_DESCRIPTION,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

@@ -50,6 +50,7 @@ fn every_param_verb_behaves_as_on_rclcpp_on_every_node() {
         with_file("odometry", &[]),
         with_file("velocity_controller", &[]),
         with_file("policy_executor", &["-p", &policy_arg, "-p", "task:=task1"]),
+        with_file("viz", &[]),
         ns.spawn(
             "recorder",
             &bin("recorder"),
@@ -69,6 +70,7 @@ fn every_param_verb_behaves_as_on_rclcpp_on_every_node() {
         ),
         ("/policy_executor", "max_linear_mps", None),
         ("/recorder", "use_sim_time", None),
+        ("/viz", "port", None),
     ];
     for (node, read_only, run_time) in cases {
         let mut args = vec!["verbs", *node, *read_only];

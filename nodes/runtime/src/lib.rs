@@ -8,6 +8,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod cpu;
 pub mod log;
 pub mod names;
 mod node;
@@ -15,13 +16,14 @@ mod param_services;
 pub mod params;
 pub mod qos;
 pub mod shutdown;
+mod type_description;
 
 pub use clock::Clock;
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
     Wire, configure, discovery_range_from, discovery_range_from_env, domain_id_from_env,
-    new_context,
+    logger_name, new_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, check_positive, check_range};
 pub use shutdown::Shutdown;

@@ -16,7 +16,7 @@ use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{MessageTypeName, Name, Server, ServiceMapping, ServiceTypeName};
 
-use crate::params::{NodeParams, ParamTable, ParamValue, Source, USE_SIM_TIME};
+use crate::params::{NodeParams, ParamTable, ParamValue, RUNTIME_PARAMS, Source, is_runtime_param};
 use crate::qos;
 use crate::shutdown::Shutdown;
 
@@ -161,11 +161,11 @@ impl<P: NodeParams> Shared<P> {
                 raw::ParameterDescriptor {
                     name: n.clone(),
                     r#type: to_raw(v.as_ref()).ptype,
-                    description: if n == USE_SIM_TIME {
-                        "Follow /clock (rosgraph_msgs/msg/Clock) instead of the wall clock; read at start".into()
-                    } else {
-                        P::describe(n).unwrap_or("").to_owned()
-                    },
+                    description: RUNTIME_PARAMS
+                        .iter()
+                        .find(|(k, _)| k == n)
+                        .map_or_else(|| P::describe(n).unwrap_or(""), |(_, d)| *d)
+                        .to_owned(),
                     additional_constraints: String::new(),
                     read_only: read_only::<P>(n),
                     dynamic_typing: false,
@@ -177,10 +177,10 @@ impl<P: NodeParams> Shared<P> {
     }
 }
 
-/// `use_sim_time` (chosen at start by the runtime) and every key the node does not apply
-/// while running.
+/// The runtime's own keys (`use_sim_time`, `frame_prefix`: chosen at start) and every key
+/// the node does not apply while running.
 fn read_only<P: NodeParams>(key: &str) -> bool {
-    key == USE_SIM_TIME || !P::applied_at_run_time(key)
+    is_runtime_param(key) || !P::applied_at_run_time(key)
 }
 
 mod raw_list {
@@ -378,7 +378,7 @@ impl ReplyErrors {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::{Invalid, check_range};
+    use crate::params::{Invalid, USE_SIM_TIME, check_range};
     use serde::{Deserialize, Serialize};
 
     #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
