@@ -8,6 +8,8 @@ usage: runtime_peer.py MODE [args]
   remap NODE NS IN OUT      node NODE in NS; Twist on IN comes back on OUT
   leave NODE                wait for NODE in the graph, then for it to leave (test sends SIGINT)
   rosout NODE               a /rosout record from NODE
+  latched TOPIC NEWEST      late joiners (depth 1 and depth 10, reliable, transient local)
+                            on TOPIC (std_msgs/String) get NEWEST and nothing else
 """
 import math
 import sys
@@ -18,7 +20,8 @@ from rclpy.qos import qos_profile_sensor_data
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Range, JointState
-from std_msgs.msg import Float64MultiArray
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, String
 from rosgraph_msgs.msg import Clock
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
@@ -203,8 +206,28 @@ def mode_rosout(node, target):
     return {"msg": rec.msg, "level": rec.level}
 
 
+def mode_latched(node, topic, newest):
+    """Joins after the publisher has published several values on a keep-last-1 latched
+    topic: as with an rclcpp publisher, each late joiner gets one sample, the newest. The
+    depth-10 reader (what `ros2 topic echo` uses) shows what the writer keeps; the depth-1
+    reader is the one the issue names."""
+    got = {1: [], 10: []}
+    for depth in got:
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(String, topic, lambda m, d=depth: got[d].append(m.data), qos)
+    check(spin_until(node, lambda: got[1] and got[10], 15.0), f"no latched sample on {topic}: {got}")
+    # Anything older would arrive with the first one (it is in the same repair reply); give
+    # stragglers 2 s.
+    spin_until(node, lambda: False, 2.0)
+    for depth, values in got.items():
+        check(values == [newest], f"depth-{depth} late joiner on {topic} got {values}, expected [{newest!r}]")
+    return {"depth1": got[1], "depth10": got[10]}
+
+
 if __name__ == "__main__":
     mode, args = sys.argv[1], sys.argv[2:]
     fn = {"relay": mode_relay, "decode": mode_decode, "params": mode_params, "simtime": mode_simtime,
-          "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout}[mode]
+          "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout,
+          "latched": mode_latched}[mode]
     main(lambda node: fn(node, *args))

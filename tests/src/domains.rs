@@ -18,6 +18,8 @@ pub const PARAMS_CLI_FILE: u16 = 15;
 pub const SHUTDOWN_LEAVES_GRAPH: u16 = 16;
 /// `/rosout` carries the node's log.
 pub const ROSOUT: u16 = 17;
+/// A late joiner on a keep-last-1 latched topic gets the newest value only.
+pub const LATCHED_LATE_JOINER: u16 = 25;
 /// Physical loop through DDS: step response (default gains).
 pub const DDS_STEP: u16 = 30;
 /// Physical loop through DDS: step response with `ki = 0`.
@@ -104,6 +106,7 @@ pub const ALL: &[u16] = &[
     PARAMS_CLI_FILE,
     SHUTDOWN_LEAVES_GRAPH,
     ROSOUT,
+    LATCHED_LATE_JOINER,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

@@ -202,6 +202,37 @@ fn node_logs_reach_rosout() {
     );
 }
 
+/// Waits up to 20 s for `text` in the node's stderr.
+fn wait_for_log(node: &Proc, text: &str) {
+    let end = std::time::Instant::now() + Duration::from_secs(20);
+    while !node.stderr().contains(text) {
+        assert!(
+            std::time::Instant::now() < end,
+            "no '{text}' in the node's log:\n{}",
+            node.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// rclcpp's outcome on a reliable, transient-local, keep-last-1 topic: a subscriber that
+/// joins after five publications gets one sample, the fifth, whatever its own depth.
+#[test]
+fn late_joiner_on_a_latched_topic_gets_the_newest_value_only() {
+    let node = probe(&["-p", "latched_count:=5"], domains::LATCHED_LATE_JOINER);
+    wait_for_log(&node, "latched done");
+    let out = run_peer(
+        "runtime_peer.py",
+        &["latched", "/probe/latched", "v4"],
+        domains::LATCHED_LATE_JOINER,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    let j = out.json();
+    assert_eq!(j["depth1"], serde_json::json!(["v4"]));
+    assert_eq!(j["depth10"], serde_json::json!(["v4"]));
+}
+
 #[test]
 fn sigint_stops_the_node_cleanly_and_it_leaves_the_graph() {
     let mut node = probe(&[], domains::SHUTDOWN_LEAVES_GRAPH);

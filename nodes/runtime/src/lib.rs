@@ -8,6 +8,7 @@
 
 pub mod args;
 pub mod clock;
+mod latched;
 pub mod log;
 pub mod names;
 mod node;

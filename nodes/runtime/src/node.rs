@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
 use crate::clock::Clock;
+use crate::latched::{Latched, Retention, Retirer};
 use crate::log::{Level, Logger};
 use crate::names::{self, NameError};
 use crate::param_services::{ParamServices, Shared};
@@ -61,16 +62,25 @@ pub fn domain_id_from_env() -> Result<u16, InitError> {
 
 /// A typed publisher on a resolved topic.
 pub struct Pub<M: RosMsg> {
-    inner: ros2_client::Publisher<M>,
+    inner: PubInner<M>,
     topic: String,
+}
+
+enum PubInner<M: RosMsg> {
+    /// Volatile: one DDS writer.
+    Plain(ros2_client::Publisher<M>),
+    /// Transient local: late joiners get the newest samples only (see latched.rs).
+    Latched(Latched<M>),
 }
 
 impl<M: RosMsg> Pub<M> {
     /// Publishes one message. A full reliable history past its blocking time is an error.
     pub fn publish(&self, msg: M) -> Result<(), String> {
-        self.inner
-            .publish(msg)
-            .map_err(|e| format!("publish on {}: {e:?}", self.topic))
+        match &self.inner {
+            PubInner::Plain(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
+            PubInner::Latched(l) => l.publish(msg),
+        }
+        .map_err(|e| format!("publish on {}: {e}", self.topic))
     }
 
     /// The resolved topic name.
@@ -260,7 +270,9 @@ pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, Ini
 
 /// The parts of a running node that do not depend on its parameter type.
 pub struct NodeRuntimeCore {
-    node: ros2_client::Node,
+    node: Arc<Mutex<ros2_client::Node>>,
+    /// Drops superseded latched writers; started with the first latched publisher.
+    retirer: Option<Retirer>,
     context: Context,
     name: String,
     namespace: String,
@@ -282,18 +294,33 @@ impl NodeRuntimeCore {
         Ok((resolved, ros))
     }
 
-    /// A publisher of `M` on `name` (resolved) with `qos`.
+    /// A publisher of `M` on `name` (resolved) with `qos`. A transient-local one gives late
+    /// joiners the newest sample only, as rclcpp does, or with a lifespan in `qos` none
+    /// older than that (latched.rs says how and why).
     pub fn publisher<M: RosMsg>(&mut self, name: &str, qos: QosProfile) -> Result<Pub<M>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
         let topic = self
-            .node
+            .ros_node()
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
             .map_err(|e| format!("topic {resolved}: {e:?}"))?;
-        let inner = self
-            .node
-            .create_publisher::<M>(&topic, Some(qos))
-            .map_err(|e| format!("publisher {resolved}: {e:?}"))?;
+        let inner = if qos.durability == ros2_client::qos::Durability::TransientLocal {
+            let retirer = match &self.retirer {
+                Some(r) => r.clone(),
+                None => self.retirer.insert(Retirer::start()?).clone(),
+            };
+            let retention = qos.lifespan.map_or(Retention::NEWEST, Retention::lifespan);
+            PubInner::Latched(
+                Latched::new(Arc::clone(&self.node), topic, qos, retention, retirer)
+                    .map_err(|e| format!("publisher {resolved}: {e}"))?,
+            )
+        } else {
+            PubInner::Plain(
+                self.ros_node()
+                    .create_publisher::<M>(&topic, Some(qos))
+                    .map_err(|e| format!("publisher {resolved}: {e:?}"))?,
+            )
+        };
         Ok(Pub {
             inner,
             topic: resolved,
@@ -308,12 +335,11 @@ impl NodeRuntimeCore {
     ) -> Result<Sub<M>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
-        let topic = self
-            .node
+        let mut node = self.ros_node();
+        let topic = node
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
             .map_err(|e| format!("topic {resolved}: {e:?}"))?;
-        let inner = self
-            .node
+        let inner = node
             .create_subscription::<M>(&topic, Some(qos))
             .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
         Ok(Sub {
@@ -331,7 +357,7 @@ impl NodeRuntimeCore {
     ) -> Result<ServiceServer<Req, Resp>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let inner = self
-            .node
+            .ros_node()
             .create_server::<Wire<Req>, Wire<Resp>>(
                 ServiceMapping::Enhanced,
                 &ros,
@@ -386,9 +412,13 @@ impl NodeRuntimeCore {
         &self.context
     }
 
-    /// The underlying ros2-client node.
-    pub fn ros_node(&mut self) -> &mut ros2_client::Node {
-        &mut self.node
+    /// The underlying ros2-client node (shared with the latched publishers, which make
+    /// writers on it).
+    pub fn ros_node(&self) -> std::sync::MutexGuard<'_, ros2_client::Node> {
+        // A panic while holding the lock leaves the node usable: take it back.
+        self.node
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 }
 
@@ -516,7 +546,8 @@ impl<P: NodeParams> NodeRuntime<P> {
         }
 
         let mut core = NodeRuntimeCore {
-            node,
+            node: Arc::new(Mutex::new(node)),
+            retirer: None,
             context,
             name,
             namespace,

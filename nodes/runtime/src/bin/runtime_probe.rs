@@ -7,11 +7,14 @@
 //!   `probe/array` (Float64MultiArray with NaN/±inf and a 1000-element tail) and
 //!   `probe/clock` (Clock), for the peer to decode field by field;
 //! - publishes its node clock on `probe/now` (Clock) so a test can see `use_sim_time` follow
-//!   an rclpy `/clock`.
+//!   an rclpy `/clock`;
+//! - publishes `latched_count` values `v0`, `v1`, … once at start on `probe/latched`
+//!   (String, reliable, transient local, keep last 1) and logs `latched done` after the last,
+//!   so a late joiner can check that it gets the newest value only.
 
 use msgs::{
     Clock, Covariance, Float64MultiArray, Header, JointState, Odometry, Point, Pose,
-    PoseWithCovariance, Quaternion, Range, Time, Twist, TwistWithCovariance, Vector3,
+    PoseWithCovariance, Quaternion, Range, StringMsg, Time, Twist, TwistWithCovariance, Vector3,
 };
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{Invalid, NodeParams, NodeRuntime, check_positive, check_range, qos};
@@ -29,6 +32,8 @@ struct Params {
     frame_id: String,
     /// Free text, echoed in the log at start.
     label: String,
+    /// How many values to publish on `probe/latched` at start [-]; 0 … 1000.
+    latched_count: i64,
 }
 
 impl Default for Params {
@@ -38,6 +43,7 @@ impl Default for Params {
             rate_hz: 20.0,
             frame_id: "odom".into(),
             label: "probe".into(),
+            latched_count: 3,
         }
     }
 }
@@ -46,6 +52,9 @@ impl NodeParams for Params {
     fn validate(&self) -> Result<(), Invalid> {
         check_range("gain", self.gain, 0.0, 100.0)?;
         check_positive("rate_hz", self.rate_hz)?;
+        if !(0..=1000).contains(&self.latched_count) {
+            return Err(Invalid::new("latched_count", "an integer in [0, 1000]"));
+        }
         if self.frame_id.starts_with('/') {
             return Err(Invalid::new("frame_id", "a frame id without a leading '/'"));
         }
@@ -58,6 +67,7 @@ impl NodeParams for Params {
             "rate_hz" => "Sample publishing rate [Hz], > 0",
             "frame_id" => "Frame of the samples' headers (no leading '/')",
             "label" => "Free text, echoed in the log at start",
+            "latched_count" => "Values published once at start on probe/latched [-], 0 to 1000",
             _ => return None,
         })
     }
@@ -165,6 +175,13 @@ fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let arr = node.publisher::<Float64MultiArray>("probe/array", qos::reliable(10))?;
     let clock_sample = node.publisher::<Clock>("probe/clock", qos::reliable(10))?;
     let now_pub = node.publisher::<Clock>("probe/now", qos::reliable(10))?;
+    let latched = node.publisher::<StringMsg>("probe/latched", qos::transient_local(1))?;
+    for i in 0..p.latched_count {
+        latched.publish(StringMsg {
+            data: format!("v{i}"),
+        })?;
+    }
+    node.logger().info("latched done");
     let updates = node.param_updates();
     let shutdown = node.shutdown().clone();
     let clock = node.clock().clone();

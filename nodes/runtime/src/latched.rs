@@ -1,0 +1,247 @@
+//! Transient-local publishers that give a late joiner what an rclcpp publisher gives it: the
+//! newest sample, not a backlog.
+//!
+//! Why the runtime needs this: a rustdds 0.15 writer keeps its samples in a send buffer that
+//! is trimmed to the History depth only by a cache-cleaning timer (every 6 s), and only below
+//! the point every matched reliable reader has acknowledged; with no reader matched nothing is
+//! trimmed at all (`Writer::remove_all_acked_changes_but_keep_depth`, and
+//! `WriterSendBuffer::insert_locked` trims on insert for volatile writers only). A newly
+//! matched reader is sent a HEARTBEAT covering the whole buffer and repaired with every sample
+//! in it, so a keep-last-1 latched topic gave a late joiner every value ever published (or
+//! everything since the last cleaning). Neither the crate nor its QoS (ResourceLimits,
+//! Lifespan) can shorten that buffer from outside.
+//!
+//! What we do instead: every publication after the first goes out on a fresh DDS writer, whose
+//! buffer holds that sample alone, and the writer it supersedes is dropped (leaving the graph)
+//! [`LINGER`] after its own sample was written, so readers already matched to it take that
+//! sample first (a rustdds reader cannot take samples of a writer that has left). A late
+//! joiner therefore gets exactly the newest sample, except in the [`LINGER`] window after two
+//! publications that came closer together than [`LINGER`], when it gets those two.
+//!
+//! With a lifespan (rcl's `/rosout`: keep last 1000, 10 s) a writer takes samples for half
+//! the lifespan before a fresh one takes over, and one whose first sample has reached the
+//! lifespan is replaced by an empty one, so a late joiner never gets an expired record (the
+//! rustdds writer advertises a Lifespan but does not apply it to its own history).
+
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use msgs::RosMsg;
+use ros2_client::{Publisher, QosProfile};
+use rustdds::Topic;
+
+/// How long a superseded writer stays after its sample was written [s]: time for matched
+/// readers to receive and take it.
+pub const LINGER: Duration = Duration::from_millis(500);
+
+/// What the retirer thread does at a given time.
+enum Job {
+    /// Drops a superseded writer (it leaves the graph).
+    Drop(Box<dyn Send>),
+    /// Runs a check (not run if the node stops first).
+    Run(Box<dyn FnOnce() + Send>),
+}
+
+/// Drops superseded writers and expires old samples when their time is up, on a thread of
+/// its own (one per node).
+#[derive(Clone)]
+pub(crate) struct Retirer {
+    tx: Sender<(Instant, Job)>,
+}
+
+impl Retirer {
+    /// Starts the thread.
+    pub(crate) fn start() -> Result<Retirer, String> {
+        let (tx, rx) = channel::<(Instant, Job)>();
+        std::thread::Builder::new()
+            .name("latched-retirer".into())
+            .spawn(move || retire_loop(&rx))
+            .map_err(|e| format!("latched writer thread: {e}"))?;
+        Ok(Retirer { tx })
+    }
+
+    fn at(&self, at: Instant, job: Job) {
+        // The thread ends only when every sender is gone, so a send cannot fail while we
+        // hold one; if it did, dropping the job here is the right outcome anyway.
+        let _ = self.tx.send((at, job));
+    }
+}
+
+fn retire_loop(rx: &Receiver<(Instant, Job)>) {
+    let mut pending: Vec<(Instant, Job)> = Vec::new();
+    loop {
+        let now = Instant::now();
+        let (ready, later): (Vec<_>, Vec<_>) = pending.drain(..).partition(|(at, _)| *at <= now);
+        pending = later;
+        for (_, job) in ready {
+            match job {
+                Job::Drop(item) => drop(item),
+                Job::Run(f) => f(),
+            }
+        }
+        let next = pending.iter().map(|(at, _)| *at).min();
+        let got = match next {
+            Some(at) => rx.recv_timeout(at.saturating_duration_since(Instant::now())),
+            None => rx.recv().map_err(|_| RecvTimeoutError::Disconnected),
+        };
+        match got {
+            Ok(item) => pending.push(item),
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return,
+        }
+    }
+}
+
+struct Current<M: RosMsg> {
+    writer: Publisher<M>,
+    /// Counts writers, so a scheduled expiry knows whether its writer is still current.
+    generation: u64,
+    /// When `writer` wrote its first and its last sample; `None` while it has written none.
+    first_written: Option<Instant>,
+    last_written: Option<Instant>,
+}
+
+/// How long a writer's samples are kept for late joiners.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Retention {
+    /// A publication on a writer whose first sample is this old or older goes out on a fresh
+    /// writer (zero: every publication after the first).
+    pub rotate_after: Duration,
+    /// A writer whose first sample is this old is replaced by an empty one.
+    pub lifespan: Option<Duration>,
+}
+
+impl Retention {
+    /// Keep last 1: the newest sample only.
+    pub(crate) const NEWEST: Retention = Retention {
+        rotate_after: Duration::ZERO,
+        lifespan: None,
+    };
+
+    /// Samples younger than `lifespan` (rcl's `/rosout`): a writer takes samples for half
+    /// the lifespan and is emptied when its first sample expires, so a late joiner gets
+    /// records of the last `lifespan / 2` to `lifespan`, never older.
+    pub(crate) fn lifespan(lifespan: Duration) -> Retention {
+        Retention {
+            rotate_after: lifespan / 2,
+            lifespan: Some(lifespan),
+        }
+    }
+}
+
+/// A transient-local publisher whose late joiners get only what `Retention` keeps.
+pub(crate) struct Latched<M: RosMsg> {
+    maker: Maker,
+    retention: Retention,
+    current: Arc<Mutex<Current<M>>>,
+    retirer: Retirer,
+}
+
+/// What it takes to make another writer on the topic.
+#[derive(Clone)]
+struct Maker {
+    node: Arc<Mutex<ros2_client::Node>>,
+    topic: Topic,
+    qos: QosProfile,
+}
+
+impl Maker {
+    fn writer<M: RosMsg>(&self) -> Result<Publisher<M>, String> {
+        let mut node = self
+            .node
+            .lock()
+            .map_err(|_| "node lock poisoned".to_owned())?;
+        node.create_publisher::<M>(&self.topic, Some(self.qos.clone()))
+            .map_err(|e| format!("{e:?}"))
+    }
+}
+
+impl<M: RosMsg> Latched<M> {
+    /// A latched publisher on `topic` with `qos`; its first writer is made at once so the
+    /// endpoint is in the graph before the first publication.
+    pub(crate) fn new(
+        node: Arc<Mutex<ros2_client::Node>>,
+        topic: Topic,
+        qos: QosProfile,
+        retention: Retention,
+        retirer: Retirer,
+    ) -> Result<Latched<M>, String> {
+        let maker = Maker { node, topic, qos };
+        let writer = maker.writer()?;
+        Ok(Latched {
+            maker,
+            retention,
+            current: Arc::new(Mutex::new(Current {
+                writer,
+                generation: 0,
+                first_written: None,
+                last_written: None,
+            })),
+            retirer,
+        })
+    }
+
+    /// Publishes `msg`, on a fresh writer when the current one's first sample is old enough.
+    pub(crate) fn publish(&self, msg: M) -> Result<(), String> {
+        let mut current = self
+            .current
+            .lock()
+            .map_err(|_| "latched publisher lock poisoned".to_owned())?;
+        let now = Instant::now();
+        if current
+            .first_written
+            .is_some_and(|first| now.duration_since(first) >= self.retention.rotate_after)
+        {
+            let fresh = self.maker.writer()?;
+            self.replace(&mut current, fresh, now);
+        }
+        current.writer.publish(msg).map_err(|e| format!("{e:?}"))?;
+        if current.first_written.is_none() {
+            current.first_written = Some(now);
+            if let Some(lifespan) = self.retention.lifespan {
+                self.expire_at(now + lifespan, current.generation);
+            }
+        }
+        current.last_written = Some(now);
+        Ok(())
+    }
+
+    /// Makes `fresh` the current writer; the old one leaves [`LINGER`] after its last sample.
+    fn replace(&self, current: &mut Current<M>, fresh: Publisher<M>, now: Instant) {
+        let old = std::mem::replace(&mut current.writer, fresh);
+        let leave = current
+            .last_written
+            .map_or(now, |last| (last + LINGER).max(now));
+        current.generation += 1;
+        current.first_written = None;
+        current.last_written = None;
+        self.retirer.at(leave, Job::Drop(Box::new(old)));
+    }
+
+    /// At `at`, empties the writer of `generation` if it is still the current one.
+    fn expire_at(&self, at: Instant, generation: u64) {
+        let me = Latched {
+            maker: self.maker.clone(),
+            retention: self.retention,
+            current: Arc::clone(&self.current),
+            retirer: self.retirer.clone(),
+        };
+        self.retirer.at(
+            at,
+            Job::Run(Box::new(move || {
+                let Ok(mut current) = me.current.lock() else {
+                    return;
+                };
+                if current.generation != generation {
+                    return;
+                }
+                if let Ok(fresh) = me.maker.writer() {
+                    // Expired: nothing of the old writer's may reach a late joiner.
+                    current.last_written = None;
+                    me.replace(&mut current, fresh, Instant::now());
+                }
+            })),
+        );
+    }
+}
