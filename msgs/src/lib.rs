@@ -9,6 +9,7 @@ mod builtin_interfaces;
 mod covariance;
 mod geometry_msgs;
 mod nav_msgs;
+mod rcl_interfaces;
 mod rosgraph_msgs;
 mod schema;
 mod sensor_msgs;
@@ -23,6 +24,7 @@ pub use geometry_msgs::{
     TransformStamped, Twist, TwistWithCovariance, Vector3,
 };
 pub use nav_msgs::{Odometry, Path};
+pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use schema::{CdrError, RosMsg, TypeInfo, all_types, from_cdr, to_cdr, type_info};
 pub use sensor_msgs::{JointState, Range};

@@ -153,6 +153,7 @@ pub fn all_types() -> &'static [&'static TypeInfo] {
         Path::INFO,
         TfMessage::INFO,
         Clock::INFO,
+        <Log as RosMsg>::INFO, // `Log::INFO` is the level constant
         TriggerRequest::INFO,
         TriggerResponse::INFO,
     ];

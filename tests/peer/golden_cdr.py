@@ -21,6 +21,7 @@ from geometry_msgs.msg import (Vector3, Point, Quaternion, Pose, PoseStamped, Po
 from sensor_msgs.msg import Range, JointState
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
+from rcl_interfaces.msg import Log
 from std_srvs.srv import Trigger
 from rosbags.typesys import Stores, get_typestore
 
@@ -94,6 +95,8 @@ def samples():
                      poses=[PoseStamped(header=header("map"), pose=pose()) for _ in range(3)])
     s["path_empty"] = Path(header=header("map"))
     s["clock"] = Clock(clock=Time(sec=42, nanosec=500000000))
+    s["log"] = Log(stamp=Time(sec=1700000000, nanosec=123456789), level=Log.WARN, name="sim",
+                   msg="Kollision ✓", file="nodes/sim/src/main.rs", function="run", line=42)
     s["trigger_request"] = Trigger.Request()
     s["trigger_response"] = Trigger.Response(success=True, message="ok ✓")
     return s

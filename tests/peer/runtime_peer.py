@@ -8,6 +8,10 @@ usage: runtime_peer.py MODE [args]
   remap NODE NS IN OUT      node NODE in NS; Twist on IN comes back on OUT
   leave NODE                wait for NODE in the graph, then for it to leave (test sends SIGINT)
   rosout NODE               a /rosout record from NODE
+  rosout_late NODE LIFESPAN_S EXPECT
+                            a late joiner on /rosout (rcl's QoS) gets no record of NODE older
+                            than LIFESPAN_S, and one containing EXPECT (- for none); a record
+                            logged after it joined reaches it
   latched TOPIC NEWEST      late joiners (depth 1 and depth 10, reliable, transient local)
                             on TOPIC (std_msgs/String) get NEWEST and nothing else
 """
@@ -206,6 +210,32 @@ def mode_rosout(node, target):
     return {"msg": rec.msg, "level": rec.level}
 
 
+def mode_rosout_late(node, target, lifespan_s, expect):
+    """A late joiner with rcl's /rosout QoS (reliable, transient local, keep last 1000; what
+    `ros2 topic echo /rosout` matches) takes what the writer still offers, then asks the node
+    for a fresh record."""
+    lifespan_s = float(lifespan_s)
+    got = []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def on_log(m):
+        if m.name == target:
+            got.append((time.time() - (m.stamp.sec + m.stamp.nanosec * 1e-9), m.msg))
+
+    node.create_subscription(Log, "/rosout", on_log, qos)
+    spin_until(node, lambda: False, 3.0)
+    offered = list(got)
+    too_old = [(round(age, 2), msg) for age, msg in offered if age > lifespan_s]
+    check(not too_old, f"late joiner got records older than {lifespan_s} s: {too_old}")
+    if expect != "-":
+        check(any(expect in msg for _, msg in offered), f"no record with {expect!r} offered: {offered}")
+    call(node, SetParameters, f"/{target}/set_parameters", SetParameters.Request(parameters=[dbl("gain", 2.0)]))
+    check(spin_until(node, lambda: any("parameters updated" in msg for _, msg in got), 15.0),
+          f"the record logged after joining did not arrive: {got}")
+    return {"offered": [msg for _, msg in offered], "max_age_s": max((a for a, _ in offered), default=0.0)}
+
+
 def mode_latched(node, topic, newest):
     """Joins after the publisher has published several values on a keep-last-1 latched
     topic: as with an rclcpp publisher, each late joiner gets one sample, the newest. The
@@ -229,5 +259,5 @@ if __name__ == "__main__":
     mode, args = sys.argv[1], sys.argv[2:]
     fn = {"relay": mode_relay, "decode": mode_decode, "params": mode_params, "simtime": mode_simtime,
           "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout,
-          "latched": mode_latched}[mode]
+          "latched": mode_latched, "rosout_late": mode_rosout_late}[mode]
     main(lambda node: fn(node, *args))

@@ -20,6 +20,10 @@ pub const SHUTDOWN_LEAVES_GRAPH: u16 = 16;
 pub const ROSOUT: u16 = 17;
 /// A late joiner on a keep-last-1 latched topic gets the newest value only.
 pub const LATCHED_LATE_JOINER: u16 = 25;
+/// `/rosout` recorded into a bag that rosbags decodes.
+pub const ROSOUT_BAG: u16 = 26;
+/// A late joiner on `/rosout` gets no record older than the lifespan.
+pub const ROSOUT_LIFESPAN: u16 = 27;
 /// Physical loop through DDS: step response (default gains).
 pub const DDS_STEP: u16 = 30;
 /// Physical loop through DDS: step response with `ki = 0`.
@@ -107,6 +111,8 @@ pub const ALL: &[u16] = &[
     SHUTDOWN_LEAVES_GRAPH,
     ROSOUT,
     LATCHED_LATE_JOINER,
+    ROSOUT_BAG,
+    ROSOUT_LIFESPAN,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

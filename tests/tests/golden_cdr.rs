@@ -290,6 +290,18 @@ fn samples() -> Vec<Sample> {
                 },
             },
         ),
+        sample(
+            "log",
+            Log {
+                stamp: stamp(),
+                level: Log::WARN,
+                name: "sim".into(),
+                msg: "Kollision ✓".into(),
+                file: "nodes/sim/src/main.rs".into(),
+                function: "run".into(),
+                line: 42,
+            },
+        ),
         sample("trigger_request", TriggerRequest::default()),
         sample(
             "trigger_response",

@@ -233,6 +233,90 @@ fn late_joiner_on_a_latched_topic_gets_the_newest_value_only() {
     assert_eq!(j["depth10"], serde_json::json!(["v4"]));
 }
 
+/// `/rosout` in a bag, as `ros2 bag record /rosout` would make it: the recorder knows
+/// rcl_interfaces/msg/Log, so the bag carries its schema and rosbags decodes every record.
+#[test]
+fn rosout_recorded_in_a_bag_decodes_with_rosbags() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let mut rec = Proc::node(
+        "recorder",
+        &["record", "-o", bag.to_str().unwrap(), "/rosout"],
+        domains::ROSOUT_BAG,
+    );
+    wait_for_log(&rec, "recording to");
+    let node = probe(&[], domains::ROSOUT_BAG);
+    wait_for_log(&node, "latched done");
+    // Let the recorder discover the writer and take its records.
+    std::thread::sleep(Duration::from_secs(3));
+    let (status, by_itself) = rec.stop();
+    assert!(
+        by_itself && status.is_some_and(|s| s.success()),
+        "recorder: {status:?}\n{}",
+        rec.stderr()
+    );
+    assert!(
+        !rec.stderr().contains("without a schema"),
+        "{}",
+        rec.stderr()
+    );
+    let out = run(
+        &pioneer_tests::peer_python(),
+        &[
+            pioneer_tests::peer_script("rosout_bag.py")
+                .to_str()
+                .unwrap(),
+            bag.to_str().unwrap(),
+            "runtime_probe",
+            "started as /runtime_probe",
+        ],
+        domains::ROSOUT_BAG,
+        &[],
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&out, Some(&node));
+    assert!(
+        out.json()["records"].as_u64().unwrap() >= 2,
+        "{}",
+        out.stdout
+    );
+}
+
+/// rcl's `/rosout` QoS has a 10 s lifespan: a late joiner within it gets the start-up
+/// records, one that comes after it gets none of them (but what is logged next).
+#[test]
+fn rosout_late_joiner_gets_no_record_older_than_the_lifespan() {
+    let node = probe(&[], domains::ROSOUT_LIFESPAN);
+    wait_for_log(&node, "latched done");
+    let early = run_peer(
+        "runtime_peer.py",
+        &[
+            "rosout_late",
+            "runtime_probe",
+            "10",
+            "started as /runtime_probe",
+        ],
+        domains::ROSOUT_LIFESPAN,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&early, Some(&node));
+    // Past the lifespan of every record so far (the early peer's set logged one more).
+    std::thread::sleep(Duration::from_secs(11));
+    let late = run_peer(
+        "runtime_peer.py",
+        &["rosout_late", "runtime_probe", "10", "-"],
+        domains::ROSOUT_LIFESPAN,
+        PEER_TIMEOUT,
+    );
+    assert_peer_ok(&late, Some(&node));
+    assert_eq!(
+        late.json()["offered"],
+        serde_json::json!([]),
+        "{}",
+        late.stdout
+    );
+}
+
 #[test]
 fn sigint_stops_the_node_cleanly_and_it_leaves_the_graph() {
     let mut node = probe(&[], domains::SHUTDOWN_LEAVES_GRAPH);

@@ -1,10 +1,9 @@
 //! Node logging: one line per record on stderr, in rcutils' default format
 //! (`[LEVEL] [secs.nanos] [node]: message`), and the same record on `/rosout`.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
-use ros2_client::{NodeLoggingHandle, RosoutRaw};
-
+use crate::Pub;
 use crate::clock::Clock;
 
 /// Severity, ordered as rcutils orders it.
@@ -46,14 +45,13 @@ impl Level {
     }
 
     /// rcl_interfaces/msg/Log level byte.
-    fn rosout_level(self) -> ros2_client::ros2::LogLevel {
-        use ros2_client::ros2::LogLevel as L;
+    fn rosout_level(self) -> u8 {
         match self {
-            Level::Debug => L::Debug,
-            Level::Info => L::Info,
-            Level::Warn => L::Warn,
-            Level::Error => L::Error,
-            Level::Fatal => L::Fatal,
+            Level::Debug => msgs::Log::DEBUG,
+            Level::Info => msgs::Log::INFO,
+            Level::Warn => msgs::Log::WARN,
+            Level::Error => msgs::Log::ERROR,
+            Level::Fatal => msgs::Log::FATAL,
         }
     }
 }
@@ -62,7 +60,8 @@ struct Inner {
     name: String,
     min: Level,
     clock: Clock,
-    rosout: Option<NodeLoggingHandle>,
+    /// The node's `/rosout` publisher (rcl's QoS), once the node has made it.
+    rosout: OnceLock<Pub<msgs::Log>>,
 }
 
 /// A cloneable logger for one node.
@@ -80,16 +79,26 @@ impl std::fmt::Debug for Logger {
 }
 
 impl Logger {
-    /// A logger printing records at `min` or above for node `name`.
-    pub fn new(name: &str, min: Level, clock: Clock, rosout: Option<NodeLoggingHandle>) -> Logger {
-        Logger {
+    /// A logger printing records at `min` or above for node `name`, and publishing them on
+    /// `rosout` when given.
+    pub fn new(name: &str, min: Level, clock: Clock, rosout: Option<Pub<msgs::Log>>) -> Logger {
+        let logger = Logger {
             inner: Arc::new(Inner {
                 name: name.to_owned(),
                 min,
                 clock,
-                rosout,
+                rosout: OnceLock::new(),
             }),
+        };
+        if let Some(p) = rosout {
+            logger.attach_rosout(p);
         }
+        logger
+    }
+
+    /// From now on, records also go out on `rosout` (a second call is ignored).
+    pub(crate) fn attach_rosout(&self, rosout: Pub<msgs::Log>) {
+        let _ = self.inner.rosout.set(rosout);
     }
 
     /// Logs one record.
@@ -105,16 +114,18 @@ impl Logger {
             t.nanosec,
             self.inner.name
         );
-        if let Some(h) = &self.inner.rosout {
-            h.rosout_raw(
-                ros2_client::builtin_interfaces::Time::new(t.sec, t.nanosec),
-                level.rosout_level(),
-                &self.inner.name,
-                msg,
-                "",
-                "",
-                0,
-            );
+        if let Some(p) = self.inner.rosout.get() {
+            // A record that cannot go out is on stderr already; logging the failure would
+            // only try /rosout again.
+            let _ = p.publish(msgs::Log {
+                stamp: t,
+                level: level.rosout_level(),
+                name: self.inner.name.clone(),
+                msg: msg.to_owned(),
+                file: String::new(),
+                function: String::new(),
+                line: 0,
+            });
         }
     }
 

@@ -512,8 +512,10 @@ impl<P: NodeParams> NodeRuntime<P> {
 
         // No ros2-client Spinner: see param_services.rs for why the runtime serves
         // parameters itself.
+        // ros2-client's own /rosout writer has depth 1 and keeps expired records; the
+        // runtime publishes /rosout itself with rcl's QoS (below).
         let options = NodeOptions::new()
-            .enable_rosout(true)
+            .enable_rosout(false)
             .start_parameter_services(false);
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| InitError::Dds(format!("node name {node_fqn}: {e:?}")))?;
@@ -532,7 +534,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             .as_deref()
             .and_then(Level::parse)
             .unwrap_or(Level::Info);
-        let logger = Logger::new(&name, min_level, clock.clone(), Some(node.logging_handle()));
+        let logger = Logger::new(&name, min_level, clock.clone(), None);
         let shutdown = Shutdown::new();
         shutdown
             .install_signal_handlers()
@@ -556,6 +558,10 @@ impl<P: NodeParams> NodeRuntime<P> {
             logger,
             shutdown,
         };
+        let rosout = core
+            .publisher::<msgs::Log>("/rosout", qos::rosout())
+            .map_err(InitError::Dds)?;
+        core.logger.attach_rosout(rosout);
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
         }

@@ -50,6 +50,15 @@ pub fn clock() -> QosProfile {
     base(false, 1)
 }
 
+/// rcl's `/rosout` QoS (Jazzy `rcl_qos_profile_rosout_default`): reliable, transient local,
+/// keep last 1000, lifespan 10 s.
+pub fn rosout() -> QosProfile {
+    transient_local(1000).lifespan(Some(ROSOUT_LIFESPAN))
+}
+
+/// How long a `/rosout` record is offered to late joiners [s] (rcl: 10 s).
+pub const ROSOUT_LIFESPAN: Duration = Duration::from_secs(10);
+
 /// Parameter and other services: reliable, volatile, keep last 10 (`rmw_qos_profile_services_default`).
 pub fn services() -> QosProfile {
     base(true, 10)
