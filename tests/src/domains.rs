@@ -24,6 +24,8 @@ pub const LATCHED_LATE_JOINER: u16 = 25;
 pub const ROSOUT_BAG: u16 = 26;
 /// A late joiner on `/rosout` gets no record older than the lifespan.
 pub const ROSOUT_LIFESPAN: u16 = 27;
+/// A clean record, play and node start/stop print no WARN or ERROR.
+pub const CLEAN_RUN: u16 = 28;
 /// Physical loop through DDS: step response (default gains).
 pub const DDS_STEP: u16 = 30;
 /// Physical loop through DDS: step response with `ki = 0`.
@@ -113,6 +115,7 @@ pub const ALL: &[u16] = &[
     LATCHED_LATE_JOINER,
     ROSOUT_BAG,
     ROSOUT_LIFESPAN,
+    CLEAN_RUN,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

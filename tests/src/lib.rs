@@ -124,6 +124,20 @@ impl Proc {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
     }
 
+    /// Waits up to 20 s for `text` in the process's stderr; panics with what it said if not.
+    pub fn wait_for_stderr(&self, text: &str) {
+        let end = Instant::now() + Duration::from_secs(20);
+        while !self.stderr().contains(text) {
+            assert!(
+                Instant::now() < end,
+                "no '{text}' from {}:\n{}",
+                self.label,
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     /// Whether it is still running.
     pub fn is_running(&mut self) -> bool {
         matches!(self.child.as_mut().map(Child::try_wait), Some(Ok(None)))

@@ -202,25 +202,12 @@ fn node_logs_reach_rosout() {
     );
 }
 
-/// Waits up to 20 s for `text` in the node's stderr.
-fn wait_for_log(node: &Proc, text: &str) {
-    let end = std::time::Instant::now() + Duration::from_secs(20);
-    while !node.stderr().contains(text) {
-        assert!(
-            std::time::Instant::now() < end,
-            "no '{text}' in the node's log:\n{}",
-            node.stderr()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 /// rclcpp's outcome on a reliable, transient-local, keep-last-1 topic: a subscriber that
 /// joins after five publications gets one sample, the fifth, whatever its own depth.
 #[test]
 fn late_joiner_on_a_latched_topic_gets_the_newest_value_only() {
     let node = probe(&["-p", "latched_count:=5"], domains::LATCHED_LATE_JOINER);
-    wait_for_log(&node, "latched done");
+    node.wait_for_stderr("latched done");
     let out = run_peer(
         "runtime_peer.py",
         &["latched", "/probe/latched", "v4"],
@@ -244,9 +231,9 @@ fn rosout_recorded_in_a_bag_decodes_with_rosbags() {
         &["record", "-o", bag.to_str().unwrap(), "/rosout"],
         domains::ROSOUT_BAG,
     );
-    wait_for_log(&rec, "recording to");
+    rec.wait_for_stderr("recording to");
     let node = probe(&[], domains::ROSOUT_BAG);
-    wait_for_log(&node, "latched done");
+    node.wait_for_stderr("latched done");
     // Let the recorder discover the writer and take its records.
     std::thread::sleep(Duration::from_secs(3));
     let (status, by_itself) = rec.stop();
@@ -287,7 +274,7 @@ fn rosout_recorded_in_a_bag_decodes_with_rosbags() {
 #[test]
 fn rosout_late_joiner_gets_no_record_older_than_the_lifespan() {
     let node = probe(&[], domains::ROSOUT_LIFESPAN);
-    wait_for_log(&node, "latched done");
+    node.wait_for_stderr("latched done");
     let early = run_peer(
         "runtime_peer.py",
         &[

@@ -224,8 +224,25 @@ fn run_play(args: PlayArgs) -> anyhow::Result<()> {
 }
 
 /// Log lines on stderr (until the node runtime provides logging): ours at info, the DDS
-/// stack's at warn.
+/// stack's at warn, less two warnings that say nothing is wrong (see [`benign`]).
 struct StderrLogger;
+
+/// Warnings of the DDS stack that a clean run gives every time:
+/// - ros2-client's `ROS_DISTRO is not set`: these binaries need no ROS install and are built
+///   for Jazzy (the bag metadata says `ros_distro: jazzy`), so an unset `ROS_DISTRO` is the
+///   normal case; a ROS_DISTRO that is set and differs is still reported;
+/// - rustdds's `…send…: Message size = N` for a datagram above 1500 bytes: rustdds sends
+///   those itself where the path MTU allows it (loopback: 65 536), and nothing is lost.
+fn benign(r: &log::Record) -> bool {
+    if r.level() != log::Level::Warn {
+        return false;
+    }
+    match r.target() {
+        "ros2_client::distributions" => std::env::var_os("ROS_DISTRO").is_none(),
+        "rustdds::network::udp_sender" => r.args().to_string().contains("Message size = "),
+        _ => false,
+    }
+}
 
 impl log::Log for StderrLogger {
     fn enabled(&self, m: &log::Metadata) -> bool {
@@ -238,7 +255,7 @@ impl log::Log for StderrLogger {
             }
     }
     fn log(&self, r: &log::Record) {
-        if self.enabled(r.metadata()) {
+        if self.enabled(r.metadata()) && !benign(r) {
             eprintln!("[{}] [recorder]: {}", r.level(), r.args());
         }
     }

@@ -24,7 +24,7 @@
 //! rustdds writer advertises a Lifespan but does not apply it to its own history).
 
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use msgs::RosMsg;
@@ -41,6 +41,8 @@ enum Job {
     Drop(Box<dyn Send>),
     /// Runs a check (not run if the node stops first).
     Run(Box<dyn FnOnce() + Send>),
+    /// The node stops: drop everything pending, run nothing, end the thread.
+    Stop,
 }
 
 /// Drops superseded writers and expires old samples when their time is up, on a thread of
@@ -51,14 +53,19 @@ pub(crate) struct Retirer {
 }
 
 impl Retirer {
-    /// Starts the thread.
-    pub(crate) fn start() -> Result<Retirer, String> {
+    /// Starts the thread; join the handle after [`Retirer::stop`].
+    pub(crate) fn start() -> Result<(Retirer, std::thread::JoinHandle<()>), String> {
         let (tx, rx) = channel::<(Instant, Job)>();
-        std::thread::Builder::new()
+        let handle = std::thread::Builder::new()
             .name("latched-retirer".into())
             .spawn(move || retire_loop(&rx))
             .map_err(|e| format!("latched writer thread: {e}"))?;
-        Ok(Retirer { tx })
+        Ok((Retirer { tx }, handle))
+    }
+
+    /// Drops every pending writer and check now (the node is stopping) and ends the thread.
+    pub(crate) fn stop(&self) {
+        self.at(Instant::now(), Job::Stop);
     }
 
     fn at(&self, at: Instant, job: Job) {
@@ -78,6 +85,7 @@ fn retire_loop(rx: &Receiver<(Instant, Job)>) {
             match job {
                 Job::Drop(item) => drop(item),
                 Job::Run(f) => f(),
+                Job::Stop => return,
             }
         }
         let next = pending.iter().map(|(at, _)| *at).min();
@@ -131,27 +139,36 @@ impl Retention {
 }
 
 /// A transient-local publisher whose late joiners get only what `Retention` keeps.
+// Field order is drop order: the writers go before `maker`'s context (see `Maker`).
 pub(crate) struct Latched<M: RosMsg> {
-    maker: Maker,
-    retention: Retention,
     current: Arc<Mutex<Current<M>>>,
     retirer: Retirer,
+    retention: Retention,
+    maker: Maker,
 }
 
 /// What it takes to make another writer on the topic.
+///
+/// The node is held weakly: it leaves the graph when the runtime drops it, whoever still
+/// holds a latched publisher (the logger's `/rosout` one may outlive the runtime); no new
+/// writer is made after that. The context keeps the participant's event loop up until the
+/// last latched writer has left (dropped after it, a writer's removal finds the loop gone
+/// and rustdds logs `Cannot remove Writer … Disconnected`).
 #[derive(Clone)]
 struct Maker {
-    node: Arc<Mutex<ros2_client::Node>>,
+    node: Weak<Mutex<ros2_client::Node>>,
     topic: Topic,
     qos: QosProfile,
+    context: ros2_client::Context,
 }
 
 impl Maker {
     fn writer<M: RosMsg>(&self) -> Result<Publisher<M>, String> {
-        let mut node = self
+        let node = self
             .node
-            .lock()
-            .map_err(|_| "node lock poisoned".to_owned())?;
+            .upgrade()
+            .ok_or_else(|| "the node has stopped".to_owned())?;
+        let mut node = node.lock().map_err(|_| "node lock poisoned".to_owned())?;
         node.create_publisher::<M>(&self.topic, Some(self.qos.clone()))
             .map_err(|e| format!("{e:?}"))
     }
@@ -162,12 +179,18 @@ impl<M: RosMsg> Latched<M> {
     /// endpoint is in the graph before the first publication.
     pub(crate) fn new(
         node: Arc<Mutex<ros2_client::Node>>,
+        context: ros2_client::Context,
         topic: Topic,
         qos: QosProfile,
         retention: Retention,
         retirer: Retirer,
     ) -> Result<Latched<M>, String> {
-        let maker = Maker { node, topic, qos };
+        let maker = Maker {
+            node: Arc::downgrade(&node),
+            topic,
+            qos,
+            context,
+        };
         let writer = maker.writer()?;
         Ok(Latched {
             maker,
@@ -216,7 +239,11 @@ impl<M: RosMsg> Latched<M> {
         current.generation += 1;
         current.first_written = None;
         current.last_written = None;
-        self.retirer.at(leave, Job::Drop(Box::new(old)));
+        // The tuple drops the writer first, then the context that keeps the participant up.
+        self.retirer.at(
+            leave,
+            Job::Drop(Box::new((old, self.maker.context.clone()))),
+        );
     }
 
     /// At `at`, empties the writer of `generation` if it is still the current one.

@@ -272,7 +272,7 @@ pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, Ini
 pub struct NodeRuntimeCore {
     node: Arc<Mutex<ros2_client::Node>>,
     /// Drops superseded latched writers; started with the first latched publisher.
-    retirer: Option<Retirer>,
+    retirer: Option<(Retirer, std::thread::JoinHandle<()>)>,
     context: Context,
     name: String,
     namespace: String,
@@ -306,13 +306,20 @@ impl NodeRuntimeCore {
             .map_err(|e| format!("topic {resolved}: {e:?}"))?;
         let inner = if qos.durability == ros2_client::qos::Durability::TransientLocal {
             let retirer = match &self.retirer {
-                Some(r) => r.clone(),
-                None => self.retirer.insert(Retirer::start()?).clone(),
+                Some((r, _)) => r.clone(),
+                None => self.retirer.insert(Retirer::start()?).0.clone(),
             };
             let retention = qos.lifespan.map_or(Retention::NEWEST, Retention::lifespan);
             PubInner::Latched(
-                Latched::new(Arc::clone(&self.node), topic, qos, retention, retirer)
-                    .map_err(|e| format!("publisher {resolved}: {e}"))?,
+                Latched::new(
+                    Arc::clone(&self.node),
+                    self.context.clone(),
+                    topic,
+                    qos,
+                    retention,
+                    retirer,
+                )
+                .map_err(|e| format!("publisher {resolved}: {e}"))?,
             )
         } else {
             PubInner::Plain(
@@ -422,6 +429,17 @@ impl NodeRuntimeCore {
     }
 }
 
+impl Drop for NodeRuntimeCore {
+    /// Drops the superseded latched writers and pending expiries now, so that nothing of the
+    /// node's DDS side outlives the node in the retirer thread.
+    fn drop(&mut self) {
+        if let Some((retirer, thread)) = self.retirer.take() {
+            retirer.stop();
+            let _ = thread.join();
+        }
+    }
+}
+
 fn fqn(ns: &str, name: &str) -> String {
     if ns == "/" {
         format!("/{name}")
@@ -437,6 +455,20 @@ pub struct NodeRuntime<P: NodeParams> {
     updates: async_channel::Receiver<P>,
     own_args: Vec<String>,
     use_sim_time: bool,
+    /// The parameter services' thread; joined on drop, before the DDS participant goes.
+    param_thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl<P: NodeParams> Drop for NodeRuntime<P> {
+    /// Stops the parameter services and waits for them, so their DDS writers leave while
+    /// the participant's event loop still runs. (Dropped after it, each writer's removal
+    /// finds the loop gone and rustdds logs `Cannot remove Writer … Disconnected`.)
+    fn drop(&mut self) {
+        self.core.shutdown.request();
+        if let Some(t) = self.param_thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 impl<P: NodeParams> std::ops::Deref for NodeRuntime<P> {
@@ -539,13 +571,13 @@ impl<P: NodeParams> NodeRuntime<P> {
         shutdown
             .install_signal_handlers()
             .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
-        {
+        let param_thread = {
             let (shared, shutdown, clock) = (Arc::clone(&shared), shutdown.clone(), clock.clone());
             std::thread::Builder::new()
                 .name("parameters".into())
                 .spawn(move || smol::block_on(services.serve(shared, shutdown, clock)))
-                .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?;
-        }
+                .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?
+        };
 
         let mut core = NodeRuntimeCore {
             node: Arc::new(Mutex::new(node)),
@@ -571,6 +603,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             updates,
             own_args: args.own,
             use_sim_time,
+            param_thread: Some(param_thread),
         })
     }
 
