@@ -12,6 +12,10 @@ usage: runtime_peer.py MODE [args]
                             a late joiner on /rosout (rcl's QoS) gets no record of NODE older
                             than LIFESPAN_S, and one containing EXPECT (- for none); a record
                             logged after it joined reaches it
+  graph_timing NODE TOPIC READY_FILE
+                            touches READY_FILE, then polls the graph every 10 ms until NODE's
+                            name and TOPIC are both seen; reports when each appeared and how
+                            many graph changes lay between them
   latched TOPIC NEWEST      late joiners (depth 1 and depth 10, reliable, transient local)
                             on TOPIC (std_msgs/String) get NEWEST and nothing else
 """
@@ -236,6 +240,34 @@ def mode_rosout_late(node, target, lifespan_s, expect):
     return {"offered": [msg for _, msg in offered], "max_age_s": max((a for a, _ in offered), default=0.0)}
 
 
+def mode_graph_timing(node, target, topic, ready_file):
+    """What `ros2 node list` and `ros2 topic list` see of a node that starts after us. The
+    name comes from the node's ros_discovery_info sample, the topic from DDS discovery; in
+    rclpy both show within one graph change of each other."""
+    open(ready_file, "w").close()
+    t0 = time.time()
+    seen = {}
+    changes = 0
+    last = None
+    while time.time() - t0 < 30.0 and len(seen) < 2:
+        rclpy.spin_once(node, timeout_sec=0.01)
+        names = node.get_node_names_and_namespaces()
+        topics = [t for t, _ in node.get_topic_names_and_types()]
+        snapshot = (sorted(names), sorted(topics))
+        if snapshot != last:
+            last = snapshot
+            changes += 1
+        now = time.time() - t0
+        if (target, "/") in names and "name" not in seen:
+            seen["name"] = (now, changes)
+        if topic in topics and "topic" not in seen:
+            seen["topic"] = (now, changes)
+    check(len(seen) == 2, f"saw only {sorted(seen)} of {target} within 30 s")
+    return {"name_s": round(seen["name"][0], 3), "topic_s": round(seen["topic"][0], 3),
+            "name_change": seen["name"][1], "topic_change": seen["topic"][1],
+            "name_after_topic_s": round(seen["name"][0] - seen["topic"][0], 3)}
+
+
 def mode_latched(node, topic, newest):
     """Joins after the publisher has published several values on a keep-last-1 latched
     topic: as with an rclcpp publisher, each late joiner gets one sample, the newest. The
@@ -259,5 +291,6 @@ if __name__ == "__main__":
     mode, args = sys.argv[1], sys.argv[2:]
     fn = {"relay": mode_relay, "decode": mode_decode, "params": mode_params, "simtime": mode_simtime,
           "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout,
-          "latched": mode_latched, "rosout_late": mode_rosout_late}[mode]
+          "latched": mode_latched, "rosout_late": mode_rosout_late,
+          "graph_timing": mode_graph_timing}[mode]
     main(lambda node: fn(node, *args))
