@@ -272,3 +272,87 @@ impl<M: RosMsg> Latched<M> {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    /// Sets its flag when dropped.
+    struct Flag(Arc<AtomicBool>);
+    impl Drop for Flag {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
+
+    fn wait_for(flag: &AtomicBool, limit: Duration) -> bool {
+        let end = Instant::now() + limit;
+        while Instant::now() < end {
+            if flag.load(Ordering::SeqCst) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        flag.load(Ordering::SeqCst)
+    }
+
+    #[test]
+    fn a_retired_item_is_dropped_when_due_and_not_before() {
+        let (retirer, thread) = Retirer::start().unwrap();
+        let dropped = Arc::new(AtomicBool::new(false));
+        retirer.at(
+            Instant::now() + Duration::from_millis(300),
+            Job::Drop(Box::new(Flag(Arc::clone(&dropped)))),
+        );
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(!dropped.load(Ordering::SeqCst), "dropped before its time");
+        assert!(wait_for(&dropped, Duration::from_secs(5)), "never dropped");
+        retirer.stop();
+        thread.join().unwrap();
+    }
+
+    #[test]
+    fn a_check_runs_when_due() {
+        let (retirer, thread) = Retirer::start().unwrap();
+        let ran = Arc::new(AtomicBool::new(false));
+        let r = Arc::clone(&ran);
+        retirer.at(
+            Instant::now() + Duration::from_millis(20),
+            Job::Run(Box::new(move || r.store(true, Ordering::SeqCst))),
+        );
+        assert!(
+            wait_for(&ran, Duration::from_secs(5)),
+            "the check never ran"
+        );
+        retirer.stop();
+        thread.join().unwrap();
+    }
+
+    #[test]
+    fn stop_drops_what_is_pending_and_runs_no_check() {
+        let (retirer, thread) = Retirer::start().unwrap();
+        let dropped = Arc::new(AtomicBool::new(false));
+        let ran = Arc::new(AtomicBool::new(false));
+        let later = Instant::now() + Duration::from_secs(3600);
+        retirer.at(later, Job::Drop(Box::new(Flag(Arc::clone(&dropped)))));
+        let r = Arc::clone(&ran);
+        retirer.at(
+            later,
+            Job::Run(Box::new(move || r.store(true, Ordering::SeqCst))),
+        );
+        retirer.stop();
+        thread.join().unwrap();
+        assert!(dropped.load(Ordering::SeqCst), "stop left a writer behind");
+        assert!(!ran.load(Ordering::SeqCst), "stop ran a pending check");
+    }
+
+    #[test]
+    fn retention_newest_rotates_on_every_publication_and_lifespan_at_half() {
+        assert_eq!(Retention::NEWEST.rotate_after, Duration::ZERO);
+        assert_eq!(Retention::NEWEST.lifespan, None);
+        let r = Retention::lifespan(Duration::from_secs(10));
+        assert_eq!(r.rotate_after, Duration::from_secs(5));
+        assert_eq!(r.lifespan, Some(Duration::from_secs(10)));
+    }
+}
