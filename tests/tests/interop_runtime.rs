@@ -208,6 +208,9 @@ fn node_logs_reach_rosout() {
 fn late_joiner_on_a_latched_topic_gets_the_newest_value_only() {
     let node = probe(&["-p", "latched_count:=5"], domains::LATCHED_LATE_JOINER);
     node.wait_for_stderr("latched done");
+    // The five went out within milliseconds; each superseded writer stays 0.5 s after its
+    // sample (README: a joiner in that window gets the burst). Join well after it.
+    std::thread::sleep(Duration::from_millis(1500));
     let out = run_peer(
         "runtime_peer.py",
         &["latched", "/probe/latched", "v4"],
