@@ -22,6 +22,7 @@ from sensor_msgs.msg import Range, JointState, CompressedImage
 from nav_msgs.msg import Odometry, Path, OccupancyGrid, MapMetaData
 from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 from rosgraph_msgs.msg import Clock
+from rcl_interfaces.msg import Log
 from std_srvs.srv import Trigger
 from type_description_interfaces.msg import (Field, FieldType, IndividualTypeDescription, KeyValue,
                                              TypeDescription, TypeSource)
@@ -98,6 +99,8 @@ def samples():
                      poses=[PoseStamped(header=header("map"), pose=pose()) for _ in range(3)])
     s["path_empty"] = Path(header=header("map"))
     s["clock"] = Clock(clock=Time(sec=42, nanosec=500000000))
+    s["log"] = Log(stamp=Time(sec=1700000000, nanosec=123456789), level=Log.WARN, name="sim",
+                   msg="Kollision ✓", file="nodes/sim/src/main.rs", function="run", line=42)
     s["trigger_request"] = Trigger.Request()
     s["trigger_response"] = Trigger.Response(success=True, message="ok ✓")
     s["color_rgba"] = ColorRGBA(r=1.0, g=0.5, b=0.25, a=0.75)

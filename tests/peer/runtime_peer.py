@@ -8,6 +8,16 @@ usage: runtime_peer.py MODE [args]
   remap NODE NS IN OUT      node NODE in NS; Twist on IN comes back on OUT
   leave NODE                wait for NODE in the graph, then for it to leave (test sends SIGINT)
   rosout NODE               a /rosout record from NODE
+  rosout_late NODE LIFESPAN_S EXPECT
+                            a late joiner on /rosout (rcl's QoS) gets no record of NODE older
+                            than LIFESPAN_S, and one containing EXPECT (- for none); a record
+                            logged after it joined reaches it
+  graph_timing NODE TOPIC READY_FILE
+                            touches READY_FILE, then polls the graph every 10 ms until NODE's
+                            name and TOPIC are both seen; reports when each appeared and how
+                            many graph changes lay between them
+  latched TOPIC NEWEST      late joiners (depth 1 and depth 10, reliable, transient local)
+                            on TOPIC (std_msgs/String) get NEWEST and nothing else
 """
 import math
 import sys
@@ -18,7 +28,8 @@ from rclpy.qos import qos_profile_sensor_data
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Range, JointState
-from std_msgs.msg import Float64MultiArray
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, String
 from rosgraph_msgs.msg import Clock
 from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
@@ -203,8 +214,83 @@ def mode_rosout(node, target):
     return {"msg": rec.msg, "level": rec.level}
 
 
+def mode_rosout_late(node, target, lifespan_s, expect):
+    """A late joiner with rcl's /rosout QoS (reliable, transient local, keep last 1000; what
+    `ros2 topic echo /rosout` matches) takes what the writer still offers, then asks the node
+    for a fresh record."""
+    lifespan_s = float(lifespan_s)
+    got = []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def on_log(m):
+        if m.name == target:
+            got.append((time.time() - (m.stamp.sec + m.stamp.nanosec * 1e-9), m.msg))
+
+    node.create_subscription(Log, "/rosout", on_log, qos)
+    spin_until(node, lambda: False, 3.0)
+    offered = list(got)
+    too_old = [(round(age, 2), msg) for age, msg in offered if age > lifespan_s]
+    check(not too_old, f"late joiner got records older than {lifespan_s} s: {too_old}")
+    if expect != "-":
+        check(any(expect in msg for _, msg in offered), f"no record with {expect!r} offered: {offered}")
+    call(node, SetParameters, f"/{target}/set_parameters", SetParameters.Request(parameters=[dbl("gain", 2.0)]))
+    check(spin_until(node, lambda: any("parameters updated" in msg for _, msg in got), 15.0),
+          f"the record logged after joining did not arrive: {got}")
+    return {"offered": [msg for _, msg in offered], "max_age_s": max((a for a, _ in offered), default=0.0)}
+
+
+def mode_graph_timing(node, target, topic, ready_file):
+    """What `ros2 node list` and `ros2 topic list` see of a node that starts after us. The
+    name comes from the node's ros_discovery_info sample, the topic from DDS discovery; in
+    rclpy both show within one graph change of each other."""
+    open(ready_file, "w").close()
+    t0 = time.time()
+    seen = {}
+    changes = 0
+    last = None
+    while time.time() - t0 < 30.0 and len(seen) < 2:
+        rclpy.spin_once(node, timeout_sec=0.01)
+        names = node.get_node_names_and_namespaces()
+        topics = [t for t, _ in node.get_topic_names_and_types()]
+        snapshot = (sorted(names), sorted(topics))
+        if snapshot != last:
+            last = snapshot
+            changes += 1
+        now = time.time() - t0
+        if (target, "/") in names and "name" not in seen:
+            seen["name"] = (now, changes)
+        if topic in topics and "topic" not in seen:
+            seen["topic"] = (now, changes)
+    check(len(seen) == 2, f"saw only {sorted(seen)} of {target} within 30 s")
+    return {"name_s": round(seen["name"][0], 3), "topic_s": round(seen["topic"][0], 3),
+            "name_change": seen["name"][1], "topic_change": seen["topic"][1],
+            "name_after_topic_s": round(seen["name"][0] - seen["topic"][0], 3)}
+
+
+def mode_latched(node, topic, newest):
+    """Joins after the publisher has published several values on a keep-last-1 latched
+    topic: as with an rclcpp publisher, each late joiner gets one sample, the newest. The
+    depth-10 reader (what `ros2 topic echo` uses) shows what the writer keeps; the depth-1
+    reader is the one the issue names."""
+    got = {1: [], 10: []}
+    for depth in got:
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(String, topic, lambda m, d=depth: got[d].append(m.data), qos)
+    check(spin_until(node, lambda: got[1] and got[10], 15.0), f"no latched sample on {topic}: {got}")
+    # Anything older would arrive with the first one (it is in the same repair reply); give
+    # stragglers 2 s.
+    spin_until(node, lambda: False, 2.0)
+    for depth, values in got.items():
+        check(values == [newest], f"depth-{depth} late joiner on {topic} got {values}, expected [{newest!r}]")
+    return {"depth1": got[1], "depth10": got[10]}
+
+
 if __name__ == "__main__":
     mode, args = sys.argv[1], sys.argv[2:]
     fn = {"relay": mode_relay, "decode": mode_decode, "params": mode_params, "simtime": mode_simtime,
-          "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout}[mode]
+          "remap": mode_remap, "leave": mode_leave, "rosout": mode_rosout,
+          "latched": mode_latched, "rosout_late": mode_rosout_late,
+          "graph_timing": mode_graph_timing}[mode]
     main(lambda node: fn(node, *args))

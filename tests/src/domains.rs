@@ -20,6 +20,14 @@ pub const PARAMS_CLI_FILE: u16 = 15;
 pub const SHUTDOWN_LEAVES_GRAPH: u16 = 16;
 /// `/rosout` carries the node's log.
 pub const ROSOUT: u16 = 17;
+/// A late joiner on a keep-last-1 latched topic gets the newest value only.
+pub const LATCHED_LATE_JOINER: u16 = 25;
+/// `/rosout` recorded into a bag that rosbags decodes.
+pub const ROSOUT_BAG: u16 = 26;
+/// A late joiner on `/rosout` gets no record older than the lifespan.
+pub const ROSOUT_LIFESPAN: u16 = 27;
+/// A clean record, play and node start/stop print no WARN or ERROR.
+pub const CLEAN_RUN: u16 = 28;
 /// Physical loop through DDS: step response (default gains).
 pub const DDS_STEP: u16 = 30;
 /// Physical loop through DDS: step response with `ki = 0`.
@@ -132,6 +140,10 @@ pub const ALL: &[u16] = &[
     FRAME_PREFIX_TWO_ROBOTS,
     FRAME_PREFIX_REFUSED,
     TYPE_DESCRIPTION,
+    LATCHED_LATE_JOINER,
+    ROSOUT_BAG,
+    ROSOUT_LIFESPAN,
+    CLEAN_RUN,
     DDS_STEP,
     DDS_STEP_NO_KI,
     DDS_STALE_CMD,

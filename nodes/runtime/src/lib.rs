@@ -9,6 +9,7 @@
 pub mod args;
 pub mod clock;
 pub mod cpu;
+mod latched;
 pub mod log;
 pub mod names;
 mod node;

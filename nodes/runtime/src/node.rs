@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
 use crate::clock::Clock;
+use crate::latched::{Latched, Retention, Retirer};
 use crate::log::{Level, Logger};
 use crate::names::{self, NameError};
 use crate::param_services::{ParamServices, Shared};
@@ -62,9 +63,16 @@ pub fn domain_id_from_env() -> Result<u16, InitError> {
 
 /// A typed publisher on a resolved topic.
 pub struct Pub<M: RosMsg> {
-    inner: ros2_client::Publisher<M>,
+    inner: PubInner<M>,
     topic: String,
     frame_prefix: Arc<str>,
+}
+
+enum PubInner<M: RosMsg> {
+    /// Volatile: one DDS writer.
+    Plain(ros2_client::Publisher<M>),
+    /// Transient local: late joiners get the newest samples only (see latched.rs).
+    Latched(Latched<M>),
 }
 
 impl<M: RosMsg> Pub<M> {
@@ -75,9 +83,11 @@ impl<M: RosMsg> Pub<M> {
         if !self.frame_prefix.is_empty() {
             msg.visit_frame_ids(&mut |frame| prefix_frame(&self.frame_prefix, frame));
         }
-        self.inner
-            .publish(msg)
-            .map_err(|e| format!("publish on {}: {e:?}", self.topic))
+        match &self.inner {
+            PubInner::Plain(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
+            PubInner::Latched(l) => l.publish(msg),
+        }
+        .map_err(|e| format!("publish on {}: {e}", self.topic))
     }
 
     /// The resolved topic name.
@@ -284,7 +294,9 @@ pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, Ini
 
 /// The parts of a running node that do not depend on its parameter type.
 pub struct NodeRuntimeCore {
-    node: ros2_client::Node,
+    node: Arc<Mutex<ros2_client::Node>>,
+    /// Drops superseded latched writers; started with the first latched publisher.
+    retirer: Option<(Retirer, std::thread::JoinHandle<()>)>,
     context: Context,
     name: String,
     namespace: String,
@@ -308,19 +320,41 @@ impl NodeRuntimeCore {
         Ok((resolved, ros))
     }
 
-    /// A publisher of `M` on `name` (resolved) with `qos`.
+    /// A publisher of `M` on `name` (resolved) with `qos`. A transient-local one gives late
+    /// joiners the newest sample only, as rclcpp does, or with a lifespan in `qos` none
+    /// older than that (latched.rs says how and why).
     pub fn publisher<M: RosMsg>(&mut self, name: &str, qos: QosProfile) -> Result<Pub<M>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
         self.types.register(info);
         let topic = self
-            .node
+            .ros_node()
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
             .map_err(|e| format!("topic {resolved}: {e:?}"))?;
-        let inner = self
-            .node
-            .create_publisher::<M>(&topic, Some(qos))
-            .map_err(|e| format!("publisher {resolved}: {e:?}"))?;
+        let inner = if qos.durability == ros2_client::qos::Durability::TransientLocal {
+            let retirer = match &self.retirer {
+                Some((r, _)) => r.clone(),
+                None => self.retirer.insert(Retirer::start()?).0.clone(),
+            };
+            let retention = qos.lifespan.map_or(Retention::NEWEST, Retention::lifespan);
+            PubInner::Latched(
+                Latched::new(
+                    Arc::clone(&self.node),
+                    self.context.clone(),
+                    topic,
+                    qos,
+                    retention,
+                    retirer,
+                )
+                .map_err(|e| format!("publisher {resolved}: {e}"))?,
+            )
+        } else {
+            PubInner::Plain(
+                self.ros_node()
+                    .create_publisher::<M>(&topic, Some(qos))
+                    .map_err(|e| format!("publisher {resolved}: {e:?}"))?,
+            )
+        };
         Ok(Pub {
             inner,
             topic: resolved,
@@ -337,12 +371,11 @@ impl NodeRuntimeCore {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
         self.types.register(info);
-        let topic = self
-            .node
+        let mut node = self.ros_node();
+        let topic = node
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
             .map_err(|e| format!("topic {resolved}: {e:?}"))?;
-        let inner = self
-            .node
+        let inner = node
             .create_subscription::<M>(&topic, Some(qos))
             .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
         Ok(Sub {
@@ -360,7 +393,7 @@ impl NodeRuntimeCore {
     ) -> Result<ServiceServer<Req, Resp>, String> {
         let (resolved, ros) = self.ros_name(name)?;
         let inner = self
-            .node
+            .ros_node()
             .create_server::<Wire<Req>, Wire<Resp>>(
                 ServiceMapping::Enhanced,
                 &ros,
@@ -429,9 +462,24 @@ impl NodeRuntimeCore {
         &self.context
     }
 
-    /// The underlying ros2-client node.
-    pub fn ros_node(&mut self) -> &mut ros2_client::Node {
-        &mut self.node
+    /// The underlying ros2-client node (shared with the latched publishers, which make
+    /// writers on it).
+    pub fn ros_node(&self) -> std::sync::MutexGuard<'_, ros2_client::Node> {
+        // A panic while holding the lock leaves the node usable: take it back.
+        self.node
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+impl Drop for NodeRuntimeCore {
+    /// Drops the superseded latched writers and pending expiries now, so that nothing of the
+    /// node's DDS side outlives the node in the retirer thread.
+    fn drop(&mut self) {
+        if let Some((retirer, thread)) = self.retirer.take() {
+            retirer.stop();
+            let _ = thread.join();
+        }
     }
 }
 
@@ -450,6 +498,20 @@ pub struct NodeRuntime<P: NodeParams> {
     updates: async_channel::Receiver<P>,
     own_args: Vec<String>,
     use_sim_time: bool,
+    /// The parameter services' thread; joined on drop, before the DDS participant goes.
+    param_thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl<P: NodeParams> Drop for NodeRuntime<P> {
+    /// Stops the parameter services and waits for them, so their DDS writers leave while
+    /// the participant's event loop still runs. (Dropped after it, each writer's removal
+    /// finds the loop gone and rustdds logs `Cannot remove Writer … Disconnected`.)
+    fn drop(&mut self) {
+        self.core.shutdown.request();
+        if let Some(t) = self.param_thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 impl<P: NodeParams> std::ops::Deref for NodeRuntime<P> {
@@ -527,8 +589,10 @@ impl<P: NodeParams> NodeRuntime<P> {
 
         // No ros2-client Spinner: see param_services.rs for why the runtime serves
         // parameters itself.
+        // ros2-client's own /rosout writer has depth 1 and keeps expired records; the
+        // runtime publishes /rosout itself with rcl's QoS (below).
         let options = NodeOptions::new()
-            .enable_rosout(true)
+            .enable_rosout(false)
             .start_parameter_services(false);
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| InitError::Dds(format!("node name {node_fqn}: {e:?}")))?;
@@ -551,13 +615,13 @@ impl<P: NodeParams> NodeRuntime<P> {
             &logger_name(&namespace, &name),
             min_level,
             clock.clone(),
-            Some(node.logging_handle()),
+            None,
         );
         let shutdown = Shutdown::new();
         shutdown
             .install_signal_handlers()
             .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
-        {
+        let param_thread = {
             let (shared, shutdown, clock, log) = (
                 Arc::clone(&shared),
                 shutdown.clone(),
@@ -567,11 +631,12 @@ impl<P: NodeParams> NodeRuntime<P> {
             std::thread::Builder::new()
                 .name("parameters".into())
                 .spawn(move || smol::block_on(services.serve(shared, shutdown, clock, log)))
-                .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?;
-        }
+                .map_err(|e| InitError::Dds(format!("parameter services thread: {e}")))?
+        };
 
         let mut core = NodeRuntimeCore {
-            node,
+            node: Arc::new(Mutex::new(node)),
+            retirer: None,
             context,
             name,
             namespace,
@@ -582,6 +647,10 @@ impl<P: NodeParams> NodeRuntime<P> {
             frame_prefix,
             types: Arc::default(),
         };
+        let rosout = core
+            .publisher::<msgs::Log>("/rosout", qos::rosout())
+            .map_err(InitError::Dds)?;
+        core.logger.attach_rosout(rosout);
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
         }
@@ -593,6 +662,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             updates,
             own_args: args.own,
             use_sim_time,
+            param_thread: Some(param_thread),
         })
     }
 
