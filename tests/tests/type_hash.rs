@@ -119,8 +119,17 @@ fn our_type_descriptions_equal_the_generated_ones_defaults_included() {
 
 #[test]
 fn rclpy_gets_each_type_a_node_uses_from_its_get_type_description_service() {
+    // The replies (Odometry's with ten .msg sources: several kB) are larger than one
+    // datagram of this host's own interfaces, which rustdds 0.15.1 fragments so that Fast
+    // DDS drops them (README, "Known limits"); on a loopback-only path they go out whole.
+    let ns = pioneer_tests::NetNs::new("typedesc");
     let domain = pioneer_tests::domains::TYPE_DESCRIPTION;
-    let node = pioneer_tests::Proc::node("runtime_probe", &[], domain);
+    let node = ns.spawn(
+        "runtime_probe",
+        &pioneer_tests::bin("runtime_probe"),
+        &[],
+        domain,
+    );
     // Every message type runtime_probe publishes or subscribes, each asked for by the hash
     // rosidl generated; Bool it does not use, so that one is refused.
     let types = [
@@ -133,7 +142,7 @@ fn rclpy_gets_each_type_a_node_uses_from_its_get_type_description_service() {
     ];
     let mut args = vec!["/runtime_probe", "std_msgs/msg/Bool"];
     args.extend(types);
-    let out = pioneer_tests::run_peer(
+    let out = ns.run_peer(
         "type_description_peer.py",
         &args,
         domain,
