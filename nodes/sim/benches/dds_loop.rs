@@ -131,16 +131,8 @@ impl Run {
                 }
                 None => Command::new(binary(name)),
             };
-            let child = command
-                .args(&args)
-                .env("ROS_DOMAIN_ID", domain.to_string())
-                .env("ROS_AUTOMATIC_DISCOVERY_RANGE", setup.range_name())
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(log)
-                .spawn()
-                .expect("spawn node");
-            children.push(child);
+            command.args(&args);
+            children.push(spawn_on_domain(&mut command, domain, setup, log));
         }
         if let Some(port) = setup.viz_port {
             children.extend(start_viz(domain, port, setup, dir.path()));
@@ -194,22 +186,29 @@ impl Drop for Run {
     }
 }
 
-/// The viz bridge on `port` (with its params file, on sim time) and one client subscribed
-/// to every channel.
-fn start_viz(domain: u16, port: u16, setup: Setup, dir: &Path) -> Vec<Child> {
-    let params = root().join("params/viz.yaml");
-    let log = std::fs::File::create(dir.join("viz.log")).expect("log");
-    let viz = Command::new(binary("viz"))
-        .args(["--ros-args", "--params-file"])
-        .arg(&params)
-        .args(["-p", "use_sim_time:=true", "-p", &format!("port:={port}")])
+/// Starts `command` on `domain` with the set-up's discovery range, stderr to `log`.
+fn spawn_on_domain(command: &mut Command, domain: u16, setup: Setup, log: std::fs::File) -> Child {
+    command
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", setup.range_name())
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(log)
         .spawn()
-        .expect("spawn viz");
+        .unwrap_or_else(|e| panic!("spawn {:?}: {e}", command.get_program()))
+}
+
+/// The viz bridge on `port` (with its params file, on sim time) and one client subscribed
+/// to every channel.
+fn start_viz(domain: u16, port: u16, setup: Setup, dir: &Path) -> Vec<Child> {
+    let params = root().join("params/viz.yaml");
+    let log = std::fs::File::create(dir.join("viz.log")).expect("log");
+    let mut command = Command::new(binary("viz"));
+    command
+        .args(["--ros-args", "--params-file"])
+        .arg(&params)
+        .args(["-p", "use_sim_time:=true", "-p", &format!("port:={port}")]);
+    let viz = spawn_on_domain(&mut command, domain, setup, log);
     let python = root().join("target/peer-venv/bin/python");
     assert!(
         python.exists(),
