@@ -294,11 +294,8 @@ impl VelocityController {
             });
         }
         // A stale command brakes to zero (through the acceleration ramp).
-        let target = if self.is_stale(now_s) {
-            (0.0, 0.0)
-        } else {
-            self.target
-        };
+        let stale = self.is_stale(now_s);
+        let target = if stale { (0.0, 0.0) } else { self.target };
         let p = &self.params;
         self.reference = (
             ramp(
@@ -317,7 +314,7 @@ impl VelocityController {
         // A stale command, once braked to a zero reference, leaves the motors unpowered and
         // the integrators empty: a robot held against an obstacle would otherwise keep the
         // wound-up integral on its motors (as volts) for as long as nobody commands it.
-        if target == (0.0, 0.0) && self.reference == (0.0, 0.0) && self.is_stale(now_s) {
+        if stale && self.reference == (0.0, 0.0) {
             self.integral = (0.0, 0.0);
             return Ok(MotorCommand::ZERO);
         }
