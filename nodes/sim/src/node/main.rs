@@ -58,18 +58,19 @@ async fn run(
         world.map().rows() as f64 * world.map().cell_size_m(),
     ));
     while !shutdown.is_requested() {
-        if let Ok(newer) = updates.try_recv() {
-            pacer = pacing::Pacer::new(newer.wall_time_per_step_s());
-            log.info(format!(
-                "real_time_factor {} from sim time {:.3} s",
-                newer.real_time_factor,
-                world.time_s()
-            ));
-        }
         lockstep.poll(&base, &mut world, &log)?;
         let events = world.step(dt_s);
         if events.wheel_states_due {
             lockstep.before_wheel_states();
+            // Once per control period, not per physics step: a new pacing from here on.
+            if let Ok(newer) = updates.try_recv() {
+                pacer = pacing::Pacer::new(newer.wall_time_per_step_s());
+                log.info(format!(
+                    "real_time_factor {} from sim time {:.3} s",
+                    newer.real_time_factor,
+                    world.time_s()
+                ));
+            }
         }
         base.publish_step(&world, events)?;
         if events.wheel_states_due {
