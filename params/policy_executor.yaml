@@ -28,8 +28,11 @@ policy_executor:
     grid_snap_max_residual_m: 0.06  # [m] larger face-to-edge residuals are not drift, in [0, 0.25].
     # --- failures ---
     step_limit: 200                 # [cells] most moves per goal, then "failed: step limit". Too small: far goals fail.
-    odom_timeout_s: 1.0             # [s sim] no /odom this long (and 0.5 s wall) while driving: "failed: lost odometry".
+    odom_timeout_s: 1.0             # [s sim] no /odom this long (and 0.5 s wall) while driving: robot stopped, "waiting: lost odometry ...",
+                                    #     the drive goes on when /odom comes back (a cut link, a restarted node).
     odom_timeout_wall_s: 3.0        # [s wall] the same on the wall clock: a killed sim stops /clock, and sim time with it.
+    odom_give_up_wall_s: 15.0       # [s wall] no /odom this long while driving: "failed: lost odometry". >= odom_timeout_wall_s;
+                                    #     too short fails a goal over a brief outage, too long keeps a user waiting on a dead node.
     # --- motion controller (seed 002 §3.3.1: turn_to, then move_to_next) ---
     max_linear_mps: 0.35            # [m/s] top forward speed, in [0.01, 1.2]. Faster: more overshoot at the cell centres.
     max_angular_radps: 1.5          # [rad/s] top turn rate, in [0.05, 5].

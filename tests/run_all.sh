@@ -11,6 +11,13 @@ if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
   apt-get update -qq && apt-get install -y -qq python3-venv python3-pip >/dev/null
 fi
 tests/peer/setup_venv.sh
+# The lossy-link tests drop packets with nftables (tests/tests/link_faults.rs).
+if ! command -v nft >/dev/null 2>&1; then
+  echo "run_all: installing nftables (Debian)" >&2
+  apt-get install -y -qq nftables >/dev/null 2>&1 || {
+    apt-get update -qq && apt-get install -y -qq nftables >/dev/null
+  }
+fi
 
 echo "run_all: building the workspace (release)" >&2
 cargo build --release --workspace --bins --locked

@@ -1,5 +1,5 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
-//! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
+//! hearing each other. Ranges: foundation 10–29, physical loop 30–39, across a lossy link 40–49, executor and main job
 //! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
 //! Add new ones here; `all_distinct` checks them.
@@ -114,6 +114,13 @@ pub const ARM_RCLPY_DECODE: u16 = 82;
 /// Arm: the executor refuses a policy trained for another goal.
 pub const ARM_POLICY_REFUSED: u16 = 83;
 
+/// Across a link (two network namespaces joined by veth): 5 % of UDP dropped.
+pub const LINK_LOSS_5: u16 = 40;
+/// Across a link: 20 % of UDP dropped.
+pub const LINK_LOSS_20: u16 = 41;
+/// Across a link: a 5 s partition mid-drive.
+pub const LINK_PARTITION: u16 = 42;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
     PARAM_VERBS_ALL_NODES,
@@ -159,6 +166,9 @@ pub const ALL: &[u16] = &[
     ARM_POLICY_REFUSED,
     VIZ_BRIDGE,
     VIZ_MARKERS,
+    LINK_LOSS_5,
+    LINK_LOSS_20,
+    LINK_PARTITION,
 ];
 
 #[cfg(test)]

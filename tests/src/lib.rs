@@ -402,3 +402,159 @@ impl Drop for NetNs {
             .output();
     }
 }
+
+/// Runs `ip ARGS`; panics with its message if it fails (the tests run as root, as CI does).
+fn ip(args: &[&str]) {
+    let o = Command::new("ip")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
+    assert!(
+        o.status.success(),
+        "ip {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Two hosts joined by one Ethernet link: network namespaces "robot" (10.77.0.1) and "base"
+/// (10.77.0.2) of the test's own, each with loopback and one end of a veth pair (MTU 1500,
+/// multicast routed onto it, so DDS discovery crosses it as between two machines on a
+/// switch). [`Link::drop_udp`] makes the link lossy with nftables (`numgen random`, as
+/// `tc netem` is not available here), in both directions. Removed when dropped.
+pub struct Link {
+    robot: NetNs,
+    base: NetNs,
+}
+
+/// The nftables table the link's drop rules live in (one per namespace).
+const NFT_TABLE: &str = "pioneer_link";
+
+impl Link {
+    /// Makes the two namespaces (`pioneer_<tag>r_<pid>`, `pioneer_<tag>b_<pid>`) and the link.
+    pub fn new(tag: &str) -> Link {
+        let make = |side: &str| {
+            let name = format!("pioneer_{tag}{side}_{}", std::process::id());
+            let _ = Command::new("ip").args(["netns", "del", &name]).output();
+            ip(&["netns", "add", &name]);
+            ip(&["-n", &name, "link", "set", "lo", "up"]);
+            NetNs { name }
+        };
+        let (robot, base) = (make("r"), make("b"));
+        // Created inside the namespaces, so the names never meet another test's.
+        ip(&[
+            "-n",
+            &robot.name,
+            "link",
+            "add",
+            "link0",
+            "type",
+            "veth",
+            "peer",
+            "name",
+            "link0",
+            "netns",
+            &base.name,
+        ]);
+        for (ns, addr) in [(&robot, "10.77.0.1/24"), (&base, "10.77.0.2/24")] {
+            ip(&["-n", &ns.name, "addr", "add", addr, "dev", "link0"]);
+            ip(&[
+                "-n",
+                &ns.name,
+                "link",
+                "set",
+                "link0",
+                "up",
+                "multicast",
+                "on",
+            ]);
+            ip(&[
+                "-n",
+                &ns.name,
+                "route",
+                "add",
+                "224.0.0.0/4",
+                "dev",
+                "link0",
+            ]);
+        }
+        Link { robot, base }
+    }
+
+    /// The robot's side.
+    pub fn robot(&self) -> &NetNs {
+        &self.robot
+    }
+
+    /// The base station's side.
+    pub fn base(&self) -> &NetNs {
+        &self.base
+    }
+
+    /// Drops `percent` % of the UDP datagrams that arrive over the link, on both sides
+    /// (0 restores a perfect link, 100 cuts it). Each call replaces the previous rule.
+    pub fn drop_udp(&self, percent: u32) {
+        for ns in [&self.robot, &self.base] {
+            let _ = nft(&ns.name, &["delete", "table", "inet", NFT_TABLE]);
+            if percent == 0 {
+                continue;
+            }
+            nft(&ns.name, &["add", "table", "inet", NFT_TABLE]).expect("nft table");
+            nft(
+                &ns.name,
+                &[
+                    "add", "chain", "inet", NFT_TABLE, "input", "{", "type", "filter", "hook",
+                    "input", "priority", "0", ";", "}",
+                ],
+            )
+            .expect("nft chain");
+            let rule = if percent >= 100 {
+                vec![
+                    "iifname", "link0", "meta", "l4proto", "udp", "counter", "drop",
+                ]
+            } else {
+                vec![
+                    "iifname", "link0", "meta", "l4proto", "udp", "numgen", "random", "mod", "100",
+                    "<", "PERCENT", "counter", "drop",
+                ]
+            };
+            let pct = percent.to_string();
+            let rule: Vec<&str> = rule
+                .into_iter()
+                .map(|w| if w == "PERCENT" { pct.as_str() } else { w })
+                .collect();
+            let mut args = vec!["add", "rule", "inet", NFT_TABLE, "input"];
+            args.extend(rule);
+            nft(&ns.name, &args).expect("nft rule");
+        }
+    }
+
+    /// UDP datagrams dropped so far by [`Link::drop_udp`]'s current rules, both sides.
+    pub fn dropped_packets(&self) -> u64 {
+        [&self.robot, &self.base]
+            .iter()
+            .filter_map(|ns| nft(&ns.name, &["list", "table", "inet", NFT_TABLE]).ok())
+            .map(|listing| {
+                listing
+                    .split_whitespace()
+                    .skip_while(|w| *w != "packets")
+                    .nth(1)
+                    .and_then(|n| n.parse::<u64>().ok())
+                    .unwrap_or(0)
+            })
+            .sum()
+    }
+}
+
+/// `nft ARGS` inside namespace `ns`: its stdout, or what it said on failure.
+fn nft(ns: &str, args: &[&str]) -> Result<String, String> {
+    let o = Command::new("ip")
+        .args(["netns", "exec", ns, "nft"])
+        .args(args)
+        .output()
+        .map_err(|e| format!("nft: {e} (install Debian's nftables; tests/run_all.sh does)"))?;
+    if o.status.success() {
+        Ok(String::from_utf8_lossy(&o.stdout).into_owned())
+    } else {
+        Err(String::from_utf8_lossy(&o.stderr).into_owned())
+    }
+}

@@ -22,16 +22,19 @@ use crate::sensing::{GridSnap, LocalMap, Pose2, echo_of, zones};
 pub enum Status {
     Idle,
     Driving,
+    /// Driving, held: the robot is stopped until what is missing comes back (the reason).
+    Waiting(String),
     Reached,
     Failed(String),
 }
 
 impl Status {
-    /// The text on the wire: `idle`, `driving`, `reached`, `failed: <why>`.
+    /// The text on the wire: `idle`, `driving`, `waiting: <why>`, `reached`, `failed: <why>`.
     pub fn text(&self) -> String {
         match self {
             Status::Idle => "idle".into(),
             Status::Driving => "driving".into(),
+            Status::Waiting(why) => format!("waiting: {why}"),
             Status::Reached => "reached".into(),
             Status::Failed(why) => format!("failed: {why}"),
         }
@@ -150,6 +153,8 @@ struct Drive {
     /// Times of the last `/odom` (or the goal, before the first) [s sim, s wall].
     since_s: f64,
     since_wall_s: f64,
+    /// Held, robot stopped, because `/odom` stopped (a lossy or cut link, a restarting node).
+    waiting: bool,
 }
 
 /// The executor.
@@ -378,6 +383,7 @@ impl Executor {
             navigator: Navigator::new(),
             since_s: now_s,
             since_wall_s: wall_s,
+            waiting: false,
         });
         self.status = Status::Driving;
         let mut out = Outputs {
@@ -629,6 +635,19 @@ impl Executor {
         };
         d.since_s = now_s;
         d.since_wall_s = wall_s;
+        if std::mem::take(&mut d.waiting) {
+            let mut out = self.drive_on(pose);
+            out.status = Some(Status::Driving);
+            return out;
+        }
+        self.drive_on(pose)
+    }
+
+    /// The next command of the drive on a fresh pose.
+    fn drive_on(&mut self, pose: Pose2) -> Outputs {
+        let Some(d) = &self.drive else {
+            return Outputs::default();
+        };
         let Some(target) = d.target else {
             return self.begin(pose);
         };
@@ -782,7 +801,10 @@ impl Executor {
     /// window at 25 Hz plus transport.
     const RANGE_LAG_S: f64 = 0.05;
 
-    /// Periodic check (call on a wall-clock timer): lost odometry while driving.
+    /// Periodic check (call on a wall-clock timer): lost odometry while driving. After
+    /// `odom_timeout_s` (sim) or `odom_timeout_wall_s` the robot is stopped and the drive
+    /// held (`waiting: lost odometry …`); it goes on with the next `/odom`. Only after
+    /// `odom_give_up_wall_s` without one is the goal `failed: lost odometry …`.
     pub fn on_timer(&mut self, now_s: f64, wall_s: f64) -> Outputs {
         self.note_clock(now_s, wall_s);
         let Some(d) = &self.drive else {
@@ -792,27 +814,43 @@ impl Executor {
         let wall_age = wall_s - d.since_wall_s;
         // The sim-time limit needs half a wall second too: a busy machine delays a message
         // by a fraction of a second, which at a high real-time factor is sim seconds.
-        if (sim_age > self.params.odom_timeout_s && wall_age > Self::MIN_WALL_AGE_S)
-            || wall_age > self.params.odom_timeout_wall_s
-        {
-            let clock_stopped = self
-                .clock_seen
-                .is_some_and(|(_, w)| wall_s - w > self.params.odom_timeout_wall_s / 2.0);
-            let what = if self.last_odom.is_none() {
-                "no /odom received yet"
-            } else {
-                "/odom stopped"
-            };
-            let hint = if clock_stopped {
-                "; /clock stopped too: is sim running?"
-            } else {
-                ""
-            };
-            return self.fail(format!(
-                "lost odometry: {what} for {sim_age:.2} s sim / {wall_age:.2} s wall{hint}"
-            ));
+        let lost = (sim_age > self.params.odom_timeout_s && wall_age > Self::MIN_WALL_AGE_S)
+            || wall_age > self.params.odom_timeout_wall_s;
+        if !lost {
+            return Outputs::default();
         }
-        Outputs::default()
+        let clock_stopped = self
+            .clock_seen
+            .is_some_and(|(_, w)| wall_s - w > self.params.odom_timeout_wall_s / 2.0);
+        let what = if self.last_odom.is_none() {
+            "no /odom received yet"
+        } else {
+            "/odom stopped"
+        };
+        let hint = if clock_stopped {
+            "; /clock stopped too: is sim running?"
+        } else {
+            ""
+        };
+        let why =
+            format!("lost odometry: {what} for {sim_age:.2} s sim / {wall_age:.2} s wall{hint}");
+        if wall_age > self.params.odom_give_up_wall_s {
+            return self.fail(why);
+        }
+        if d.waiting {
+            return Outputs::default();
+        }
+        if let Some(d) = &mut self.drive {
+            d.waiting = true;
+        }
+        Outputs {
+            cmd_vel: Some((0.0, 0.0)),
+            status: Some(Status::Waiting(format!(
+                "{why}; stopped until it comes back (gives up after {:.0} s)",
+                self.params.odom_give_up_wall_s
+            ))),
+            ..Outputs::default()
+        }
     }
 }
 

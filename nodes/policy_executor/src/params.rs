@@ -35,6 +35,10 @@ pub struct Params {
     /// The same on the wall clock [s]: catches a stopped `/clock` (sim killed), under
     /// which sim time stands still.
     pub odom_timeout_wall_s: f64,
+    /// No `/odom` for this long [s wall] while driving: `failed: lost odometry`. Before
+    /// that, after the two timeouts above, the robot is stopped and the drive waits
+    /// (`waiting: lost odometry …`) for `/odom` to come back (a cut link, a restarted node).
+    pub odom_give_up_wall_s: f64,
     /// §3.3.1 motion controller: top speeds, gains, tolerances, deceleration.
     pub max_linear_mps: f64,
     pub max_angular_radps: f64,
@@ -74,6 +78,7 @@ impl Default for Params {
             step_limit: 200,
             odom_timeout_s: 1.0,
             odom_timeout_wall_s: 3.0,
+            odom_give_up_wall_s: 15.0,
             max_linear_mps: 0.35,
             max_angular_radps: 1.5,
             heading_gain_per_s: 3.0,
@@ -134,6 +139,13 @@ impl NodeParams for Params {
         }
         check_positive("odom_timeout_s", self.odom_timeout_s)?;
         check_positive("odom_timeout_wall_s", self.odom_timeout_wall_s)?;
+        check_positive("odom_give_up_wall_s", self.odom_give_up_wall_s)?;
+        if self.odom_give_up_wall_s < self.odom_timeout_wall_s {
+            return Err(Invalid::new(
+                "odom_give_up_wall_s",
+                "a number of seconds >= odom_timeout_wall_s (the drive waits before it gives up)",
+            ));
+        }
         check_range("max_linear_mps", self.max_linear_mps, 0.01, 1.2)?;
         check_range("max_angular_radps", self.max_angular_radps, 0.05, 5.0)?;
         check_positive("heading_gain_per_s", self.heading_gain_per_s)?;
@@ -181,8 +193,15 @@ impl NodeParams for Params {
             "zone_mode" => "nearest (the report: one zone) or all",
             "mapping_range_m" => "Longest sonar range [m] put into the local obstacle map",
             "step_limit" => "Most cell moves per goal",
-            "odom_timeout_s" => "No /odom for this long [s sim] while driving: failed",
-            "odom_timeout_wall_s" => "No /odom for this long [s wall] while driving: failed",
+            "odom_timeout_s" => {
+                "No /odom for this long [s sim] while driving: the robot is stopped and the drive waits for /odom"
+            }
+            "odom_timeout_wall_s" => {
+                "No /odom for this long [s wall] while driving: the robot is stopped and the drive waits for /odom"
+            }
+            "odom_give_up_wall_s" => {
+                "No /odom for this long [s wall] while driving: the goal fails (lost odometry); >= odom_timeout_wall_s"
+            }
             "max_linear_mps" => "Top forward speed [m/s]",
             "max_angular_radps" => "Top turn rate [rad/s]",
             "heading_gain_per_s" => "Heading P gain [1/s] of the motion controller",

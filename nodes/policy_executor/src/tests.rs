@@ -8,7 +8,7 @@ use grid_policy::navigator::{N_DECISION_STATES, octile_cells, option_actions};
 use grid_policy::{GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
 use gridmap::{Cell, GridMap};
 
-use crate::executor::{Executor, Loaded, Status, load};
+use crate::executor::{Executor, Loaded, Outputs, Status, load};
 use crate::motion::{MotionConfig, MotionController, MotionPhase};
 use crate::params::Params;
 use crate::sensing::{Echo, GridSnap, LocalMap, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
@@ -472,25 +472,41 @@ fn wrong_task_policy_is_refused_with_the_reason() {
 }
 
 #[test]
-fn lost_odometry_fails_on_sim_time_and_on_wall_time() {
+fn lost_odometry_stops_and_waits_on_sim_time_and_on_wall_time_then_gives_up() {
     let mut e = executor_task1();
     e.on_odom(pose(0.25, 0.25, 0.0), 10.0, 100.0);
     e.on_goal(1.25, 1.25, "map", 10.0, 100.0);
     assert_eq!(e.on_timer(10.5, 100.5).status, None);
     let out = e.on_timer(11.2, 101.2);
     assert!(
-        matches!(&out.status, Some(Status::Failed(w)) if w.starts_with("lost odometry")),
+        matches!(&out.status, Some(Status::Waiting(w)) if w.starts_with("lost odometry")),
         "{out:?}"
     );
+    assert_eq!(out.cmd_vel, Some((0.0, 0.0)), "held with the robot stopped");
+    // Said once, not on every tick.
+    assert_eq!(e.on_timer(11.3, 101.3), Outputs::default());
+    // Odometry is back: the drive goes on, and says so.
+    let out = e.on_odom(pose(0.25, 0.25, 0.0), 11.4, 101.4);
+    assert_eq!(out.status, Some(Status::Driving));
+    assert!(out.cmd_vel.is_some(), "{out:?}");
     // Sim killed: sim time stands still, only the wall clock runs on.
     let mut e = executor_task1();
     e.on_odom(pose(0.25, 0.25, 0.0), 10.0, 100.0);
     e.on_goal(1.25, 1.25, "map", 10.0, 100.0);
     let out = e.on_timer(10.0, 103.5);
-    let Some(Status::Failed(why)) = out.status else {
+    let Some(Status::Waiting(why)) = out.status else {
         panic!("{out:?}")
     };
     assert!(why.contains("/clock stopped too"), "{why}");
+    let give_up = 100.0 + Params::default().odom_give_up_wall_s + 0.1;
+    let out = e.on_timer(10.0, give_up);
+    let Some(Status::Failed(why)) = out.status else {
+        panic!("{out:?}")
+    };
+    assert!(
+        why.starts_with("lost odometry") && why.contains("/clock stopped too"),
+        "{why}"
+    );
 }
 
 #[test]
