@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# arm.sh [--goal any|gripper] [--episodes N] [--rtf X] [--no-lockstep] [--viz]
+# arm.sh [--goal any|gripper] [--episodes N] [--rtf X] [--no-lockstep] [--viz] [--respawn]
 #
 # The 3-DOF arm of seed 001 through DDS: starts sim (arm_enabled) and policy_executor in arm
 # mode (task: arm), training the arm policy first if its file is missing
@@ -20,6 +20,8 @@
 #   --no-lockstep  do not make the sim wait for the executor's answer to each
 #                  /arm/joint_states (then use --rtf 1: at 0 the executor falls behind)
 #   --viz          also start viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765)
+#   --respawn      restart a node that dies (after 1 s) instead of stopping the set, as
+#                  ROS 2 launch's respawn=True
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
@@ -32,7 +34,8 @@ while (($#)); do
     --rtf) rtf=$2; shift 2 ;;
     --no-lockstep) lockstep=false; shift ;;
     --viz) viz=1; shift ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    --respawn) export PIONEER_RESPAWN=1; shift ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done

@@ -6,12 +6,17 @@
 #       launch sim [--ros-args extra...]     # starts target/release/sim with params/sim.yaml
 #       supervise                            # returns when everything has stopped
 # Environment: ROS_DOMAIN_ID is passed through untouched; PIONEER_BIN_DIR overrides where
-# the binaries are (default target/release); PIONEER_NO_BUILD=1 skips the build step.
+# the binaries are (default target/release); PIONEER_NO_BUILD=1 skips the build step;
+# PIONEER_RESPAWN=1 (the scripts' --respawn) restarts a node that dies, as ROS 2 launch's
+# `respawn=True` does, after PIONEER_RESPAWN_DELAY_S (default 1 s), instead of stopping the
+# set; a node that exits with status 2 (refused its configuration) is not restarted.
 
 PIONEER_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 PIONEER_BIN_DIR=${PIONEER_BIN_DIR:-$PIONEER_ROOT/target/release}
 declare -a PIONEER_PIDS=()
 declare -a PIONEER_NAMES=()
+declare -a PIONEER_ARGS=()
+declare -A PIONEER_REAPED=() # pid -> exit status, for nodes already waited for
 PIONEER_STOPPING=0
 PIONEER_FAILED=0
 
@@ -39,18 +44,29 @@ launch() {
     log "no binary $bin (build with: cargo build --release)"
     exit 1
   }
+  PIONEER_NAMES+=("$name")
+  PIONEER_ARGS+=("$(printf '%q ' "$@")")
+  PIONEER_PIDS+=(0)
+  start_node $((${#PIONEER_NAMES[@]} - 1))
+}
+
+# start_node INDEX: (re)starts node INDEX of PIONEER_NAMES with its saved arguments.
+start_node() {
+  local i=$1
+  local name=${PIONEER_NAMES[$i]}
+  local -a saved
+  eval "saved=(${PIONEER_ARGS[$i]})"
   local own=() ros=()
   local in_ros=0
-  for a in "$@"; do
+  for a in "${saved[@]}"; do
     if [[ $a == --ros-args ]]; then in_ros=1; continue; fi
     if ((in_ros)); then ros+=("$a"); else own+=("$a"); fi
   done
   local params=()
   [[ -f $PIONEER_ROOT/params/$name.yaml ]] && params=(--params-file "$PIONEER_ROOT/params/$name.yaml")
-  "$bin" "${own[@]}" --ros-args "${params[@]}" "${ros[@]}" \
+  "$PIONEER_BIN_DIR/$name" "${own[@]}" --ros-args "${params[@]}" "${ros[@]}" \
     > >(sed -u "s/^/[$name] /") 2> >(sed -u "s/^/[$name] /" >&2) &
-  PIONEER_PIDS+=($!)
-  PIONEER_NAMES+=("$name")
+  PIONEER_PIDS[$i]=$!
   log "started $name (pid $!)"
 }
 
@@ -79,7 +95,10 @@ stop_all() {
 reap() {
   local i status
   for i in "${!PIONEER_PIDS[@]}"; do
-    if wait "${PIONEER_PIDS[$i]}" 2>/dev/null; then status=0; else status=$?; fi
+    local pid=${PIONEER_PIDS[$i]}
+    if [[ -n ${PIONEER_REAPED[$pid]:-} ]]; then
+      status=${PIONEER_REAPED[$pid]}
+    elif wait "$pid" 2>/dev/null; then status=0; else status=$?; fi
     if ((status != 0)); then
       log "${PIONEER_NAMES[$i]} exited with status $status"
       PIONEER_FAILED=1
@@ -101,7 +120,16 @@ supervise() {
     local i
     for i in "${!PIONEER_PIDS[@]}"; do
       if ! kill -0 "${PIONEER_PIDS[$i]}" 2>/dev/null; then
-        log "${PIONEER_NAMES[$i]} exited; stopping the others"
+        local status=0
+        wait "${PIONEER_PIDS[$i]}" 2>/dev/null || status=$?
+        PIONEER_REAPED[${PIONEER_PIDS[$i]}]=$status
+        if [[ ${PIONEER_RESPAWN:-0} == 1 ]] && ((status != 2)) && ((!PIONEER_STOPPING)); then
+          log "${PIONEER_NAMES[$i]} exited with status $status; respawning it in ${PIONEER_RESPAWN_DELAY_S:-1} s"
+          sleep "${PIONEER_RESPAWN_DELAY_S:-1}"
+          ((PIONEER_STOPPING)) || start_node "$i"
+          continue
+        fi
+        log "${PIONEER_NAMES[$i]} exited with status $status; stopping the others"
         stop_all
         break
       fi

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# demo.sh [--record DIR] [--rtf X] [--out DIR] [--viz] — README's main job.
+# demo.sh [--record DIR] [--rtf X] [--out DIR] [--viz] [--respawn] — README's main job.
 #
 # On a fresh machine: builds everything, trains the policies (q_trainer, seconds), then runs
 # the report's three testing experiments through the full DDS node set (sim, sonar,
@@ -14,7 +14,8 @@
 # /ground_truth/odom, goals) and the JSON figures into --out (default target/demo).
 # --record DIR records each experiment as a rosbag2 bag DIR/taskN (when the recorder is
 # built). --viz also starts viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765), for
-# each experiment. ROS_DOMAIN_ID is honoured; Ctrl-C stops everything.
+# each experiment. --respawn restarts a node that dies instead of stopping the set.
+# ROS_DOMAIN_ID is honoured; Ctrl-C stops everything.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 source "$here/common.sh"
@@ -27,7 +28,8 @@ while (($#)); do
     --rtf) rtf=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --viz) viz=(--viz); shift ;;
-    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
+    --respawn) export PIONEER_RESPAWN=1; shift ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # navigate.sh [--task task1|task2|task3] [--map FILE] [--record DIR] [--goal-cells "M,N M,N"]
-#             [--rtf X] [--viz] [--goals "x,y;x,y" [--plot PNG] [--json FILE]]
+#             [--rtf X] [--viz] [--respawn] [--goals "x,y;x,y" [--plot PNG] [--json FILE]]
 #
 # Starts sim, sonar, odometry, velocity_controller and policy_executor (training the policy
 # first if its file is missing) and drives to each goal sent on /goal_pose (RViz "2D Goal
@@ -21,6 +21,8 @@
 #   --rtf X      sim real-time factor (default 1)
 #   --viz        also start viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765, see
 #                params/viz.yaml), drawing the policy's greedy actions
+#   --respawn    restart a node that dies (after 1 s) instead of stopping the set, as ROS 2
+#                launch's respawn=True; the executor holds the drive while /odom is missing
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
@@ -34,10 +36,11 @@ while (($#)); do
     --goal-cells) goal_cells=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --viz) viz=1; shift ;;
+    --respawn) export PIONEER_RESPAWN=1; shift ;;
     --goals) goals=$2; shift 2 ;;
     --plot) plot=$2; shift 2 ;;
     --json) json=$2; shift 2 ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done

@@ -97,6 +97,8 @@ pub const EXECUTOR_SIM_KILLED: u16 = 56;
 pub const EXECUTOR_NAVIGATE_SH: u16 = 57;
 /// `launch_scripts/navigate.sh --record` writes a complete bag.
 pub const EXECUTOR_NAVIGATE_RECORD: u16 = 58;
+/// `navigate.sh --respawn`: velocity_controller killed mid-drive is restarted.
+pub const EXECUTOR_NAVIGATE_RESPAWN: u16 = 59;
 
 /// Parameter verbs from rclpy on every node of the set (in a network namespace of its own).
 pub const PARAM_VERBS_ALL_NODES: u16 = 100;
@@ -135,6 +137,7 @@ pub const ALL: &[u16] = &[
     EXECUTOR_SIM_KILLED,
     EXECUTOR_NAVIGATE_SH,
     EXECUTOR_NAVIGATE_RECORD,
+    EXECUTOR_NAVIGATE_RESPAWN,
     TWIST_RELAY,
     LOCALHOST_RELAY,
     SAMPLES_DECODE,

@@ -549,3 +549,80 @@ fn navigate_sh_records_the_run_as_a_bag() {
         info.stdout
     );
 }
+
+/// `navigate.sh --respawn` (issue 15, node death): velocity_controller killed with SIGKILL
+/// mid-drive is started again by the launcher, no other node dies, and the drive goes on to
+/// both goals; the launcher exits 0.
+#[test]
+fn navigate_sh_respawns_a_killed_node_and_the_drive_goes_on() {
+    let _g = serial();
+    let dir = tempfile::tempdir().expect("tmp");
+    let script = root().join("launch_scripts/navigate.sh");
+    let pdir = dir.path().display().to_string();
+    let json = dir.path().join("results.json");
+    let json_s = json.display().to_string();
+    let mut sh = Proc::spawn(
+        "navigate.sh",
+        Path::new("bash"),
+        &[
+            script.to_str().unwrap_or_default(),
+            "--task",
+            "task1",
+            "--rtf",
+            "1",
+            "--respawn",
+            "--goals",
+            "1.25,1.25;-1.25,-0.75",
+            "--json",
+            &json_s,
+        ],
+        domains::EXECUTOR_NAVIGATE_RESPAWN,
+        &[("PIONEER_NO_BUILD", "1"), ("PIONEER_POLICY_DIR", &pdir)],
+    );
+    let started = |log: &str, name: &str| -> Vec<u32> {
+        log.lines()
+            .filter_map(|l| l.strip_prefix(&format!("[launch] started {name} (pid ")))
+            .filter_map(|p| p.trim_end_matches(')').parse().ok())
+            .collect()
+    };
+    // Kill it 2 s into the drive.
+    let end = Instant::now() + Duration::from_secs(120);
+    while !sh.stderr().contains("[policy_executor]") || !sh.stderr().contains("driving") {
+        assert!(Instant::now() < end, "never drove:\n{}", sh.stderr());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let first = started(&sh.stderr(), "velocity_controller");
+    assert_eq!(first.len(), 1, "{}", sh.stderr());
+    let killed = std::process::Command::new("kill")
+        .args(["-KILL", &first[0].to_string()])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(killed, "kill -9 {}", first[0]);
+    let status = sh.wait_timeout(Duration::from_secs(240));
+    let log = sh.stderr();
+    assert!(status.is_some_and(|s| s.success()), "{status:?}\n{log}");
+    assert!(
+        log.contains("velocity_controller exited with status 137; respawning it"),
+        "{log}"
+    );
+    let again = started(&log, "velocity_controller");
+    assert_eq!(again.len(), 2, "started once more: {again:?}\n{log}");
+    assert!(
+        !log.lines().any(|l| l.starts_with("[launch]")
+            && l.contains("exited with status")
+            && !l.contains("velocity_controller")),
+        "another node died:\n{log}"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default())
+            .unwrap_or_default();
+    let goals = doc["goals"].as_array().cloned().unwrap_or_default();
+    assert_eq!(goals.len(), 2, "{doc}\n{log}");
+    for g in &goals {
+        assert!(
+            g["reached"].as_bool() == Some(true) && num(g, "final_error_m") < 0.25,
+            "goal not reached after the respawn: {g}\n{log}"
+        );
+    }
+}
