@@ -405,6 +405,54 @@ fn killing_sim_mid_run_makes_the_executor_stop_and_say_so() {
     );
     // The executor itself keeps running (and would take the next goal once sim is back).
     assert!(set.node("policy_executor").is_running());
+    // No node ends or spins with the sim gone: each waits, well below a busy loop's 100 %
+    // of a core (the bound is loose: it tells waiting from spinning, not how fast).
+    let waiting = [
+        "sonar",
+        "odometry",
+        "velocity_controller",
+        "policy_executor",
+    ];
+    let before: Vec<u64> = waiting
+        .iter()
+        .map(|n| cpu_ticks(set.node(n).pid()))
+        .collect();
+    let window = Duration::from_secs(3);
+    std::thread::sleep(window);
+    for (n, t0) in waiting.iter().zip(before) {
+        assert!(set.node(n).is_running(), "{n} ended:\n{}", set.logs());
+        let share =
+            (cpu_ticks(set.node(n).pid()) - t0) as f64 / clock_ticks_per_s() / window.as_secs_f64();
+        println!(
+            "with the sim gone, {n} uses {:.1} % of a core",
+            share * 100.0
+        );
+        assert!(
+            share < 0.25,
+            "{n} uses {:.0} % of a core with the sim gone",
+            share * 100.0
+        );
+    }
+}
+
+/// User + system CPU time of process `pid` so far [clock ticks] (/proc/PID/stat fields 14, 15).
+fn cpu_ticks(pid: u32) -> u64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the command name, which is in parentheses and may hold spaces.
+    let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or_default();
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+    // rest starts at field 3 (state): utime is field 14, stime 15.
+    tick(11) + tick(12)
+}
+
+fn clock_ticks_per_s() -> f64 {
+    std::process::Command::new("getconf")
+        .arg("CLK_TCK")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse().ok())
+        .unwrap_or(100.0)
 }
 
 #[test]
