@@ -67,6 +67,9 @@ struct Setup {
     /// Also run the viz bridge on this port with one client subscribed to everything
     /// (both unpinned: they are not part of the loop).
     viz_port: Option<u16>,
+    /// With `viz_port`: also the Foxglove client (without it the bridge's DDS readers take
+    /// every sample and nothing goes out on the WebSocket).
+    viz_client: bool,
 }
 
 impl Setup {
@@ -82,9 +85,10 @@ impl Setup {
             Some(cpu) => format!("pinned to CPU {cpu}"),
             None => "unpinned".to_string(),
         };
-        let viz = match self.viz_port {
-            Some(_) => ", with viz + 1 client subscribed to everything",
-            None => "",
+        let viz = match (self.viz_port, self.viz_client) {
+            (Some(_), true) => ", with viz + 1 client subscribed to everything",
+            (Some(_), false) => ", with viz and no client",
+            (None, _) => "",
         };
         format!("discovery {}, {pin}{viz}", self.range_name())
     }
@@ -201,6 +205,7 @@ fn spawn_on_domain(command: &mut Command, domain: u16, setup: Setup, log: std::f
 /// The viz bridge on `port` (with its params file, on sim time) and one client subscribed
 /// to every channel.
 fn start_viz(domain: u16, port: u16, setup: Setup, dir: &Path) -> Vec<Child> {
+    // (without a client when `setup.viz_client` is false)
     let params = root().join("params/viz.yaml");
     let log = std::fs::File::create(dir.join("viz.log")).expect("log");
     let mut command = Command::new(binary("viz"));
@@ -209,6 +214,9 @@ fn start_viz(domain: u16, port: u16, setup: Setup, dir: &Path) -> Vec<Child> {
         .arg(&params)
         .args(["-p", "use_sim_time:=true", "-p", &format!("port:={port}")]);
     let viz = spawn_on_domain(&mut command, domain, setup, log);
+    if !setup.viz_client {
+        return vec![viz];
+    }
     let python = root().join("target/peer-venv/bin/python");
     assert!(
         python.exists(),
@@ -334,6 +342,7 @@ fn main() {
         range,
         pin,
         viz_port: None,
+        viz_client: false,
     };
     if std::env::var("DDS_LOOP_VIZ").is_ok_and(|v| v == "1") {
         let mut setups = vec![plain(DiscoveryRange::Localhost, None)];
@@ -347,19 +356,31 @@ fn main() {
         for setup in setups {
             let watched = Setup {
                 viz_port: Some(18_765),
+                viz_client: true,
                 ..setup
             };
-            let (mut without, mut with) = (Vec::new(), Vec::new());
+            // The bridge's DDS readers alone: it takes every sample, no client gets any.
+            let bridged = Setup {
+                viz_client: false,
+                ..watched
+            };
+            let (mut without, mut with, mut readers) = (Vec::new(), Vec::new(), Vec::new());
             for _ in 0..pairs.max(1) {
                 without.push(measure(domain, seconds, 0, setup));
+                readers.push(measure(domain, seconds, 0, bridged));
                 with.push(measure(domain, seconds, 0, watched));
             }
-            let (a, b) = (median(&mut without), median(&mut with));
+            let (a, r, b) = (
+                median(&mut without),
+                median(&mut readers),
+                median(&mut with),
+            );
             // Wall time per simulated second grows by without / with − 1.
             println!(
-                "viz overhead, {}: median of {} pairs {a:.1}x → {b:.1}x real time: {:+.1} % wall time",
+                "viz overhead, {}: median of {} runs each {a:.1}x → {r:.1}x (bridge, no client: {:+.1} % wall time) → {b:.1}x real time (one client subscribed to all: {:+.1} % wall time)",
                 setup.describe(),
                 without.len(),
+                (a / r - 1.0) * 100.0,
                 (a / b - 1.0) * 100.0
             );
         }
