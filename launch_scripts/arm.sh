@@ -27,6 +27,8 @@ cd "$PIONEER_ROOT"
 goal=any episodes=100 rtf=0.0 lockstep=true viz=0
 while (($#)); do
   case $1 in
+    --goal|--episodes|--rtf)
+      (($# >= 2)) || { log "$1 needs a value (see --help)"; exit 2; } ;;&
     --goal) goal=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;

@@ -23,6 +23,8 @@ cd "$PIONEER_ROOT"
 record="" rtf=4.0 out=target/demo viz=()
 while (($#)); do
   case $1 in
+    --record|--rtf|--out)
+      (($# >= 2)) || { log "$1 needs a value (see --help)"; exit 2; } ;;&
     --record) record=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;

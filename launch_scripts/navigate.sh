@@ -28,6 +28,8 @@ cd "$PIONEER_ROOT"
 task=task3 map="" record="" goal_cells="5,5" rtf=1.0 goals="" plot="" json="" viz=0
 while (($#)); do
   case $1 in
+    --task|--map|--record|--goal-cells|--rtf|--goals|--plot|--json)
+      (($# >= 2)) || { log "$1 needs a value (see --help)"; exit 2; } ;;&
     --task) task=$2; shift 2 ;;
     --map) map=$2; shift 2 ;;
     --record) record=$2; shift 2 ;;

@@ -47,8 +47,8 @@ sim:
     # --- world ---
     map_file: ""                    # [path] map_server YAML or ASCII map; "" = map_ascii or an empty arena. Missing/broken file stops the node.
     map_ascii: []                   # [rows] inline map, top row first, '#' occupied '.' free; [] = none. Not together with map_file.
-    arena_rows: 10                  # [cells] rows of the empty arena when no map is given, >= 1 (10 x 0.5 m: -2.5..2.5 m).
-    arena_cols: 10                  # [cells] columns of the empty arena, >= 1.
+    arena_rows: 10                  # [cells] rows of the empty arena when no map is given, in [1, 1000] (10 x 0.5 m: -2.5..2.5 m). More: gigabytes.
+    arena_cols: 10                  # [cells] columns of the empty arena, in [1, 1000].
     cell_size_m: 0.5                # [m] cell size of the empty arena and map_ascii (seed: 0.5 m), > 0.
     start_x_m: 0.0                  # [m] start x in map; the disc must be free of obstacles or the node stops.
     start_y_m: 0.0                  # [m] start y in map.

@@ -1,7 +1,8 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
 //! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
-//! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
+//! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`); faults
+//! 212–230.
 //! Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
@@ -114,6 +115,16 @@ pub const ARM_RCLPY_DECODE: u16 = 82;
 /// Arm: the executor refuses a policy trained for another goal.
 pub const ARM_POLICY_REFUSED: u16 = 83;
 
+/// Faults (issue 15, 212–230): an idle `recorder record` under
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` prints no warning.
+pub const IDLE_LOCALHOST_RECORD: u16 = 212;
+/// Faults: `kill -9` of velocity_controller, then odometry, ends no other node.
+pub const KILLED_READERS: u16 = 213;
+/// Faults: samples that do not decode, on every subscribed topic of the node set.
+pub const UNDECODABLE_SAMPLES: u16 = 214;
+/// Faults: the executor reports a dead velocity_controller while driving.
+pub const CONTROLLER_KILLED: u16 = 215;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
     PARAM_VERBS_ALL_NODES,
@@ -159,6 +170,10 @@ pub const ALL: &[u16] = &[
     ARM_POLICY_REFUSED,
     VIZ_BRIDGE,
     VIZ_MARKERS,
+    IDLE_LOCALHOST_RECORD,
+    KILLED_READERS,
+    UNDECODABLE_SAMPLES,
+    CONTROLLER_KILLED,
 ];
 
 #[cfg(test)]

@@ -85,3 +85,39 @@ fn clean_record_play_and_node_stop_print_no_warning_or_error() {
     );
     assert_quiet("recorder play", &play.stderr);
 }
+
+/// Issue 15, finding 10: under `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` an idle record of
+/// 20 s printed `send_message_to_readers: No locators for RtpsReaderProxy` 600 times. A
+/// record of an idle domain is quiet, whatever the discovery range.
+#[test]
+fn an_idle_localhost_record_prints_no_warning() {
+    let domain = domains::IDLE_LOCALHOST_RECORD;
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    let localhost = [("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")];
+    let rec = Proc::spawn(
+        "recorder",
+        &bin("recorder"),
+        &["record", "-o", bag.to_str().unwrap(), "/rosout", "/idle"],
+        domain,
+        &localhost,
+    );
+    rec.wait_for_stderr("recording to");
+    // A node on the same range comes and goes, so the recorder has readers to talk to.
+    let probe = Proc::spawn(
+        "runtime_probe",
+        &bin("runtime_probe"),
+        &[],
+        domain,
+        &localhost,
+    );
+    probe.wait_for_stderr("latched done");
+    std::thread::sleep(Duration::from_secs(20));
+    stop_quietly(probe);
+    let err = rec.stderr();
+    assert!(
+        !err.contains("No locators for"),
+        "the recorder printed:\n{err}"
+    );
+    stop_quietly(rec);
+}

@@ -19,8 +19,16 @@ pub use encoding::{Action, SonarZones, StateEncoding, Task};
 
 /// First field of every policy file.
 pub const FORMAT_NAME: &str = "pioneer-rl-policy";
-/// Bumped on any incompatible change of header or table.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped on any incompatible change of header or table. Version 2: the checksum covers
+/// the header too (version 1's covered the table only, so an edited `grid` was read).
+pub const FORMAT_VERSION: u32 = 2;
+/// The largest arena a policy may be for [cells per side] (the trainer's `grid` range).
+pub const MAX_GRID_CELLS: usize = 1000;
+/// The largest Q-table read [bytes]: a header that claims more is refused before anything
+/// is allocated for it.
+pub const MAX_TABLE_BYTES: usize = 1 << 30;
+/// The longest header line read [bytes].
+pub const MAX_HEADER_BYTES: usize = 1 << 20;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GridInfo {
@@ -77,7 +85,9 @@ pub enum PolicyError {
     Io { path: String, error: std::io::Error },
     #[error("{path}: not a policy file: {reason}")]
     NotAPolicy { path: String, reason: String },
-    #[error("{path}: format version {found}, this build reads version {expected}")]
+    #[error(
+        "{path}: format version {found}, this build reads version {expected}: train the policy again with this q_trainer"
+    )]
     WrongVersion {
         path: String,
         found: u32,
@@ -129,12 +139,6 @@ pub struct Expectation {
     pub cols: Option<usize>,
     pub cell_size_m: Option<f64>,
     pub map_identity: Option<String>,
-}
-
-fn checksum(bytes: &[u8]) -> String {
-    let mut h = Fnv1a::new();
-    h.write(bytes);
-    format!("{:016x}", h.finish())
 }
 
 impl Policy {
@@ -226,7 +230,7 @@ impl Policy {
         }
         let mut header = self.header.clone();
         header.table.byte_len = body.len();
-        header.table.checksum_fnv1a64 = checksum(&body);
+        header.table.checksum_fnv1a64 = file_checksum(&header, &body);
         // Serialising plain structs of numbers and strings cannot fail; NaN γ would be
         // written as null and refused on reading.
         let mut out = serde_json::to_vec(&header).unwrap_or_default();
@@ -242,21 +246,47 @@ impl Policy {
         })
     }
 
+    /// Reads and checks a policy file: at most [`MAX_HEADER_BYTES`] + [`MAX_TABLE_BYTES`]
+    /// are read (a directory, `/dev/zero` or a file of gigabytes is refused with one line).
     pub fn load(path: &Path) -> Result<Policy, PolicyError> {
-        let bytes = std::fs::read(path).map_err(|error| PolicyError::Io {
+        use std::io::Read;
+        let io = |error| PolicyError::Io {
             path: path.display().to_string(),
             error,
-        })?;
+        };
+        if path.is_dir() {
+            return Err(PolicyError::NotAPolicy {
+                path: path.display().to_string(),
+                reason: "a directory".into(),
+            });
+        }
+        let cap = (MAX_HEADER_BYTES + MAX_TABLE_BYTES) as u64;
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(cap + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > cap {
+            return Err(PolicyError::NotAPolicy {
+                path: path.display().to_string(),
+                reason: format!("larger than {cap} bytes"),
+            });
+        }
         Policy::from_bytes(&path.display().to_string(), &bytes)
     }
 
     /// Parses and checks a policy file; `name` is used in error messages.
     pub fn from_bytes(name: &str, bytes: &[u8]) -> Result<Policy, PolicyError> {
         let path = || name.to_string();
-        let Some(nl) = bytes.iter().position(|&b| b == b'\n') else {
+        let Some(nl) = bytes
+            .iter()
+            .take(MAX_HEADER_BYTES)
+            .position(|&b| b == b'\n')
+        else {
             return Err(PolicyError::NotAPolicy {
                 path: path(),
-                reason: "no header line".into(),
+                reason: format!("no header line (a newline in the first {MAX_HEADER_BYTES} bytes)"),
             });
         };
         let raw: serde_json::Value =
@@ -291,6 +321,8 @@ impl Policy {
             path: path(),
             reason,
         };
+        // Sizes before anything that multiplies them: a header may claim any grid.
+        check_sizes(&header).map_err(inconsistent)?;
         if t.dtype != "f64le" {
             return Err(inconsistent(format!(
                 "table dtype `{}` (expected f64le)",
@@ -306,7 +338,7 @@ impl Policy {
                 header.actions.len()
             )));
         }
-        if t.byte_len != t.n_states * t.n_actions * 8 {
+        if Some(t.byte_len) != t.n_states.checked_mul(t.n_actions * 8) {
             return Err(inconsistent(format!(
                 "byte_len {} ≠ {}×{}×8",
                 t.byte_len, t.n_states, t.n_actions
@@ -327,7 +359,7 @@ impl Policy {
                 found: body.len() - t.byte_len,
             });
         }
-        let found = checksum(body);
+        let found = file_checksum(&header, body);
         if found != t.checksum_fnv1a64 {
             return Err(PolicyError::Checksum {
                 path: path(),
@@ -381,6 +413,57 @@ impl Policy {
             ));
         }
         Ok(())
+    }
+}
+
+/// The checksum of a version-2 file: FNV-1a 64 over the header as written with an empty
+/// checksum field, then the table, so an edit of either is found.
+fn file_checksum(header: &PolicyHeader, body: &[u8]) -> String {
+    let mut blank = header.clone();
+    blank.table.checksum_fnv1a64 = String::new();
+    let mut h = Fnv1a::new();
+    h.write(&serde_json::to_vec(&blank).unwrap_or_default());
+    h.write(body);
+    format!("{:016x}", h.finish())
+}
+
+/// Refuses a header whose grid or table is outside what this build reads, before any size
+/// is multiplied out or allocated.
+fn check_sizes(h: &PolicyHeader) -> Result<(), String> {
+    let dims_ok = |rows: usize, cols: usize| {
+        (1..=MAX_GRID_CELLS).contains(&rows) && (1..=MAX_GRID_CELLS).contains(&cols)
+    };
+    if !dims_ok(h.grid.rows, h.grid.cols) {
+        return Err(format!(
+            "grid {}×{} (each side must be 1 to {MAX_GRID_CELLS} cells)",
+            h.grid.rows, h.grid.cols
+        ));
+    }
+    match &h.state_encoding {
+        StateEncoding::RelativeCell { rows, cols }
+        | StateEncoding::AbsoluteCell { rows, cols }
+        | StateEncoding::RelativeCellSonar4 { rows, cols }
+            if !dims_ok(*rows, *cols) =>
+        {
+            return Err(format!(
+                "state encoding for {rows}×{cols} cells (each side must be 1 to \
+                 {MAX_GRID_CELLS})"
+            ));
+        }
+        _ => {}
+    }
+    let bytes = h
+        .state_encoding
+        .n_states()
+        .checked_mul(h.actions.len())
+        .and_then(|n| n.checked_mul(8));
+    match bytes {
+        Some(b) if b <= MAX_TABLE_BYTES => Ok(()),
+        _ => Err(format!(
+            "a Q-table of {} states × {} actions is larger than {MAX_TABLE_BYTES} bytes",
+            h.state_encoding.n_states(),
+            h.actions.len()
+        )),
     }
 }
 

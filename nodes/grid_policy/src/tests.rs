@@ -84,14 +84,14 @@ fn corrupt_and_trailing_bytes_are_refused() {
 #[test]
 fn wrong_version_and_foreign_files_are_refused() {
     let bytes = sample().to_bytes();
-    let text = String::from_utf8_lossy(&bytes).replacen("\"version\":1", "\"version\":7", 1);
+    let text = String::from_utf8_lossy(&bytes).replacen("\"version\":2", "\"version\":7", 1);
     let e = Policy::from_bytes("p", text.as_bytes()).unwrap_err();
     assert!(
         matches!(
             e,
             PolicyError::WrongVersion {
                 found: 7,
-                expected: 1,
+                expected: FORMAT_VERSION,
                 ..
             }
         ),
@@ -355,4 +355,75 @@ fn lookahead_prefers_the_short_way_round() {
     // 3 look-ahead classes × 5 goal classes × 7 × 7 extents.
     assert_eq!(navigator::N_DECISION_STATES, 735);
     assert_eq!(StateEncoding::HitPointExtents.n_states(), 735);
+}
+
+#[test]
+fn an_edited_header_is_refused_by_the_checksum() {
+    // Issue 15, finding 8: `grid.rows` 2 → 3 passed a checksum of the table alone.
+    let bytes = sample().to_bytes();
+    let text = String::from_utf8_lossy(&bytes);
+    let edited = text.replacen("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":3", 1);
+    assert_ne!(edited, text, "the edit applies");
+    let e = Policy::from_bytes("p", edited.as_bytes()).unwrap_err();
+    assert!(matches!(e, PolicyError::Checksum { .. }), "{e}");
+    // The file as written still loads.
+    assert_eq!(Policy::from_bytes("p", &bytes).unwrap(), sample());
+}
+
+#[test]
+fn a_header_claiming_a_huge_grid_or_table_is_refused_before_allocating() {
+    // Issue 15, finding 5: a task-3 policy of `--grid 100000` made `evaluate` abort
+    // allocating 1.28 TB.
+    let bytes = sample().to_bytes();
+    let text = String::from_utf8_lossy(&bytes);
+    for (from, to) in [
+        ("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":100000"),
+        ("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":0"),
+        ("\"rows\":2,\"cols\":2}", "\"rows\":100000,\"cols\":100000}"),
+        ("\"n_states\":4", "\"n_states\":18446744073709551615"),
+    ] {
+        let edited = text.replacen(from, to, 1);
+        assert_ne!(edited, text, "{from} is in the header");
+        let e = Policy::from_bytes("p", edited.as_bytes()).unwrap_err();
+        assert!(
+            matches!(e, PolicyError::Inconsistent { .. }),
+            "{from} -> {to}: {e}"
+        );
+        assert_eq!(e.to_string().lines().count(), 1);
+    }
+}
+
+#[test]
+fn a_directory_or_an_endless_device_is_not_read_as_a_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Policy::load(dir.path()).unwrap_err();
+    assert!(
+        e.to_string().ends_with("not a policy file: a directory"),
+        "{e}"
+    );
+    let e = Policy::load(std::path::Path::new("/dev/zero")).unwrap_err();
+    assert!(matches!(e, PolicyError::NotAPolicy { .. }), "{e}");
+}
+
+proptest::proptest! {
+    // Any bytes, and any bit flip of a good file: a one-line error or a policy, no panic.
+    #[test]
+    fn arbitrary_bytes_give_a_policy_or_one_line(bytes in proptest::collection::vec(0u8.., 0..512)) {
+        if let Err(e) = Policy::from_bytes("p", &bytes) {
+            proptest::prop_assert_eq!(e.to_string().lines().count(), 1);
+        }
+    }
+
+    #[test]
+    fn a_flipped_bit_is_refused(bit in 0usize..8 * 700) {
+        let mut bytes = sample().to_bytes();
+        let i = bit / 8 % bytes.len();
+        bytes[i] ^= 1 << (bit % 8);
+        match Policy::from_bytes("p", &bytes) {
+            // A flip inside the JSON that leaves the same header (e.g. in white space
+            // serde ignores) or a non-semantic spelling is not a change of the policy.
+            Ok(p) => proptest::prop_assert_eq!(p, sample()),
+            Err(e) => proptest::prop_assert_eq!(e.to_string().lines().count(), 1),
+        }
+    }
 }

@@ -29,7 +29,20 @@ fn default_free() -> f64 {
     0.196
 }
 
+/// The largest map file (YAML, ASCII or PGM image) read [bytes]: a 1000 × 1000 PGM is
+/// 1 MB; `/dev/zero` or a gigabyte of garbage is refused after this much.
+pub const MAX_MAP_FILE_BYTES: u64 = 64 << 20;
+
 pub(crate) fn load(path: &Path) -> Result<GridMap, MapError> {
+    // A missing file or a directory is that, whatever its name ends with.
+    let io = |error| MapError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_dir() {
+        return Err(io(std::io::Error::other("is a directory, not a map file")));
+    }
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     match ext {
         "yaml" | "yml" => load_yaml(path),
@@ -44,10 +57,23 @@ pub(crate) fn load(path: &Path) -> Result<GridMap, MapError> {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, MapError> {
-    std::fs::read(path).map_err(|error| MapError::Io {
+    use std::io::Read;
+    let io = |error| MapError::Io {
         path: path.to_path_buf(),
         error,
-    })
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .map_err(io)?
+        .take(MAX_MAP_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_MAP_FILE_BYTES {
+        return Err(io(std::io::Error::other(format!(
+            "larger than {MAX_MAP_FILE_BYTES} bytes: not a map"
+        ))));
+    }
+    Ok(bytes)
 }
 
 /// ASCII map file: optional `cell_size_m: X` line (default 0.5), `#`/`.` rows top first;
@@ -286,7 +312,14 @@ fn parse_pgm(path: &Path, data: &[u8]) -> Result<Pgm, MapError> {
     if max_value == 0 || max_value > 65535 {
         return Err(bad(format!("maxval {max_value} outside 1…65535")));
     }
-    let expected = width * height;
+    // Every pixel takes at least one byte of the file: a header that claims more is refused
+    // before anything is allocated for it.
+    let Some(expected) = width.checked_mul(height).filter(|&n| n <= data.len()) else {
+        return Err(bad(format!(
+            "image {width}×{height} has more pixels than the file has bytes ({})",
+            data.len()
+        )));
+    };
     let mut pixels = Vec::with_capacity(expected);
     if binary {
         pos += 1; // exactly one whitespace byte ends the header

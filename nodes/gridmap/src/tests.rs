@@ -344,3 +344,54 @@ fn ascii_map_file_with_cell_size() {
         "{e}"
     );
 }
+
+#[test]
+fn a_missing_map_or_a_directory_says_so_whatever_its_extension() {
+    // Issue 15, finding 9: both said `unknown map file extension .`.
+    let dir = tempfile::tempdir().unwrap();
+    let e = GridMap::load(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.ends_with("cannot read: is a directory, not a map file"),
+        "{e}"
+    );
+    let e = GridMap::load(&dir.path().join("nope"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cannot read: No such file"), "{e}");
+}
+
+#[test]
+fn a_pgm_claiming_more_pixels_than_it_has_bytes_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let pgm = dir.path().join("m.pgm");
+    std::fs::write(&pgm, b"P5\n4000000000 4000000000\n255\n\x00\x00").unwrap();
+    let yaml = dir.path().join("m.yaml");
+    std::fs::write(
+        &yaml,
+        "image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n",
+    )
+    .unwrap();
+    let e = GridMap::load(&yaml).unwrap_err().to_string();
+    assert!(e.contains("more pixels than the file has bytes"), "{e}");
+}
+
+proptest::proptest! {
+    // Any bytes as an ASCII map file or a PGM image: a map or one line of error.
+    #[test]
+    fn arbitrary_map_files_give_a_map_or_one_line(bytes in proptest::collection::vec(0u8.., 0..400), pgm in proptest::bool::ANY) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = if pgm {
+            std::fs::write(dir.path().join("m.pgm"), &bytes).unwrap();
+            let y = dir.path().join("m.yaml");
+            std::fs::write(&y, "image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n").unwrap();
+            y
+        } else {
+            let t = dir.path().join("m.txt");
+            std::fs::write(&t, &bytes).unwrap();
+            t
+        };
+        if let Err(e) = GridMap::load(&path) {
+            proptest::prop_assert_eq!(e.to_string().lines().count(), 1, "{}", e);
+        }
+    }
+}

@@ -62,6 +62,18 @@ pub enum SolveError {
     Alpha(f64),
     #[error("the spec has no terminal state, so gamma must be < 1 (got {0})")]
     Continuing(f64),
+    #[error("--exploration {0}: expected a finite number >= 0")]
+    Exploration(f64),
+    #[error("--episodes 0: {0:?} learns from episodes; give at least 1")]
+    NoEpisodes(Method),
+    #[error(
+        "{method:?} did not converge in {sweeps} sweeps (tolerance {tolerance}): with gamma = 1 a cycle of positive reward has no finite value"
+    )]
+    NotConverged {
+        method: Method,
+        sweeps: u64,
+        tolerance: f64,
+    },
 }
 
 fn deterministic(mdp: &FiniteMdp) -> bool {
@@ -76,6 +88,12 @@ pub fn solve(mdp: &FiniteMdp, args: &SolveArgs) -> Result<Solution, SolveError> 
     }
     if gamma >= 1.0 && !mdp.terminal.iter().any(|&t| t) {
         return Err(SolveError::Continuing(gamma));
+    }
+    if let Some(e) = args.exploration.filter(|e| !(e.is_finite() && *e >= 0.0)) {
+        return Err(SolveError::Exploration(e));
+    }
+    if args.episodes == 0 && matches!(args.method, Method::QLearning | Method::Sarsa) {
+        return Err(SolveError::NoEpisodes(args.method));
     }
     let alpha = match args.alpha {
         Some(a) if !(a > 0.0 && a <= 1.0) => return Err(SolveError::Alpha(a)),
@@ -116,7 +134,7 @@ pub fn solve(mdp: &FiniteMdp, args: &SolveArgs) -> Result<Solution, SolveError> 
         seed: args.seed,
     };
     let sweeps = 1_000_000;
-    Ok(match args.method {
+    let solution = match args.method {
         Method::ValueIteration => solvers::value_iteration(mdp, gamma, args.tolerance, sweeps),
         Method::PolicyIteration => solvers::policy_iteration(mdp, gamma, args.tolerance, sweeps),
         Method::PolicyEvaluation => {
@@ -126,7 +144,19 @@ pub fn solve(mdp: &FiniteMdp, args: &SolveArgs) -> Result<Solution, SolveError> 
         Method::Sarsa => solvers::sarsa(mdp, &sampling, &mut |_| {}),
         Method::Rollout => solvers::policy_rollout(mdp, &planner),
         Method::Mcts => solvers::mcts(mdp, &planner),
-    })
+    };
+    let planning = matches!(
+        args.method,
+        Method::ValueIteration | Method::PolicyIteration | Method::PolicyEvaluation
+    );
+    if planning && solution.iterations >= sweeps {
+        return Err(SolveError::NotConverged {
+            method: args.method,
+            sweeps,
+            tolerance: args.tolerance,
+        });
+    }
+    Ok(solution)
 }
 
 /// Trains with an indicatif bar on stderr when `show_bar` (a terminal), silently otherwise.

@@ -195,6 +195,76 @@ fn throttled_progress<'a>(
     }
 }
 
+/// Checks the flags that stand for parameters as the parameters are checked: `--grid
+/// 100000` is refused as `-p grid:=100000` is, before anything is allocated for it.
+fn check_flags_as_params(
+    p: &TrainerParams,
+    grid: usize,
+    cell_size_m: f64,
+    gamma: Option<f64>,
+    alpha: Option<f64>,
+    threads: Option<usize>,
+    episodes: Option<u64>,
+) -> Result<()> {
+    use node_runtime::NodeParams;
+    let mut flags = p.clone();
+    flags.grid = i64::try_from(grid).unwrap_or(i64::MAX);
+    flags.cell_size_m = cell_size_m;
+    flags.gamma = gamma.unwrap_or(p.gamma);
+    flags.alpha = alpha.unwrap_or(p.alpha);
+    flags.threads = threads.map_or(p.threads, |t| i64::try_from(t).unwrap_or(i64::MAX));
+    flags.episodes = episodes.map_or(p.episodes, |e| i64::try_from(e).unwrap_or(i64::MAX));
+    flags.validate().map_err(|bad| {
+        anyhow::anyhow!(
+            "--{}: expected {} (as the parameter `{}`)",
+            bad.key.replace('_', "-"),
+            bad.expected,
+            bad.key
+        )
+    })
+}
+
+/// `evaluate`'s own flags: at least one episode, a grid the policy format allows and an
+/// obstacle share that leaves room for a start and a goal (a full arena never yields one).
+fn check_evaluate_flags(episodes: u64, grid: Option<usize>, occupied_fraction: f64) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes 0: expected at least 1 episode");
+    }
+    if let Some(g) = grid.filter(|g| !(2..=grid_policy::MAX_GRID_CELLS).contains(g)) {
+        bail!(
+            "--grid {g}: expected 2 to {} cells per side",
+            grid_policy::MAX_GRID_CELLS
+        );
+    }
+    if !(0.0..=MAX_OCCUPIED_FRACTION).contains(&occupied_fraction) {
+        bail!(
+            "--occupied-fraction {occupied_fraction}: expected a number in [0, {MAX_OCCUPIED_FRACTION}]"
+        );
+    }
+    Ok(())
+}
+
+/// The largest share of obstacle cells `evaluate` draws maps with.
+const MAX_OCCUPIED_FRACTION: f64 = 0.9;
+
+/// Ctrl-C (SIGINT, SIGTERM: the node runtime takes them) ends a training run at once: a
+/// half-trained table is not a policy worth writing, and the loops do not look up.
+fn exit_on_shutdown(node: &NodeRuntime<TrainerParams>) {
+    let stop = node.shutdown().clone();
+    let watcher = std::thread::Builder::new()
+        .name("ctrl-c".into())
+        .spawn(move || {
+            node_runtime::smol::block_on(stop.wait());
+            eprintln!("q_trainer: interrupted: training stopped, no policy written");
+            std::process::exit(130);
+        });
+    if let Err(e) = watcher {
+        node.logger().warn(format!(
+            "no Ctrl-C watcher ({e}): training stops only at its end"
+        ));
+    }
+}
+
 /// A parameter's text as one of clap's value enums (already validated by the params).
 fn parse_enum<T: ValueEnum>(v: &str) -> Result<T> {
     T::from_str(v, true).map_err(anyhow::Error::msg)
@@ -306,12 +376,14 @@ fn run() -> Result<()> {
             // The trainer is a ROS node while it trains: params from --ros-args, progress
             // on /trainer/progress.
             let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
+            exit_on_shutdown(&node);
             let p = node.params();
             let task: TaskArg = task.map_or_else(|| parse_enum(&p.task), Ok)?;
             let state: StateArg = state.map_or_else(|| parse_enum(&p.state), Ok)?;
             let mode: ModeArg = mode.map_or_else(|| parse_enum(&p.mode), Ok)?;
             let grid = grid.unwrap_or(p.grid as usize);
             let cell_size_m = cell_size_m.unwrap_or(p.cell_size_m);
+            check_flags_as_params(&p, grid, cell_size_m, gamma, alpha, threads, episodes)?;
             let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
             let map = map.or_else(|| nonempty(&p.map).map(PathBuf::from));
             let goal_cell = goal_cell.or_else(|| nonempty(&p.goal_cell));
@@ -433,6 +505,7 @@ fn run() -> Result<()> {
             occupied_fraction,
             format,
         } => {
+            check_evaluate_flags(episodes, grid, occupied_fraction)?;
             let mut rows: Vec<EvalResult> = Vec::new();
             let mut arm_docs = Vec::new();
             for p in &policy {

@@ -15,10 +15,11 @@ pub enum SpecError {
     Syntax { file: String, reason: String },
     #[error("{file}: {reason}")]
     Invalid { file: String, reason: String },
-    #[error("{file}: transition {index}: unknown state `{state}` (declared: {declared})")]
+    #[error("{file}: {place}: unknown state `{state}` (declared: {declared})")]
     UnknownState {
         file: String,
-        index: usize,
+        /// Where the name was used: `transition 3`, `terminal`.
+        place: String,
         state: String,
         declared: String,
     },
@@ -97,12 +98,43 @@ fn one() -> f64 {
     1.0
 }
 
-/// Reads a spec file.
+/// The largest MDP spec read [bytes].
+pub const MAX_SPEC_BYTES: u64 = 16 << 20;
+
+/// Reads a spec file (at most [`MAX_SPEC_BYTES`]).
 pub fn load_spec(path: &Path) -> Result<FiniteMdp, SpecError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|error| SpecError::Io {
+    if path.is_dir() {
+        return Err(SpecError::Io {
+            file,
+            error: std::io::Error::other("is a directory, not a file"),
+        });
+    }
+    // A spec is a few kB; /dev/zero or a gigabyte of garbage is refused after the cap.
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(
+            std::fs::File::open(path).map_err(|error| SpecError::Io {
+                file: file.clone(),
+                error,
+            })?,
+            MAX_SPEC_BYTES + 1,
+        ),
+        &mut bytes,
+    )
+    .map_err(|error| SpecError::Io {
         file: file.clone(),
         error,
+    })?;
+    if bytes.len() as u64 > MAX_SPEC_BYTES {
+        return Err(SpecError::Io {
+            file,
+            error: std::io::Error::other(format!("larger than {MAX_SPEC_BYTES} bytes")),
+        });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| SpecError::Syntax {
+        file: file.clone(),
+        reason: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
     })?;
     parse_spec(&file, &text)
 }
@@ -311,20 +343,20 @@ fn explicit(
         }
     }
     let declared = m.states.join(", ");
-    let lookup = |index: usize, name: &str| {
+    let lookup = |place: &dyn Fn() -> String, name: &str| {
         by_name
             .get(name)
             .copied()
             .ok_or_else(|| SpecError::UnknownState {
                 file: file.into(),
-                index,
+                place: place(),
                 state: name.into(),
                 declared: declared.clone(),
             })
     };
     let mut terminal = vec![false; m.states.len()];
     for t in &m.terminal {
-        terminal[lookup(usize::MAX, t)?] = true;
+        terminal[lookup(&|| "terminal".into(), t)?] = true;
     }
     let mut actions: Vec<String> = Vec::new();
     for t in &m.transitions {
@@ -338,8 +370,9 @@ fn explicit(
     let na = actions.len();
     let mut outcomes = vec![Vec::new(); m.states.len() * na];
     for (i, t) in m.transitions.iter().enumerate() {
-        let from = lookup(i, &t.from)?;
-        let to = lookup(i, &t.to)?;
+        let place = || format!("transition {i}");
+        let from = lookup(&place, &t.from)?;
+        let to = lookup(&place, &t.to)?;
         if terminal[from] {
             return Err(invalid(format!(
                 "transition {i}: `{}` is terminal and cannot have transitions",
@@ -381,7 +414,7 @@ fn explicit(
     }
     let start = match start {
         None => None,
-        Some(StartYaml::Name(n)) => Some(lookup(usize::MAX, n)?),
+        Some(StartYaml::Name(n)) => Some(lookup(&|| "start".into(), n)?),
         Some(StartYaml::Cell(_)) => {
             return Err(invalid(
                 "start [row, col] is only for gridworld specs".into(),

@@ -7,7 +7,10 @@ use q_trainer::spec::{SpecError, parse_spec};
 #[test]
 fn unknown_state_in_a_transition() {
     let e = parse_spec("t.yaml", "gamma: 0.9\nmdp:\n  states: [a, b]\n  terminal: [b]\n  transitions:\n    - {from: a, action: go, to: c}\n").unwrap_err();
-    assert!(matches!(e, SpecError::UnknownState { index: 0, .. }), "{e}");
+    assert!(
+        matches!(e, SpecError::UnknownState { ref place, .. } if place == "transition 0"),
+        "{e}"
+    );
     assert!(
         e.to_string().contains("unknown state `c`") && e.to_string().contains("t.yaml"),
         "{e}"
@@ -67,5 +70,59 @@ fn other_mistakes() {
     for (text, needle) in cases {
         let e = parse_spec("t.yaml", text).unwrap_err().to_string();
         assert!(e.contains(needle), "`{needle}` not in: {e}");
+    }
+}
+
+#[test]
+fn unknown_terminal_state_names_the_terminal_list() {
+    // Issue 15, finding 9: this said `transition 18446744073709551615`.
+    let e = parse_spec(
+        "t.yaml",
+        "gamma: 0.9\nmdp:\n  states: [a, b]\n  terminal: [zz]\n  transitions:\n    - {from: a, action: go, to: b}\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert_eq!(e, "t.yaml: terminal: unknown state `zz` (declared: a, b)");
+}
+
+#[test]
+fn a_directory_or_an_endless_file_is_refused_in_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = q_trainer::spec::load_spec(dir.path())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.ends_with("cannot read: is a directory, not a file"),
+        "{e}"
+    );
+    let e = q_trainer::spec::load_spec(std::path::Path::new("/dev/zero"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("larger than"), "{e}");
+}
+
+proptest::proptest! {
+    // Any text: a spec or one line of error, never a panic.
+    #[test]
+    fn arbitrary_text_gives_a_spec_or_one_line(text in "(?s).{0,300}") {
+        if let Err(e) = parse_spec("t.yaml", &text) {
+            proptest::prop_assert_eq!(e.to_string().lines().count(), 1, "{}", e);
+        }
+    }
+
+    // Mutations of a valid spec: the same.
+    #[test]
+    fn mutated_specs_give_a_spec_or_an_error(
+        rows in proptest::collection::vec("[.#GS]{0,6}", 0..5),
+        gamma in proptest::num::f64::ANY,
+    ) {
+        let quoted: Vec<String> = rows.iter().map(|r| format!("\"{r}\"")).collect();
+        let text = format!(
+            "gamma: {gamma}\ngridworld:\n  rows: [{}]\n  actions: [N, S, E, W]\n  walls: [\"#\"]\n  terminal: [G]\n  enter_reward: {{G: 100}}\n",
+            quoted.join(", ")
+        );
+        if let Err(e) = parse_spec("t.yaml", &text) {
+            proptest::prop_assert_eq!(e.to_string().lines().count(), 1, "{}", e);
+        }
     }
 }

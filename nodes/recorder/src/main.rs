@@ -231,7 +231,12 @@ struct StderrLogger;
 ///   for Jazzy (the bag metadata says `ros_distro: jazzy`), so an unset `ROS_DISTRO` is the
 ///   normal case; a ROS_DISTRO that is set and differs is still reported;
 /// - rustdds's `…send…: Message size = N` for a datagram above 1500 bytes: rustdds sends
-///   those itself where the path MTU allows it (loopback: 65 536), and nothing is lost.
+///   those itself where the path MTU allows it (loopback: 65 536), and nothing is lost;
+/// - rustdds's `send_message_to_readers: No locators for RtpsReaderProxy …` under
+///   `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: a participant limited to loopback matches
+///   readers that advertise only the host's other interfaces (they cannot be reached from
+///   loopback, which is the point of the setting), and rustdds says so on every send,
+///   about 30 times a second on an idle domain.
 fn benign(r: &log::Record) -> bool {
     if r.level() != log::Level::Warn {
         return false;
@@ -239,6 +244,10 @@ fn benign(r: &log::Record) -> bool {
     match r.target() {
         "ros2_client::distributions" => std::env::var_os("ROS_DISTRO").is_none(),
         "rustdds::network::udp_sender" => r.args().to_string().contains("Message size = "),
+        "rustdds::rtps::writer" => r
+            .args()
+            .to_string()
+            .starts_with("send_message_to_readers: No locators for"),
         _ => false,
     }
 }

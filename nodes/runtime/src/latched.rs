@@ -28,6 +28,7 @@ use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use msgs::RosMsg;
+use ros2_client::WriteError;
 use ros2_client::{Publisher, QosProfile};
 use rustdds::Topic;
 
@@ -206,20 +207,27 @@ impl<M: RosMsg> Latched<M> {
     }
 
     /// Publishes `msg`, on a fresh writer when the current one's first sample is old enough.
-    pub(crate) fn publish(&self, msg: M) -> Result<(), String> {
-        let mut current = self
-            .current
-            .lock()
-            .map_err(|_| "latched publisher lock poisoned".to_owned())?;
+    /// A full send window is `WouldBlock`, as for any writer (the caller counts it).
+    pub(crate) fn publish(&self, msg: M) -> Result<(), WriteError<()>> {
+        let mut current = self.current.lock().map_err(|_| WriteError::Poisoned {
+            reason: "latched publisher lock poisoned".to_owned(),
+            data: (),
+        })?;
         let now = Instant::now();
         if current
             .first_written
             .is_some_and(|first| now.duration_since(first) >= self.retention.rotate_after)
         {
-            let fresh = self.maker.writer()?;
+            let fresh = self
+                .maker
+                .writer()
+                .map_err(|reason| WriteError::Internal { reason })?;
             self.replace(&mut current, fresh, now);
         }
-        current.writer.publish(msg).map_err(|e| format!("{e:?}"))?;
+        current
+            .writer
+            .publish(msg)
+            .map_err(WriteError::forget_data)?;
         if current.first_written.is_none() {
             current.first_written = Some(now);
             if let Some(lifespan) = self.retention.lifespan {

@@ -9,6 +9,8 @@
 pub mod args;
 pub mod clock;
 pub mod cpu;
+mod faults;
+pub mod files;
 mod latched;
 pub mod log;
 pub mod names;

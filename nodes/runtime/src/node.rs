@@ -5,16 +5,18 @@
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Duration;
 
-use futures::StreamExt;
+use futures::{FutureExt, StreamExt};
 use msgs::{RosMsg, Time};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
-    ServiceMapping, ServiceTypeName,
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError,
+    ServiceMapping, ServiceTypeName, WriteError,
 };
+
 use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
 use crate::clock::Clock;
+use crate::faults::Streak;
 use crate::latched::{Latched, Retention, Retirer};
 use crate::log::{Level, Logger};
 use crate::names::{self, NameError};
@@ -66,6 +68,10 @@ pub struct Pub<M: RosMsg> {
     inner: PubInner<M>,
     topic: String,
     frame_prefix: Arc<str>,
+    /// Publications refused because the reliable send window was full (faults.rs).
+    full: Streak,
+    /// Where a full window is reported (none for `/rosout` itself).
+    log: Option<Logger>,
 }
 
 enum PubInner<M: RosMsg> {
@@ -77,22 +83,58 @@ enum PubInner<M: RosMsg> {
 
 impl<M: RosMsg> Pub<M> {
     /// Publishes one message, every frame id in it prefixed with the node's `frame_prefix`
-    /// (an empty frame id stays empty: it names no frame). A full reliable history past
-    /// its blocking time is an error.
+    /// (an empty frame id stays empty: it names no frame).
+    ///
+    /// A reliable send window that stays full past its blocking time (a matched reader that
+    /// died without leaving acknowledges nothing more) is not an error: the sample is
+    /// dropped, counted and logged once per streak, and while the streak lasts a publication
+    /// does not wait at all, so the node's loop keeps its pace (faults.rs). Any other write
+    /// error is returned.
     pub fn publish(&self, mut msg: M) -> Result<(), String> {
         if !self.frame_prefix.is_empty() {
             msg.visit_frame_ids(&mut |frame| prefix_frame(&self.frame_prefix, frame));
         }
-        match &self.inner {
-            PubInner::Plain(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
+        let sent = match &self.inner {
+            PubInner::Plain(p) if self.full.in_streak() => p
+                .async_publish(msg)
+                .now_or_never()
+                .map_or(Err(WriteError::WouldBlock { data: () }), |r| {
+                    r.map_err(WriteError::forget_data)
+                }),
+            PubInner::Plain(p) => p.publish(msg).map_err(WriteError::forget_data),
             PubInner::Latched(l) => l.publish(msg),
+        };
+        match sent {
+            Ok(()) => {
+                self.full.ok(self.log.as_ref());
+                Ok(())
+            }
+            Err(WriteError::WouldBlock { .. }) => {
+                self.full.fault(self.log.as_ref(), || {
+                    "reliable send window full (a reader stopped acknowledging: gone without \
+                     leaving?); samples are dropped until it drains"
+                        .to_owned()
+                });
+                Ok(())
+            }
+            Err(e) => Err(format!("publish on {}: {e}", self.topic)),
         }
-        .map_err(|e| format!("publish on {}: {e}", self.topic))
+    }
+
+    /// Publications dropped so far because the send window was full.
+    pub fn dropped_full(&self) -> u64 {
+        self.full.total()
     }
 
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
+    }
+
+    /// This publisher without fault reports (the logger's own `/rosout`).
+    pub(crate) fn quiet(mut self) -> Pub<M> {
+        self.log = None;
+        self
     }
 }
 
@@ -114,51 +156,86 @@ pub fn logger_name(ns: &str, name: &str) -> String {
 }
 
 /// A typed subscription on a resolved topic.
+///
+/// A sample that does not decode (wrong CDR under our type name, cut short, an absurd
+/// sequence length) is dropped, counted and logged once per streak, and the next one is
+/// read (faults.rs): one hostile or broken peer does not end the node. Only errors of the
+/// DDS stack itself (a poisoned lock, an internal error) are returned.
 pub struct Sub<M: RosMsg> {
     inner: ros2_client::Subscription<M>,
     topic: String,
+    /// Samples that did not decode.
+    bad: Streak,
+    log: Logger,
 }
 
 impl<M: RosMsg> Sub<M> {
-    /// Takes one waiting message, if any. A sample that does not decode is reported as an
-    /// error naming the topic (and is dropped; the next one is read on the next call).
-    pub fn try_recv(&self) -> Result<Option<M>, String> {
-        match self.inner.take() {
-            Ok(m) => Ok(m.map(|(m, _)| m)),
-            Err(e) => Err(format!("{}: {e:?}", self.topic)),
+    /// Counts a sample that did not decode (`Ok`), or passes on an error of the stack.
+    fn skip(&self, e: ReadError) -> Result<(), String> {
+        match e {
+            ReadError::Deserialization { .. } | ReadError::Malformed => {
+                self.bad.fault(Some(&self.log), || e.to_string());
+                Ok(())
+            }
+            e => Err(format!("{}: {e}", self.topic)),
         }
     }
 
-    /// Waits for the next message.
+    /// A sample that decoded.
+    fn good<T>(&self, m: T) -> T {
+        self.bad.ok(Some(&self.log));
+        m
+    }
+
+    /// Takes one waiting message that decodes, if any (samples that do not decode are
+    /// skipped, see [`Sub`]).
+    pub fn try_recv(&self) -> Result<Option<M>, String> {
+        loop {
+            match self.inner.take() {
+                Ok(m) => return Ok(m.map(|(m, _)| self.good(m))),
+                Err(e) => self.skip(e)?,
+            }
+        }
+    }
+
+    /// Waits for the next message that decodes.
     pub async fn recv(&self) -> Result<M, String> {
-        self.inner
-            .async_take()
-            .await
-            .map(|(m, _)| m)
-            .map_err(|e| format!("{}: {e:?}", self.topic))
+        loop {
+            match self.inner.async_take().await {
+                Ok((m, _)) => return Ok(self.good(m)),
+                Err(e) => self.skip(e)?,
+            }
+        }
     }
 
-    /// Waits for the next message and its source (publish) timestamp.
+    /// Waits for the next message that decodes and its source (publish) timestamp.
     pub async fn recv_with_time(&self) -> Result<(M, Option<Time>), String> {
-        self.inner
-            .async_take()
-            .await
-            .map(|(m, info)| {
-                (
-                    m,
-                    info.source_timestamp()
-                        .map(|t| Time::from_nanos(t.to_nanos())),
-                )
-            })
-            .map_err(|e| format!("{}: {e:?}", self.topic))
+        loop {
+            match self.inner.async_take().await {
+                Ok((m, info)) => {
+                    let t = info
+                        .source_timestamp()
+                        .map(|t| Time::from_nanos(t.to_nanos()));
+                    return Ok((self.good(m), t));
+                }
+                Err(e) => self.skip(e)?,
+            }
+        }
     }
 
-    /// A stream of messages (errors included).
+    /// A stream of the messages that decode (and errors of the stack).
     pub fn stream(&self) -> impl futures::stream::FusedStream<Item = Result<M, String>> + '_ {
-        self.inner.async_stream().map(|r| {
-            r.map(|(m, _)| m)
-                .map_err(|e| format!("{}: {e:?}", self.topic))
+        self.inner.async_stream().filter_map(move |r| {
+            futures::future::ready(match r {
+                Ok((m, _)) => Some(Ok(self.good(m))),
+                Err(e) => self.skip(e).err().map(Err),
+            })
         })
+    }
+
+    /// Samples dropped so far because they did not decode.
+    pub fn undecodable(&self) -> u64 {
+        self.bad.total()
     }
 
     /// The resolved topic name.
@@ -357,8 +434,10 @@ impl NodeRuntimeCore {
         };
         Ok(Pub {
             inner,
+            full: Streak::new(format!("publish on {resolved}")),
             topic: resolved,
             frame_prefix: Arc::clone(&self.frame_prefix),
+            log: Some(self.logger.clone()),
         })
     }
 
@@ -380,7 +459,11 @@ impl NodeRuntimeCore {
             .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
         Ok(Sub {
             inner,
+            bad: Streak::new(format!(
+                "{resolved}: a sample that does not decode was dropped"
+            )),
             topic: resolved,
+            log: self.logger.clone(),
         })
     }
 
@@ -649,7 +732,8 @@ impl<P: NodeParams> NodeRuntime<P> {
         };
         let rosout = core
             .publisher::<msgs::Log>("/rosout", qos::rosout())
-            .map_err(InitError::Dds)?;
+            .map_err(InitError::Dds)?
+            .quiet();
         core.logger.attach_rosout(rosout);
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;

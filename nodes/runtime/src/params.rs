@@ -635,16 +635,22 @@ impl ParamTable {
         // its value and where it came from.
         let params: P = serde_path_to_error::deserialize(root).map_err(|e| {
             let key = e.path().to_string();
-            let (value, origin) = self
-                .values
-                .get(&key)
+            let entry = self.values.get(&key);
+            let (value, origin) = entry
                 .map(|(v, s)| (v.to_string(), s.clone()))
                 .unwrap_or_else(|| ("?".into(), Source::Default));
             let inner = e.into_inner().to_string();
             // serde's text is "unknown variant `x`, expected one of `a`, `b`": keep the list.
-            let expected = inner
-                .split_once("expected ")
-                .map_or(inner.clone(), |(_, rest)| rest.replace('`', ""));
+            // A NaN or infinity reaches serde as text (see `float_json`), so its "expected
+            // f64" would read as if the value were not a number at all.
+            let non_finite = matches!(entry, Some((ParamValue::Double(d), _)) if !d.is_finite());
+            let expected = if non_finite {
+                "a finite number (NaN and infinity are not accepted here)".to_owned()
+            } else {
+                inner
+                    .split_once("expected ")
+                    .map_or(inner.clone(), |(_, rest)| rest.replace('`', ""))
+            };
             ParamError::Invalid {
                 origin,
                 key,
@@ -734,15 +740,21 @@ fn insert_dotted(root: &mut Json, key: &str, value: Json) {
     }
 }
 
+/// The largest params file read [bytes]: ours are a few kB; `/dev/zero` is refused after
+/// this much instead of growing without end.
+pub const MAX_PARAMS_FILE_BYTES: u64 = 4 << 20;
+
 /// Reads the `(key, value, strict)` entries of `path` that apply to node `fqn`, in file order.
 /// `strict` is false for entries from wildcard sections (`/**`, `/*/x`).
 pub fn read_params_file(
     path: &Path,
     fqn: &str,
 ) -> Result<Vec<(String, ParamValue, bool)>, ParamError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ParamError::Read {
-        path: path.to_owned(),
-        reason: e.to_string(),
+    let text = crate::files::read_text_capped(path, MAX_PARAMS_FILE_BYTES).map_err(|e| {
+        ParamError::Read {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        }
     })?;
     let doc: Yaml = serde_yaml_ng::from_str(&text).map_err(|e| ParamError::Yaml {
         path: path.to_owned(),
@@ -1104,6 +1116,50 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "command line (-p): parameter 'rate_hz' = 0: expected a finite number > 0"
+        );
+    }
+
+    #[test]
+    fn a_nan_is_refused_as_not_finite_not_as_not_a_number() {
+        // Issue 15, finding 9: `-p kp:=.nan` said `= NaN: expected f64`.
+        let mut t = ParamTable::defaults::<Demo>();
+        t.load(
+            "/demo",
+            &[],
+            &[(None, "kp".into(), ParamValue::Double(f64::NAN))],
+        )
+        .unwrap();
+        let err = t.to_params::<Demo>().unwrap_err().to_string();
+        assert!(
+            err.starts_with("command line (-p): parameter 'kp' = ")
+                && err
+                    .ends_with("expected a finite number (NaN and infinity are not accepted here)"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn an_endless_params_file_is_refused_after_the_cap() {
+        // Issue 15, finding 5: `--params-file /dev/zero` grew 400 MB/s and never returned.
+        let err = ParamTable::defaults::<Demo>()
+            .load("/demo", &[PathBuf::from("/dev/zero")], &[])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            format!(
+                "/dev/zero: cannot read params file: larger than {MAX_PARAMS_FILE_BYTES} bytes: \
+                 not a file of this kind"
+            )
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let err = ParamTable::defaults::<Demo>()
+            .load("/demo", &[dir.path().to_owned()], &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.ends_with("cannot read params file: is a directory, not a file"),
+            "{err}"
         );
     }
 

@@ -27,6 +27,10 @@ use serde::{Deserialize, Serialize};
 /// runtime's shared refusal type.
 pub use node_runtime::params::Refusal as ParamError;
 
+/// The largest empty arena side [cells] (the policy format's limit, grid_policy's
+/// `MAX_GRID_CELLS`).
+pub const MAX_ARENA_CELLS: u32 = 1000;
+
 /// Every key of `sim: ros__parameters:`; unknown keys are refused.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -304,11 +308,11 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
     ),
     (
         "arena_rows",
-        "cells, >= 1. Rows of the empty arena when no map is given (default 10: -2.5..2.5 m).",
+        "cells, 1 to 1000. Rows of the empty arena when no map is given (default 10: -2.5..2.5 m).",
     ),
     (
         "arena_cols",
-        "cells, >= 1. Columns of the empty arena when no map is given.",
+        "cells, 1 to 1000. Columns of the empty arena when no map is given.",
     ),
     (
         "cell_size_m",
@@ -573,16 +577,16 @@ impl Params {
         int(
             "arena_rows",
             self.arena_rows,
-            self.arena_rows >= 1,
-            "an integer >= 1",
-            "the arena would have no cells",
+            (1..=MAX_ARENA_CELLS).contains(&self.arena_rows),
+            "an integer in [1, 1000]",
+            "0 cells is no arena; above 1000 the occupancy grid and sonar index take gigabytes and a minute to build",
         )?;
         int(
             "arena_cols",
             self.arena_cols,
-            self.arena_cols >= 1,
-            "an integer >= 1",
-            "the arena would have no cells",
+            (1..=MAX_ARENA_CELLS).contains(&self.arena_cols),
+            "an integer in [1, 1000]",
+            "0 cells is no arena; above 1000 the occupancy grid and sonar index take gigabytes and a minute to build",
         )?;
         if !self.map_file.is_empty() && !self.map_ascii.is_empty() {
             return Err(ParamError {

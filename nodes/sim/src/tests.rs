@@ -348,3 +348,22 @@ fn params_load_an_inline_ascii_map() {
     assert!(w.collides_at(0.0, 0.0));
     assert!(!w.collides_at(-0.5, 0.5));
 }
+
+#[test]
+fn an_arena_of_100000_cells_a_side_is_refused_before_it_is_built() {
+    // Issue 15, finding 5: `-p arena_rows:=100000 -p arena_cols:=100000` took 50 s and
+    // 9.8 GB to start.
+    let p = Params {
+        arena_rows: 100_000,
+        arena_cols: 100_000,
+        ..Params::default()
+    };
+    let e = p.validate().unwrap_err();
+    assert_eq!((e.key, e.value.as_str()), ("arena_rows", "100000"));
+    assert!(World::from_params(p).is_err());
+    let p = Params {
+        arena_rows: crate::params::MAX_ARENA_CELLS,
+        ..Params::default()
+    };
+    assert!(p.validate().is_ok());
+}

@@ -1,0 +1,155 @@
+//! `bad_sample`: a hostile publisher for the fault tests. It writes raw bytes as the CDR
+//! payload of a topic under any type name (so our readers match it as one of their own
+//! writers), e.g. a sample cut short or one whose sequence length is 2^31:
+//!
+//! ```text
+//! bad_sample --topic /wheel_states --type sensor_msgs/msg/JointState \
+//!     --payload 000000 --payload 0000000000000000010000000000000000000080 --repeat 20
+//! ```
+//!
+//! Each `--payload` (hex) is sent `--repeat` times, in turn, on a reliable keep-all writer,
+//! after a reader has matched (up to 20 s, else exit 1), then stays 2 s for repairs and
+//! exits 0.
+
+use std::time::{Duration, Instant};
+
+use node_runtime::ros2_client::{
+    MessageTypeName, Name, NodeName, NodeOptions,
+    qos::{History, QosProfile, Reliability},
+};
+use node_runtime::{discovery_range_from_env, domain_id_from_env, new_context};
+use serde::{Deserialize, Serialize, Serializer, ser::SerializeTuple};
+
+/// Bytes written as they are: a CDR tuple of `u8` has no length and no padding.
+#[derive(Deserialize)]
+struct Raw(Vec<u8>);
+
+impl Serialize for Raw {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+impl node_runtime::ros2_client::Message for Raw {}
+
+struct Args {
+    topic: String,
+    type_name: String,
+    payloads: Vec<Vec<u8>>,
+    repeat: usize,
+}
+
+fn hex(s: &str) -> Result<Vec<u8>, String> {
+    if s.len() % 2 != 0 {
+        return Err(format!("--payload {s}: an even number of hex digits"));
+    }
+    (0..s.len())
+        .step_by(2)
+        .map(|i| {
+            s.get(i..i + 2)
+                .and_then(|d| u8::from_str_radix(d, 16).ok())
+                .ok_or_else(|| format!("--payload {s}: not hex at {i}"))
+        })
+        .collect()
+}
+
+fn parse(argv: &[String]) -> Result<Args, String> {
+    let mut a = Args {
+        topic: String::new(),
+        type_name: String::new(),
+        payloads: Vec::new(),
+        repeat: 1,
+    };
+    let mut it = argv.iter();
+    while let Some(flag) = it.next() {
+        let value = it
+            .next()
+            .ok_or_else(|| format!("{flag}: a value is missing"))?;
+        match flag.as_str() {
+            "--topic" => a.topic.clone_from(value),
+            "--type" => a.type_name.clone_from(value),
+            "--payload" => a.payloads.push(hex(value)?),
+            "--repeat" => {
+                a.repeat = value
+                    .parse()
+                    .map_err(|_| format!("--repeat {value}: a count"))?;
+            }
+            _ => return Err(format!("unknown flag {flag}")),
+        }
+    }
+    if a.topic.is_empty() || a.payloads.is_empty() {
+        return Err("usage: bad_sample --topic T --type PKG/msg/TYPE --payload HEX…".into());
+    }
+    Ok(a)
+}
+
+fn run(a: &Args) -> Result<(), String> {
+    let (package, name) = a
+        .type_name
+        .split_once("/msg/")
+        .ok_or_else(|| format!("--type {}: expected PKG/msg/TYPE", a.type_name))?;
+    let ctx = new_context(
+        domain_id_from_env().map_err(|e| e.to_string())?,
+        discovery_range_from_env().map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| e.to_string())?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/", "bad_sample").map_err(|e| format!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+    let qos = QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: node_runtime::ros2_client::qos::WhenFull::Wait(Duration::from_secs(1)),
+        })
+        .history(History::KeepAll);
+    let topic = node
+        .create_topic(
+            &Name::parse(&a.topic).map_err(|e| format!("--topic {}: {e:?}", a.topic))?,
+            MessageTypeName::new(package, name),
+            &qos,
+        )
+        .map_err(|e| format!("{e:?}"))?;
+    let publisher = node
+        .create_publisher::<Raw>(&topic, Some(qos))
+        .map_err(|e| format!("{e:?}"))?;
+    let end = Instant::now() + Duration::from_secs(20);
+    while publisher.get_subscription_count(&node) == 0 {
+        if Instant::now() > end {
+            return Err(format!("no reader of {} matched in 20 s", a.topic));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Discovery is two-way: give the reader time to match us too.
+    std::thread::sleep(Duration::from_millis(500));
+    for _ in 0..a.repeat {
+        for p in &a.payloads {
+            publisher
+                .publish(Raw(p.clone()))
+                .map_err(|e| format!("publish: {:?}", e.forget_data()))?;
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    // ros2-client has no wait for acknowledgements: stay up while the reader repairs
+    // what it missed (a reader cannot take samples of a writer that has left).
+    std::thread::sleep(Duration::from_secs(2));
+    println!(
+        "sent {} samples on {}",
+        a.repeat * a.payloads.len(),
+        a.topic
+    );
+    Ok(())
+}
+
+fn main() {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if let Err(e) = parse(&argv).and_then(|a| run(&a)) {
+        eprintln!("bad_sample: error: {e}");
+        std::process::exit(1);
+    }
+}
