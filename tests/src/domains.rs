@@ -1,7 +1,8 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–39, across a lossy link 40–49, executor and main job
 //! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
-//! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
+//! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`); faults
+//! 212–230.
 //! Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
@@ -122,6 +123,15 @@ pub const LINK_LOSS_5: u16 = 40;
 pub const LINK_LOSS_20: u16 = 41;
 /// Across a link: a 5 s partition mid-drive.
 pub const LINK_PARTITION: u16 = 42;
+/// Faults (issue 15, 212–230): an idle `recorder record` under
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` prints no warning.
+pub const IDLE_LOCALHOST_RECORD: u16 = 212;
+/// Faults: `kill -9` of velocity_controller, then odometry, ends no other node.
+pub const KILLED_READERS: u16 = 213;
+/// Faults: samples that do not decode, on every subscribed topic of the node set.
+pub const UNDECODABLE_SAMPLES: u16 = 214;
+/// Faults: the executor reports a dead velocity_controller while driving.
+pub const CONTROLLER_KILLED: u16 = 215;
 
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
@@ -172,6 +182,10 @@ pub const ALL: &[u16] = &[
     LINK_LOSS_5,
     LINK_LOSS_20,
     LINK_PARTITION,
+    IDLE_LOCALHOST_RECORD,
+    KILLED_READERS,
+    UNDECODABLE_SAMPLES,
+    CONTROLLER_KILLED,
 ];
 
 #[cfg(test)]
