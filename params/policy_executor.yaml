@@ -19,13 +19,23 @@ policy_executor:
     obstacle_range_m: 0.55          # [m] an echo nearer than this to the robot centre sets its zone O_N/O_W/O_E/O_S (report task 3).
                                     #   Too small: the robot sees an obstacle only once it touches it; too large: far ones block moves.
     zone_mode: nearest              # nearest (the report: only the nearest obstacle sets a zone) | all (every echo within range).
-    mapping_range_m: 1.2            # [m] echoes beyond this are not put in the local obstacle map of the options navigator
+    mapping_range_m: 1.2            # [m] echoes beyond this only clear the sensed map (log-odds grid, beam model in occupancy.rs)
                                     #   (the 30 deg cone is 0.6 m wide at 1.2 m). Too large: obstacles smeared over free cells.
-    # --- odometry drift correction (our addition: the report relied on negligible wheel slip, §4.6.2) ---
-    grid_snap_gain: 0.02            # [-] per echo, in [0, 1], 0 = off. Every obstacle face lies on a cell edge: an echo along a map axis
-                                    #   measures the pose error across it. High: sonar noise shakes the pose; off: 1 % slip drifts into walls.
-    grid_snap_max_range_m: 1.2      # [m] longest echo used, > 0. Long: a wide cone meets corners instead of faces.
-    grid_snap_max_residual_m: 0.06  # [m] larger face-to-edge residuals are not drift, in [0, 0.25].
+    # --- localisation (our addition: the report relied on negligible wheel slip, §4.6.2) ---
+    localiser_gain: 0.1             # [-] in [0, 1], 0 = odometry only. Per ring scan (25 Hz) this fraction of the offset that best
+                                    #   fits the 16 ranges to the map is applied. High: sonar noise shakes the pose; off: slip drifts into walls.
+    localiser_max_range_m: 1.2      # [m] longest reading matched, in [0.1, 5]. Long: a wide cone meets corners instead of faces.
+    localiser_max_residual_m: 0.08  # [m] readings farther than this from the map's prediction are left out (an obstacle not
+                                    #   mapped yet), in [0, 0.25]. Large: unmapped obstacles pull the pose; small: drift is not caught.
+    # --- recovery (like Nav2's recovery behaviours) ---
+    backoff_distance_m: 0.12        # [m] after a /bumper contact reverse this far, in [0, 0.5], then settle and re-plan.
+    backoff_speed_mps: 0.1          # [m/s] reversing speed, in [0.01, 0.5].
+    settle_s: 0.6                   # [s] stand still after backing off so the sonar refreshes map and pose, in [0, 10].
+    recovery_limit: 4               # [contacts] recovered from per goal, in [0, 100]; one more fails the goal (0 = fail at once).
+    relook_s: 1.0                   # [s] a goal cell the sensed map says is occupied is forgotten, faced and sensed again this
+                                    #   long before it is refused, in [0, 10].
+    look_s: 0.3                     # [s] options task: at a cell centre with a neighbour the sonar has not seen yet, stand still
+                                    #   this long (once per cell) before deciding, in [0, 10]. 0: decide on what is known.
     # --- failures ---
     step_limit: 200                 # [cells] most moves per goal, then "failed: step limit". Too small: far goals fail.
     odom_timeout_s: 1.0             # [s sim] no /odom this long (and 0.5 s wall) while driving: "failed: lost odometry".

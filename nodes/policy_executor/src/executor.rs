@@ -13,25 +13,31 @@ use grid_policy::{Policy, Task};
 use gridmap::{Cell, GridMap};
 use sonar::SONAR_COUNT;
 
+use crate::localiser::{Localiser, LocaliserConfig, RangeMap};
 use crate::motion::{MotionConfig, MotionController};
+use crate::occupancy::{BeamModel, OccupancyGrid};
 use crate::params::Params;
-use crate::sensing::{GridSnap, LocalMap, Pose2, echo_of, zones};
+use crate::sensing::{Pose2, echo_of, wrap_rad, zones};
 
 /// What `/executor/status` says.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Status {
     Idle,
     Driving,
+    /// Backing off after a contact, or looking again at a goal that looked occupied.
+    Recovering(String),
     Reached,
     Failed(String),
 }
 
 impl Status {
-    /// The text on the wire: `idle`, `driving`, `reached`, `failed: <why>`.
+    /// The text on the wire: `idle`, `driving`, `recovering: <what>`, `reached`,
+    /// `failed: <why>`.
     pub fn text(&self) -> String {
         match self {
             Status::Idle => "idle".into(),
             Status::Driving => "driving".into(),
+            Status::Recovering(what) => format!("recovering: {what}"),
             Status::Reached => "reached".into(),
             Status::Failed(why) => format!("failed: {why}"),
         }
@@ -150,6 +156,47 @@ struct Drive {
     /// Times of the last `/odom` (or the goal, before the first) [s sim, s wall].
     since_s: f64,
     since_wall_s: f64,
+    /// Contacts recovered from on this goal.
+    recoveries: u32,
+    /// The goal cell looked occupied once and was looked at again.
+    goal_relooked: bool,
+    /// The last cell the robot stood still at to let the sonar look around.
+    looked_at: Option<Cell>,
+}
+
+/// A recovery behaviour under way (like Nav2's back-up / wait / re-plan).
+#[derive(Clone, Debug, PartialEq)]
+enum Recovery {
+    /// Reverse straight from `from` until `backoff_distance_m` away (or time is up).
+    BackOff {
+        from: (f64, f64),
+        /// Signed forward speed [m/s]: away from the contact.
+        v_mps: f64,
+        until_s: f64,
+    },
+    /// Stand still so the sonar refreshes the map and the pose, then re-plan.
+    Settle { until_s: f64 },
+    /// Face the goal cell `cell` from where the robot is and let the sonar look again.
+    Relook { cell: Cell, until_s: f64 },
+    /// Not a recovery: stand still at a centre until the sonar has seen the neighbours.
+    Look { until_s: f64 },
+}
+
+/// The sensed map and the known arena as the localiser's map.
+struct MapView<'a> {
+    arena: &'a GridMap,
+    sensed: &'a OccupancyGrid,
+}
+
+impl RangeMap for MapView<'_> {
+    fn occupied_at(&self, x_m: f64, y_m: f64) -> bool {
+        self.arena
+            .cell_at(x_m, y_m)
+            .is_none_or(|c| self.arena.is_occupied(c) || self.sensed.occupied(c))
+    }
+    fn cell_size_m(&self) -> f64 {
+        self.arena.cell_size_m()
+    }
 }
 
 /// The executor.
@@ -160,21 +207,19 @@ pub struct Executor {
     frame_prefix: String,
     loaded: Result<Loaded, String>,
     arena: GridMap,
-    /// Corrected pose: odometry increments turned by `yaw_correction_rad`, plus the
-    /// sonar's position corrections ([`GridSnap`]).
-    pose: Option<Pose2>,
-    /// The last odometry pose (for its increments).
-    odom_prev: Option<Pose2>,
-    /// Sonar-measured heading drift added to the odometry heading [rad].
-    yaw_correction_rad: f64,
-    snap: GridSnap,
+    /// Odometry fused with the sonar ring ([`Localiser`]).
+    localiser: Localiser,
+    recovery: Option<Recovery>,
     /// Last commanded forward speed [m/s].
     last_v_mps: f64,
     last_odom: Option<(f64, f64)>,
+    /// Last sim time seen [s].
+    now_s: f64,
     /// Last sim time seen and the wall time it changed at.
     clock_seen: Option<(f64, f64)>,
     readings: [f64; SONAR_COUNT],
-    local: LocalMap,
+    /// The sensed map (log-odds, [`OccupancyGrid`]).
+    local: OccupancyGrid,
     status: Status,
     drive: Option<Drive>,
     motion: MotionController,
@@ -208,26 +253,24 @@ impl Executor {
             Ok(_) => Status::Idle,
             Err(e) => Status::Failed(format!("policy refused: {e}")),
         };
-        let snap = GridSnap {
-            origin_m: arena.origin_m(),
-            cell_size_m: arena.cell_size_m(),
-            gain: params.grid_snap_gain,
-            max_range_m: params.grid_snap_max_range_m,
-            max_residual_m: params.grid_snap_max_residual_m,
-        };
+        let localiser = Localiser::new(LocaliserConfig {
+            gain: params.localiser_gain,
+            max_range_m: params.localiser_max_range_m,
+            max_residual_m: params.localiser_max_residual_m,
+            range_lag_s: Self::RANGE_LAG_S,
+        });
         Executor {
             motion: MotionController::new(motion_config(&params)),
-            odom_prev: None,
-            yaw_correction_rad: 0.0,
-            snap,
+            localiser,
+            recovery: None,
             last_v_mps: 0.0,
-            local: LocalMap::new(&arena),
+            local: OccupancyGrid::new(&arena, BeamModel::new(params.mapping_range_m)),
             params,
             frame_prefix: String::new(),
             loaded,
             arena,
-            pose: None,
             last_odom: None,
+            now_s: 0.0,
             clock_seen: None,
             readings: [f64::INFINITY; SONAR_COUNT],
             status,
@@ -257,7 +300,7 @@ impl Executor {
 
     /// The sonar map as ASCII rows (`#` believed occupied, `R` robot), top first, for logs.
     pub fn belief_ascii(&self) -> Vec<String> {
-        let robot = self.pose.and_then(|p| self.arena.cell_at(p.x_m, p.y_m));
+        let robot = self.pose().and_then(|p| self.arena.cell_at(p.x_m, p.y_m));
         (0..self.arena.rows() as i32)
             .map(|m| {
                 (0..self.arena.cols() as i32)
@@ -291,6 +334,7 @@ impl Executor {
 
     fn fail(&mut self, why: String) -> Outputs {
         self.drive = None;
+        self.recovery = None;
         self.status = Status::Failed(why);
         Outputs {
             cmd_vel: Some((0.0, 0.0)),
@@ -301,6 +345,7 @@ impl Executor {
 
     /// A goal in the map frame (`frame` `map`, `odom` — identical at start — or empty).
     pub fn on_goal(&mut self, x_m: f64, y_m: f64, frame: &str, now_s: f64, wall_s: f64) -> Outputs {
+        self.now_s = self.now_s.max(now_s);
         let loaded = match &self.loaded {
             Ok(l) => l,
             Err(e) => {
@@ -362,6 +407,9 @@ impl Executor {
             d.policy = policy;
             d.steps = 0;
             d.navigator = Navigator::new();
+            d.recoveries = 0;
+            d.goal_relooked = false;
+            d.looked_at = None;
             self.status = Status::Driving;
             return Outputs {
                 status: Some(Status::Driving),
@@ -378,13 +426,16 @@ impl Executor {
             navigator: Navigator::new(),
             since_s: now_s,
             since_wall_s: wall_s,
+            recoveries: 0,
+            goal_relooked: false,
+            looked_at: None,
         });
         self.status = Status::Driving;
         let mut out = Outputs {
             status: Some(Status::Driving),
             ..Outputs::default()
         };
-        if let Some(pose) = self.pose {
+        if let Some(pose) = self.pose() {
             let more = self.begin(pose);
             merge(&mut out, more);
         }
@@ -440,7 +491,33 @@ impl Executor {
                 "step limit of {limit} cells reached at cell {cell} without getting to {goal}"
             ));
         }
-        let next = match self.decide(cell, pose, true) {
+        // Task 3: look before deciding where a neighbour is not known yet (stand still
+        // for `look_s`, once per cell), so no move goes past a cell the sonar has not seen.
+        if matches!(self.task(), Some(Task::Task3Options))
+            && self
+                .drive
+                .as_ref()
+                .is_some_and(|d| d.looked_at != Some(cell))
+            && (-1..=1)
+                .flat_map(|dm| (-1..=1).map(move |dn| cell.offset(dm, dn)))
+                .any(|c| c != cell && !self.local.occupied(c) && !self.local.known_free(c))
+        {
+            if let Some(d) = &mut self.drive {
+                d.looked_at = Some(cell);
+                d.target = Some(cell);
+            }
+            self.recovery = Some(Recovery::Look {
+                until_s: self.now_s + self.params.look_s,
+            });
+            return Outputs {
+                cmd_vel: Some((0.0, 0.0)),
+                ..Outputs::default()
+            };
+        }
+        // Strict first (an unknown neighbour counts as occupied); if that leaves no way,
+        // as sensed (unknown = free).
+        let strict = !matches!(self.decide(cell, pose, false, true), Err(_));
+        let next = match self.decide(cell, pose, true, strict) {
             Ok(n) => n,
             Err(why) => return self.fail(why),
         };
@@ -451,23 +528,45 @@ impl Executor {
         if !self.arena.contains(next) {
             return self.fail(format!("policy leads off the map: from {cell} to {next}"));
         }
-        // Task 3 knows the map only by sonar: a goal cell seen occupied is not entered.
-        let goal = self.drive.as_ref().map(|d| d.goal);
+        // Task 3 knows the map only by sonar: a goal cell seen occupied is looked at
+        // again (forgotten, faced from next door, sensed afresh) before it is refused.
+        let (goal, relooked) = self
+            .drive
+            .as_ref()
+            .map_or((None, true), |d| (Some(d.goal), d.goal_relooked));
         if Some(next) == goal
             && matches!(self.task(), Some(Task::Task3 | Task::Task3Options))
             && self.local.occupied(next)
         {
             let (x, y) = self.arena.centre_of(next);
-            return self.fail(format!(
-                "goal ({x:.3}, {y:.3}) m is in an obstacle (cell {next}, seen by the sonar)"
-            ));
+            if relooked {
+                return self.fail(format!(
+                    "goal ({x:.3}, {y:.3}) m is in an obstacle (cell {next}, seen by the sonar twice)"
+                ));
+            }
+            if let Some(d) = &mut self.drive {
+                d.goal_relooked = true;
+                d.target = Some(cell);
+            }
+            self.local.forget(next);
+            self.recovery = Some(Recovery::Relook {
+                cell: next,
+                until_s: self.now_s + self.params.relook_s,
+            });
+            self.status =
+                Status::Recovering(format!("goal cell {next} looks occupied, looking again"));
+            return Outputs {
+                cmd_vel: Some((0.0, 0.0)),
+                status: Some(self.status.clone()),
+                path: None,
+            };
         }
         let mv = (next.m - cell.m, next.n - cell.n);
         // Look one decision ahead: brake at the next centre only if the robot turns there.
         // With sonar (task 3) only into a cell already seen free: an obstacle found there
         // on arrival would be met at full speed.
         let sonar_task = matches!(self.task(), Some(Task::Task3 | Task::Task3Options));
-        let straight_on = matches!(self.decide(next, pose, false), Ok(Some(after))
+        let straight_on = matches!(self.decide(next, pose, false, true), Ok(Some(after))
             if (after.m - next.m, after.n - next.n) == mv
                 && (!sonar_task || self.local.known_free(after)));
         if let Some(d) = &mut self.drive {
@@ -488,7 +587,14 @@ impl Executor {
 
     /// The next cell from `cell` by the policy (`None`: at the goal). `commit` advances the
     /// options navigator's memory; a look-ahead works on a copy.
-    fn decide(&mut self, cell: Cell, pose: Pose2, commit: bool) -> Result<Option<Cell>, String> {
+    /// `strict`: a neighbour not yet seen free counts as occupied.
+    fn decide(
+        &mut self,
+        cell: Cell,
+        pose: Pose2,
+        commit: bool,
+        strict: bool,
+    ) -> Result<Option<Cell>, String> {
         let Ok(loaded) = &self.loaded else {
             return Err("no policy".into());
         };
@@ -539,9 +645,12 @@ impl Executor {
             }
             Task::Task3Options => {
                 let local = &self.local;
+                // Never past an occupied or unknown cell: a neighbour not yet seen free
+                // counts as occupied (so no diagonal cuts a corner there).
                 let sensor = |dm: i32, dn: i32| {
                     let c = cell.offset(dm, dn);
-                    c != cell && c != goal && local.occupied(c)
+                    let near = strict && dm.abs() <= 1 && dn.abs() <= 1;
+                    c != cell && c != goal && (local.occupied(c) || (near && !local.known_free(c)))
                 };
                 let mut choose = |s: usize| policy.greedy_action(s).unwrap_or(FOLLOW_LEFT);
                 let mut scratch = d.navigator;
@@ -601,27 +710,24 @@ impl Executor {
         out
     }
 
-    /// The pose the executor drives on: odometry corrected by the sonar ([`GridSnap`]).
+    /// The pose the executor drives on: odometry fused with the sonar ([`Localiser`]).
     pub fn pose(&self) -> Option<Pose2> {
-        self.pose
+        self.localiser.pose()
+    }
+
+    /// The localiser (for its last match in logs and tests).
+    pub fn localiser(&self) -> &Localiser {
+        &self.localiser
+    }
+
+    /// The sensed map.
+    pub fn occupancy(&self) -> &OccupancyGrid {
+        &self.local
     }
 
     fn on_odom_inner(&mut self, odom: Pose2, now_s: f64, wall_s: f64) -> Outputs {
-        let pose = match (self.pose, self.odom_prev) {
-            (Some(p), Some(prev)) => {
-                // The odometry increment, turned by the heading correction.
-                let (s, c) = self.yaw_correction_rad.sin_cos();
-                let (dx, dy) = (odom.x_m - prev.x_m, odom.y_m - prev.y_m);
-                Pose2 {
-                    x_m: p.x_m + c * dx - s * dy,
-                    y_m: p.y_m + s * dx + c * dy,
-                    yaw_rad: odom.yaw_rad + self.yaw_correction_rad,
-                }
-            }
-            _ => odom,
-        };
-        self.odom_prev = Some(odom);
-        self.pose = Some(pose);
+        let pose = self.localiser.predict(odom);
+        self.now_s = now_s;
         self.last_odom = Some((now_s, wall_s));
         self.note_clock(now_s, wall_s);
         let Some(d) = &mut self.drive else {
@@ -629,6 +735,9 @@ impl Executor {
         };
         d.since_s = now_s;
         d.since_wall_s = wall_s;
+        if self.recovery.is_some() {
+            return self.recover(pose, now_s);
+        }
         let Some(target) = d.target else {
             return self.begin(pose);
         };
@@ -651,7 +760,110 @@ impl Executor {
         }
     }
 
+    /// One control step of the recovery under way.
+    fn recover(&mut self, pose: Pose2, now_s: f64) -> Outputs {
+        let Some(r) = self.recovery.clone() else {
+            return Outputs::default();
+        };
+        let stop = Outputs {
+            cmd_vel: Some((0.0, 0.0)),
+            ..Outputs::default()
+        };
+        match r {
+            Recovery::BackOff {
+                from,
+                v_mps,
+                until_s,
+            } => {
+                let gone = (pose.x_m - from.0).hypot(pose.y_m - from.1);
+                if gone >= self.params.backoff_distance_m || now_s >= until_s {
+                    self.recovery = Some(Recovery::Settle {
+                        until_s: now_s + self.params.settle_s,
+                    });
+                    return stop;
+                }
+                Outputs {
+                    cmd_vel: Some((v_mps, 0.0)),
+                    ..Outputs::default()
+                }
+            }
+            Recovery::Settle { until_s } => {
+                if now_s < until_s {
+                    return stop;
+                }
+                // Re-plan from here: a fresh navigator on the updated map, first to the
+                // centre of the cell the robot is in.
+                self.recovery = None;
+                if let Some(d) = &mut self.drive {
+                    d.navigator = Navigator::new();
+                    d.target = None;
+                }
+                self.status = Status::Driving;
+                let mut out = self.begin(pose);
+                if out.status.is_none() {
+                    out.status = Some(self.status.clone());
+                }
+                out
+            }
+            Recovery::Look { until_s } => {
+                if now_s < until_s {
+                    return stop;
+                }
+                self.recovery = None;
+                let Some(here) = self.drive.as_ref().and_then(|d| d.target) else {
+                    return stop;
+                };
+                let mut out = self.arrive(pose, here);
+                if out.cmd_vel.is_none() {
+                    out.cmd_vel = Some((0.0, 0.0));
+                }
+                out
+            }
+            Recovery::Relook { cell, until_s } => {
+                let (x, y) = self.arena.centre_of(cell);
+                let err = wrap_rad((y - pose.y_m).atan2(x - pose.x_m) - pose.yaw_rad);
+                if now_s < until_s {
+                    let w = (self.params.heading_gain_per_s * err).clamp(
+                        -self.params.max_angular_radps,
+                        self.params.max_angular_radps,
+                    );
+                    let w = if err.abs() <= self.params.heading_tolerance_rad {
+                        0.0
+                    } else {
+                        w
+                    };
+                    return Outputs {
+                        cmd_vel: Some((0.0, w)),
+                        ..Outputs::default()
+                    };
+                }
+                self.recovery = None;
+                self.status = Status::Driving;
+                let here = self
+                    .drive
+                    .as_ref()
+                    .and_then(|d| d.target)
+                    .or_else(|| self.arena.cell_at(pose.x_m, pose.y_m));
+                let Some(here) = here else {
+                    return self.fail(format!(
+                        "the robot at ({:.3}, {:.3}) m is off the map",
+                        pose.x_m, pose.y_m
+                    ));
+                };
+                let mut out = self.arrive(pose, here);
+                if out.status.is_none() {
+                    out.status = Some(self.status.clone());
+                }
+                if out.cmd_vel.is_none() {
+                    out.cmd_vel = Some((0.0, 0.0));
+                }
+                out
+            }
+        }
+    }
+
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range).
+    /// The last transducer of the ring closes a scan: the localiser matches it.
     pub fn on_range(&mut self, index: usize, range_m: f64) {
         if index >= SONAR_COUNT {
             return;
@@ -662,112 +874,74 @@ impl Executor {
             range_m
         };
         self.readings[index] = r;
-        let Some(pose) = self.pose else {
+        let Some(pose) = self.pose() else {
             return;
         };
-        self.local.add(pose, index, r, self.params.mapping_range_m);
-        if self.snap.gain <= 0.0 {
-            return;
-        }
-        // The (median-filtered) range is ≈ RANGE_LAG_S old: bring it up to the pose by
-        // the motion along the beam since.
-        let beam = pose.yaw_rad + sonar::P3DX_RING[index].yaw_rad;
-        let r_now = r - self.last_v_mps * (beam - pose.yaw_rad).cos() * Self::RANGE_LAG_S;
-        // Only an echo from a face: the beam's axis must end in a believed obstacle (a
-        // corner off the axis gives a longer range and would pull the pose off the face,
-        // towards the obstacle).
-        let t = sonar::P3DX_RING[index];
-        let (s, c) = pose.yaw_rad.sin_cos();
-        let end = r_now + 0.03;
-        let axis_end = self.arena.cell_at(
-            pose.x_m + c * t.x_m - s * t.y_m + end * beam.cos(),
-            pose.y_m + s * t.x_m + c * t.y_m + end * beam.sin(),
-        );
-        if !axis_end.is_none_or(|cell| self.local.occupied(cell)) {
-            return;
-        }
-        if let Some(res) = self.snap.residual(pose, index, r_now, None) {
-            let dx = self.snap.gain * res.residual_m;
-            if let Some(p) = &mut self.pose {
-                if res.axis == 0 {
-                    p.x_m += dx;
-                } else {
-                    p.y_m += dx;
-                }
-            }
-        }
-        self.correct_heading(index);
-    }
-
-    /// Heading drift from a pair of side transducers looking the same way (0 and 15 to
-    /// the left, 7 and 8 to the right, 0.226 m apart) at one straight face along a map
-    /// axis: a heading θ off that axis makes their ranges differ by 0.226 · tan θ.
-    fn correct_heading(&mut self, index: usize) {
-        let (front, rear) = match index {
-            0 | 15 => (0, 15),
-            7 | 8 => (7, 8),
-            _ => return,
-        };
-        let Some(pose) = self.pose else {
-            return;
-        };
-        let (rf, rr) = (self.readings[front], self.readings[rear]);
-        if !(rf.is_finite() && rr.is_finite()) || rf.max(rr) > self.snap.max_range_m {
-            return;
-        }
-        // Only while turned to an axis, not turning, and with both axis ends in believed
-        // obstacles on the same cell edge.
-        let axis_err = crate::sensing::wrap_rad(
-            pose.yaw_rad
-                - (pose.yaw_rad / std::f64::consts::FRAC_PI_2).round()
-                    * std::f64::consts::FRAC_PI_2,
-        );
-        if axis_err.abs() > 0.15 || self.motion.phase() == crate::motion::MotionPhase::Turn {
-            return;
-        }
-        let (rf_t, rr_t) = (sonar::P3DX_RING[front], sonar::P3DX_RING[rear]);
-        let base_m = rf_t.x_m - rr_t.x_m;
-        let tan_d = (rf - rr) / base_m;
-        if tan_d.abs() > 0.2 {
-            return;
-        }
-        let ends_on_face = [(front, rf), (rear, rr)].iter().all(|&(i, r)| {
-            let t = sonar::P3DX_RING[i];
-            let beam = pose.yaw_rad + t.yaw_rad;
-            let (s, c) = pose.yaw_rad.sin_cos();
-            let end = r + 0.03;
-            self.arena
-                .cell_at(
-                    pose.x_m + c * t.x_m - s * t.y_m + end * beam.cos(),
-                    pose.y_m + s * t.x_m + c * t.y_m + end * beam.sin(),
-                )
-                .is_none_or(|cell| self.local.occupied(cell))
-        });
-        if !ends_on_face {
-            return;
-        }
-        // A face along the axis, true heading θ from the axis: to the left the front
-        // transducer is nearer by base · tan θ (rf − rr = −base · tan θ), to the right
-        // farther (rf − rr = base · tan θ).
-        let side = if front == 0 { -1.0 } else { 1.0 };
-        let measured_err = side * tan_d.atan();
-        let correction = self.snap.gain * (measured_err - axis_err);
-        self.yaw_correction_rad += correction;
-        if let Some(p) = &mut self.pose {
-            p.yaw_rad += correction;
+        self.local.add(pose, index, r);
+        if index == SONAR_COUNT - 1 {
+            let view = MapView {
+                arena: &self.arena,
+                sensed: &self.local,
+            };
+            // Standing still after a contact the pose may be off by more than drift.
+            let relocalise = matches!(self.recovery, Some(Recovery::Settle { .. }));
+            self.localiser
+                .correct(&view, &self.readings, self.last_v_mps, relocalise);
         }
     }
 
-    /// `/bumper`: a collision while driving fails the goal.
+    /// `/bumper`: a contact while driving starts a recovery (back off, mark the cell hit,
+    /// settle, re-plan); after `recovery_limit` contacts on one goal it fails.
     pub fn on_bumper(&mut self, pressed: bool) -> Outputs {
-        if pressed && self.drive.is_some() {
-            let at = self
-                .pose
-                .map(|p| format!(" at ({:.3}, {:.3}) m", p.x_m, p.y_m))
-                .unwrap_or_default();
-            return self.fail(format!("bumper hit{at}"));
+        if !pressed || self.drive.is_none() {
+            return Outputs::default();
         }
-        Outputs::default()
+        if matches!(self.recovery, Some(Recovery::BackOff { .. })) {
+            // Still the same contact (or one while reversing): keep backing off.
+            return Outputs::default();
+        }
+        let Some(pose) = self.pose() else {
+            return Outputs::default();
+        };
+        let at = format!("({:.3}, {:.3}) m", pose.x_m, pose.y_m);
+        let recoveries = self.drive.as_ref().map_or(0, |d| d.recoveries);
+        if recoveries >= self.params.recovery_limit as u32 {
+            return self.fail(format!(
+                "bumper hit at {at}, after {recoveries} recoveries on this goal: no way found"
+            ));
+        }
+        // The cell hit: the one just beyond the disc in the direction of motion (forward,
+        // or backward when reversing), unless that is the robot's own cell or the goal.
+        let dir = if self.last_v_mps < 0.0 { -1.0 } else { 1.0 };
+        let reach = 0.5 * self.arena.cell_size_m() + 0.05;
+        let hit = self.arena.cell_at(
+            pose.x_m + dir * reach * pose.yaw_rad.cos(),
+            pose.y_m + dir * reach * pose.yaw_rad.sin(),
+        );
+        let own = self.arena.cell_at(pose.x_m, pose.y_m);
+        let goal = self.drive.as_ref().map(|d| d.goal);
+        let what = match hit {
+            Some(c) if Some(c) != own && Some(c) != goal => {
+                self.local.mark_occupied(c);
+                format!("contact at {at}, cell {c} marked occupied, backing off")
+            }
+            _ => format!("contact at {at}, backing off"),
+        };
+        if let Some(d) = &mut self.drive {
+            d.recoveries += 1;
+        }
+        let v_mps = -dir * self.params.backoff_speed_mps;
+        self.recovery = Some(Recovery::BackOff {
+            from: (pose.x_m, pose.y_m),
+            v_mps,
+            until_s: self.now_s + Self::BACKOFF_MAX_S,
+        });
+        self.status = Status::Recovering(what);
+        Outputs {
+            cmd_vel: Some((v_mps, 0.0)),
+            status: Some(self.status.clone()),
+            path: None,
+        }
     }
 
     fn note_clock(&mut self, now_s: f64, wall_s: f64) {
@@ -778,6 +952,8 @@ impl Executor {
     }
 
     const MIN_WALL_AGE_S: f64 = 0.5;
+    /// Longest back-off [s] (a contact behind too: stop backing, settle, re-plan).
+    const BACKOFF_MAX_S: f64 = 3.0;
     /// Age of a `/sonar/range_NN` reading when it arrives [s]: half the 3-sample median
     /// window at 25 Hz plus transport.
     const RANGE_LAG_S: f64 = 0.05;
@@ -785,6 +961,7 @@ impl Executor {
     /// Periodic check (call on a wall-clock timer): lost odometry while driving.
     pub fn on_timer(&mut self, now_s: f64, wall_s: f64) -> Outputs {
         self.note_clock(now_s, wall_s);
+        self.now_s = self.now_s.max(now_s);
         let Some(d) = &self.drive else {
             return Outputs::default();
         };

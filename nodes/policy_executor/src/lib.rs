@@ -5,13 +5,20 @@
 //! | module | owns |
 //! | --- | --- |
 //! | `params` | the node's parameters and their checks |
-//! | `sensing` | sonar zones of §4.8.2 (`get_mat_pol`), the local obstacle map from echoes |
+//! | `sensing` | sonar zones of §4.8.2 (`get_mat_pol`), echoes about the robot centre |
+//! | `occupancy` | the sensed map: log-odds occupancy grid, sonar beam model |
+//! | `localiser` | odometry fused with the sonar ring by scan matching against the map |
 //! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
-//! | `executor` | policy loading and checks, the per-cell decision loop, status, failures |
+//! | `executor` | policy loading and checks, the per-cell decision loop, status, recovery, failures |
+//! | `closed_loop` | (tests, feature `closed-loop`) sim + sonar + odometry + controller + executor in one process |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 
+#[cfg(any(test, feature = "closed-loop"))]
+pub mod closed_loop;
 pub mod executor;
+pub mod localiser;
 pub mod motion;
+pub mod occupancy;
 pub mod params;
 pub mod report;
 pub mod sensing;

@@ -42,11 +42,25 @@ pub struct Params {
     pub heading_tolerance_rad: f64,
     pub position_tolerance_m: f64,
     pub deceleration_mps2: f64,
-    /// Sonar drift correction against cell edges (`sensing::GridSnap`): fraction of a
-    /// residual applied per echo (0 = off), longest range [m], largest residual [m].
-    pub grid_snap_gain: f64,
-    pub grid_snap_max_range_m: f64,
-    pub grid_snap_max_residual_m: f64,
+    /// Localisation by scan matching the sonar ring against the map
+    /// (`localiser::Localiser`): fraction of the matched offset applied per scan
+    /// (0 = odometry only), longest reading used [m], largest residual kept [m].
+    pub localiser_gain: f64,
+    pub localiser_max_range_m: f64,
+    pub localiser_max_residual_m: f64,
+    /// Recovery after a `/bumper` contact: reverse this far [m] at this speed [m/s],
+    /// then stand still for `settle_s` [s] (the sonar refreshes map and pose), re-plan.
+    pub backoff_distance_m: f64,
+    pub backoff_speed_mps: f64,
+    pub settle_s: f64,
+    /// Contacts recovered from per goal before `failed: … no way found`.
+    pub recovery_limit: i64,
+    /// A goal cell the sensed map says is occupied is forgotten and looked at for this
+    /// long [s] before it is refused.
+    pub relook_s: f64,
+    /// Options task: at a cell centre with a neighbour the sonar has not seen yet, stand
+    /// still this long [s] before deciding.
+    pub look_s: f64,
     /// Frame of `/executor/path` and of goals (`odom` coincides with it at start).
     pub map_frame_id: String,
     /// `task: arm` only: the goal the arm policy must be trained for (`any`, `gripper`;
@@ -80,9 +94,15 @@ impl Default for Params {
             heading_tolerance_rad: 0.03,
             position_tolerance_m: 0.03,
             deceleration_mps2: 0.4,
-            grid_snap_gain: 0.02,
-            grid_snap_max_range_m: 1.2,
-            grid_snap_max_residual_m: 0.06,
+            localiser_gain: 0.1,
+            localiser_max_range_m: 1.2,
+            localiser_max_residual_m: 0.08,
+            backoff_distance_m: 0.12,
+            backoff_speed_mps: 0.1,
+            settle_s: 0.6,
+            recovery_limit: 4,
+            relook_s: 1.0,
+            look_s: 0.3,
             map_frame_id: "map".into(),
             arm_goal: String::new(),
             arm_episodes: 100,
@@ -150,14 +170,30 @@ impl NodeParams for Params {
             0.2,
         )?;
         check_positive("deceleration_mps2", self.deceleration_mps2)?;
-        check_range("grid_snap_gain", self.grid_snap_gain, 0.0, 1.0)?;
-        check_positive("grid_snap_max_range_m", self.grid_snap_max_range_m)?;
+        check_range("localiser_gain", self.localiser_gain, 0.0, 1.0)?;
         check_range(
-            "grid_snap_max_residual_m",
-            self.grid_snap_max_residual_m,
+            "localiser_max_range_m",
+            self.localiser_max_range_m,
+            0.1,
+            5.0,
+        )?;
+        check_range(
+            "localiser_max_residual_m",
+            self.localiser_max_residual_m,
             0.0,
             0.25,
         )?;
+        check_range("backoff_distance_m", self.backoff_distance_m, 0.0, 0.5)?;
+        check_range("backoff_speed_mps", self.backoff_speed_mps, 0.01, 0.5)?;
+        check_range("settle_s", self.settle_s, 0.0, 10.0)?;
+        if !(0..=100).contains(&self.recovery_limit) {
+            return Err(Invalid::new(
+                "recovery_limit",
+                "an integer in [0, 100] (0 = a contact fails the goal)",
+            ));
+        }
+        check_range("relook_s", self.relook_s, 0.0, 10.0)?;
+        check_range("look_s", self.look_s, 0.0, 10.0)?;
         if self.map_frame_id.is_empty() || self.map_frame_id.starts_with('/') {
             return Err(Invalid::new(
                 "map_frame_id",
@@ -189,9 +225,19 @@ impl NodeParams for Params {
             "heading_tolerance_rad" => "turn_to is done within this heading error [rad]",
             "position_tolerance_m" => "move_to_next is done within this distance [m]",
             "deceleration_mps2" => "Braking before a cell centre where the robot turns [m/s^2]",
-            "grid_snap_gain" => "Sonar drift correction per echo against cell edges [-], 0 = off",
-            "grid_snap_max_range_m" => "Longest echo used for the drift correction [m]",
-            "grid_snap_max_residual_m" => "Largest face-to-edge residual taken as drift [m]",
+            "localiser_gain" => {
+                "Fraction of the sonar scan-match offset applied per scan [-], 0 = odometry only"
+            }
+            "localiser_max_range_m" => "Longest sonar reading used by the localiser [m]",
+            "localiser_max_residual_m" => {
+                "Readings farther than this from the map's prediction are outliers [m]"
+            }
+            "backoff_distance_m" => "After a contact: reverse this far [m] before re-planning",
+            "backoff_speed_mps" => "After a contact: reversing speed [m/s]",
+            "settle_s" => "After backing off: stand still this long [s] (sonar refresh)",
+            "recovery_limit" => "Contacts recovered from per goal before it fails",
+            "relook_s" => "A goal cell sensed occupied is looked at again this long [s]",
+            "look_s" => "At a centre with an unseen neighbour: stand still this long [s]",
             "map_frame_id" => "Frame of goals and /executor/path",
             _ => return None,
         })

@@ -8,10 +8,11 @@ use grid_policy::navigator::{N_DECISION_STATES, octile_cells, option_actions};
 use grid_policy::{GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
 use gridmap::{Cell, GridMap};
 
+use crate::closed_loop::Loop;
 use crate::executor::{Executor, Loaded, Status, load};
 use crate::motion::{MotionConfig, MotionController, MotionPhase};
 use crate::params::Params;
-use crate::sensing::{Echo, GridSnap, LocalMap, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
+use crate::sensing::{Echo, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
 
 // ---------------------------------------------------------------- policies built by hand
 
@@ -214,41 +215,7 @@ fn echo_is_taken_about_the_robot_centre() {
 }
 
 #[test]
-fn local_map_marks_the_echo_cell_and_clears_the_way() {
-    let arena = GridMap::empty(10, 10, 0.5);
-    let mut m = LocalMap::new(&arena);
-    // Robot at the centre of cell (4, 5) = (0.25, 0.25) facing +x; transducer 3 (10°)
-    // and 4 (−10°) see a wall 0.6 m ahead of them → x ≈ 0.25 + 0.166 + 0.59 ≈ 1.0 m,
-    // cell column 7 (x 1.0 … 1.5) or its neighbour.
-    let p = pose(0.25, 0.25, 0.0);
-    for _ in 0..3 {
-        m.add(p, 3, 0.6, 1.5);
-        m.add(p, 4, 0.6, 1.5);
-    }
-    let marked = m.occupied_cells();
-    assert!(!marked.is_empty());
-    assert!(marked.iter().all(|c| c.n >= 6 && c.n <= 7), "{marked:?}");
-    assert!(!m.occupied(Cell::new(4, 5)));
-    assert!(m.occupied(Cell::new(-1, 0)), "off the arena is a wall");
-}
-
-#[test]
-fn sensed_map_says_occupied_free_and_unknown() {
-    let arena = GridMap::empty(10, 10, 0.5);
-    let mut m = LocalMap::new(&arena);
-    // Before any reading every cell is unknown.
-    assert_eq!(m.occupancy_value(Cell::new(4, 5)), -1);
-    let p = pose(0.25, 0.25, 0.0);
-    for _ in 0..3 {
-        m.add(p, 3, 0.6, 1.5);
-        m.add(p, 4, 0.6, 1.5);
-    }
-    // Three readings cross the cell in front of the robot (4, 6): seen free.
-    assert_eq!(m.occupancy_value(Cell::new(4, 6)), 0);
-    let wall = m.occupied_cells()[0];
-    assert_eq!(m.occupancy_value(wall), 100);
-    // Behind the robot nothing was seen.
-    assert_eq!(m.occupancy_value(Cell::new(4, 0)), -1);
+fn sensed_map_message_starts_unknown() {
     // The executor's message: bottom row first, so cell (m, n) is at (9 − m)·10 + n.
     let exec = Executor::new(Params::default(), Err("no policy".into()));
     let g = exec.sensed_map(msgs::Time::default(), "map");
@@ -258,36 +225,6 @@ fn sensed_map_says_occupied_free_and_unknown() {
         (g.info.width, g.info.height, g.info.resolution),
         (10, 10, 0.5)
     );
-}
-
-#[test]
-fn grid_snap_measures_the_pose_error_across_a_face_on_a_cell_edge() {
-    let snap = GridSnap {
-        origin_m: (-2.5, -2.5),
-        cell_size_m: 0.5,
-        gain: 0.02,
-        max_range_m: 1.2,
-        max_residual_m: 0.06,
-    };
-    // The robot is truly at x = 0.27 but believes 0.25, facing +x; a face at x = 1.0.
-    // Transducer 3 sits 0.166 m ahead (its 10° axis is within 12° of +x), so it measures
-    // the perpendicular 1.0 − (0.27 + 0.166) = 0.564 m; placed from the belief the face
-    // is at 0.98: 0.02 m short of the edge, which is the pose error.
-    let belief = pose(0.25, 0.25, 0.0);
-    let r = snap.residual(belief, 3, 0.564, None).expect("along +x");
-    assert_eq!(r.axis, 0);
-    assert!((r.residual_m - 0.02).abs() < 1e-9, "{r:?}");
-    // Transducer 1 (50°) is not along an axis at this heading.
-    assert!(snap.residual(belief, 1, 0.564, None).is_none());
-    // Far from any edge: not a face, not drift.
-    assert!(snap.residual(belief, 3, 0.70, None).is_none());
-    // Beyond the range limit.
-    assert!(snap.residual(belief, 3, 1.564, None).is_none());
-    // Facing +y (90°), transducer 0 (+90°) looks along −x.
-    let r = snap
-        .residual(pose(0.25, 0.25, std::f64::consts::FRAC_PI_2), 0, 0.1, None)
-        .expect("along -x");
-    assert_eq!(r.axis, 0);
 }
 
 // ---------------------------------------------------------------- §3.3.1 motion controller
@@ -494,13 +431,42 @@ fn lost_odometry_fails_on_sim_time_and_on_wall_time() {
 }
 
 #[test]
-fn bumper_hit_fails_the_goal() {
+fn bumper_hit_starts_a_recovery_and_the_limit_fails_the_goal() {
     let mut e = executor_task1();
     e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
     e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
     assert_eq!(e.on_bumper(false).status, None);
+    // Driving NE at (0.25, 0.25): the contact is ahead, the cell 0.3 m ahead along the
+    // heading (yaw 0 → (0.55, 0.25), cell (4, 6)) is marked; the robot reverses.
     let out = e.on_bumper(true);
-    assert!(matches!(out.status, Some(Status::Failed(w)) if w.starts_with("bumper hit")));
+    let Some(Status::Recovering(what)) = &out.status else {
+        panic!("{out:?}")
+    };
+    assert!(
+        what.starts_with("contact at (0.250, 0.250) m, cell (m 4, n 6) marked occupied"),
+        "{what}"
+    );
+    assert!(e.occupancy().occupied(Cell::new(4, 6)));
+    assert_eq!(
+        out.cmd_vel,
+        Some((-Params::default().backoff_speed_mps, 0.0))
+    );
+    assert_eq!(e.status().text(), format!("recovering: {what}"));
+    // With no recoveries allowed a contact fails the goal at once.
+    let mut e = Executor::new(
+        Params {
+            recovery_limit: 0,
+            ..Params::default()
+        },
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    let out = e.on_bumper(true);
+    assert!(
+        matches!(&out.status, Some(Status::Failed(w)) if w.starts_with("bumper hit at (0.250, 0.250) m, after 0 recoveries")),
+        "{out:?}"
+    );
     assert_eq!(out.cmd_vel, Some((0.0, 0.0)));
 }
 
@@ -582,121 +548,11 @@ fn a_new_goal_replaces_the_old_and_the_same_goal_is_ignored() {
 
 // ---------------------------------------------------------------- closed loop in-process
 
-/// sim → sonar → odometry → executor → velocity_controller → sim, 1 kHz physics,
-/// 100 Hz control, sonar at the sim's rate; all in sim time.
-struct Loop {
-    world: sim::World,
-    sonar: sonar::SonarDriver,
-    odom: odometry::OdometryNode,
-    ctrl: velocity_controller::VelocityController,
-    exec: Executor,
-    trace: Vec<(f64, f64)>,
-    bumps: u32,
-    bumper_was: bool,
-}
-
-impl Loop {
-    fn new(map: GridMap, exec: Executor, slip: f64) -> Loop {
-        // A 0.2 m disc (the P3-DX is 381 mm wide): sim.yaml's 0.25 m is half a 0.5 m cell,
-        // so the disc would touch every obstacle beside a cell centre and a millimetre of
-        // odometry error would be a collision.
-        let params = sim::Params {
-            seed: 11,
-            wheel_slip_std: slip,
-            robot_radius_m: 0.2,
-            ..sim::Params::default()
-        };
-        Loop {
-            world: sim::World::new(params, map).expect("free start"),
-            sonar: sonar::SonarDriver::new(sonar::Params::default()).expect("valid"),
-            odom: odometry::OdometryNode::new(odometry::Params::default()).expect("valid"),
-            ctrl: velocity_controller::VelocityController::new(
-                velocity_controller::Params::default(),
-            )
-            .expect("valid"),
-            exec,
-            trace: Vec::new(),
-            bumps: 0,
-            bumper_was: false,
-        }
-    }
-
-    /// Runs until the executor's status is final or `max_s` passes; returns the status.
-    fn run_goal(&mut self, x_m: f64, y_m: f64, max_s: f64) -> Status {
-        let t0 = self.world.time_s();
-        let out = self.exec.on_goal(x_m, y_m, "map", t0, t0);
-        if let Some(s @ Status::Failed(_)) = out.status {
-            return s;
-        }
-        let mut cmd = out.cmd_vel;
-        while self.world.time_s() - t0 < max_s {
-            let now = self.world.time_s();
-            if let Some((v, w)) = cmd.take() {
-                self.ctrl.set_command(v, w, now).expect("finite");
-            }
-            let (o, _) = self
-                .odom
-                .on_wheel_states(&sim::wheel_states_msg(&self.world))
-                .expect("well formed");
-            let tw = o.twist.twist;
-            self.ctrl
-                .set_measurement(tw.linear.x, tw.angular.z, o.header.stamp.to_secs_f64())
-                .expect("finite");
-            let m = self
-                .ctrl
-                .update_from_latest(now, 0.01)
-                .unwrap_or(velocity_controller::MotorCommand::ZERO);
-            let (am, ad) = sim::motor_command_from_msg(&m.to_msg()).expect("two values");
-            self.world.set_motor_command(am, ad).expect("finite");
-            let mut events = Vec::new();
-            for _ in 0..10 {
-                events.push(self.world.step(0.001));
-                if events.last().is_some_and(|e| e.sonar_fired) {
-                    let ranges = self
-                        .sonar
-                        .process(self.world.echoes_s())
-                        .expect("16 echoes");
-                    for (i, r) in ranges.iter().enumerate() {
-                        self.exec.on_range(i, *r);
-                    }
-                }
-            }
-            let truth = self.world.pose();
-            self.trace.push((truth.x_m, truth.y_m));
-            let bump = self.world.bumper();
-            if bump && !self.bumper_was {
-                self.bumps += 1;
-            }
-            self.bumper_was = bump;
-            let b = self.exec.on_bumper(bump);
-            if let Some(s) = b.status {
-                return s;
-            }
-            let p = o.pose.pose;
-            let out = self.exec.on_odom(
-                pose(p.position.x, p.position.y, p.orientation.yaw()),
-                now,
-                now,
-            );
-            cmd = out.cmd_vel;
-            if let Some(s @ (Status::Reached | Status::Failed(_))) = out.status {
-                return s;
-            }
-        }
-        Status::Failed("test timeout".into())
-    }
-
-    fn truth_error_m(&self, x_m: f64, y_m: f64) -> f64 {
-        let p = self.world.pose();
-        (p.x_m - x_m).hypot(p.y_m - y_m)
-    }
-}
-
 #[test]
 fn task1_closed_loop_reaches_the_reports_four_goals_within_half_a_cell() {
     // Seed 002 §4.6.2 (Figure 4.8): (0,0) → (1250,1250) → (−750,1250) → (−2250,750)
     // → (250,−250) mm, with the sim's default 1 % wheel slip.
-    let mut l = Loop::new(GridMap::empty(10, 10, 0.5), executor_task1(), 0.01);
+    let mut l = Loop::new(GridMap::empty(10, 10, 0.5), executor_task1(), 0.01, 11);
     for &(x, y) in &[(1.25, 1.25), (-0.75, 1.25), (-2.25, 0.75), (0.25, -0.25)] {
         let s = l.run_goal(x, y, 120.0);
         let err = l.truth_error_m(x, y);
@@ -734,7 +590,7 @@ fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
         Params::default(),
         loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
     );
-    let mut l = Loop::new(map, exec, 0.01);
+    let mut l = Loop::new(map, exec, 0.01, 11);
     let s = l.run_goal(1.75, 0.25, 300.0);
     let err = l.truth_error_m(1.75, 0.25);
     println!(
@@ -745,5 +601,80 @@ fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
     );
     assert_eq!(s, Status::Reached);
     assert!(err < 0.25);
+    assert_eq!(l.bumps, 0);
+}
+
+/// A wall of four cells at column 7 (x 1.0…1.5 m, rows 3…6), the goal behind it.
+fn wall_map() -> GridMap {
+    GridMap::from_ascii(
+        &[
+            "..........",
+            "..........",
+            "..........",
+            ".......#..",
+            ".......#..",
+            ".......#..",
+            ".......#..",
+            "..........",
+            "..........",
+            "..........",
+        ],
+        0.5,
+    )
+    .expect("valid")
+}
+
+#[test]
+fn pushed_into_a_wall_the_robot_backs_off_relocalises_and_reaches_the_goal() {
+    // The robot drives east from (0, 0) to the centre of (4, 6), (0.75, 0.25), where the
+    // wall is 0.25 m ahead. Once past x = 0.55 it is shoved 0.1 m east (beyond the 0.08 m
+    // gate of the drift correction, so driving does not correct it): believing itself
+    // 0.1 m behind, it brakes for the centre into the wall (disc front at 0.85 + 0.2 >
+    // 1.0). It must back off, relocalise standing still, re-plan and still get there.
+    let exec = Executor::new(
+        Params::default(),
+        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let mut l = Loop::new(wall_map(), exec, 0.01, 11);
+    l.push = Some((0.55, 0.1, 0.0));
+    let s = l.run_goal(2.25, 0.25, 300.0);
+    let texts: Vec<String> = l.statuses.iter().map(Status::text).collect();
+    println!("statuses {texts:?}, contacts {}", l.bumps);
+    assert!(l.push.is_none(), "the push happened");
+    assert!(l.bumps >= 1, "the push caused a contact");
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.starts_with("recovering: contact at")),
+        "{texts:?}"
+    );
+    assert_eq!(s, Status::Reached, "{texts:?}");
+    assert!(l.truth_error_m(2.25, 0.25) < 0.25);
+    // The recovery came before the arrival.
+    let rec = texts.iter().position(|t| t.starts_with("recovering"));
+    assert!(rec < texts.iter().position(|t| t == "reached"));
+}
+
+#[test]
+fn localisation_holds_within_a_few_cm_over_a_map_at_three_percent_slip() {
+    // Three goals around and behind the wall at 3 % wheel slip (three times the
+    // default): the executor's pose stays within 5 cm of the ground truth throughout.
+    let exec = Executor::new(
+        Params::default(),
+        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let mut l = Loop::new(wall_map(), exec, 0.03, 5);
+    let mut worst = 0.0f64;
+    for &(x, y) in &[(2.25, 0.25), (1.75, 2.25), (-2.25, -1.75)] {
+        let s = l.run_goal(x, y, 300.0);
+        worst = worst.max(l.max_pose_error_m);
+        println!(
+            "goal ({x}, {y}): {}, pose error ≤ {:.3} m",
+            s.text(),
+            l.max_pose_error_m
+        );
+        assert_eq!(s, Status::Reached, "goal ({x}, {y})");
+    }
+    assert!(worst < 0.05, "largest pose error {worst:.3} m");
     assert_eq!(l.bumps, 0);
 }

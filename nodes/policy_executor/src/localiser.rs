@@ -1,0 +1,449 @@
+//! Localisation: odometry fused with the 16-sonar ring by scan matching against the map
+//! (our addition; the report relied on negligible wheel slip, §4.6.2).
+//!
+//! Prediction: the odometry increment (eq. 3.8–3.10 integrated by `odometry`) is turned
+//! by the heading correction and added to the estimate. Correction, once per ring scan:
+//! every finite reading within `max_range_m` is compared with the range a cone cast from
+//! the estimated transducer pose into the map would give (the map: the known arena, the
+//! sensed obstacles, off the arena a wall; every obstacle face lies on a cell edge, so the
+//! sensed map's faces are exact even when its cells were sensed from a drifted pose).
+//! The pose offset (Δx, Δy, Δθ) that best explains the residuals is found by damped
+//! Gauss–Newton (Levenberg–Marquardt, numeric Jacobian), readings whose residual exceeds
+//! `max_residual_m` are left out (an obstacle not in the map yet, a cone edge on a
+//! corner), and a fraction `gain` of the offset is applied, so noise averages out over
+//! scans while drift (slow) is removed. A direction the scan does not constrain (one
+//! straight wall) is held by the damping, not moved.
+
+use sonar::{P3DX_FIELD_OF_VIEW_RAD, P3DX_RING, SONAR_COUNT};
+
+use crate::sensing::Pose2;
+
+/// Settings of the scan matcher.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocaliserConfig {
+    /// Fraction of the matched offset applied per scan (0 = odometry only).
+    pub gain: f64,
+    /// Longest reading used [m].
+    pub max_range_m: f64,
+    /// Readings farther from the map's prediction are outliers [m].
+    pub max_residual_m: f64,
+    /// Age of a range when it arrives [s] (median filter + transport): the range is
+    /// brought up to the pose by the motion along the beam since.
+    pub range_lag_s: f64,
+}
+
+/// What a ring scan is matched against: `occupied(x, y)` of a point [m] in the map frame.
+pub trait RangeMap {
+    fn occupied_at(&self, x_m: f64, y_m: f64) -> bool;
+    /// Cell size [m] (ray steps are a fraction of it).
+    fn cell_size_m(&self) -> f64;
+}
+
+/// The estimate and its odometry reference.
+#[derive(Clone, Debug)]
+pub struct Localiser {
+    pub config: LocaliserConfig,
+    pose: Option<Pose2>,
+    odom_prev: Option<Pose2>,
+    /// Heading drift added to the odometry heading [rad].
+    yaw_correction_rad: f64,
+    /// Last matched offset (x, y, θ) and readings used, for logs and tests.
+    last_match: Option<([f64; 3], usize)>,
+}
+
+impl Localiser {
+    /// Rays across a cone for the predicted range.
+    const RAYS: usize = 9;
+    /// Fewest readings for a match (fewer constrain too little).
+    const MIN_READINGS: usize = 3;
+    /// Levenberg–Marquardt damping [m² per unit of the parameter²].
+    const DAMPING: f64 = 0.02;
+    /// Largest correction per scan, position [m] and heading [rad].
+    const MAX_STEP_M: f64 = 0.02;
+    const MAX_STEP_RAD: f64 = 0.02;
+    /// Residual gate while relocalising [m].
+    pub const RELOCALISE_RESIDUAL_M: f64 = 0.2;
+
+    pub fn new(config: LocaliserConfig) -> Localiser {
+        Localiser {
+            config,
+            pose: None,
+            odom_prev: None,
+            yaw_correction_rad: 0.0,
+            last_match: None,
+        }
+    }
+
+    /// The estimate (`None` before the first odometry).
+    pub fn pose(&self) -> Option<Pose2> {
+        self.pose
+    }
+
+    /// The last scan's matched offset and how many readings it used.
+    pub fn last_match(&self) -> Option<([f64; 3], usize)> {
+        self.last_match
+    }
+
+    /// A new odometry pose: the estimate moves by its increment.
+    pub fn predict(&mut self, odom: Pose2) -> Pose2 {
+        let pose = match (self.pose, self.odom_prev) {
+            (Some(p), Some(prev)) => {
+                let (s, c) = self.yaw_correction_rad.sin_cos();
+                let (dx, dy) = (odom.x_m - prev.x_m, odom.y_m - prev.y_m);
+                Pose2 {
+                    x_m: p.x_m + c * dx - s * dy,
+                    y_m: p.y_m + s * dx + c * dy,
+                    yaw_rad: odom.yaw_rad + self.yaw_correction_rad,
+                }
+            }
+            _ => odom,
+        };
+        self.odom_prev = Some(odom);
+        self.pose = Some(pose);
+        pose
+    }
+
+    /// Moves the estimate by (dx, dy) [m] (e.g. a known contact).
+    pub fn shift(&mut self, dx_m: f64, dy_m: f64) {
+        if let Some(p) = &mut self.pose {
+            p.x_m += dx_m;
+            p.y_m += dy_m;
+        }
+    }
+
+    /// The range transducer `index` would read at `pose` in `map` (+inf: none within
+    /// `max_m`), the nearest of the cone's rays.
+    pub fn predicted_range_m(map: &dyn RangeMap, pose: Pose2, index: usize, max_m: f64) -> f64 {
+        let Some(t) = P3DX_RING.get(index) else {
+            return f64::INFINITY;
+        };
+        let (s, c) = pose.yaw_rad.sin_cos();
+        let ox = pose.x_m + c * t.x_m - s * t.y_m;
+        let oy = pose.y_m + s * t.x_m + c * t.y_m;
+        let axis = pose.yaw_rad + t.yaw_rad;
+        let half = P3DX_FIELD_OF_VIEW_RAD / 2.0;
+        let mut nearest = f64::INFINITY;
+        for k in 0..Self::RAYS {
+            let a = axis - half + 2.0 * half * k as f64 / (Self::RAYS - 1) as f64;
+            nearest = nearest.min(cast(map, ox, oy, a, nearest.min(max_m)));
+        }
+        nearest
+    }
+
+    /// Matches one ring scan (`readings[i]`, from each transducer [m]) against `map`, the
+    /// robot moving forward at `v_mps`; corrects the estimate. `relocalise` (standing
+    /// still after a contact, when the estimate may be off by more than drift): residuals
+    /// up to [`Self::RELOCALISE_RESIDUAL_M`] count and half the offset is applied per scan.
+    pub fn correct(
+        &mut self,
+        map: &dyn RangeMap,
+        readings: &[f64; SONAR_COUNT],
+        v_mps: f64,
+        relocalise: bool,
+    ) {
+        let Some(p0) = self.pose else {
+            return;
+        };
+        let mut cfg = self.config;
+        if relocalise && cfg.gain > 0.0 {
+            cfg.gain = cfg.gain.max(0.5);
+            cfg.max_residual_m = cfg.max_residual_m.max(Self::RELOCALISE_RESIDUAL_M);
+        }
+        if cfg.gain <= 0.0 {
+            return;
+        }
+        // Readings brought up to the pose: the robot moved v · lag along its heading.
+        let used: Vec<(usize, f64)> = (0..SONAR_COUNT)
+            .filter_map(|i| {
+                let r = readings[i];
+                if !(r.is_finite() && r > 0.0 && r <= cfg.max_range_m) {
+                    return None;
+                }
+                Some((i, r - v_mps * P3DX_RING[i].yaw_rad.cos() * cfg.range_lag_s))
+            })
+            .collect();
+        let far = cfg.max_range_m + cfg.max_residual_m;
+        let residuals = |d: [f64; 3]| -> Vec<Option<f64>> {
+            let p = Pose2 {
+                x_m: p0.x_m + d[0],
+                y_m: p0.y_m + d[1],
+                yaw_rad: p0.yaw_rad + d[2],
+            };
+            used.iter()
+                .map(|&(i, r)| {
+                    let e = Self::predicted_range_m(map, p, i, far);
+                    e.is_finite().then_some(r - e)
+                })
+                .collect()
+        };
+        let mut d = [0.0; 3];
+        let mut n_used = 0;
+        for _ in 0..3 {
+            let r0 = residuals(d);
+            let inl: Vec<usize> = (0..r0.len())
+                .filter(|&k| r0[k].is_some_and(|e| e.abs() <= cfg.max_residual_m))
+                .collect();
+            n_used = inl.len();
+            if inl.len() < Self::MIN_READINGS {
+                self.last_match = Some(([0.0; 3], inl.len()));
+                return;
+            }
+            // Numeric Jacobian of the predicted ranges: residual = r − e(p), so
+            // ∂residual/∂p = −∂e/∂p; steps of 5 mm and 5 mrad.
+            let h = [0.005, 0.005, 0.005];
+            let mut jac = vec![[0.0; 3]; r0.len()];
+            for (j, hj) in h.iter().enumerate() {
+                let mut dp = d;
+                dp[j] += hj;
+                let rp = residuals(dp);
+                for &k in &inl {
+                    if let (Some(a), Some(b)) = (rp[k], r0[k]) {
+                        jac[k][j] = (a - b) / hj;
+                    }
+                }
+            }
+            // (JᵀJ + λI) δ = −Jᵀr
+            let mut a = [[0.0; 3]; 3];
+            let mut g = [0.0; 3];
+            for &k in &inl {
+                let e = r0[k].unwrap_or(0.0);
+                for i in 0..3 {
+                    g[i] -= jac[k][i] * e;
+                    for j in 0..3 {
+                        a[i][j] += jac[k][i] * jac[k][j];
+                    }
+                }
+            }
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] += Self::DAMPING * inl.len() as f64 / 16.0 + 1e-9;
+            }
+            let Some(delta) = solve3(a, g) else {
+                return;
+            };
+            for i in 0..3 {
+                d[i] += delta[i];
+            }
+            if delta.iter().all(|x| x.abs() < 1e-4) {
+                break;
+            }
+        }
+        let step = |x: f64, lim: f64| (cfg.gain * x).clamp(-lim, lim);
+        let c = [
+            step(d[0], Self::MAX_STEP_M),
+            step(d[1], Self::MAX_STEP_M),
+            step(d[2], Self::MAX_STEP_RAD),
+        ];
+        self.last_match = Some((d, n_used));
+        self.yaw_correction_rad += c[2];
+        if let Some(p) = &mut self.pose {
+            p.x_m += c[0];
+            p.y_m += c[1];
+            p.yaw_rad += c[2];
+        }
+    }
+}
+
+/// Distance along the ray from (x, y) at angle `a` to the first occupied point, marching
+/// in steps of a twentieth of a cell then bisecting the crossing (+inf: none within
+/// `max_m`).
+fn cast(map: &dyn RangeMap, x_m: f64, y_m: f64, a: f64, max_m: f64) -> f64 {
+    let (dx, dy) = (a.cos(), a.sin());
+    let step = map.cell_size_m() / 20.0;
+    let mut d = 0.0;
+    if map.occupied_at(x_m, y_m) {
+        return 0.0;
+    }
+    while d < max_m {
+        let next = d + step;
+        if map.occupied_at(x_m + dx * next, y_m + dy * next) {
+            let (mut lo, mut hi) = (d, next);
+            for _ in 0..8 {
+                let mid = 0.5 * (lo + hi);
+                if map.occupied_at(x_m + dx * mid, y_m + dy * mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let r = 0.5 * (lo + hi);
+            return if r <= max_m { r } else { f64::INFINITY };
+        }
+        d = next;
+    }
+    f64::INFINITY
+}
+
+/// Solves a 3 × 3 system by Cramer's rule (`None` if singular).
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    if d.abs() < 1e-15 {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (j, xj) in x.iter_mut().enumerate() {
+        let mut m = a;
+        for i in 0..3 {
+            m[i][j] = b[i];
+        }
+        *xj = det(m) / d;
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gridmap::GridMap;
+
+    struct Known(GridMap);
+    impl RangeMap for Known {
+        fn occupied_at(&self, x_m: f64, y_m: f64) -> bool {
+            self.0
+                .cell_at(x_m, y_m)
+                .is_none_or(|c| self.0.is_occupied(c))
+        }
+        fn cell_size_m(&self) -> f64 {
+            self.0.cell_size_m()
+        }
+    }
+
+    fn config() -> LocaliserConfig {
+        LocaliserConfig {
+            gain: 0.5,
+            max_range_m: 1.5,
+            max_residual_m: 0.15,
+            range_lag_s: 0.0,
+        }
+    }
+
+    fn corner_map() -> Known {
+        // A 4 × 4 arena of 0.5 m, origin at its centre (−1…1 m), one obstacle at (1, 2).
+        Known(GridMap::from_ascii(&["....", "..#.", "....", "...."], 0.5).expect("valid"))
+    }
+
+    fn scan(map: &Known, p: Pose2) -> [f64; SONAR_COUNT] {
+        let mut r = [f64::INFINITY; SONAR_COUNT];
+        for (i, ri) in r.iter_mut().enumerate() {
+            *ri = Localiser::predicted_range_m(map, p, i, 1.5);
+        }
+        r
+    }
+
+    #[test]
+    fn predicted_range_is_the_perpendicular_to_a_face_in_the_cone() {
+        let map = corner_map();
+        // Facing +x at (−0.75, −0.75) (cell (3, 0)); transducer 3 (0.166, 0.027 m, 10°,
+        // cone −5°…25°) would see the east wall at x = 1.0 only 1.0 − (−0.75 + 0.166) =
+        // 1.584 m away, and the obstacle (x 0…0.5, y 0…0.5) is above its cone: none
+        // within 1.5 m.
+        let p = Pose2 {
+            x_m: -0.75,
+            y_m: -0.75,
+            yaw_rad: 0.0,
+        };
+        assert!(Localiser::predicted_range_m(&map, p, 3, 1.5).is_infinite());
+        // Transducer 7 (right side, −90°, at (0.069, −0.136)) sees the south wall at
+        // y = −1.0: 1.0 − 0.75 − 0.136 = 0.114 m (its axis ray is the perpendicular).
+        let r = Localiser::predicted_range_m(&map, p, 7, 1.5);
+        assert!((r - 0.114).abs() < 1e-3, "{r}");
+    }
+
+    #[test]
+    fn a_drifted_estimate_converges_on_the_truth_in_a_corner() {
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.1,
+        };
+        let mut loc = Localiser::new(config());
+        // The estimate starts 4 cm and 3 cm off and 0.03 rad turned.
+        loc.predict(Pose2 {
+            x_m: -0.71,
+            y_m: 0.72,
+            yaw_rad: 0.13,
+        });
+        for _ in 0..40 {
+            loc.correct(&map, &scan(&map, truth), 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        let err = (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m);
+        assert!(err < 0.005, "{p:?}");
+        assert!((p.yaw_rad - truth.yaw_rad).abs() < 0.01, "{p:?}");
+    }
+
+    #[test]
+    fn after_a_contact_a_larger_error_is_relocalised() {
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.0,
+        };
+        let start = Pose2 {
+            x_m: -0.63,
+            ..truth
+        };
+        // 12 cm off along x: the readings that measure x have residuals of 0.12 m, beyond
+        // the 0.08 m gate, so as drift correction it stays; relocalising (gate 0.2 m, half
+        // the offset per scan) removes it.
+        let mut loc = Localiser::new(LocaliserConfig {
+            max_residual_m: 0.08,
+            ..config()
+        });
+        loc.predict(start);
+        for _ in 0..20 {
+            loc.correct(&map, &scan(&map, truth), 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
+        for _ in 0..20 {
+            loc.correct(&map, &scan(&map, truth), 0.0, true);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!(
+            (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn an_echo_the_map_does_not_explain_is_left_out() {
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.0,
+        };
+        let mut loc = Localiser::new(config());
+        loc.predict(truth);
+        let mut r = scan(&map, truth);
+        // Transducer 4 sees something 0.3 m away that the map does not have.
+        r[4] = 0.3;
+        for _ in 0..20 {
+            loc.correct(&map, &r, 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!((p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 1e-3, "{p:?}");
+    }
+
+    #[test]
+    fn odometry_increments_are_turned_by_the_heading_correction() {
+        let mut loc = Localiser::new(config());
+        loc.predict(Pose2::default());
+        loc.yaw_correction_rad = std::f64::consts::FRAC_PI_2;
+        // Odometry moves 1 m along its x: with a quarter turn of correction that is +y.
+        let p = loc.predict(Pose2 {
+            x_m: 1.0,
+            y_m: 0.0,
+            yaw_rad: 0.0,
+        });
+        assert!(p.x_m.abs() < 1e-12 && (p.y_m - 1.0).abs() < 1e-12, "{p:?}");
+        assert!((p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    }
+}
