@@ -493,14 +493,11 @@ impl Executor {
         }
         // Task 3: look before deciding where a neighbour is not known yet (stand still
         // for `look_s`, once per cell), so no move goes past a cell the sonar has not seen.
-        if matches!(self.task(), Some(Task::Task3Options))
-            && self
-                .drive
-                .as_ref()
-                .is_some_and(|d| d.looked_at != Some(cell))
-            && (-1..=1)
-                .flat_map(|dm| (-1..=1).map(move |dn| cell.offset(dm, dn)))
-                .any(|c| c != cell && !self.local.occupied(c) && !self.local.known_free(c))
+        if self
+            .drive
+            .as_ref()
+            .is_some_and(|d| d.looked_at != Some(cell))
+            && self.needs_look(cell)
         {
             if let Some(d) = &mut self.drive {
                 d.looked_at = Some(cell);
@@ -568,7 +565,7 @@ impl Executor {
         let sonar_task = matches!(self.task(), Some(Task::Task3 | Task::Task3Options));
         let straight_on = matches!(self.decide(next, pose, false, true), Ok(Some(after))
             if (after.m - next.m, after.n - next.n) == mv
-                && (!sonar_task || self.local.known_free(after)));
+                && (!sonar_task || (self.local.known_free(after) && !self.needs_look(next))));
         if let Some(d) = &mut self.drive {
             d.steps += 1;
             d.target = Some(next);
@@ -587,6 +584,15 @@ impl Executor {
 
     /// The next cell from `cell` by the policy (`None`: at the goal). `commit` advances the
     /// options navigator's memory; a look-ahead works on a copy.
+    /// Options task: whether a neighbour of `cell` is neither believed occupied nor seen
+    /// free yet (the robot looks before deciding there).
+    fn needs_look(&self, cell: Cell) -> bool {
+        matches!(self.task(), Some(Task::Task3Options))
+            && (-1..=1)
+                .flat_map(|dm| (-1..=1).map(move |dn| cell.offset(dm, dn)))
+                .any(|c| c != cell && !self.local.occupied(c) && !self.local.known_free(c))
+    }
+
     /// `strict`: a neighbour not yet seen free counts as occupied.
     fn decide(
         &mut self,

@@ -10,7 +10,10 @@
 //!   shared among them (log-odds of a cell = Σ updates, clamped to ±`clamp`,
 //!   the standard recursive occupancy filter l_t = l_{t−1} + log(p/(1−p)) with a prior
 //!   of 0.5);
-//! - a reading with no echo within `max_range_m` clears the cone up to that range.
+//! - a reading with no echo within `max_range_m` clears the cone up to that range;
+//! - explaining away: when a ray of the cone ends on the arena wall (known), the wall is
+//!   taken as the echo's cause and no cell gets the hit; when some candidates are already
+//!   believed occupied, only they share it.
 //!
 //! A cell is occupied above `occupied_logodds` and known free below `free_threshold`:
 //! one stray echo (one `hit_logodds` at most) cannot decide a cell, and the misses of
@@ -138,6 +141,8 @@ impl OccupancyGrid {
         let half = P3DX_FIELD_OF_VIEW_RAD / 2.0;
         let mut cleared: Vec<usize> = Vec::new();
         let mut candidates: Vec<usize> = Vec::new();
+        // A ray ending off the arena: the known wall explains the echo.
+        let mut wall = false;
         for k in 0..BeamModel::RAYS {
             let a = axis - half + 2.0 * half * k as f64 / (BeamModel::RAYS - 1) as f64;
             let (dx, dy) = (a.cos(), a.sin());
@@ -152,16 +157,26 @@ impl OccupancyGrid {
             }
             if hit {
                 let e = range_m + m.hit_depth_m;
-                if let Some(i) = self.index_at(ox + dx * e, oy + dy * e)
-                    && !candidates.contains(&i)
-                {
-                    candidates.push(i);
+                match self.index_at(ox + dx * e, oy + dy * e) {
+                    None => wall = true,
+                    Some(i) if !candidates.contains(&i) => candidates.push(i),
+                    Some(_) => {}
                 }
             }
         }
         // The robot's own cell holds the robot, not the obstacle.
         let own = self.index_at(pose.x_m, pose.y_m);
         candidates.retain(|i| !cleared.contains(i) && Some(*i) != own);
+        // Explaining away: the wall, or a cell already believed occupied, is the likelier
+        // cause than a cell not yet known to be.
+        if wall {
+            candidates.clear();
+        } else if candidates
+            .iter()
+            .any(|&i| self.logodds[i] > m.occupied_logodds)
+        {
+            candidates.retain(|&i| self.logodds[i] > m.occupied_logodds);
+        }
         for &i in &cleared {
             self.bump(i, m.free_logodds);
         }
@@ -290,6 +305,33 @@ mod tests {
         }
         assert!(g.occupied(Cell::new(4, 6)));
         assert!(!g.occupied(Cell::new(4, 5)));
+    }
+
+    #[test]
+    fn an_echo_the_arena_wall_explains_marks_no_cell() {
+        let mut g = grid();
+        // In the corner cell (9, 9) (x 2…2.5, y −2.5…−2) facing the corner (−45°), every
+        // transducer reading the walls as they are: each echo is the walls', no cell of
+        // the arena is marked.
+        let p = pose(2.25, -2.25, -std::f64::consts::FRAC_PI_4);
+        for _ in 0..10 {
+            for i in 0..16 {
+                let r = crate::localiser::Localiser::predicted_range_m(&Empty, p, i, 1.2);
+                g.add(p, i, r);
+            }
+        }
+        assert!(g.occupied_cells().is_empty(), "{:?}", g.occupied_cells());
+    }
+
+    /// The empty 10 × 10 arena of 0.5 m for the predicted ranges.
+    struct Empty;
+    impl crate::localiser::RangeMap for Empty {
+        fn occupied_at(&self, x_m: f64, y_m: f64) -> bool {
+            x_m.abs() >= 2.5 || y_m.abs() >= 2.5
+        }
+        fn cell_size_m(&self) -> f64 {
+            0.5
+        }
     }
 
     #[test]

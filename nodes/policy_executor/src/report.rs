@@ -33,6 +33,10 @@ pub struct GoalResult {
     pub collisions: u32,
     /// Ground-truth distance to the goal point at the end [m].
     pub final_error_m: f64,
+    /// `recovering: …` statuses the executor went through on this goal (contacts backed
+    /// off from, goal cells looked at again).
+    #[serde(default)]
+    pub recoveries: u32,
 }
 
 impl GoalResult {
@@ -42,7 +46,7 @@ impl GoalResult {
             .optimal_m
             .map_or_else(|| "-".to_string(), |o| format!("{o:.2}"));
         format!(
-            "goal {:>2} ({:>6.2}, {:>6.2}) m: {:<8} time {:>6.1} s  path {:>5.2} m (grid optimum {opt} m)  collisions {}  final error {:.3} m  [{}]",
+            "goal {:>2} ({:>6.2}, {:>6.2}) m: {:<8} time {:>6.1} s  path {:>5.2} m (grid optimum {opt} m)  collisions {}  recoveries {}  final error {:.3} m  [{}]",
             self.index,
             self.goal_x_m,
             self.goal_y_m,
@@ -50,6 +54,7 @@ impl GoalResult {
             self.time_s,
             self.path_length_m,
             self.collisions,
+            self.recoveries,
             self.final_error_m,
             self.status
         )
@@ -70,6 +75,12 @@ pub struct Summary {
     /// Mean time per reached goal [s sim].
     pub mean_time_s: f64,
     pub mean_final_error_m: f64,
+    /// Goals with at least one recovery / all goals.
+    #[serde(default)]
+    pub recovery_rate: f64,
+    /// Recoveries over all goals.
+    #[serde(default)]
+    pub recoveries: u32,
 }
 
 pub fn summarise(results: &[GoalResult]) -> Summary {
@@ -108,17 +119,25 @@ pub fn summarise(results: &[GoalResult]) -> Summary {
         ),
         mean_time_s: mean(reached.iter().map(|r| r.time_s).collect()),
         mean_final_error_m: mean(reached.iter().map(|r| r.final_error_m).collect()),
+        recovery_rate: if goals == 0 {
+            f64::NAN
+        } else {
+            results.iter().filter(|r| r.recoveries > 0).count() as f64 / goals as f64
+        },
+        recoveries: results.iter().map(|r| r.recoveries).sum(),
     }
 }
 
 /// A Markdown table row of a summary.
 pub fn table_row(label: &str, s: &Summary) -> String {
     format!(
-        "| {label} | {} | {:.1} % | {:.1} % ({}) | {:.3} | {:.1} | {:.3} |",
+        "| {label} | {} | {:.1} % | {:.1} % ({}) | {:.1} % ({}) | {:.3} | {:.1} | {:.3} |",
         s.goals,
         100.0 * s.success_rate,
         100.0 * s.collision_rate,
         s.collisions,
+        100.0 * s.recovery_rate,
+        s.recoveries,
         s.path_length_ratio,
         s.mean_time_s,
         s.mean_final_error_m
@@ -127,7 +146,7 @@ pub fn table_row(label: &str, s: &Summary) -> String {
 
 /// The Markdown table header matching [`table_row`].
 pub fn table_header() -> String {
-    "| run | goals | success | goals with collisions (total) | path / grid optimum | mean time [s sim] | mean final error [m] |\n| --- | --- | --- | --- | --- | --- | --- |".into()
+    "| run | goals | success | goals with collisions (total) | goals with recoveries (total) | path / grid optimum | mean time [s sim] | mean final error [m] |\n| --- | --- | --- | --- | --- | --- | --- | --- |".into()
 }
 
 #[derive(Debug, thiserror::Error)]

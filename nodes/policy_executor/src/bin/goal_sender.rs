@@ -237,6 +237,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         let mut last_send = Instant::now();
         let mut phase = Phase::Sent;
         let (length_before_m, collisions_before) = (track.length_m, track.collisions);
+        let mut recoveries = 0;
         let final_status;
         loop {
             if now_s() - t0 > args.timeout_s || w0.elapsed().as_secs_f64() > args.wall_timeout_s {
@@ -256,6 +257,9 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                     log.info(format!("goal {index}: status `{s}`"));
                     if s == "driving" {
                         phase = Phase::Driving;
+                    } else if s.starts_with("recovering") {
+                        phase = Phase::Driving;
+                        recoveries += 1;
                     } else if s.starts_with("failed") || s == "reached" {
                         // Every sample after the send is about this goal (the earlier
                         // ones were read before it); a goal in the robot's own cell
@@ -295,16 +299,18 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
             optimal_m,
             collisions: track.collisions - collisions_before,
             final_error_m: (track.cur.0 - gx).hypot(track.cur.1 - gy),
+            recoveries,
         };
         println!("{}", r.line());
         results.push(r);
     }
     let summary = summarise(&results);
     println!(
-        "summary: {}/{} reached, {} collisions, path / grid optimum {:.3}, mean time {:.1} s sim",
+        "summary: {}/{} reached, {} collisions, {} recoveries, path / grid optimum {:.3}, mean time {:.1} s sim",
         summary.reached,
         summary.goals,
         summary.collisions,
+        summary.recoveries,
         summary.path_length_ratio,
         summary.mean_time_s
     );
