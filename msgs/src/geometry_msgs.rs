@@ -175,6 +175,25 @@ impl Twist {
     }
 }
 
+/// geometry_msgs/msg/TwistStamped: a twist with the stamp it answers (Jazzy's
+/// diff_drive_controller takes this on `cmd_vel`; here the executor's `/cmd_vel_stamped`
+/// in lockstep, stamped with the `/odom` instant it decided on).
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct TwistStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The twist.
+    pub twist: Twist,
+}
+ros_msg!(
+    TwistStamped,
+    "geometry_msgs",
+    "TwistStamped",
+    "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+    [Header, Twist],
+    frames[header]
+);
+
 /// geometry_msgs/msg/TwistWithCovariance.
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct TwistWithCovariance {

@@ -24,7 +24,7 @@ pub use builtin_interfaces::{Duration, Time};
 pub use covariance::Covariance;
 pub use geometry_msgs::{
     Point, PointStamped, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform,
-    TransformStamped, Twist, TwistWithCovariance, Vector3,
+    TransformStamped, Twist, TwistStamped, TwistWithCovariance, Vector3,
 };
 pub use nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path};
 pub use rcl_interfaces::Log;

@@ -177,6 +177,7 @@ pub fn all_types() -> &'static [&'static TypeInfo] {
         PoseStamped::INFO,
         PoseWithCovariance::INFO,
         Twist::INFO,
+        TwistStamped::INFO,
         TwistWithCovariance::INFO,
         Transform::INFO,
         TransformStamped::INFO,

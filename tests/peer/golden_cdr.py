@@ -17,7 +17,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from builtin_interfaces.msg import Time, Duration
 from std_msgs.msg import Header, String, Bool, ColorRGBA, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 from geometry_msgs.msg import (Vector3, Point, Quaternion, Pose, PoseStamped, PoseWithCovariance,
-                               Twist, TwistWithCovariance, Transform, TransformStamped, PointStamped)
+                               Twist, TwistStamped, TwistWithCovariance, Transform, TransformStamped, PointStamped)
 from sensor_msgs.msg import Range, JointState, CompressedImage
 from nav_msgs.msg import Odometry, Path, OccupancyGrid, MapMetaData
 from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
@@ -79,6 +79,7 @@ def samples():
     s["pose_stamped"] = PoseStamped(header=header("map"), pose=pose())
     s["pose_with_covariance"] = PoseWithCovariance(pose=pose(), covariance=cov(0.5))
     s["twist"] = twist()
+    s["twist_stamped"] = TwistStamped(header=header("base_link"), twist=twist())
     s["twist_with_covariance"] = TwistWithCovariance(twist=twist(), covariance=cov(-1.0))
     s["transform"] = Transform(translation=Vector3(x=0.1, y=0.2, z=0.3), rotation=pose().orientation)
     s["transform_stamped"] = TransformStamped(header=header("odom"), child_frame_id="base_link",

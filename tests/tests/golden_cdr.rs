@@ -327,6 +327,13 @@ fn samples() -> Vec<Sample> {
             },
         ),
         sample(
+            "twist_stamped",
+            TwistStamped {
+                header: header("base_link"),
+                twist: twist(),
+            },
+        ),
+        sample(
             "point_stamped",
             PointStamped {
                 header: header("arm_base"),
