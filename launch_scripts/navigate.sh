@@ -83,10 +83,9 @@ case $task in
 esac
 policy_list=$(IFS=,; echo "[${policies[*]}]")
 
-# The sim's disc is 0.2 m (the P3-DX is 381 mm wide): sim.yaml's 0.25 m is half a cell, so
-# the disc would touch every obstacle beside a cell centre and any odometry error would be
-# a collision.
-sim_args=(-p robot_radius_m:=0.2 -p real_time_factor:="$rtf")
+# The robot's disc radius is params/sim.yaml's robot_radius_m (0.2 m; why there), the one
+# value every run uses.
+sim_args=(-p real_time_factor:="$rtf")
 [[ -n $map ]] && sim_args+=(-p map_file:="$map")
 sim_time=(-p use_sim_time:=true)
 

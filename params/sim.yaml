@@ -15,6 +15,9 @@ sim:
                                     #     answers each /odom with one) before stepping on, so at real_time_factor 0 the DDS loop stays closed and
                                     #     the run is as deterministic as the in-process loop. Off at rtf 0: the controller falls behind, the loop opens.
     lockstep_timeout_s: 0.5         # [s wall] longest wait for that answer, > 0; then one warning and the sim steps on (no controller yet, or it died).
+    lockstep_start_timeout_s: 0.0   # [s wall] >= 0, 0 = no hold. With lockstep: until the first /motor_cmd ever, hold sim time at the first control
+                                    #     period (its topics sent again every 0.2 s) up to this long, so a run starts at the same sim time whichever
+                                    #     node joins last (executor_eval). Too short: a slow start makes the run depend on start-up order.
     lockstep_delay_periods: 0       # [periods] in [0, 4]. 0 = strict: control period k+1 runs on the answer to /wheel_states k. 1 = on the answer to
                                     #     k-1: a 10 ms actuation delay (as a real bus has) that lets two loop round trips overlap, ~2x faster over DDS.
     clock_rate_hz: 100.0            # [Hz sim] /clock rate, in (0, physics_rate_hz]. Too low: sim-time timers elsewhere jitter.
@@ -26,7 +29,9 @@ sim:
     inertia_kgm2: 0.264             # [kg m^2] J of eq. 3.18: 9 kg as a 455 x 381 mm box, m(a^2+b^2)/12, > 0. Wrong: turns start too fast/slow.
     wheel_radius_m: 0.0975          # [m] datasheet: 195 mm wheels, > 0. Must equal odometry's, or odometry is scaled wrong.
     wheel_separation_m: 0.33        # [m] 381 mm body width less one 47 mm tyre, > 0. Must equal odometry's, or curves are wrong.
-    robot_radius_m: 0.25            # [m] footprint disc (ARIA p3dx.p: RobotRadius 250), in (0, cell_size_m]. Too small: clips corners unseen.
+    robot_radius_m: 0.2             # [m] footprint disc, in (0, cell_size_m]. The one radius of every run (navigate.sh, demo.sh, executor_eval, tests
+                                    #     read it here). The P3-DX is 381 mm wide; ARIA's RobotRadius 250 is half a 0.5 m cell: that disc touches every
+                                    #     obstacle beside a cell centre, so any odometry error is a contact. Too small: clips corners unseen.
     # --- motors, eq. 3.17-3.18: per-wheel F = k e - b v summed: K_m = 2k, K_v = 2b, K_d = K_m L/4, K_w = K_v L^2/4 ---
     k_m_n_per_v: 4.5                # [N/V] K_m; top speed K_m*12/K_v = 1.2 m/s (datasheet), > 0. Wrong: top speed off.
     k_v_ns_per_m: 45.0              # [N s/m] K_v; M/K_v = 0.2 s mechanical time constant, > 0. Wrong: too sluggish or too snappy.

@@ -409,6 +409,7 @@ fn a_collision_sets_the_bumper_and_the_robot_does_not_pass_through() {
     let mut l = Loop::new(
         sim::Params {
             start_y_m: 0.25,
+            robot_radius_m: 0.25,
             ..sim_params(0.0)
         },
         map,

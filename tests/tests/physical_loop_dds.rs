@@ -214,7 +214,7 @@ fn dds_collision_sets_bumper_and_the_robot_does_not_pass_the_wall() {
     std::fs::write(
         &file,
         format!(
-            "sim:\n  ros__parameters:\n    map_ascii: [{}]\n",
+            "sim:\n  ros__parameters:\n    robot_radius_m: 0.25\n    map_ascii: [{}]\n",
             rows.join(", ")
         ),
     )

@@ -29,12 +29,20 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
     log.info(format!("started: {} -> {}", wheels.topic(), odom.topic()));
     // The last error logged, so a stream of identical bad inputs gives one line.
     let mut last_error: Option<String> = None;
+    // The stamp of the last `/wheel_states` turned into an `/odom`: the same period sent
+    // again (the sim's lockstep start hold) is no new measurement and gets no second `/odom`.
+    let mut last_stamp: Option<msgs::Time> = None;
     loop {
         select! {
             m = wheels.recv().fuse() => {
-                match core.on_wheel_states(&m?) {
+                let m = m?;
+                if Some(m.header.stamp) == last_stamp {
+                    continue;
+                }
+                match core.on_wheel_states(&m) {
                     Ok((o, t)) => {
                         last_error = None;
+                        last_stamp = Some(m.header.stamp);
                         odom.publish(o)?;
                         if let Some(t) = t {
                             tf.publish(t)?;

@@ -161,7 +161,7 @@ pub fn ground_truth_msg(world: &World) -> Odometry {
 
 /// `/sonar/echo`: the 16 round-trip times [s], NaN = no echo.
 pub fn echo_msg(world: &World) -> Float64MultiArray {
-    Float64MultiArray::vector("echo_round_trip_s", world.echoes_s().to_vec())
+    sonar::echo_msg(world.echoes_s().to_vec(), stamp(world))
 }
 
 /// `/bumper`: true while in collision.

@@ -41,6 +41,10 @@ pub struct Params {
     pub lockstep: bool,
     /// Longest wall-clock wait for that answer [s]; then the sim warns and steps on.
     pub lockstep_timeout_s: f64,
+    /// Lockstep start [s wall]: until the first answer ever, the sim holds sim time at its
+    /// first control period (sending that period's topics again every 0.2 s) for up to this
+    /// long, so the run starts at the same sim time whichever node joins last; 0 = no hold.
+    pub lockstep_start_timeout_s: f64,
     /// Lockstep pipelining: the command in force during a control period answers the
     /// `/wheel_states` of this many periods before the last (0 = the last one).
     pub lockstep_delay_periods: u32,
@@ -135,6 +139,7 @@ impl Default for Params {
             real_time_factor: 1.0,
             lockstep: false,
             lockstep_timeout_s: 0.5,
+            lockstep_start_timeout_s: 0.0,
             lockstep_delay_periods: 0,
             clock_rate_hz: 100.0,
             wheel_states_rate_hz: 100.0,
@@ -145,7 +150,7 @@ impl Default for Params {
             inertia_kgm2: 0.264,
             wheel_radius_m: 0.0975,
             wheel_separation_m,
-            robot_radius_m: 0.25,
+            robot_radius_m: 0.2,
             k_m_n_per_v: k_m,
             k_v_ns_per_m: k_v,
             k_d_nm_per_v: k_m * wheel_separation_m / 4.0,
@@ -199,6 +204,10 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
         "s of wall time, > 0. Longest wait for that answer, then warn and step on; too short and a busy machine opens the loop.",
     ),
     (
+        "lockstep_start_timeout_s",
+        "s of wall time, >= 0 (0 = no hold). With lockstep, hold sim time at the first control period until the first /motor_cmd ever (resending that period's topics every 0.2 s), for up to this long: the run then starts at the same sim time whichever node joins last.",
+    ),
+    (
         "lockstep_delay_periods",
         "periods, in [0, 4]. 0: each period runs on the answer to the one before (strict); 1: on the answer before that, a 1-period actuation delay that doubles the DDS loop's speed.",
     ),
@@ -236,7 +245,7 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
     ),
     (
         "robot_radius_m",
-        "m, in (0, cell_size_m]. Footprint disc for collisions (ARIA RobotRadius 250 mm).",
+        "m, in (0, cell_size_m]. Footprint disc for collisions; 0.2 (the P3-DX is 381 mm wide; ARIA's 250 mm RobotRadius is half a 0.5 m cell, so that disc would touch every obstacle beside a cell centre). The one radius of every run (launch scripts, executor_eval, tests).",
     ),
     (
         "k_m_n_per_v",
@@ -398,6 +407,13 @@ impl Params {
             self.lockstep_timeout_s > 0.0,
             "a finite value > 0",
             "the sim could not wait for the controller at all",
+        )?;
+        f(
+            "lockstep_start_timeout_s",
+            self.lockstep_start_timeout_s,
+            self.lockstep_start_timeout_s >= 0.0,
+            "a finite value >= 0 (0 = no hold)",
+            "a wait cannot be negative",
         )?;
         f(
             "arm_command_timeout_s",

@@ -31,6 +31,36 @@ pub enum SonarError {
     Param(#[from] ParamError),
 }
 
+/// Label of `/sonar/echo`'s data dimension (16 round-trip times [s]).
+pub const ECHO_LABEL: &str = "echo_round_trip_s";
+/// Prefix of the label of `/sonar/echo`'s second layout dimension (size 1, so the data stays
+/// 16 × 1): `fired_at_ns=<sim time of the firing, ns>`. std_msgs/Float64MultiArray has no
+/// header; this carries the firing time to the ranges' stamps, so that a Range's stamp is the
+/// sim time it was measured at (not the driver's clock when the echo happened to arrive).
+pub const ECHO_STAMP_PREFIX: &str = "fired_at_ns=";
+
+/// `/sonar/echo` for a firing at `fired_at`: the 16 round-trip times and the firing time.
+pub fn echo_msg(echo_times_s: Vec<f64>, fired_at: Time) -> msgs::Float64MultiArray {
+    let mut m = msgs::Float64MultiArray::vector(ECHO_LABEL, echo_times_s);
+    m.layout.dim.push(msgs::MultiArrayDimension {
+        label: format!("{ECHO_STAMP_PREFIX}{}", fired_at.to_nanos()),
+        size: 1,
+        stride: 1,
+    });
+    m
+}
+
+/// The firing time an `/sonar/echo` carries ([`echo_msg`]); `None` for an echo without one
+/// (another publisher): the driver then stamps with its clock.
+pub fn echo_stamp(m: &msgs::Float64MultiArray) -> Option<Time> {
+    m.layout.dim.iter().find_map(|d| {
+        d.label
+            .strip_prefix(ECHO_STAMP_PREFIX)
+            .and_then(|ns| ns.parse::<i64>().ok())
+            .map(Time::from_nanos)
+    })
+}
+
 /// One round-trip time of flight → range, classified the way sensor_msgs/Range documents:
 /// `+inf` when nothing is within `max_range_m` (also for NaN = no echo, and for a negative
 /// or infinite time, which no transducer can measure), `−inf` when closer than `min_range_m`.

@@ -1,5 +1,6 @@
 //! `sonar` node: `/sonar/echo` (16 round-trip times) → `/sonar/range_00` … `_15`
-//! (sensor_msgs/Range, stamped with the node clock: sim time under `use_sim_time`), and the
+//! (sensor_msgs/Range, stamped with the firing time the sim puts in the echo, or else
+//! with the node clock: sim time under `use_sim_time`), and the
 //! ring geometry once on `/tf_static`. All logic is in the `sonar` crate's core.
 
 use msgs::{Float64MultiArray, Range, TfMessage};
@@ -47,13 +48,24 @@ async fn run(node: &mut NodeRuntime<sonar::Params>) -> Result<(), String> {
         driver.params().filter,
         echo.topic()
     ));
+    // The last firing time processed: a firing the sim sends again (it holds sim time at
+    // its start until the loop closes) is one measurement, not several.
+    let mut last_fired: Option<msgs::Time> = None;
     loop {
         select! {
             m = echo.recv().fuse() => {
                 let m = m?;
+                let fired = sonar::echo_stamp(&m);
+                if fired.is_some() && fired <= last_fired {
+                    continue;
+                }
+                last_fired = fired.or(last_fired);
                 match driver.process(&m.data) {
                     Ok(r) => {
-                        for (publisher, msg) in ranges.iter().zip(driver.range_msgs(&r, clock.now())) {
+                        // Stamped with the firing time when the echo carries it (sim time),
+                        // else with the node clock.
+                        let stamp = fired.unwrap_or_else(|| clock.now());
+                        for (publisher, msg) in ranges.iter().zip(driver.range_msgs(&r, stamp)) {
                             publisher.publish(msg)?;
                         }
                     }

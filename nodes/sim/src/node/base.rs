@@ -81,7 +81,16 @@ impl BaseIo {
     /// Publishes what the step made due. `/wheel_states` goes first: the loop's round trip
     /// (odometry → controller → `/motor_cmd`) starts with it, and every publish queues behind
     /// the previous one in the DDS event loop.
-    pub fn publish_step(&self, world: &World, events: StepEvents) -> Result<(), String> {
+    /// With `bumper_first` (lockstep) `/bumper` goes before `/wheel_states` instead.
+    pub fn publish_step(
+        &self,
+        world: &World,
+        events: StepEvents,
+        bumper_first: bool,
+    ) -> Result<(), String> {
+        if events.wheel_states_due && bumper_first {
+            self.bumper.publish(sim::bumper_msg(world))?;
+        }
         if events.wheel_states_due {
             self.wheel_states.publish(sim::wheel_states_msg(world))?;
         }
@@ -90,7 +99,9 @@ impl BaseIo {
         }
         if events.wheel_states_due {
             self.ground_truth.publish(sim::ground_truth_msg(world))?;
-            self.bumper.publish(sim::bumper_msg(world))?;
+            if !bumper_first {
+                self.bumper.publish(sim::bumper_msg(world))?;
+            }
         }
         if events.sonar_fired {
             self.echo.publish(sim::echo_msg(world))?;

@@ -72,15 +72,16 @@ async fn run(
                 ));
             }
         }
-        base.publish_step(&world, events)?;
+        base.publish_step(&world, events, lockstep.bumper_first())?;
         if events.wheel_states_due {
             if base.serve_reset(&mut world, &log)? > 0
                 && let Some(arm) = arm.as_mut()
             {
                 arm.request_reset();
             }
+            let resend = |w: &World| base.publish_step(w, events, true);
             lockstep
-                .after_wheel_states(&base, &mut world, &shutdown, &log)
+                .after_wheel_states(&base, &mut world, &shutdown, &log, resend)
                 .await?;
         }
         if let Some(arm) = arm.as_mut() {

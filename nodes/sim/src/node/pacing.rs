@@ -56,7 +56,14 @@ pub struct Lockstep {
     queue: LockstepQueue<Float64MultiArray>,
     ever_answered: bool,
     missed_in_a_row: u64,
+    /// Start hold (`lockstep_start_timeout_s`): its length, and when it began.
+    start_hold: Duration,
+    hold_began: Option<Instant>,
 }
+
+/// During the start hold the first control period's topics go out again this often: a
+/// node that joined after the first send gets them.
+const HOLD_RESEND: Duration = Duration::from_millis(200);
 
 impl Lockstep {
     /// From the `lockstep`, `lockstep_timeout_s` and `lockstep_delay_periods` parameters.
@@ -67,6 +74,12 @@ impl Lockstep {
             queue: LockstepQueue::new(p.lockstep_delay_periods),
             ever_answered: false,
             missed_in_a_row: 0,
+            start_hold: Duration::from_secs_f64(if p.lockstep {
+                p.lockstep_start_timeout_s
+            } else {
+                0.0
+            }),
+            hold_began: None,
         }
     }
 
@@ -90,15 +103,35 @@ impl Lockstep {
         }
     }
 
+    /// Bumper before `/wheel_states` (lockstep): the `/bumper` of a period then reaches the
+    /// executor before that period's `/odom` can (the odom goes through odometry), so the
+    /// executor decides at each `/odom` on exactly the bumper readings up to it.
+    pub fn bumper_first(&self) -> bool {
+        self.enabled
+    }
+
+    /// True while the start hold lasts: no answer ever yet, and less than
+    /// `lockstep_start_timeout_s` since the hold began.
+    fn holding(&mut self) -> bool {
+        if self.ever_answered || self.start_hold.is_zero() {
+            return false;
+        }
+        let began = *self.hold_began.get_or_insert_with(Instant::now);
+        began.elapsed() < self.start_hold
+    }
+
     /// After a `/wheel_states`: applies the answers now due, waiting up to the timeout
     /// (wall) for each. A missing answer is given up on with one warning per streak (before
-    /// the first answer ever, one note that the sim waits for a controller).
+    /// the first answer ever, one note that the sim waits for a controller). Before the
+    /// first answer ever the start hold (if set) keeps sim time where it is and calls
+    /// `resend` every 0.2 s (wall) until an answer comes or the hold ends.
     pub async fn after_wheel_states(
         &mut self,
         io: &BaseIo,
         world: &mut World,
         shutdown: &Shutdown,
         log: &Logger,
+        resend: impl Fn(&World) -> Result<(), String>,
     ) -> Result<(), String> {
         if !self.enabled {
             return Ok(());
@@ -110,8 +143,23 @@ impl Lockstep {
                     apply_motor_command(world, &m, log);
                     self.answered(world.time_s(), log);
                 }
+                Due::Wait if self.holding() => {
+                    if self.hold_began.is_some_and(|b| b.elapsed() < HOLD_RESEND) {
+                        log.info(format!(
+                            "lockstep: holding sim time at {:.3} s until the loop answers (up to {:.1} s wall)",
+                            world.time_s(),
+                            self.start_hold.as_secs_f64()
+                        ));
+                    }
+                    match io.next_motor_command(HOLD_RESEND, shutdown).await? {
+                        Some(m) => self.queue.receive(m),
+                        None if shutdown.is_requested() => return Ok(()),
+                        None => resend(world)?,
+                    }
+                }
                 Due::Wait => match io.next_motor_command(self.timeout, shutdown).await? {
                     Some(m) => self.queue.receive(m),
+                    None if shutdown.is_requested() => return Ok(()),
                     None => {
                         self.queue.give_up();
                         self.missed(world.time_s(), log);
