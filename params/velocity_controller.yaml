@@ -19,5 +19,9 @@ velocity_controller:
     cmd_vel_timeout_s: 0.5              # [s] older command brakes to zero, >= 0, 0 disables. Disabled: a dead teleop drives on.
     odom_timeout_s: 0.5                 # [s] no /odom newer than this: 0 V, integrators emptied; >= 0, 0 disables. Disabled: dead odometry = full speed.
     control_rate_hz: 100.0              # [Hz] PI update rate, in [1, 1000]. Too slow for the 0.2 s motor: oscillation.
-    control_trigger: odom               # odom | timer. odom: one /motor_cmd answers each /odom, dt from its stamps (the sim's lockstep waits for it);
-                                        #   timer: at control_rate_hz on the node clock with the latest /odom (not usable with lockstep).
+    control_trigger: odom               # odom | timer | lockstep. odom: one /motor_cmd answers each /odom, dt from its stamps (the sim's lockstep waits for it);
+                                        #   timer: at control_rate_hz on the node clock with the latest /odom (not usable with lockstep);
+                                        #   lockstep: as odom, but each /odom stamped t waits for policy_executor's /cmd_vel_stamped stamped t (its
+                                        #   lockstep mode) and applies that command: the loop is a function of sim time. /cmd_vel is then ignored.
+    cmd_wait_timeout_s: 10.0            # [s wall] > 0. lockstep: longest wait for that /cmd_vel_stamped, then answer on the last command (one warning,
+                                        #   no more waits until one comes). Must exceed policy_executor's lockstep waits, stay below the sim's lockstep_timeout_s.

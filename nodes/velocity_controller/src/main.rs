@@ -1,11 +1,15 @@
 //! `velocity_controller` node: `/cmd_vel` (Twist) + `/odom` twist → `/motor_cmd`
 //! `[e_am, e_ad]`. With `control_trigger: odom` each `/odom` is answered by one `/motor_cmd`
 //! (what the sim's lockstep waits for); with `timer`, at `control_rate_hz` on the node
-//! clock. Gains follow `ros2 param set` (bumpless); all logic is in the crate's core.
+//! clock; with `lockstep`, each `/odom` stamped t is answered once the `/cmd_vel_stamped`
+//! stamped t (policy_executor's lockstep) has come, on that command ([`CmdLockstep`]).
+//! Gains follow `ros2 param set` (bumpless); all logic is in the crate's core.
 
+use std::collections::VecDeque;
 use std::mem::{Discriminant, discriminant};
+use std::time::{Duration, Instant};
 
-use msgs::{Float64MultiArray, Odometry, Time, Twist};
+use msgs::{Float64MultiArray, Odometry, Time, Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, future, select};
 use node_runtime::{Logger, NodeRuntime, qos, smol};
 use velocity_controller::{
@@ -25,6 +29,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let mut ctrl = VelocityController::new(params.clone()).map_err(|e| e.to_string())?;
     let cmd_vel = node.subscription::<Twist>("cmd_vel", qos::reliable(10))?;
     let odom = node.subscription::<Odometry>("odom", qos::reliable(10))?;
+    let cmd_stamped = node.subscription::<TwistStamped>("cmd_vel_stamped", qos::reliable(10))?;
     let motor_cmd = node.publisher::<Float64MultiArray>("motor_cmd", qos::reliable(10))?;
     let (clock, log, shutdown) = (
         node.clock().clone(),
@@ -34,6 +39,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let updates = node.param_updates();
     let mut errors = ErrorLog::default();
     let mut next_tick = clock.now();
+    let mut lock = CmdLockstep::default();
     log.info(format!(
         "started: {} + {} -> {} (trigger {:?}, kp {} / {}, ki {} / {})",
         cmd_vel.topic(),
@@ -47,6 +53,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     ));
     loop {
         let timer_mode = params.control_trigger == ControlTrigger::Timer;
+        let lockstep = params.control_trigger == ControlTrigger::Lockstep;
         let tick = async {
             if timer_mode {
                 clock.wait_until(next_tick).await;
@@ -54,9 +61,34 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 future::pending::<()>().await;
             }
         };
+        let wait_for = Duration::from_secs_f64(params.cmd_wait_timeout_s);
+        let deadline = lock.deadline(wait_for);
+        let give_up = async move {
+            match deadline {
+                Some(at) => {
+                    smol::Timer::at(at).await;
+                }
+                None => future::pending::<()>().await,
+            }
+        };
         select! {
+            m = cmd_stamped.recv().fuse() => {
+                let t = m?;
+                if lockstep {
+                    lock.on_command(t);
+                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
+                }
+            }
+            () = give_up.fuse() => {
+                lock.give_up(&log, wait_for);
+                lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
+            }
             m = cmd_vel.recv().fuse() => {
                 let t = m?;
+                if lockstep {
+                    lock.note_plain_cmd_vel(&log, cmd_vel.topic());
+                    continue;
+                }
                 if let Err(e) = ctrl.set_command(t.linear.x, t.angular.z, secs(clock.now())) {
                     // Every refused command is its own bad input: one line each.
                     log.warn(format!("{}: {e}", cmd_vel.topic()));
@@ -70,6 +102,9 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                     if let Err(e) = ctrl.set_measurement(tw.linear.x, tw.angular.z, stamp_s) {
                         errors.log(&log, &e);
                     }
+                } else if lockstep {
+                    lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z);
+                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
                 } else {
                     let (m, e) = ctrl.on_odom(tw.linear.x, tw.angular.z, stamp_s);
                     errors.outcome(&log, e.as_ref());
@@ -95,6 +130,106 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     motor_cmd.publish(MotorCommand::ZERO.to_msg())?;
     log.info("shutting down");
     Ok(())
+}
+
+/// `control_trigger: lockstep`: `/odom`s waiting for the command stamped for them, and
+/// stamped commands waiting for their `/odom`. An `/odom` stamped t is answered once a
+/// command stamped t or later has come; the commands stamped up to t are applied first, in
+/// stamp order, each at its own stamp. Both queues are ordered by stamp whatever order DDS
+/// delivers the two topics in, so the answers are a function of sim time only.
+#[derive(Default)]
+struct CmdLockstep {
+    /// (stamp, measured v, measured ω, wall time it came).
+    odoms: VecDeque<(Time, f64, f64, Instant)>,
+    /// (stamp, v, ω) of the stamped commands not applied yet.
+    cmds: VecDeque<(Time, f64, f64)>,
+    /// Newest command stamp seen, and the newest `/odom` stamp seen.
+    cmd_stamp: Option<Time>,
+    odom_stamp: Option<Time>,
+    /// After a wait given up on: answer at once until a stamped command comes again.
+    passing: bool,
+    ever_commanded: bool,
+    told_plain: bool,
+}
+
+impl CmdLockstep {
+    fn on_odom(&mut self, stamp: Time, v: f64, w: f64) {
+        if self.odom_stamp.is_some_and(|s| stamp <= s) {
+            return; // the same period again (or an old one): answered already
+        }
+        self.odom_stamp = Some(stamp);
+        self.odoms.push_back((stamp, v, w, Instant::now()));
+    }
+
+    fn on_command(&mut self, t: TwistStamped) {
+        let stamp = t.header.stamp;
+        if self.cmd_stamp.is_some_and(|s| stamp < s) {
+            return;
+        }
+        self.cmd_stamp = Some(stamp);
+        self.cmds
+            .push_back((stamp, t.twist.linear.x, t.twist.angular.z));
+        self.passing = false;
+        self.ever_commanded = true;
+    }
+
+    /// When the oldest waiting `/odom` is given up on (never before the first command ever:
+    /// until the commander is there the sim's start hold or its own timeout decides).
+    fn deadline(&self, wait: Duration) -> Option<Instant> {
+        if !self.ever_commanded || self.passing {
+            return None;
+        }
+        self.odoms.front().map(|o| o.3 + wait)
+    }
+
+    fn give_up(&mut self, log: &Logger, wait: Duration) {
+        if let Some(&(stamp, ..)) = self.odoms.front() {
+            log.warn(format!(
+                "lockstep: no /cmd_vel_stamped for the /odom of {:.3} s within {:.1} s (wall): answering on the last command until one comes",
+                stamp.to_secs_f64(),
+                wait.as_secs_f64()
+            ));
+        }
+        self.passing = true;
+    }
+
+    fn note_plain_cmd_vel(&mut self, log: &Logger, topic: &str) {
+        if !self.told_plain {
+            log.info(format!(
+                "{topic} not used: control_trigger lockstep takes commands on cmd_vel_stamped only"
+            ));
+            self.told_plain = true;
+        }
+    }
+
+    /// Answers every `/odom` whose command has come (all of them while passing).
+    fn answer_due(
+        &mut self,
+        ctrl: &mut VelocityController,
+        errors: &mut ErrorLog,
+        log: &Logger,
+        publish: impl Fn(MotorCommand) -> Result<(), String>,
+    ) -> Result<(), String> {
+        while let Some(&(stamp, v, w, _)) = self.odoms.front() {
+            if !self.passing && self.cmd_stamp.is_none_or(|c| c < stamp) {
+                break;
+            }
+            self.odoms.pop_front();
+            while let Some(&(cs, cv, cw)) = self.cmds.front() {
+                if cs > stamp {
+                    break;
+                }
+                self.cmds.pop_front();
+                if let Err(e) = ctrl.set_command(cv, cw, secs(cs)) {
+                    log.warn(format!("cmd_vel_stamped: {e}"));
+                }
+            }
+            let (m, e) = ctrl.on_odom(v, w, secs(stamp));
+            errors.outcome(log, e.as_ref());
+            publish(m)?;
+        }
+        Ok(())
+    }
 }
 
 fn secs(t: Time) -> f64 {

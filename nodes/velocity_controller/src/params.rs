@@ -85,6 +85,10 @@ pub struct Params {
     pub control_rate_hz: f64,
     /// What runs a control step: each `/odom` or a timer at `control_rate_hz`.
     pub control_trigger: ControlTrigger,
+    /// With `control_trigger: lockstep`: longest wall-clock wait for the `/cmd_vel_stamped`
+    /// answering an `/odom` [s]; then the controller answers on the command it has (once per
+    /// streak it warns, and it does not wait again until a stamped command comes).
+    pub cmd_wait_timeout_s: f64,
 }
 
 /// What runs the PI update.
@@ -96,6 +100,11 @@ pub enum ControlTrigger {
     Odom,
     /// A timer at `control_rate_hz` on the node clock, on the latest `/odom`.
     Timer,
+    /// As `Odom`, but each `/odom` stamped t is answered only once the commander's
+    /// `/cmd_vel_stamped` stamped t (or later) has come, and the command applied is the one
+    /// stamped for that instant: every input of the loop is then a function of sim time
+    /// (policy_executor's `lockstep` publishes it). Plain `/cmd_vel` is ignored.
+    Lockstep,
 }
 
 impl Default for Params {
@@ -122,6 +131,7 @@ impl Default for Params {
             odom_timeout_s: 0.5,
             control_rate_hz: 100.0,
             control_trigger: ControlTrigger::Odom,
+            cmd_wait_timeout_s: 10.0,
         }
     }
 }
@@ -174,7 +184,11 @@ pub const DESCRIPTIONS: &[(&str, &str)] = &[
     ),
     (
         "control_trigger",
-        "odom | timer. odom: one /motor_cmd per /odom (needed by the sim's lockstep); timer: at control_rate_hz on the node clock.",
+        "odom | timer | lockstep. odom: one /motor_cmd per /odom (needed by the sim's lockstep); timer: at control_rate_hz on the node clock; lockstep: as odom, but each /odom waits for the /cmd_vel_stamped of its stamp (policy_executor lockstep), /cmd_vel is ignored.",
+    ),
+    (
+        "cmd_wait_timeout_s",
+        "s of wall time, > 0. With control_trigger lockstep: longest wait for the /cmd_vel_stamped answering an /odom, then answer on the last command (warned once; no more waits until one comes). Must exceed policy_executor's waits and stay below the sim's lockstep_timeout_s.",
     ),
     (
         "control_rate_hz",
@@ -249,6 +263,13 @@ impl Params {
             self.cmd_vel_timeout_s >= 0.0,
             "a finite value >= 0 (0 disables the timeout)",
             "a negative timeout would brake on every command",
+        )?;
+        check(
+            "cmd_wait_timeout_s",
+            self.cmd_wait_timeout_s,
+            self.cmd_wait_timeout_s > 0.0,
+            "a finite value > 0",
+            "the controller could not wait for the commander at all",
         )?;
         check(
             "odom_timeout_s",
