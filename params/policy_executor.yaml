@@ -40,6 +40,15 @@ policy_executor:
                                     #   velocity_controller's 1.5 m/s^2 ramp or the robot overshoots the centre.
     map_frame_id: map               # frame of goals and /executor/path (goals in `odom` are accepted: identical at start).
     frame_prefix: ""                # put before every frame id published and expected of goals (robot1/ -> goals in robot1/map), no leading /. Wrong: goals refused. Read at start.
+    # --- lockstep on sim time (executor_eval; nodes/policy_executor/src/lockstep.rs) ---
+    lockstep: false                 # [-] true: decide only on each /odom (stamp t) with exactly the sonar ranges stamped <= t (waiting for the
+                                    #   latest firing), the bumper and goals taken at decision instants, the 50 ms check on sim time, and answer
+                                    #   each /odom on /cmd_vel_stamped stamped t; needs velocity_controller control_trigger: lockstep. Same seed,
+                                    #   same run on a busy or idle machine. Off: decisions follow DDS arrival order (fine at rtf > 0 for watching).
+    lockstep_sonar_rate_hz: 25.0    # [Hz sim] in [0.1, 1000]; must equal the sim's sonar_rate_hz, or decisions wait for firings that never come.
+    lockstep_sonar_wait_s: 1.0      # [s wall] > 0; longest wait for a firing's 16 ranges, then decide without them (one warning; no sonar node).
+    lockstep_goal_wait_s: 5.0       # [s wall] > 0; idle: longest wait at a decision for the next goal (sim time stands still), once per idle
+                                    #   streak. Must stay below velocity_controller's cmd_wait_timeout_s. Too short: goal_sender's goals land late.
     # --- arm mode (task: arm; seed 001): the arm policy of policy_files[0] against the sim's arm ---
     arm_goal: ""                    # any | gripper | "" = whichever the policy was trained for. A policy of another goal is refused.
     arm_episodes: 100               # [episodes] run this many (each reported on /executor/status), then exit 0 with the accuracy;

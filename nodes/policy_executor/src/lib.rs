@@ -8,9 +8,11 @@
 //! | `sensing` | sonar zones of §4.8.2 (`get_mat_pol`), the local obstacle map from echoes |
 //! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
 //! | `executor` | policy loading and checks, the per-cell decision loop, status, failures |
+//! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 
 pub mod executor;
+pub mod lockstep;
 pub mod motion;
 pub mod params;
 pub mod report;

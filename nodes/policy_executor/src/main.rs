@@ -3,11 +3,13 @@
 //! core ([`policy_executor::Executor`]); this file wires topics to it.
 
 mod arm_mode;
+mod lockstep_loop;
 
 use std::time::{Duration, Instant};
 
 use msgs::{
     Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg, Twist,
+    TwistStamped,
 };
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::{NodeRuntime, Pub, qos, smol};
@@ -29,6 +31,10 @@ const SENSED_MAP_TICKS: u64 = 10;
 
 struct Wires {
     cmd_vel: Pub<Twist>,
+    /// Lockstep: `/cmd_vel_stamped`, one per `/odom` decided on.
+    cmd_vel_stamped: Option<Pub<TwistStamped>>,
+    /// The command in force (v [m/s], ω [rad/s]): the last one published.
+    last_cmd: std::cell::Cell<(f64, f64)>,
     status: Pub<StringMsg>,
     path: Pub<Path>,
     frame: String,
@@ -43,6 +49,7 @@ impl Wires {
     ) -> Result<(), String> {
         if let Some((v, w)) = out.cmd_vel {
             self.cmd_vel.publish(Twist::planar(v, w))?;
+            self.last_cmd.set((v, w));
         }
         if let Some(path) = out.path {
             let header = Header::new(node.clock().now(), self.frame.clone());
@@ -113,6 +120,12 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
         .collect::<Result<Vec<_>, _>>()?;
     let wires = Wires {
         cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
+        cmd_vel_stamped: if params.lockstep {
+            Some(node.publisher::<TwistStamped>("cmd_vel_stamped", qos::reliable(10))?)
+        } else {
+            None
+        },
+        last_cmd: std::cell::Cell::new((0.0, 0.0)),
         status: node.publisher::<StringMsg>("executor/status", qos::transient_local(1))?,
         path: node.publisher::<Path>("executor/path", qos::reliable(1))?,
         frame: params.map_frame_id.clone(),
@@ -124,6 +137,19 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     wires.status.publish(StringMsg {
         data: exec.status().text(),
     })?;
+    if params.lockstep {
+        let io = lockstep_loop::Io {
+            odom: &odom,
+            goal: &goal,
+            bumper: &bumper,
+            ranges: &ranges,
+            sensed_map: &sensed_map,
+        };
+        lockstep_loop::run(node, &mut exec, &wires, io).await?;
+        wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
+        node.logger().info("shutting down");
+        return Ok(());
+    }
     let (clock, shutdown) = (node.clock().clone(), node.shutdown().clone());
     let started = Instant::now();
     let now_s = || clock.now().to_secs_f64();

@@ -57,6 +57,19 @@ pub struct Params {
     /// `task: arm` only: the arm the sim simulates (its `arm_params_file`); `""` = built-in
     /// defaults. The policy must have been trained on it.
     pub arm_params_file: String,
+    /// Lockstep on sim time (`lockstep.rs`): decide only on each `/odom`, with the sonar
+    /// ranges stamped up to it (waiting for them), bumper and goals taken at decision
+    /// instants, and answer each `/odom` on `/cmd_vel_stamped` with its stamp (for the
+    /// velocity controller's `control_trigger: lockstep`).
+    pub lockstep: bool,
+    /// Lockstep: the sim's sonar firing rate [Hz] (its `sonar_rate_hz`).
+    pub lockstep_sonar_rate_hz: f64,
+    /// Lockstep: longest wall wait for a firing's 16 ranges [s]; then decide without them.
+    pub lockstep_sonar_wait_s: f64,
+    /// Lockstep: with no goal (idle, reached, failed), longest wall wait at a decision for
+    /// the next goal [s], once per idle streak: sim time stands still meanwhile, so a goal
+    /// sent on `reached` is taken at a fixed sim time.
+    pub lockstep_goal_wait_s: f64,
 }
 
 impl Default for Params {
@@ -87,6 +100,10 @@ impl Default for Params {
             arm_goal: String::new(),
             arm_episodes: 100,
             arm_params_file: "params/arm.yaml".into(),
+            lockstep: false,
+            lockstep_sonar_rate_hz: 25.0,
+            lockstep_sonar_wait_s: 1.0,
+            lockstep_goal_wait_s: 5.0,
         }
     }
 }
@@ -158,6 +175,14 @@ impl NodeParams for Params {
             0.0,
             0.25,
         )?;
+        check_range(
+            "lockstep_sonar_rate_hz",
+            self.lockstep_sonar_rate_hz,
+            0.1,
+            1000.0,
+        )?;
+        check_positive("lockstep_sonar_wait_s", self.lockstep_sonar_wait_s)?;
+        check_positive("lockstep_goal_wait_s", self.lockstep_goal_wait_s)?;
         if self.map_frame_id.is_empty() || self.map_frame_id.starts_with('/') {
             return Err(Invalid::new(
                 "map_frame_id",
@@ -193,6 +218,12 @@ impl NodeParams for Params {
             "grid_snap_max_range_m" => "Longest echo used for the drift correction [m]",
             "grid_snap_max_residual_m" => "Largest face-to-edge residual taken as drift [m]",
             "map_frame_id" => "Frame of goals and /executor/path",
+            "lockstep" => {
+                "Decide on each /odom on sim time only; answer it on /cmd_vel_stamped (velocity_controller control_trigger lockstep)"
+            }
+            "lockstep_sonar_rate_hz" => "Lockstep: the sim's sonar_rate_hz [Hz]",
+            "lockstep_sonar_wait_s" => "Lockstep: longest wait for a firing's 16 ranges [s wall]",
+            "lockstep_goal_wait_s" => "Lockstep: longest wait for the next goal when idle [s wall]",
             _ => return None,
         })
     }

@@ -4,8 +4,14 @@
 //! collects the per-goal figures and prints the results table (success rate, collisions,
 //! path length vs the 8-connected grid optimum, time).
 //!
+//! At `--rtf 0` (the default) every node runs in lockstep on sim time: the sim waits for
+//! the controller each control period, the controller for the executor's command stamped
+//! for that period, the executor for the sonar firing due and (when idle) for the next
+//! goal. Every input of every decision is then a function of sim time, so the same seed
+//! prints the same table on a busy or an idle machine, as fast as the loop allows.
+//!
 //! `executor_eval --policy target/policies/task3_options.policy --maps 50 [--goals 3]
-//!  [--occupancy 0.15] [--seed 1] [--rtf 4] [--out target/eval]`
+//!  [--occupancy 0.15] [--seed 1] [--rtf 0] [--out target/eval]`
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -43,12 +49,16 @@ struct Args {
     /// Seed of the maps and goals (same seed, same cases).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Sim real-time factor.
-    #[arg(long, default_value_t = 4.0)]
+    /// Sim real-time factor; 0 (the default) runs the node set in lockstep on sim time, as
+    /// fast as the loop allows, and the same seed gives the same table.
+    #[arg(long, default_value_t = 0.0)]
     rtf: f64,
-    /// Sim disc radius [m] (see navigate.sh for why not 0.25).
-    #[arg(long, default_value_t = 0.2)]
-    robot_radius_m: f64,
+    /// Lockstep at an rtf above 0 too (at rtf 0 it is always on).
+    #[arg(long)]
+    lockstep: bool,
+    /// Sim disc radius [m]; default the one of params/sim.yaml (the one value every run uses).
+    #[arg(long)]
+    robot_radius_m: Option<f64>,
     /// Output directory (maps, logs, results.json).
     #[arg(long, default_value = "target/eval")]
     out: PathBuf,
@@ -62,6 +72,13 @@ struct Args {
     #[arg(long, default_value_t = 240.0)]
     map_timeout_s: f64,
 }
+
+/// The sim's lockstep keys for an evaluation run (see `run_case`).
+const LOCKSTEP_SIM: [&str; 3] = [
+    "lockstep:=true",
+    "lockstep_timeout_s:=50.0",
+    "lockstep_start_timeout_s:=120.0",
+];
 
 /// One random case: the map (start cells free) and the goal sequence (cell centres).
 struct Case {
@@ -179,30 +196,58 @@ fn run_case(
         v
     };
     let sim_time = vec!["-p".to_string(), "use_sim_time:=true".into()];
+    let lockstep = args.lockstep || args.rtf == 0.0;
     let mut nodes = Vec::new();
-    let sim_args = [
+    let mut sim_args = vec![
         "-p".to_string(),
         format!("map_file:={}", map_file.display()),
         "-p".into(),
-        format!("robot_radius_m:={}", args.robot_radius_m),
-        "-p".into(),
         format!("real_time_factor:={}", args.rtf),
     ];
+    if let Some(r) = args.robot_radius_m {
+        sim_args.extend(["-p".into(), format!("robot_radius_m:={r}")]);
+    }
+    if lockstep {
+        // The waits nest: executor (sonar 1 s, goal 30 s) < controller (40 s) < sim (50 s),
+        // so nobody gives up on a node that is only waiting for another. The sim holds sim
+        // time at its first period until the whole chain answers (start-up order).
+        sim_args.extend(
+            LOCKSTEP_SIM
+                .iter()
+                .flat_map(|kv| ["-p".into(), kv.to_string()]),
+        );
+    }
+    let with = |extra: &[&str]| -> Vec<String> {
+        let mut v = sim_time.clone();
+        if lockstep {
+            v.extend(extra.iter().flat_map(|kv| ["-p".into(), kv.to_string()]));
+        }
+        v
+    };
     nodes.push(Node::spawn(
         &bin_dir.join("sim"),
         &ros("sim", &sim_args),
         &dir.join("sim.log"),
         &domain,
     )?);
-    for n in ["sonar", "odometry", "velocity_controller"] {
+    for (n, extra) in [
+        ("sonar", &[][..]),
+        ("odometry", &[][..]),
+        (
+            "velocity_controller",
+            &["control_trigger:=lockstep", "cmd_wait_timeout_s:=40.0"][..],
+        ),
+    ] {
         nodes.push(Node::spawn(
             &bin_dir.join(n),
-            &ros(n, &sim_time),
+            &ros(n, &with(extra)),
             &dir.join(format!("{n}.log")),
             &domain,
         )?);
     }
-    let mut exec_args = sim_time.clone();
+    // A goal can take a while to come at the start (goal_sender's discovery on a busy
+    // machine); later ones come within a second of `reached`.
+    let mut exec_args = with(&["lockstep:=true", "lockstep_goal_wait_s:=30.0"]);
     exec_args.extend([
         "-p".to_string(),
         format!("policy_files:=[{}]", args.policy.display()),
@@ -264,6 +309,27 @@ fn run_case(
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    let refuse = |what: String| -> ! {
+        eprintln!("executor_eval: error: {what}");
+        std::process::exit(2);
+    };
+    if !(args.rtf.is_finite() && args.rtf >= 0.0) {
+        refuse(format!(
+            "--rtf {}: expected a finite value >= 0 (0 = lockstep, as fast as possible)",
+            args.rtf
+        ));
+    }
+    if !(0.0..1.0).contains(&args.occupancy) {
+        refuse(format!(
+            "--occupancy {}: expected a fraction in [0, 1)",
+            args.occupancy
+        ));
+    }
+    if let Some(r) = args.robot_radius_m
+        && !(r.is_finite() && r > 0.0)
+    {
+        refuse(format!("--robot-radius-m {r}: expected a value > 0"));
+    }
     let bin_dir = match &args.bin_dir {
         Some(b) => b.clone(),
         None => std::env::current_exe()?
@@ -323,15 +389,32 @@ fn main() -> Result<()> {
         args.goals,
         args.seed
     );
+    let wall_s = t0.elapsed().as_secs_f64();
+    let per_minute = s.goals as f64 * 60.0 / wall_s.max(1e-9);
     println!("\n{}\n{}", table_header(), table_row(&label, &s));
+    println!(
+        "{} goals in {wall_s:.1} s wall: {per_minute:.1} goals per wall minute ({})",
+        s.goals,
+        if args.lockstep || args.rtf == 0.0 {
+            "lockstep, real_time_factor 0".to_string()
+        } else {
+            format!("real_time_factor {}", args.rtf)
+        }
+    );
     if errors > 0 {
         println!("({errors} map runs did not complete; their goals are not counted)");
     }
     std::fs::write(
         args.out.join("results.json"),
-        serde_json::to_string_pretty(
-            &serde_json::json!({ "label": label, "summary": s, "goals": all, "incomplete_runs": errors }),
-        )?,
+        serde_json::to_string_pretty(&serde_json::json!({
+            "label": label,
+            "summary": s,
+            "goals": all,
+            "incomplete_runs": errors,
+            "wall_s": wall_s,
+            "goals_per_wall_minute": per_minute,
+            "lockstep": args.lockstep || args.rtf == 0.0,
+        }))?,
     )?;
     Ok(())
 }

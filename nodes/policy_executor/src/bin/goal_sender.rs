@@ -113,6 +113,9 @@ enum Phase {
 struct Track {
     /// Position [m] in `map`.
     cur: (f64, f64),
+    /// Sim time of the newest ground truth [s]: goal times are differences of these, so in
+    /// lockstep (the sim stands still while a goal is handed over) they are exact.
+    stamp_s: f64,
     /// Driven length [m].
     length_m: f64,
     trajectory: Vec<(f64, f64)>,
@@ -123,6 +126,11 @@ struct Track {
 }
 
 impl Track {
+    fn on_truth_msg(&mut self, m: &Odometry) {
+        self.stamp_s = self.stamp_s.max(m.header.stamp.to_secs_f64());
+        self.on_truth(m.pose.pose.position);
+    }
+
     fn on_truth(&mut self, p: Point) {
         self.length_m += (p.x - self.cur.0).hypot(p.y - self.cur.1);
         self.cur = (p.x, p.y);
@@ -176,6 +184,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     // Wait for the executor (its latched status) and the sim (ground truth).
     let mut last_status: Option<String> = None;
     let mut pose: Option<(f64, f64)> = None;
+    let mut stamp_s = 0.0;
     let t_wait = Instant::now();
     while last_status.is_none() || pose.is_none() {
         if t_wait.elapsed().as_secs_f64() > args.wait_s {
@@ -197,7 +206,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(200)));
         select! {
             m = status.recv().fuse() => last_status = Some(m.map_err(e)?.data),
-            m = truth.recv().fuse() => { let p = m.map_err(e)?.pose.pose.position; pose = Some((p.x, p.y)); }
+            m = truth.recv().fuse() => { let m = m.map_err(e)?; let p = m.pose.pose.position; pose = Some((p.x, p.y)); stamp_s = m.header.stamp.to_secs_f64(); }
             _ = timer => {}
             () = shutdown.wait().fuse() => bail!("interrupted"),
         }
@@ -212,6 +221,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     let mut results = Vec::new();
     let mut track = Track {
         cur: pose.unwrap_or_default(),
+        stamp_s,
         trajectory: pose.into_iter().collect(),
         ..Track::default()
     };
@@ -233,7 +243,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
             },
         };
         goal_pub.publish(msg.clone()).map_err(e)?;
-        let (t0, w0) = (now_s(), Instant::now());
+        let (t0, w0, truth_t0) = (now_s(), Instant::now(), track.stamp_s);
         let mut last_send = Instant::now();
         let mut phase = Phase::Sent;
         let (length_before_m, collisions_before) = (track.length_m, track.collisions);
@@ -263,7 +273,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                         done = Some(s);
                     }
                 }
-                m = truth.recv().fuse() => track.on_truth(m.map_err(e)?.pose.pose.position),
+                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?),
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
                 () = shutdown.wait().fuse() => bail!("interrupted"),
@@ -278,7 +288,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         while settle.elapsed() < Duration::from_millis(300) {
             let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(50)));
             select! {
-                m = truth.recv().fuse() => track.on_truth(m.map_err(e)?.pose.pose.position),
+                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?),
                 // A bump that ended the goal may arrive after the status.
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
@@ -290,7 +300,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
             goal_y_m: gy,
             reached: final_status == "reached",
             status: final_status,
-            time_s: now_s() - t0,
+            time_s: track.stamp_s - truth_t0,
             path_length_m: track.length_m - length_before_m,
             optimal_m,
             collisions: track.collisions - collisions_before,

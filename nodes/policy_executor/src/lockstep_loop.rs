@@ -1,0 +1,199 @@
+//! The executor's loop with `lockstep: true`: every input of every decision is a function
+//! of sim time only, so a run at `real_time_factor 0` is the same on a busy or idle machine.
+//!
+//! A decision happens at each new `/odom` stamp t (one per control period; the sim holds
+//! at t until the period is answered). Before it, in this order:
+//! 1. the sonar ranges stamped ≤ t, waiting (up to `lockstep_sonar_wait_s`, wall) for all
+//!    16 of the latest firing at or before t ([`RangeBuffer`]);
+//! 2. every `/bumper` received: the sim publishes a period's `/bumper` before its
+//!    `/wheel_states` in lockstep, so all of them up to t, and none later, are here;
+//! 3. the goals received; with no goal to drive to (idle, reached, failed) the executor
+//!    waits up to `lockstep_goal_wait_s` (wall) for the next one, once per idle streak:
+//!    the sim stands still at t meanwhile, so a goal sent on `reached` starts at a fixed
+//!    sim time;
+//! 4. the periodic check on sim time (every 50 ms, [`SimTicker`]); then `on_odom` at t.
+//!
+//! Every decision is answered on `/cmd_vel_stamped` stamped t with the command in force,
+//! which the velocity controller (`control_trigger: lockstep`) applies to the period that
+//! follows t. Wall time is never an input: the executor's own wall-clock limits get sim
+//! time (a stalled sim stops the loop, it does not age it).
+
+use std::time::Duration;
+
+use msgs::{Bool, Header, Odometry, PoseStamped, Range, TwistStamped};
+use node_runtime::futures::{FutureExt, StreamExt, select, stream};
+use node_runtime::{NodeRuntime, Pub, Sub, smol};
+use policy_executor::lockstep::{RangeBuffer, SimTicker};
+use policy_executor::{Executor, Params, Pose2, Status};
+
+use crate::{SENSED_MAP_TICKS, Wires};
+
+/// The subscriptions and the sensed-map publisher `run` uses.
+pub struct Io<'a> {
+    pub odom: &'a Sub<Odometry>,
+    pub goal: &'a Sub<PoseStamped>,
+    pub bumper: &'a Sub<Bool>,
+    pub ranges: &'a [Sub<Range>],
+    pub sensed_map: &'a Pub<msgs::OccupancyGrid>,
+}
+
+/// Period of the executor's check (`on_timer`) [s sim].
+const CHECK_PERIOD_S: f64 = 0.05;
+
+/// True when the executor has no goal to drive to.
+fn idle(s: &Status) -> bool {
+    matches!(s, Status::Idle | Status::Reached | Status::Failed(_))
+}
+
+pub async fn run(
+    node: &NodeRuntime<Params>,
+    exec: &mut Executor,
+    wires: &Wires,
+    io: Io<'_>,
+) -> Result<(), String> {
+    let p = node.params();
+    let log = node.logger().clone();
+    let shutdown = node.shutdown().clone();
+    let sonar_wait = Duration::from_secs_f64(p.lockstep_sonar_wait_s);
+    let goal_wait = Duration::from_secs_f64(p.lockstep_goal_wait_s);
+    let mut buffer = RangeBuffer::new(io.ranges.len(), 1.0 / p.lockstep_sonar_rate_hz);
+    let mut check = SimTicker::new(CHECK_PERIOD_S);
+    let mut range_stream = stream::select_all(
+        io.ranges
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Box::pin(s.stream().map(move |m| (i, m)))),
+    );
+    let mut last_t: Option<i64> = None;
+    // After a sonar wait given up on: no more waits until a firing is complete again.
+    let mut sonar_passing = false;
+    // The goal wait of this idle streak is used up.
+    let mut goal_wait_spent = false;
+    let mut checks: u64 = 0;
+    let mut sensed_last: Option<Vec<i8>> = None;
+    log.info(format!(
+        "lockstep: deciding on each {} stamp, sonar at {} Hz, answers on /cmd_vel_stamped",
+        io.odom.topic(),
+        p.lockstep_sonar_rate_hz
+    ));
+    loop {
+        let o = select! {
+            m = io.odom.recv().fuse() => m?,
+            r = range_stream.select_next_some() => {
+                if let (i, Ok(m)) = r {
+                    buffer.insert(i, m.header.stamp.to_nanos(), f64::from(m.range));
+                }
+                continue;
+            }
+            () = shutdown.wait().fuse() => return Ok(()),
+        };
+        let stamp = o.header.stamp;
+        let t_ns = stamp.to_nanos();
+        if last_t.is_some_and(|l| t_ns <= l) {
+            continue; // a period sent again, or an old one: decided already
+        }
+        last_t = Some(t_ns);
+        let t = stamp.to_secs_f64();
+
+        // 1. Sonar: every range stamped <= t; wait for the latest firing.
+        if !buffer.complete_for(t_ns) && !sonar_passing {
+            let mut timer = FutureExt::fuse(smol::Timer::after(sonar_wait));
+            while !buffer.complete_for(t_ns) {
+                select! {
+                    r = range_stream.select_next_some() => {
+                        if let (i, Ok(m)) = r {
+                            buffer.insert(i, m.header.stamp.to_nanos(), f64::from(m.range));
+                        }
+                    }
+                    _ = timer => {
+                        log.warn(format!(
+                            "lockstep: the sonar ranges of the firing at {:.3} s did not all come within {:.1} s (wall): deciding without them until a firing is complete",
+                            buffer.firing_at_or_before(t_ns).unwrap_or(0) as f64 * 1e-9,
+                            sonar_wait.as_secs_f64()
+                        ));
+                        sonar_passing = true;
+                        break;
+                    }
+                    () = shutdown.wait().fuse() => return Ok(()),
+                }
+            }
+        } else if sonar_passing && buffer.complete_for(t_ns) {
+            sonar_passing = false;
+        }
+        for (i, r) in buffer.take_up_to(t_ns) {
+            exec.on_range(i, r);
+        }
+
+        // 2. Bumper: every reading up to this period.
+        while let Some(b) = io.bumper.try_recv()? {
+            let out = exec.on_bumper(b.data);
+            wires.publish(out, exec, node)?;
+        }
+
+        // 3. Goals, and the wait for one when there is nothing to drive to.
+        let take_goal = |g: PoseStamped, exec: &mut Executor| -> Result<(), String> {
+            log.info(format!(
+                "goal ({:.3}, {:.3}) m in `{}` at sim time {t:.3} s",
+                g.pose.position.x, g.pose.position.y, g.header.frame_id
+            ));
+            let out = exec.on_goal(
+                g.pose.position.x,
+                g.pose.position.y,
+                &g.header.frame_id,
+                t,
+                t,
+            );
+            wires.publish(out, exec, node)
+        };
+        while let Some(g) = io.goal.try_recv()? {
+            goal_wait_spent = false;
+            take_goal(g, exec)?;
+        }
+        while idle(exec.status()) && !goal_wait_spent {
+            let mut timer = FutureExt::fuse(smol::Timer::after(goal_wait));
+            select! {
+                m = io.goal.recv().fuse() => take_goal(m?, exec)?,
+                _ = timer => {
+                    log.info(format!(
+                        "lockstep: no goal within {:.1} s (wall) at sim time {t:.3} s: running on; a goal is taken at the next decision",
+                        goal_wait.as_secs_f64()
+                    ));
+                    goal_wait_spent = true;
+                }
+                () = shutdown.wait().fuse() => return Ok(()),
+            }
+        }
+        if !idle(exec.status()) {
+            goal_wait_spent = false;
+        }
+
+        // 4. The periodic check on sim time, then the decision at t.
+        if check.due(t_ns) {
+            let out = exec.on_timer(t, t);
+            wires.publish(out, exec, node)?;
+            checks += 1;
+            if checks % SENSED_MAP_TICKS == 1 {
+                let grid = exec.sensed_map(stamp, &wires.frame);
+                if sensed_last.as_ref() != Some(&grid.data) {
+                    sensed_last = Some(grid.data.clone());
+                    io.sensed_map.publish(grid)?;
+                }
+            }
+        }
+        let q = o.pose.pose;
+        let pose = Pose2 {
+            x_m: q.position.x,
+            y_m: q.position.y,
+            yaw_rad: q.orientation.yaw(),
+        };
+        let out = exec.on_odom(pose, t, t);
+        wires.publish(out, exec, node)?;
+        let (v, w) = wires.last_cmd.get();
+        if let Some(p) = &wires.cmd_vel_stamped {
+            p.publish(TwistStamped {
+                header: Header::new(stamp, o.child_frame_id.clone()),
+                twist: msgs::Twist::planar(v, w),
+            })?;
+        }
+    }
+}
