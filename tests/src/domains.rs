@@ -1,6 +1,6 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
-//! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
+//! 50–79, arm 80–99, parameter verbs 100–109, lockstep evaluation 110–129, recorder 150–169, viz 170–179;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
 //! Add new ones here; `all_distinct` checks them.
 
@@ -114,6 +114,11 @@ pub const ARM_RCLPY_DECODE: u16 = 82;
 /// Arm: the executor refuses a policy trained for another goal.
 pub const ARM_POLICY_REFUSED: u16 = 83;
 
+/// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
+pub const EXECUTOR_LOCKSTEP_EVAL_A: u16 = 110;
+/// The second run, at the same time as the first (a busy machine).
+pub const EXECUTOR_LOCKSTEP_EVAL_B: u16 = 111;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
     PARAM_VERBS_ALL_NODES,
@@ -157,6 +162,8 @@ pub const ALL: &[u16] = &[
     ARM_DDS_GRIPPER,
     ARM_RCLPY_DECODE,
     ARM_POLICY_REFUSED,
+    EXECUTOR_LOCKSTEP_EVAL_A,
+    EXECUTOR_LOCKSTEP_EVAL_B,
     VIZ_BRIDGE,
     VIZ_MARKERS,
 ];

@@ -1,7 +1,9 @@
 //! Issue 5 end to end through DDS: sim, sonar, odometry, velocity_controller and
-//! policy_executor as separate processes on sim time (real-time factor 4), goals sent by
-//! our `goal_sender` client (or an rclpy script), every figure measured on
-//! `/ground_truth/odom`. Policies are trained by `q_trainer` into a temp dir.
+//! policy_executor as separate processes on sim time, goals sent by our `goal_sender`
+//! client (or an rclpy script), every figure measured on `/ground_truth/odom`. Runs that
+//! assert outcomes are in lockstep at real-time factor 0 (the same on a busy or idle
+//! machine, see executor_eval); the sim-killed run is at real time. Policies are trained by
+//! `q_trainer` into a temp dir.
 //!
 //! The runs here share two cores with everything else, so they take a lock and run one at
 //! a time (each still has its own ROS_DOMAIN_ID).
@@ -37,19 +39,30 @@ struct NodeSet {
 }
 
 impl NodeSet {
+    /// At `rtf` 0 the set runs in lockstep on sim time, as executor_eval runs it.
     fn start(domain: u16, map: Option<&str>, rtf: f64, exec: &[String]) -> NodeSet {
         let sim_pf = params_file("sim");
+        let lockstep = rtf == 0.0;
         let mut sim = vec![
             "--ros-args".to_string(),
             "--params-file".into(),
             sim_pf,
             "-p".into(),
             format!("real_time_factor:={rtf}"),
-            // See launch_scripts/navigate.sh: a 0.25 m disc touches every neighbouring
-            // obstacle at a cell centre.
-            "-p".into(),
-            "robot_radius_m:=0.2".into(),
         ];
+        // The nested waits of executor_eval: executor < controller < sim.
+        let p = |kv: &[&str]| -> Vec<String> {
+            kv.iter()
+                .flat_map(|kv| ["-p".to_string(), (*kv).to_string()])
+                .collect()
+        };
+        if lockstep {
+            sim.extend(p(&[
+                "lockstep:=true",
+                "lockstep_timeout_s:=50.0",
+                "lockstep_start_timeout_s:=120.0",
+            ]));
+        }
         if let Some(m) = map {
             sim.extend([
                 "-p".into(),
@@ -62,16 +75,22 @@ impl NodeSet {
             domain,
         )];
         for n in ["sonar", "odometry", "velocity_controller"] {
-            let pf = params_file(n);
+            let mut args = vec![
+                "--ros-args".to_string(),
+                "--params-file".into(),
+                params_file(n),
+                "-p".into(),
+                "use_sim_time:=true".into(),
+            ];
+            if lockstep && n == "velocity_controller" {
+                args.extend(p(&[
+                    "control_trigger:=lockstep",
+                    "cmd_wait_timeout_s:=40.0",
+                ]));
+            }
             nodes.push(Proc::node(
                 n,
-                &[
-                    "--ros-args",
-                    "--params-file",
-                    &pf,
-                    "-p",
-                    "use_sim_time:=true",
-                ],
+                &args.iter().map(String::as_str).collect::<Vec<_>>(),
                 domain,
             ));
         }
@@ -83,6 +102,9 @@ impl NodeSet {
             "-p".into(),
             "use_sim_time:=true".into(),
         ];
+        if lockstep {
+            args.extend(p(&["lockstep:=true", "lockstep_goal_wait_s:=30.0"]));
+        }
         args.extend_from_slice(exec);
         nodes.push(Proc::node(
             "policy_executor",
@@ -183,7 +205,7 @@ fn task1_drives_the_reports_four_goals_across_the_empty_arena_within_half_a_cell
     let set = NodeSet::start(
         domains::EXECUTOR_TASK1,
         None,
-        4.0,
+        0.0,
         &exec_params(&policy, "task1", None),
     );
     // Seed 002 §4.6.2, Figure 4.8.
@@ -216,7 +238,7 @@ fn task2_reaches_goals_around_the_fixed_obstacles_of_the_params_map() {
         "-p".into(),
         format!("map_file:={map_abs}"),
     ];
-    let set = NodeSet::start(domains::EXECUTOR_TASK2, Some(map), 4.0, &exec);
+    let set = NodeSet::start(domains::EXECUTOR_TASK2, Some(map), 0.0, &exec);
     // Cell (1, 8), then (3, 4) in the pocket of the upper obstacle.
     let (goals, o) = set.send_goals("1.75,1.75;-0.25,0.75", Some(map));
     println!("{}", o.stdout);
@@ -238,7 +260,7 @@ fn task3_reaches_goals_on_a_map_it_was_not_trained_on() {
     let set = NodeSet::start(
         domains::EXECUTOR_TASK3,
         Some(map),
-        4.0,
+        0.0,
         &exec_params(&policy, "task3", None),
     );
     // Cells (2, 8) and (8, 2): across the clutter, off its tightest gaps.
@@ -259,7 +281,7 @@ fn rclpy_sends_a_goal_and_sees_status_go_driving_then_reached() {
     let set = NodeSet::start(
         domains::EXECUTOR_RCLPY,
         None,
-        4.0,
+        0.0,
         &exec_params(&policy, "task1", None),
     );
     let out = run_peer(
@@ -291,7 +313,7 @@ fn goals_off_the_map_or_in_an_obstacle_fail_with_the_reason_without_moving() {
     let set = NodeSet::start(
         domains::EXECUTOR_BAD_GOALS,
         Some(map),
-        4.0,
+        0.0,
         &exec_params(&policy, "task1", Some(map)),
     );
     // (3.0, 0.25) is beyond x = 2.5; (−0.75, 1.25) is cell (2, 3), an obstacle.
@@ -325,7 +347,7 @@ fn a_policy_for_the_wrong_grid_is_refused_and_the_robot_does_not_move() {
     let set = NodeSet::start(
         domains::EXECUTOR_WRONG_GRID,
         None,
-        4.0,
+        0.0,
         &exec_params(&policy, "task1", None),
     );
     let (goals, o) = set.send_goals("1.25,1.25", None);

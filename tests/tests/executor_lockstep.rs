@@ -1,0 +1,126 @@
+//! Issue 12 (part A): the DDS evaluation in lockstep on sim time. `executor_eval` at its
+//! default `--rtf 0` runs sim, sonar, odometry, velocity_controller, policy_executor and
+//! goal_sender as separate processes, every node waiting for the one before it each
+//! control period; two runs with the same seed, at the same time (so each runs on a machine
+//! the other makes busy), must give the same goals, entry for entry, to the last bit.
+
+use std::path::Path;
+use std::time::Duration;
+
+use pioneer_tests::{bin, domains, root, run};
+
+fn eval(policy: &Path, out: &Path, domain: u16) -> (serde_json::Value, String) {
+    let (p, o, r) = (
+        policy.display().to_string(),
+        out.display().to_string(),
+        root().display().to_string(),
+    );
+    let args = [
+        "--policy",
+        &p,
+        "--maps",
+        "3",
+        "--goals",
+        "3",
+        "--occupancy",
+        "0.15",
+        "--seed",
+        "5",
+        "--out",
+        &o,
+        "--root",
+        &r,
+    ];
+    let run_out = run(
+        &bin("executor_eval"),
+        &args,
+        domain,
+        &[],
+        Duration::from_secs(900),
+    );
+    assert!(
+        run_out.success(),
+        "executor_eval failed ({:?}):\n{}\n{}",
+        run_out.status,
+        run_out.stdout,
+        run_out.stderr
+    );
+    let doc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("results.json")).expect("results.json"),
+    )
+    .expect("results.json is JSON");
+    (doc, run_out.stdout)
+}
+
+#[test]
+fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let policy = dir.path().join("task3_options.policy");
+    let policy_s = policy.display().to_string();
+    let t = run(
+        &bin("q_trainer"),
+        &[
+            "train", "--task", "task3", "--grid", "10", "--out", &policy_s,
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(t.success(), "q_trainer failed:\n{}", t.stderr);
+    let (a, b) = std::thread::scope(|s| {
+        let a = s.spawn(|| {
+            eval(
+                &policy,
+                &dir.path().join("a"),
+                domains::EXECUTOR_LOCKSTEP_EVAL_A,
+            )
+        });
+        let b = s.spawn(|| {
+            eval(
+                &policy,
+                &dir.path().join("b"),
+                domains::EXECUTOR_LOCKSTEP_EVAL_B,
+            )
+        });
+        (a.join().expect("run a"), b.join().expect("run b"))
+    });
+    let (da, db) = (&a.0, &b.0);
+    println!("run a:\n{}\nrun b:\n{}", a.1, b.1);
+    assert_eq!(da["incomplete_runs"], 0, "{}", a.1);
+    assert_eq!(db["incomplete_runs"], 0, "{}", b.1);
+    assert_eq!(da["lockstep"], true);
+    let (ga, gb) = (
+        da["goals"].as_array().cloned().unwrap_or_default(),
+        db["goals"].as_array().cloned().unwrap_or_default(),
+    );
+    assert_eq!(ga.len(), 9, "3 maps × 3 goals:\n{}", a.1);
+    assert_eq!(gb.len(), 9, "3 maps × 3 goals:\n{}", b.1);
+    for (x, y) in ga.iter().zip(&gb) {
+        for key in [
+            "reached",
+            "collisions",
+            "path_length_m",
+            "final_error_m",
+            "optimal_m",
+            "status",
+            "time_s",
+        ] {
+            assert_eq!(x[key], y[key], "`{key}` differs:\nrun a {x}\nrun b {y}");
+        }
+    }
+    // The table is printed, the same both times, with the rate of goals per wall minute.
+    let table = |out: &str| -> String {
+        out.lines()
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert!(table(&a.1).lines().count() >= 3, "no table:\n{}", a.1);
+    assert_eq!(table(&a.1), table(&b.1));
+    assert!(a.1.contains("goals per wall minute"), "{}", a.1);
+    assert!(da["goals_per_wall_minute"].as_f64().unwrap_or(0.0) > 0.0);
+    // Something was driven: a deterministic run that reaches nothing would also agree.
+    let reached = ga.iter().filter(|g| g["reached"] == true).count();
+    assert!(reached >= 1, "no goal reached:\n{}", a.1);
+}
