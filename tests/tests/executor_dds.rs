@@ -69,11 +69,7 @@ impl NodeSet {
                 format!("map_file:={}", root().join(m).display()),
             ]);
         }
-        let mut nodes = vec![Proc::node(
-            "sim",
-            &sim.iter().map(String::as_str).collect::<Vec<_>>(),
-            domain,
-        )];
+        let mut nodes = Vec::new();
         for n in ["sonar", "odometry", "velocity_controller"] {
             let mut args = vec![
                 "--ros-args".to_string(),
@@ -109,6 +105,16 @@ impl NodeSet {
         nodes.push(Proc::node(
             "policy_executor",
             &args.iter().map(String::as_str).collect::<Vec<_>>(),
+            domain,
+        ));
+        // In lockstep the sim comes last, as in executor_eval: its first period then finds
+        // every subscription matched.
+        if lockstep {
+            std::thread::sleep(Duration::from_secs(2));
+        }
+        nodes.push(Proc::node(
+            "sim",
+            &sim.iter().map(String::as_str).collect::<Vec<_>>(),
             domain,
         ));
         NodeSet { nodes, domain }
@@ -290,7 +296,10 @@ fn rclpy_sends_a_goal_and_sees_status_go_driving_then_reached() {
         domains::EXECUTOR_RCLPY,
         Duration::from_secs(200),
     );
-    assert_peer_ok(&out, set.nodes.last());
+    assert_peer_ok(
+        &out,
+        set.nodes.iter().find(|p| p.label() == "policy_executor"),
+    );
     let j = out.json();
     let t = j["truth"].as_array().cloned().unwrap_or_default();
     let (x, y) = (

@@ -29,20 +29,22 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
     log.info(format!("started: {} -> {}", wheels.topic(), odom.topic()));
     // The last error logged, so a stream of identical bad inputs gives one line.
     let mut last_error: Option<String> = None;
-    // The stamp of the last `/wheel_states` turned into an `/odom`: the same period sent
-    // again (the sim's lockstep start hold) is no new measurement and gets no second `/odom`.
-    let mut last_stamp: Option<msgs::Time> = None;
+    // The last `/odom` and the `/wheel_states` stamp it came from: the same period sent
+    // again (the sim's lockstep start hold, for nodes that joined late) is no new
+    // measurement: the same `/odom` goes out again, not integrated twice.
+    let mut last: Option<(msgs::Time, Odometry)> = None;
     loop {
         select! {
             m = wheels.recv().fuse() => {
                 let m = m?;
-                if Some(m.header.stamp) == last_stamp {
+                if let Some((_, o)) = last.as_ref().filter(|(s, _)| *s == m.header.stamp) {
+                    odom.publish(o.clone())?;
                     continue;
                 }
                 match core.on_wheel_states(&m) {
                     Ok((o, t)) => {
                         last_error = None;
-                        last_stamp = Some(m.header.stamp);
+                        last = Some((m.header.stamp, o.clone()));
                         odom.publish(o)?;
                         if let Some(t) = t {
                             tf.publish(t)?;

@@ -65,6 +65,11 @@ pub async fn run(
             .map(|(i, s)| Box::pin(s.stream().map(move |m| (i, m)))),
     );
     let mut last_t: Option<i64> = None;
+    let mut last_answer: Option<TwistStamped> = None;
+    let answer = wires
+        .cmd_vel_stamped
+        .as_ref()
+        .ok_or("lockstep without a /cmd_vel_stamped publisher")?;
     // After a sonar wait given up on: no more waits until a firing is complete again.
     let mut sonar_passing = false;
     // The goal wait of this idle streak is used up.
@@ -89,8 +94,16 @@ pub async fn run(
         };
         let stamp = o.header.stamp;
         let t_ns = stamp.to_nanos();
-        if last_t.is_some_and(|l| t_ns <= l) {
-            continue; // a period sent again, or an old one: decided already
+        if last_t.is_some_and(|l| t_ns < l) {
+            continue; // an old period: decided already
+        }
+        if last_t == Some(t_ns) {
+            // The same period again (the sim's start hold, for a node that joined late):
+            // decided already; the answer goes out again.
+            if let Some(a) = &last_answer {
+                answer.publish(a.clone())?;
+            }
+            continue;
         }
         last_t = Some(t_ns);
         let t = stamp.to_secs_f64();
@@ -189,11 +202,11 @@ pub async fn run(
         let out = exec.on_odom(pose, t, t);
         wires.publish(out, exec, node)?;
         let (v, w) = wires.last_cmd.get();
-        if let Some(p) = &wires.cmd_vel_stamped {
-            p.publish(TwistStamped {
-                header: Header::new(stamp, o.child_frame_id.clone()),
-                twist: msgs::Twist::planar(v, w),
-            })?;
-        }
+        let a = TwistStamped {
+            header: Header::new(stamp, o.child_frame_id.clone()),
+            twist: msgs::Twist::planar(v, w),
+        };
+        answer.publish(a.clone())?;
+        last_answer = Some(a);
     }
 }

@@ -103,7 +103,11 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                         errors.log(&log, &e);
                     }
                 } else if lockstep {
-                    lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z);
+                    if lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z)
+                        && let Some(m) = lock.last_answer
+                    {
+                        motor_cmd.publish(m.to_msg())?;
+                    }
                     lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
                 } else {
                     let (m, e) = ctrl.on_odom(tw.linear.x, tw.angular.z, stamp_s);
@@ -149,22 +153,28 @@ struct CmdLockstep {
     /// After a wait given up on: answer at once until a stamped command comes again.
     passing: bool,
     ever_commanded: bool,
+    /// The last `/odom` stamp answered and its answer.
+    answered: Option<Time>,
+    last_answer: Option<MotorCommand>,
     told_plain: bool,
 }
 
 impl CmdLockstep {
-    fn on_odom(&mut self, stamp: Time, v: f64, w: f64) {
+    /// An `/odom`; true if it is the period answered last, sent again (the sim's start
+    /// hold, for a node that joined late): then the same answer goes out again.
+    fn on_odom(&mut self, stamp: Time, v: f64, w: f64) -> bool {
         if self.odom_stamp.is_some_and(|s| stamp <= s) {
-            return; // the same period again (or an old one): answered already
+            return self.answered == Some(stamp);
         }
         self.odom_stamp = Some(stamp);
         self.odoms.push_back((stamp, v, w, Instant::now()));
+        false
     }
 
     fn on_command(&mut self, t: TwistStamped) {
         let stamp = t.header.stamp;
-        if self.cmd_stamp.is_some_and(|s| stamp < s) {
-            return;
+        if self.cmd_stamp.is_some_and(|s| stamp <= s) {
+            return; // sent again: applied already
         }
         self.cmd_stamp = Some(stamp);
         self.cmds
@@ -227,6 +237,8 @@ impl CmdLockstep {
             let (m, e) = ctrl.on_odom(v, w, secs(stamp));
             errors.outcome(log, e.as_ref());
             publish(m)?;
+            self.answered = Some(stamp);
+            self.last_answer = Some(m);
         }
         Ok(())
     }

@@ -224,12 +224,6 @@ fn run_case(
         }
         v
     };
-    nodes.push(Node::spawn(
-        &bin_dir.join("sim"),
-        &ros("sim", &sim_args),
-        &dir.join("sim.log"),
-        &domain,
-    )?);
     for (n, extra) in [
         ("sonar", &[][..]),
         ("odometry", &[][..]),
@@ -260,6 +254,18 @@ fn run_case(
         &bin_dir.join("policy_executor"),
         &ros("policy_executor", &exec_args),
         &dir.join("policy_executor.log"),
+        &domain,
+    )?);
+    // The sim last, once the others had time to join: its first control period then finds
+    // every subscription matched (a rustdds reader that matches during the start hold can
+    // miss the period sent again; see README, lockstep).
+    if lockstep {
+        std::thread::sleep(Duration::from_secs(2));
+    }
+    nodes.push(Node::spawn(
+        &bin_dir.join("sim"),
+        &ros("sim", &sim_args),
+        &dir.join("sim.log"),
         &domain,
     )?);
     let goals: Vec<String> = case.goals.iter().map(|(x, y)| format!("{x},{y}")).collect();

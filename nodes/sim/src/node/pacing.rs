@@ -141,7 +141,19 @@ impl Lockstep {
                 Due::Ready => return Ok(()),
                 Due::Apply(m) => {
                     apply_motor_command(world, &m, log);
+                    let held = !self.ever_answered && self.hold_began.is_some();
                     self.answered(world.time_s(), log);
+                    if held {
+                        // The held period went out several times, and a node that joined
+                        // late may answer it more than once: those repeats, sent within
+                        // moments of the first answer, must not count as the next period's.
+                        let until = Instant::now() + HOLD_RESEND / 2;
+                        while let Some(left) = until.checked_duration_since(Instant::now()) {
+                            if io.next_motor_command(left, shutdown).await?.is_none() {
+                                break;
+                            }
+                        }
+                    }
                 }
                 Due::Wait if self.holding() => {
                     if self.hold_began.is_some_and(|b| b.elapsed() < HOLD_RESEND) {
