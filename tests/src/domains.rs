@@ -1,6 +1,7 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
-//! hearing each other. Ranges: foundation 10–29, physical loop 30–39, across a lossy link 40–49, executor and main job
-//! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
+//! hearing each other. Ranges: foundation 10–29, physical loop 30–39, across a lossy link
+//! 40–49, executor and main job 50–79, arm 80–99, parameter verbs 100–109, lockstep
+//! evaluation 110–129, recorder 150–169, viz 170–179;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`); faults
 //! 212–230.
 //! Add new ones here; `all_distinct` checks them.
@@ -132,6 +133,10 @@ pub const KILLED_READERS: u16 = 213;
 pub const UNDECODABLE_SAMPLES: u16 = 214;
 /// Faults: the executor reports a dead velocity_controller while driving.
 pub const CONTROLLER_KILLED: u16 = 215;
+/// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
+pub const EXECUTOR_LOCKSTEP_EVAL_A: u16 = 110;
+/// The second run, at the same time as the first (a busy machine).
+pub const EXECUTOR_LOCKSTEP_EVAL_B: u16 = 111;
 
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
@@ -177,6 +182,8 @@ pub const ALL: &[u16] = &[
     ARM_DDS_GRIPPER,
     ARM_RCLPY_DECODE,
     ARM_POLICY_REFUSED,
+    EXECUTOR_LOCKSTEP_EVAL_A,
+    EXECUTOR_LOCKSTEP_EVAL_B,
     VIZ_BRIDGE,
     VIZ_MARKERS,
     LINK_LOSS_5,

@@ -11,12 +11,14 @@
 //! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
 //! | `executor` | policy loading and checks, the per-cell decision loop, status, recovery, failures |
 //! | `closed_loop` | (tests, feature `closed-loop`) sim + sonar + odometry + controller + executor in one process |
+//! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 
 #[cfg(any(test, feature = "closed-loop"))]
 pub mod closed_loop;
 pub mod executor;
 pub mod localiser;
+pub mod lockstep;
 pub mod motion;
 pub mod occupancy;
 pub mod params;
