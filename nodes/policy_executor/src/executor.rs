@@ -513,7 +513,7 @@ impl Executor {
         }
         // Strict first (an unknown neighbour counts as occupied); if that leaves no way,
         // as sensed (unknown = free).
-        let strict = !matches!(self.decide(cell, pose, false, true), Err(_));
+        let strict = self.decide(cell, pose, false, true).is_ok();
         let next = match self.decide(cell, pose, true, strict) {
             Ok(n) => n,
             Err(why) => return self.fail(why),
