@@ -46,18 +46,19 @@ fn logs(nodes: &[&Proc]) -> String {
         .collect()
 }
 
-/// Waits up to `secs` for `text` in `p`'s stderr while every node of `alive` keeps running.
-fn wait_alive(p: &Proc, text: &str, secs: u64, alive: &mut [&mut Proc]) {
+/// Waits up to `secs` for `text` in the stderr of `alive[watch]` while every node of
+/// `alive` keeps running.
+fn wait_alive(alive: &mut [&mut Proc], watch: usize, text: &str, secs: u64) {
     let end = Instant::now() + Duration::from_secs(secs);
-    while !p.stderr().contains(text) {
+    while !alive[watch].stderr().contains(text) {
         for a in alive.iter_mut() {
             assert!(a.is_running(), "{} died:\n{}", a.label(), a.stderr());
         }
         assert!(
             Instant::now() < end,
             "no '{text}' from {} in {secs} s:\n{}",
-            p.label(),
-            p.stderr()
+            alive[watch].label(),
+            alive[watch].stderr()
         );
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -75,7 +76,7 @@ fn kill_9_of_the_controller_then_of_odometry_ends_no_other_node() {
     // 4× real time and /wheel_states at 200 Hz: odometry writes /odom and /tf at 800
     // samples/s, so its 8192-sample send window to the dead controller fills in ~10 s
     // (finding 1 took ~41 s at real time).
-    let sim = start(
+    let mut sim = start(
         "sim",
         d,
         &[
@@ -83,7 +84,6 @@ fn kill_9_of_the_controller_then_of_odometry_ends_no_other_node() {
             "wheel_states_rate_hz:=200.0".into(),
         ],
     );
-    let mut sim = sim;
     let mut sonar = start("sonar", d, &[]);
     let mut odometry = start("odometry", d, &[]);
     let mut controller = start("velocity_controller", d, &[]);
@@ -94,18 +94,18 @@ fn kill_9_of_the_controller_then_of_odometry_ends_no_other_node() {
     controller.signal("KILL");
     let killed = Instant::now();
     wait_alive(
-        &odometry,
+        &mut [&mut sim, &mut sonar, &mut odometry],
+        2,
         "publish on /odom: reliable send window full",
         60,
-        &mut [&mut sim, &mut sonar, &mut odometry],
     );
     // Now odometry: the sim's /wheel_states window to it fills the same way.
     odometry.signal("KILL");
     wait_alive(
-        &sim,
+        &mut [&mut sim, &mut sonar],
+        0,
         "publish on /wheel_states: reliable send window full",
         60,
-        &mut [&mut sim, &mut sonar],
     );
     // The finding's nodes died ~41 s after the kill: give them 60 s.
     while killed.elapsed() < Duration::from_secs(60) {
@@ -182,7 +182,7 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
         Duration::from_secs(120),
     );
     assert!(o.success(), "q_trainer: {}", o.stderr);
-    let mut nodes = vec![
+    let mut nodes = [
         start("sim", d, &[]),
         start("sonar", d, &[]),
         start("odometry", d, &[]),
@@ -200,7 +200,7 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
     let truncated = "000000".to_string();
     let huge = |prefix: &str| format!("{prefix}{LEN_2_31}");
     // (topic, type, payloads, node that reads it)
-    let cases: Vec<(&str, &str, Vec<String>, &str)> = vec![
+    let cases: [(&str, &str, Vec<String>, &str); 7] = [
         (
             "/wheel_states",
             "sensor_msgs/msg/JointState",
@@ -251,9 +251,7 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
             .find(|p| p.label() == *reader)
             .expect("a node of the set");
         // The first bad sample of the streak is logged, with what was wrong.
-        p.wait_for_stderr(&format!(
-            "{topic}: a sample that does not decode was dropped"
-        ));
+        p.wait_for_stderr(&format!("{topic}: a sample that does not decode"));
         for n in nodes.iter_mut() {
             assert!(
                 n.is_running(),
@@ -271,7 +269,7 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
             .expect("a node of the set");
         let n = count(
             &p.stderr(),
-            &format!("{topic}: a sample that does not decode was dropped"),
+            &format!("{topic}: a sample that does not decode"),
         );
         assert!(
             (1..=2).contains(&n),
@@ -308,7 +306,7 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
             .find(|p| p.label() == reader)
             .expect("a node of the set");
         assert!(
-            p.stderr().contains("recovered after"),
+            p.stderr().contains("good again after"),
             "{reader} never took a good sample after the bad ones:\n{}",
             p.stderr()
         );

@@ -248,20 +248,35 @@ fn check_evaluate_flags(episodes: u64, grid: Option<usize>, occupied_fraction: f
 const MAX_OCCUPIED_FRACTION: f64 = 0.9;
 
 /// Ctrl-C (SIGINT, SIGTERM: the node runtime takes them) ends a training run at once: a
-/// half-trained table is not a policy worth writing, and the loops do not look up.
-fn exit_on_shutdown(node: &NodeRuntime<TrainerParams>) {
-    let stop = node.shutdown().clone();
+/// half-trained table is not a policy worth writing, and the loops do not look up. Only
+/// while the returned guard lives: the runtime also asks for a stop when the node is
+/// dropped at the end of a run, which is not an interruption.
+fn exit_on_shutdown(node: &NodeRuntime<TrainerParams>) -> StillTraining {
+    let active = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let (stop, flag) = (node.shutdown().clone(), std::sync::Arc::clone(&active));
     let watcher = std::thread::Builder::new()
         .name("ctrl-c".into())
         .spawn(move || {
             node_runtime::smol::block_on(stop.wait());
-            eprintln!("q_trainer: interrupted: training stopped, no policy written");
-            std::process::exit(130);
+            if flag.load(std::sync::atomic::Ordering::SeqCst) {
+                eprintln!("q_trainer: interrupted: training stopped, no policy written");
+                std::process::exit(130);
+            }
         });
     if let Err(e) = watcher {
         node.logger().warn(format!(
             "no Ctrl-C watcher ({e}): training stops only at its end"
         ));
+    }
+    StillTraining(active)
+}
+
+/// While it lives, a stop request ends the process (see [`exit_on_shutdown`]).
+struct StillTraining(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Drop for StillTraining {
+    fn drop(&mut self) {
+        self.0.store(false, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
@@ -376,7 +391,8 @@ fn run() -> Result<()> {
             // The trainer is a ROS node while it trains: params from --ros-args, progress
             // on /trainer/progress.
             let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
-            exit_on_shutdown(&node);
+            // Declared after the node, so dropped before it.
+            let _training = exit_on_shutdown(&node);
             let p = node.params();
             let task: TaskArg = task.map_or_else(|| parse_enum(&p.task), Ok)?;
             let state: StateArg = state.map_or_else(|| parse_enum(&p.state), Ok)?;

@@ -113,11 +113,8 @@ fn evaluate_refuses_flags_that_cannot_give_an_answer() {
 fn solve_refuses_bad_numbers_and_says_when_it_did_not_converge() {
     let dir = tempfile::tempdir().unwrap();
     let lecture = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/lecture_2x3.yaml");
-    for e in ["nan", "inf", "-1"] {
-        refused(
-            &["solve", lecture, "--method", "mcts", "--exploration", e],
-            "--exploration",
-        );
+    for e in ["--exploration=nan", "--exploration=inf", "--exploration=-1"] {
+        refused(&["solve", lecture, "--method", "mcts", e], "--exploration");
     }
     refused(
         &[

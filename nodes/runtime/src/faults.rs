@@ -2,10 +2,13 @@
 //! whose reliable send window is full (a reader that vanished without leaving, e.g. after
 //! `kill -9`, never acknowledges again) and a sample that does not decode (wrong CDR under
 //! our type name, cut short, a sequence length of 2^31). Each is counted and logged once
-//! per streak (the first of a streak, and a line when the streak ends), and the node goes
-//! on: one dead or hostile peer must not end the nodes that talk to it.
+//! per streak (the first of a streak, and a line when the streak ends), at most once per
+//! [`QUIET`] (bad samples interleaved with good ones are many short streaks), and the node
+//! goes on: one dead or hostile peer must not end the nodes that talk to it.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use crate::log::Logger;
 
@@ -18,7 +21,14 @@ pub(crate) struct Streak {
     current: AtomicU64,
     /// Faults since the start.
     total: AtomicU64,
+    /// Whether the current streak was logged (so its end is too).
+    logged: AtomicBool,
+    /// When a streak was last logged.
+    last_log: Mutex<Option<Instant>>,
 }
+
+/// The shortest time between two logged streaks of one kind on one topic [s].
+pub(crate) const QUIET: Duration = Duration::from_secs(10);
 
 impl Streak {
     pub(crate) fn new(what: String) -> Streak {
@@ -26,20 +36,34 @@ impl Streak {
             what,
             current: AtomicU64::new(0),
             total: AtomicU64::new(0),
+            logged: AtomicBool::new(false),
+            last_log: Mutex::new(None),
         }
     }
 
     /// Counts one fault; logs `detail` (and that the node goes on) on the first of a
-    /// streak only. Returns whether this was the first.
+    /// streak only, and not within [`QUIET`] of the last one logged. Returns whether this
+    /// was the first of a streak.
     pub(crate) fn fault(&self, log: Option<&Logger>, detail: impl FnOnce() -> String) -> bool {
         self.total.fetch_add(1, Ordering::Relaxed);
         let first = self.current.fetch_add(1, Ordering::Relaxed) == 0;
         if first && let Some(log) = log {
-            log.warn(format!(
-                "{}: {}; going on (logged once until it recovers)",
-                self.what,
-                detail()
-            ));
+            let now = Instant::now();
+            let due = self.last_log.lock().is_ok_and(|mut last| {
+                let due = last.is_none_or(|t| now.duration_since(t) >= QUIET);
+                if due {
+                    *last = Some(now);
+                }
+                due
+            });
+            if due {
+                self.logged.store(true, Ordering::Relaxed);
+                log.warn(format!(
+                    "{}: {}; dropped, going on (logged once per streak)",
+                    self.what,
+                    detail()
+                ));
+            }
         }
         first
     }
@@ -51,11 +75,13 @@ impl Streak {
             return;
         }
         let n = self.current.swap(0, Ordering::Relaxed);
+        let logged = self.logged.swap(false, Ordering::Relaxed);
         if n > 0
+            && logged
             && let Some(log) = log
         {
             log.info(format!(
-                "{}: recovered after {n} (total {})",
+                "{}: good again after {n} (total {})",
                 self.what,
                 self.total.load(Ordering::Relaxed)
             ));

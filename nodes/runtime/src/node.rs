@@ -112,7 +112,7 @@ impl<M: RosMsg> Pub<M> {
             Err(WriteError::WouldBlock { .. }) => {
                 self.full.fault(self.log.as_ref(), || {
                     "reliable send window full (a reader stopped acknowledging: gone without \
-                     leaving?); samples are dropped until it drains"
+                     leaving?)"
                         .to_owned()
                 });
                 Ok(())
@@ -174,7 +174,9 @@ impl<M: RosMsg> Sub<M> {
     fn skip(&self, e: ReadError) -> Result<(), String> {
         match e {
             ReadError::Deserialization { .. } | ReadError::Malformed => {
-                self.bad.fault(Some(&self.log), || e.to_string());
+                self.bad.fault(Some(&self.log), || {
+                    format!("a sample that does not decode ({e})")
+                });
                 Ok(())
             }
             e => Err(format!("{}: {e}", self.topic)),
@@ -459,9 +461,7 @@ impl NodeRuntimeCore {
             .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
         Ok(Sub {
             inner,
-            bad: Streak::new(format!(
-                "{resolved}: a sample that does not decode was dropped"
-            )),
+            bad: Streak::new(resolved.clone()),
             topic: resolved,
             log: self.logger.clone(),
         })

@@ -8,10 +8,9 @@
 //! ```
 //!
 //! Each `--payload` (hex) is sent `--repeat` times, in turn, on a reliable keep-all writer,
-//! after a reader has matched (up to 20 s, else exit 1), then stays 2 s for repairs and
-//! exits 0.
+//! 3 s after start (discovery), then it stays 2 s for repairs and exits 0.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use node_runtime::ros2_client::{
     MessageTypeName, Name, NodeName, NodeOptions,
@@ -36,6 +35,9 @@ impl Serialize for Raw {
 
 impl node_runtime::ros2_client::Message for Raw {}
 
+/// How long the writer waits for readers to match before it publishes.
+const DISCOVERY: Duration = Duration::from_secs(3);
+
 struct Args {
     topic: String,
     type_name: String,
@@ -44,7 +46,7 @@ struct Args {
 }
 
 fn hex(s: &str) -> Result<Vec<u8>, String> {
-    if s.len() % 2 != 0 {
+    if !s.len().is_multiple_of(2) {
         return Err(format!("--payload {s}: an even number of hex digits"));
     }
     (0..s.len())
@@ -118,15 +120,9 @@ fn run(a: &Args) -> Result<(), String> {
     let publisher = node
         .create_publisher::<Raw>(&topic, Some(qos))
         .map_err(|e| format!("{e:?}"))?;
-    let end = Instant::now() + Duration::from_secs(20);
-    while publisher.get_subscription_count(&node) == 0 {
-        if Instant::now() > end {
-            return Err(format!("no reader of {} matched in 20 s", a.topic));
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    // Discovery is two-way: give the reader time to match us too.
-    std::thread::sleep(Duration::from_millis(500));
+    // ros2-client counts matched readers only on a spinning node; wait for discovery
+    // (SPDP and SEDP on one host take well under a second) instead.
+    std::thread::sleep(DISCOVERY);
     for _ in 0..a.repeat {
         for p in &a.payloads {
             publisher
