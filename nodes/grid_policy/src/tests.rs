@@ -361,10 +361,14 @@ fn lookahead_prefers_the_short_way_round() {
 fn an_edited_header_is_refused_by_the_checksum() {
     // Issue 15, finding 8: `grid.rows` 2 → 3 passed a checksum of the table alone.
     let bytes = sample().to_bytes();
-    let text = String::from_utf8_lossy(&bytes);
-    let edited = text.replacen("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":3", 1);
-    assert_ne!(edited, text, "the edit applies");
-    let e = Policy::from_bytes("p", edited.as_bytes()).unwrap_err();
+    // Edit the JSON header only (the table is binary, not text).
+    let nl = bytes.iter().position(|&b| b == b'\n').unwrap();
+    let header = String::from_utf8(bytes[..nl].to_vec()).unwrap();
+    let edited = header.replacen("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":3", 1);
+    assert_ne!(edited, header, "the edit applies");
+    let mut edited = edited.into_bytes();
+    edited.extend_from_slice(&bytes[nl..]);
+    let e = Policy::from_bytes("p", &edited).unwrap_err();
     assert!(matches!(e, PolicyError::Checksum { .. }), "{e}");
     // The file as written still loads.
     assert_eq!(Policy::from_bytes("p", &bytes).unwrap(), sample());
