@@ -371,7 +371,7 @@ fn an_edited_header_is_refused_by_the_checksum() {
     let e = Policy::from_bytes("p", &edited).unwrap_err();
     assert!(matches!(e, PolicyError::Checksum { .. }), "{e}");
     // The file as written still loads.
-    assert_eq!(Policy::from_bytes("p", &bytes).unwrap(), sample());
+    assert_eq!(Policy::from_bytes("p", &bytes).unwrap().to_bytes(), bytes);
 }
 
 #[test]
@@ -426,7 +426,7 @@ proptest::proptest! {
         match Policy::from_bytes("p", &bytes) {
             // A flip inside the JSON that leaves the same header (e.g. in white space
             // serde ignores) or a non-semantic spelling is not a change of the policy.
-            Ok(p) => proptest::prop_assert_eq!(p, sample()),
+            Ok(p) => proptest::prop_assert_eq!(p.to_bytes(), sample().to_bytes()),
             Err(e) => proptest::prop_assert_eq!(e.to_string().lines().count(), 1),
         }
     }
