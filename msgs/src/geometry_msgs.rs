@@ -141,6 +141,23 @@ ros_msg!(
     [Pose]
 );
 
+/// geometry_msgs/msg/PoseWithCovarianceStamped (e.g. an initial pose, in `header.frame_id`).
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct PoseWithCovarianceStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The pose and its covariance.
+    pub pose: PoseWithCovariance,
+}
+ros_msg!(
+    PoseWithCovarianceStamped,
+    "geometry_msgs",
+    "PoseWithCovarianceStamped",
+    "std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n",
+    [Header, PoseWithCovariance],
+    frames[header]
+);
+
 /// geometry_msgs/msg/Twist: linear [m/s] and angular [rad/s] velocity.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct Twist {

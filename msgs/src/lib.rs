@@ -23,10 +23,10 @@ mod visualization_msgs;
 pub use builtin_interfaces::{Duration, Time};
 pub use covariance::Covariance;
 pub use geometry_msgs::{
-    Point, PointStamped, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform,
-    TransformStamped, Twist, TwistWithCovariance, Vector3,
+    Point, PointStamped, Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped,
+    Quaternion, Transform, TransformStamped, Twist, TwistWithCovariance, Vector3,
 };
-pub use nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path};
+pub use nav_msgs::{MapMetaData, OccupancyGrid, Odometry, Path, SetMapRequest, SetMapResponse};
 pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use schema::{CdrError, RosMsg, TypeInfo, all_types, from_cdr, to_cdr, type_info};

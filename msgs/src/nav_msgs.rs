@@ -1,9 +1,12 @@
-//! nav_msgs: Odometry, Path, OccupancyGrid and its MapMetaData.
+//! nav_msgs: Odometry, Path, OccupancyGrid and its MapMetaData; the SetMap service.
 
 use serde::{Deserialize, Serialize};
 
-use crate::schema::ros_msg;
-use crate::{Header, Pose, PoseStamped, PoseWithCovariance, Time, TwistWithCovariance};
+use crate::schema::{RosMsg, TypeInfo, ros_msg};
+use crate::{
+    Header, Pose, PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Time,
+    TwistWithCovariance,
+};
 
 /// nav_msgs/msg/Odometry: pose in `header.frame_id`, twist in `child_frame_id`.
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
@@ -93,4 +96,43 @@ impl OccupancyGrid {
     pub const FREE: i8 = 0;
     /// Value of a cell of unknown state.
     pub const UNKNOWN: i8 = -1;
+}
+
+/// nav_msgs/srv/SetMap request: "set a new map together with an initial pose". The sim's
+/// `/sim/set_pose` and the odometry's `~/set_pose` use it for the pose alone (an empty `map`).
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct SetMapRequest {
+    /// The map to set (empty: keep the current one).
+    pub map: OccupancyGrid,
+    /// The pose, in `initial_pose.header.frame_id`.
+    pub initial_pose: PoseWithCovarianceStamped,
+}
+
+/// nav_msgs/srv/SetMap response.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SetMapResponse {
+    /// True if the request was carried out.
+    pub success: bool,
+}
+
+impl RosMsg for SetMapRequest {
+    const INFO: &'static TypeInfo = &TypeInfo {
+        package: "nav_msgs",
+        kind: "srv",
+        name: "SetMap_Request",
+        definition: "nav_msgs/OccupancyGrid map\ngeometry_msgs/PoseWithCovarianceStamped initial_pose\n",
+        deps: &[OccupancyGrid::INFO, PoseWithCovarianceStamped::INFO],
+        frame_fields: &[],
+    };
+}
+
+impl RosMsg for SetMapResponse {
+    const INFO: &'static TypeInfo = &TypeInfo {
+        package: "nav_msgs",
+        kind: "srv",
+        name: "SetMap_Response",
+        definition: "bool success\n",
+        deps: &[],
+        frame_fields: &[],
+    };
 }

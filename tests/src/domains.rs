@@ -1,6 +1,7 @@
 //! `ROS_DOMAIN_ID`s of the DDS tests, one per test, so tests run in parallel without
 //! hearing each other. Ranges: foundation 10–29, physical loop 30–49, executor and main job
-//! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179;
+//! 50–79, arm 80–99, parameter verbs 100–109, recorder 150–169, viz 170–179, online
+//! learning 180–199;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`).
 //! Add new ones here; `all_distinct` checks them.
 
@@ -114,8 +115,15 @@ pub const ARM_RCLPY_DECODE: u16 = 82;
 /// Arm: the executor refuses a policy trained for another goal.
 pub const ARM_POLICY_REFUSED: u16 = 83;
 
+/// Online learning: `/sim/set_pose` + `/odometry/set_pose` from rclpy, bad requests refused.
+pub const ONLINE_SET_POSE: u16 = 180;
+/// Online learning: a small task-1 run through DDS, its policy then driven by the executor.
+pub const ONLINE_TASK1: u16 = 181;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
+    ONLINE_SET_POSE,
+    ONLINE_TASK1,
     PARAM_VERBS_ALL_NODES,
     PARAM_LARGE_REPLY,
     PARAM_AFTER_BIG_REPLY,

@@ -17,7 +17,8 @@ pub use params::{DESCRIPTIONS, IntegrateFrom, ParamError, Params};
 
 use msgs::{
     Covariance, Header, JointState, Odometry, Point, Pose, PoseWithCovariance, Quaternion,
-    TfMessage, Time, Transform, TransformStamped, Twist, TwistWithCovariance, Vector3,
+    SetMapRequest, TfMessage, Time, Transform, TransformStamped, Twist, TwistWithCovariance,
+    Vector3,
 };
 
 /// Errors of the odometry core. Each leaves the estimate unchanged.
@@ -242,7 +243,17 @@ impl OdometryNode {
 
     /// Back to the origin of `odom` (e.g. after `/sim/reset`).
     pub fn reset(&mut self) {
-        self.odom.reset(Pose2::default());
+        self.reset_to(Pose2::default());
+    }
+
+    /// The estimate re-seeded at `pose` in `odom` (e.g. after `/sim/set_pose`: with the
+    /// identity `map → odom`, the pose the sim was given). As [`OdometryNode::reset`], the
+    /// next `/wheel_states` is the new encoder reference.
+    pub fn reset_to(&mut self, pose: Pose2) {
+        self.odom.reset(Pose2 {
+            yaw_rad: wrap_angle(pose.yaw_rad),
+            ..pose
+        });
         self.last_stamp = None;
         self.refused_stamp = None;
     }
@@ -300,6 +311,40 @@ impl OdometryNode {
 }
 
 /// nav_msgs/Odometry: pose in `odom_frame_id`, twist in `base_frame_id`, covariances from
+/// The planar pose a set-pose call (nav_msgs/srv/SetMap: the sim's `/sim/set_pose`, this
+/// node's `~/set_pose`) asks for: `initial_pose` in `frame_id` (an empty frame id is taken
+/// as it), x, y and the yaw of the orientation; the covariance is ignored. A map cannot be
+/// replaced at run time, so `map` must be empty (rclpy's default `SetMap.Request()` is).
+/// NaN or ±inf is refused here; the sim also refuses poses outside or in a wall.
+pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, String> {
+    let m = &req.map;
+    if m.info.width != 0 || m.info.height != 0 || !m.data.is_empty() {
+        return Err(format!(
+            "the request carries a {} x {} map: the arena cannot be changed at run time, send an empty map with the pose",
+            m.info.width, m.info.height
+        ));
+    }
+    let got = &req.initial_pose.header.frame_id;
+    if !got.is_empty() && got != frame_id {
+        return Err(format!(
+            "initial_pose is in frame '{got}': give it in '{frame_id}'"
+        ));
+    }
+    let p = &req.initial_pose.pose.pose;
+    let pose = Pose2 {
+        x_m: p.position.x,
+        y_m: p.position.y,
+        yaw_rad: p.orientation.yaw(),
+    };
+    if !(pose.x_m.is_finite() && pose.y_m.is_finite() && pose.yaw_rad.is_finite()) {
+        return Err(format!(
+            "pose ({}, {}) yaw {} is not finite",
+            pose.x_m, pose.y_m, pose.yaw_rad
+        ));
+    }
+    Ok(pose)
+}
+
 /// params.
 pub fn odometry_msg(odom: &DiffDriveOdometry, params: &Params, stamp: Time) -> Odometry {
     let pose = odom.pose();

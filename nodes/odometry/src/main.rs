@@ -1,9 +1,13 @@
 //! `odometry` node: `/wheel_states` → `/odom` (nav_msgs/Odometry, `odom` → `base_link`) and
 //! the same transform on `/tf`, stamped with the wheel states' stamp; `~/reset`
-//! (std_srvs/Trigger) puts the estimate back at the `odom` origin, as after `/sim/reset`.
+//! (std_srvs/Trigger) puts the estimate back at the `odom` origin, as after `/sim/reset`;
+//! `~/set_pose` (nav_msgs/srv/SetMap, the pose alone) re-seeds it at a pose in `odom`, as
+//! after `/sim/set_pose` (`map` and `odom` coincide).
 //! All logic is in the `odometry` crate's core ([`odometry::OdometryNode`]).
 
-use msgs::{JointState, Odometry, TfMessage, TriggerRequest, TriggerResponse};
+use msgs::{
+    JointState, Odometry, SetMapRequest, SetMapResponse, TfMessage, TriggerRequest, TriggerResponse,
+};
 use node_runtime::futures::{FutureExt, StreamExt, select};
 use node_runtime::{NodeRuntime, qos, smol};
 use odometry::OdometryNode;
@@ -23,6 +27,10 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
     let tf = node.publisher::<TfMessage>("/tf", qos::tf())?;
     let reset =
         node.service_server::<TriggerRequest, TriggerResponse>("~/reset", "std_srvs", "Trigger")?;
+    let set_pose =
+        node.service_server::<SetMapRequest, SetMapResponse>("~/set_pose", "nav_msgs", "SetMap")?;
+    let odom_frame = node.frame(&core.params().odom_frame_id);
+    let mut set_pose_requests = Box::pin(set_pose.requests());
     let (log, shutdown) = (node.logger().clone(), node.shutdown().clone());
     let updates = node.param_updates();
     let mut reset_requests = Box::pin(reset.requests());
@@ -55,6 +63,24 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), String> {
                 let message = "odometry back at the odom origin; the next /wheel_states is the new encoder reference";
                 log.info(format!("{}: {message}", reset.name()));
                 reset.respond(pending, TriggerResponse { success: true, message: message.into() })?;
+            }
+            r = set_pose_requests.select_next_some() => {
+                let pending = r?;
+                let success = match odometry::pose_from_set_pose(&pending.request, &odom_frame) {
+                    Ok(pose) => {
+                        core.reset_to(pose);
+                        log.info(format!(
+                            "{}: estimate at ({:.3}, {:.3}) yaw {:.3}; the next /wheel_states is the new encoder reference",
+                            set_pose.name(), pose.x_m, pose.y_m, pose.yaw_rad
+                        ));
+                        true
+                    }
+                    Err(why) => {
+                        log.warn(format!("{} refused: {why}", set_pose.name()));
+                        false
+                    }
+                };
+                set_pose.respond(pending, SetMapResponse { success })?;
             }
             p = updates.recv().fuse() => {
                 let Ok(p) = p else { continue };

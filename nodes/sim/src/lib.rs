@@ -10,7 +10,7 @@
 //! 2. calls [`World::step`], whose [`StepEvents`] say what to publish: `sonar_fired` →
 //!    [`echo_msg`] on `/sonar/echo`; `clock_due` → [`clock_msg`] on `/clock`;
 //!    `wheel_states_due` → [`wheel_states_msg`], [`ground_truth_msg`], [`bumper_msg`];
-//! 3. on `/sim/reset` calls [`World::reset`];
+//! 3. on `/sim/reset` calls [`World::reset`], on `/sim/set_pose` [`World::set_pose`];
 //! 4. with `lockstep`, waits for the `/motor_cmd` answering the `/wheel_states` just
 //!    published, as [`LockstepQueue`] says.
 //!
@@ -48,6 +48,46 @@ pub enum SimError {
         "start pose ({x_m}, {y_m}) puts the robot disc (radius {radius_m} m) into an obstacle or wall: choose start_x_m/start_y_m in a free cell"
     )]
     StartInObstacle {
+        /// x [m].
+        x_m: f64,
+        /// y [m].
+        y_m: f64,
+        /// Robot radius [m].
+        radius_m: f64,
+    },
+    /// A `/sim/set_pose` with NaN or ±inf in x, y or yaw.
+    #[error("pose ({x_m}, {y_m}) yaw {yaw_rad} is not finite")]
+    NonFinitePose {
+        /// x [m].
+        x_m: f64,
+        /// y [m].
+        y_m: f64,
+        /// Yaw [rad].
+        yaw_rad: f64,
+    },
+    /// A `/sim/set_pose` outside the arena.
+    #[error(
+        "pose ({x_m}, {y_m}) is outside the arena (x {x_min_m} .. {x_max_m} m, y {y_min_m} .. {y_max_m} m)"
+    )]
+    PoseOutsideArena {
+        /// x [m].
+        x_m: f64,
+        /// y [m].
+        y_m: f64,
+        /// Arena bounds [m].
+        x_min_m: f64,
+        /// Arena bounds [m].
+        x_max_m: f64,
+        /// Arena bounds [m].
+        y_min_m: f64,
+        /// Arena bounds [m].
+        y_max_m: f64,
+    },
+    /// A `/sim/set_pose` whose robot disc overlaps an obstacle or wall.
+    #[error(
+        "pose ({x_m}, {y_m}) puts the robot disc (radius {radius_m} m) into an obstacle or wall"
+    )]
+    PoseInObstacle {
         /// x [m].
         x_m: f64,
         /// y [m].

@@ -412,6 +412,36 @@ impl World {
         Ok(())
     }
 
+    /// `/sim/set_pose`: the robot at `pose` (map frame) at rest, motors off (as
+    /// [`World::reset`] leaves it); the encoders keep their counts. Refused, with the
+    /// reason, for a non-finite pose, one outside the arena or one whose disc overlaps an
+    /// obstacle or wall; the world is then unchanged.
+    pub fn set_pose(&mut self, pose: Pose2) -> Result<(), SimError> {
+        let Pose2 { x_m, y_m, yaw_rad } = pose;
+        if !(x_m.is_finite() && y_m.is_finite() && yaw_rad.is_finite()) {
+            return Err(SimError::NonFinitePose { x_m, y_m, yaw_rad });
+        }
+        let (x_min_m, x_max_m, y_min_m, y_max_m) = self.map.bounds_m();
+        if !(x_min_m..=x_max_m).contains(&x_m) || !(y_min_m..=y_max_m).contains(&y_m) {
+            return Err(SimError::PoseOutsideArena {
+                x_m,
+                y_m,
+                x_min_m,
+                x_max_m,
+                y_min_m,
+                y_max_m,
+            });
+        }
+        let radius_m = self.params.robot_radius_m;
+        if self.occupancy.disc_collides(x_m, y_m, radius_m) {
+            return Err(SimError::PoseInObstacle { x_m, y_m, radius_m });
+        }
+        self.teleport(pose)?;
+        self.motor_v = (0.0, 0.0);
+        self.motor_cmd_ns = None;
+        Ok(())
+    }
+
     /// True if the robot disc at (x, y) would overlap an obstacle or wall.
     pub fn collides_at(&self, x_m: f64, y_m: f64) -> bool {
         self.occupancy

@@ -1,14 +1,14 @@
 //! DDS interface of the simulated P3-DX base: `/motor_cmd` in; `/clock`, `/wheel_states`,
 //! `/sonar/echo`, `/ground_truth/odom`, `/bumper`, the arena as `/map` (latched) and the
 //! `map → odom` `/tf_static` out;
-//! the `/sim/reset` service. Topic names are relative (namespaced, remappable) except the
+//! the `/sim/reset` and `/sim/set_pose` (nav_msgs/srv/SetMap) services. Topic names are relative (namespaced, remappable) except the
 //! global `/clock` and `/tf_static`, as in ROS 2.
 
 use std::time::Duration;
 
 use msgs::{
-    Bool, Clock, Float64MultiArray, JointState, OccupancyGrid, Odometry, TfMessage, TriggerRequest,
-    TriggerResponse,
+    Bool, Clock, Float64MultiArray, JointState, OccupancyGrid, Odometry, SetMapRequest,
+    SetMapResponse, TfMessage, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{Logger, NodeRuntime, Pub, ServiceServer, Shutdown, Sub, qos, smol};
@@ -26,6 +26,10 @@ pub struct BaseIo {
     ground_truth: Pub<Odometry>,
     bumper: Pub<Bool>,
     reset: ServiceServer<TriggerRequest, TriggerResponse>,
+    set_pose: ServiceServer<SetMapRequest, SetMapResponse>,
+    /// The map frame as published (with the node's `frame_prefix`): `/sim/set_pose` poses
+    /// are given in it.
+    map_frame: String,
     _tf_static: Pub<TfMessage>,
     _map: Pub<OccupancyGrid>,
 }
@@ -50,6 +54,8 @@ impl BaseIo {
             ground_truth: node.publisher("ground_truth/odom", qos::reliable(10))?,
             bumper: node.publisher("bumper", qos::reliable(10))?,
             reset: node.service_server("sim/reset", "std_srvs", "Trigger")?,
+            set_pose: node.service_server("sim/set_pose", "nav_msgs", "SetMap")?,
+            map_frame: node.frame(&world.params().map_frame_id),
             _tf_static: tf_static,
             _map: map,
         })
@@ -117,6 +123,37 @@ impl BaseIo {
             }
         })?;
         Ok(served)
+    }
+}
+
+impl BaseIo {
+    /// Answers waiting `/sim/set_pose` calls: the robot at rest at the pose, or `success:
+    /// false` with the reason logged as a warning (also on `/rosout`: SetMap's response has
+    /// no message field). Returns how many poses were set.
+    pub fn serve_set_pose(&self, world: &mut World, log: &Logger) -> Result<usize, String> {
+        let mut set = 0;
+        self.set_pose.serve_pending(|req| {
+            let result = odometry::pose_from_set_pose(&req, &self.map_frame)
+                .and_then(|pose| world.set_pose(pose).map(|()| pose).map_err(|e| e.to_string()));
+            match result {
+                Ok(pose) => {
+                    set += 1;
+                    log.info(format!(
+                        "/sim/set_pose: robot at rest at ({:.3}, {:.3}) yaw {:.3} at sim time {:.3} s; encoders keep their counts",
+                        pose.x_m,
+                        pose.y_m,
+                        pose.yaw_rad,
+                        world.time_s()
+                    ));
+                    SetMapResponse { success: true }
+                }
+                Err(why) => {
+                    log.warn(format!("/sim/set_pose refused: {why}"));
+                    SetMapResponse { success: false }
+                }
+            }
+        })?;
+        Ok(set)
     }
 }
 

@@ -79,6 +79,7 @@ async fn run(
             {
                 arm.request_reset();
             }
+            base.serve_set_pose(&mut world, &log)?;
             lockstep
                 .after_wheel_states(&base, &mut world, &shutdown, &log)
                 .await?;
