@@ -14,6 +14,7 @@
 //! | `plot`, `report`, `cli` | PNGs, `solve` output, the binary's glue |
 //! | `arm_task` | `train --task arm` / `evaluate` of arm policies, via the `arm` crate |
 //! | `node_params` | the node's ROS parameters (`params/q_trainer.yaml`) |
+//! | `online`, `online_dds` | `train --online`: tasks 1–2 learnt by driving the sim through DDS |
 
 pub mod arm_task;
 pub mod cli;
@@ -21,6 +22,8 @@ pub mod detmodel;
 pub mod evaluate;
 pub mod model;
 pub mod node_params;
+pub mod online;
+pub mod online_dds;
 pub mod options;
 pub mod plot;
 pub mod report;

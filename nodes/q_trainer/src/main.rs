@@ -149,6 +149,13 @@ enum Command {
         /// Learning curve PNG; the policy map goes beside it as `<name>_policy.png`.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Learn by driving the running sim through DDS (tasks 1 and 2; learn.sh starts
+        /// the node set). Without --episodes: until the greedy policy converges.
+        #[arg(long)]
+        online: bool,
+        /// With --online: start from this (model-trained) policy's Q-table.
+        #[arg(long, requires = "online")]
+        init: Option<PathBuf>,
     },
     /// Roll a policy out greedily on fresh seeded cases and print the figures.
     Evaluate {
@@ -219,6 +226,63 @@ fn load_map(map: Option<&PathBuf>, cell_size_m: f64) -> Result<GridMap> {
             cell_size_m,
         )?),
     }
+}
+
+/// `train --online`: learns through DDS, writes the policy, logs the figures.
+fn online_train(
+    node: &mut NodeRuntime<TrainerParams>,
+    run: q_trainer::online_dds::OnlineRun,
+    out: &std::path::Path,
+    progress_rate_hz: f64,
+) -> Result<()> {
+    let task = run.task;
+    let budget = run.episodes;
+    let session = q_trainer::online_dds::prepare(node, run).map_err(anyhow::Error::msg)?;
+    let progress = node
+        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
+        .map_err(anyhow::Error::msg)?;
+    let mut publish = throttled_progress(node, &progress, progress_rate_hz);
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = match budget {
+            Some(n) => indicatif::ProgressBar::new(n),
+            None => indicatif::ProgressBar::new_spinner(),
+        };
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} episodes {msg} [{elapsed_precise}]",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let (policy, s) = session
+        .run(&mut |ep, ret, ok, eps| {
+            publish(ep, ret, ok, eps);
+            if let Some(b) = &bar {
+                b.set_position(ep + 1);
+                b.set_message(format!("success {:.0}% return {ret:.1}", 100.0 * ok));
+            }
+        })
+        .map_err(anyhow::Error::msg)?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    policy.save(out)?;
+    node.logger().info(format!(
+        "trained {} online in {:.1} s: {} episodes, {} moves ({} ended in a contact, {:.1} moves/s), last-100 success {:.0} %, converged {}; wrote {}",
+        task.name(),
+        s.wall_time_s,
+        s.episodes,
+        s.counts.moves,
+        s.counts.bumps,
+        s.counts.moves as f64 / s.wall_time_s.max(1e-9),
+        100.0 * s.success_rate,
+        s.converged_at.map_or("no".to_string(), |(e, m, t)| format!(
+            "after {e} episodes, {m} moves, {t:.1} s"
+        )),
+        out.display()
+    ));
+    Ok(())
 }
 
 fn main() {
@@ -302,6 +366,8 @@ fn run() -> Result<()> {
             expected_obstacles,
             out,
             plot,
+            online,
+            init,
         } => {
             // The trainer is a ROS node while it trains: params from --ros-args, progress
             // on /trainer/progress.
@@ -315,6 +381,9 @@ fn run() -> Result<()> {
             let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
             let map = map.or_else(|| nonempty(&p.map).map(PathBuf::from));
             let goal_cell = goal_cell.or_else(|| nonempty(&p.goal_cell));
+            // Online, only the flag counts: the params file's budget is the model's (200 000
+            // episodes); without the flag an online run stops when it has converged.
+            let online_episodes = episodes;
             let episodes = episodes.or((p.episodes > 0).then_some(p.episodes as u64));
             let step_max = step_max.or((p.step_max > 0).then_some(p.step_max as u64));
             let epsilon = epsilon.or_else(|| nonempty(&p.epsilon));
@@ -393,6 +462,25 @@ fn run() -> Result<()> {
                 cfg.cell_size_m = m.cell_size_m();
                 cfg.map = Some(m);
                 cfg.goal = goal_cell.as_deref().map(parse_cell).transpose()?;
+            }
+            if online {
+                let run = q_trainer::online_dds::OnlineRun {
+                    task,
+                    goal: (task == Task::Task2)
+                        .then(|| cfg.goal.unwrap_or(q_trainer::tasks::TASK2_GOAL)),
+                    expected_map: cfg.map.clone(),
+                    episodes: online_episodes,
+                    until_converged: cfg.stop_when_converged,
+                    gamma: cfg.gamma,
+                    step_max,
+                    seed: cfg.seed,
+                    init: init
+                        .map(|f| {
+                            Policy::load(&f).with_context(|| format!("--init {}", f.display()))
+                        })
+                        .transpose()?,
+                };
+                return online_train(&mut node, run, &out, p.progress_rate_hz);
             }
             let progress = node
                 .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))

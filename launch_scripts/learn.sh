@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# learn.sh --task task1|task2 [--episodes N] [--seed S] [--init FILE] [--grid N] [--map FILE]
+#          [--rtf X] --out FILE
+#
+# Online learning (issue 14): starts sim, sonar, odometry and velocity_controller with the
+# sim in lockstep with the controller at real_time_factor 0 (as fast as the loop runs),
+# then `q_trainer train --online`, which learns by driving the simulated P3-DX through DDS
+# with the executor's motion layer (episodes start with /sim/set_pose + /odometry/set_pose
+# in a random free cell) and writes the same policy file as the offline trainer, which
+# policy_executor (navigate.sh) runs unchanged. The set stops when the trainer is done;
+# Ctrl-C or the death of any node stops all of them (common.sh); the exit status is
+# non-zero if one failed. Every node gets --params-file params/NODE.yaml; ROS_DOMAIN_ID is
+# honoured.
+#
+#   --task      task1: empty arena of --grid N cells (default 10); task2: --map (default
+#               params/maps/task2_fixed.txt, goal cell 5,5). task3 and arm are not learnt
+#               online yet (see README "Online learning").
+#   --episodes  episodes to run; without it the trainer stops when its greedy policy
+#               reaches the goal from every start
+#   --init      start from this (model-trained) policy and fine-tune it online
+#   --rtf X     sim real_time_factor (default 0)
+set -euo pipefail
+source "$(dirname "$0")/common.sh"
+cd "$PIONEER_ROOT"
+
+task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0
+while (($#)); do
+  case $1 in
+    --task) task=$2; shift 2 ;;
+    --episodes) episodes=$2; shift 2 ;;
+    --seed) seed=$2; shift 2 ;;
+    --init) init=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    --grid) grid=$2; shift 2 ;;
+    --map) map=$2; shift 2 ;;
+    --rtf) rtf=$2; shift 2 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    *) log "unknown argument $1 (see --help)"; exit 2 ;;
+  esac
+done
+[[ -n $out ]] || { log "--out FILE is required"; exit 2; }
+case $task in
+  task1|task2) ;;
+  task3|arm) log "--task $task: online learning is implemented for task1 and task2 only"; exit 2 ;;
+  *) log "--task must be task1 or task2 (got '${task}')"; exit 2 ;;
+esac
+[[ -z $episodes || $episodes =~ ^[1-9][0-9]*$ ]] || { log "--episodes must be an integer >= 1"; exit 2; }
+[[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
+[[ $grid =~ ^([2-9]|[1-9][0-9]+)$ ]] || { log "--grid must be an integer >= 2"; exit 2; }
+[[ -z $init || -f $init ]] || { log "--init $init: no such file"; exit 2; }
+
+build_nodes
+
+# The same disc as navigate.sh drives with (0.2 m; the P3-DX is 381 mm wide), so the
+# contacts learnt are the ones the executor meets.
+sim_args=(-p robot_radius_m:=0.2 -p real_time_factor:="$rtf" -p lockstep:=true)
+trainer=(train --task "$task" --online --out "$out")
+if [[ $task == task1 ]]; then
+  sim_args+=(-p arena_rows:="$grid" -p arena_cols:="$grid")
+  trainer+=(--grid "$grid")
+else
+  map=${map:-params/maps/task2_fixed.txt}
+  sim_args+=(-p map_file:="$map")
+  trainer+=(--map "$map")
+fi
+[[ -n $episodes ]] && trainer+=(--episodes "$episodes")
+[[ -n $seed ]] && trainer+=(--seed "$seed")
+[[ -n $init ]] && trainer+=(--init "$init")
+sim_time=(-p use_sim_time:=true)
+
+launch sim --ros-args "${sim_args[@]}"
+launch sonar --ros-args "${sim_time[@]}"
+launch odometry --ros-args "${sim_time[@]}"
+launch velocity_controller --ros-args "${sim_time[@]}" -p control_trigger:=odom
+launch q_trainer "${trainer[@]}" --ros-args "${sim_time[@]}"
+log "learning $task online (real_time_factor $rtf, lockstep); the set stops when q_trainer is done"
+supervise

@@ -1,0 +1,359 @@
+//! `q_trainer train --online` for tasks 1 and 2: the report's Q-learning (seed 002 §4.6.1,
+//! §4.7.1; the seed-faithful loop of Figures 4.5 / 4.14) learnt by driving the simulated
+//! P3-DX through DDS instead of on the grid model. This module is the learner's pure core
+//! ([`OnlineLearner`]: states, actions, rewards, Q-updates); `online_dds` drives it.
+//!
+//! What changes against the model (`detmodel`):
+//! - the state is the cell the robot is in by `/odom` (`grid_policy` encodings, as the
+//!   executor computes it), not the one the model says it moved to;
+//! - the reward is eq. 4.4–4.6 ([`report_reward`]) of the move that *happened* (from the
+//!   cell left to the cell reached, which differs from the one aimed at if the robot drifts);
+//! - a blocked move is one during which the sim's `/bumper` reports a contact (a wall, an
+//!   obstacle, the arena's edge); the robot is then put back at the cell it left
+//!   (`/sim/set_pose`), as the model's blocked move leaves it there. The report gives such
+//!   a move −∞ for good; on the robot a *legal* move along a wall can also graze it (the
+//!   disc has 5 cm to spare in a cell), and −∞ would forbid that move from that state for
+//!   ever (first runs walled states in that way). So a contact costs [`BUMP_REWARD`] and
+//!   is backed up like any move that stays put: a move that always bumps keeps its penalty,
+//!   one that grazed once is overwritten by its true reward when it is next tried.
+
+use grid_policy::encoding::{task1_actions, task2_actions};
+use grid_policy::{Action, GridInfo, Policy, StateEncoding, Task, TrainingStats};
+use gridmap::{Cell, GridMap};
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::detmodel::{DetTable, argmax_first, report_reward};
+use crate::tasks;
+use crate::train::det_converged;
+
+/// Actions of tasks 1 and 2.
+pub const N_ACTIONS: usize = 8;
+
+/// The reward of a move that ended in a contact. Far below any path's return on the
+/// report's grids (eq. 4.6 gives −1 … about −30 per move, a path on 10 × 10 sums to a few
+/// tens), so a move that always bumps is never the greedy one while another exists.
+pub const BUMP_REWARD: f64 = -100.0;
+
+/// What the online learner is set up with.
+#[derive(Clone, Debug)]
+pub struct OnlineConfig {
+    /// Task 1 or task 2.
+    pub task: Task,
+    /// The arena the sim runs (its `/map`).
+    pub arena: GridMap,
+    /// Task 2's goal (task 1 draws one per episode).
+    pub goal: Option<Cell>,
+    pub gamma: f64,
+    /// Moves per episode (the report's step_max).
+    pub step_max: u64,
+    pub seed: u64,
+}
+
+/// One episode's start: the robot's cell and heading, and the goal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeStart {
+    pub start: Cell,
+    pub yaw_rad: f64,
+    pub goal: Cell,
+}
+
+/// The learner's state: Q, the encoding, the model used only to say when the greedy policy
+/// has converged (every start reaches the goal on the grid), the episode draws.
+pub struct OnlineLearner {
+    cfg: OnlineConfig,
+    encoding: StateEncoding,
+    actions: Vec<Action>,
+    q: Vec<[f64; N_ACTIONS]>,
+    model: DetTable<N_ACTIONS>,
+    /// Start cells that can reach the goal (task 2), every free cell (task 1).
+    starts: Vec<Cell>,
+    rng: ChaCha8Rng,
+}
+
+impl OnlineLearner {
+    /// A learner with Q = 0 (the report's start), or `init`'s table (`--init`), which must
+    /// be for the same task and grid.
+    pub fn new(cfg: OnlineConfig, init: Option<&Policy>) -> Result<OnlineLearner, String> {
+        let (rows, cols) = (cfg.arena.rows(), cfg.arena.cols());
+        let (encoding, actions, model) = match cfg.task {
+            Task::Task1 => {
+                if cfg.arena.free_cells().len() != rows * cols {
+                    return Err(
+                        "task 1 is learnt in an empty arena: the sim's /map has obstacles".into(),
+                    );
+                }
+                (
+                    StateEncoding::RelativeCell { rows, cols },
+                    task1_actions(),
+                    tasks::task1(rows, cols).map_err(|e| e.to_string())?,
+                )
+            }
+            Task::Task2 => {
+                let goal = cfg.goal.ok_or("task 2 needs a goal cell")?;
+                (
+                    StateEncoding::AbsoluteCell { rows, cols },
+                    task2_actions(),
+                    tasks::task2(&cfg.arena, goal).map_err(|e| e.to_string())?,
+                )
+            }
+            other => {
+                return Err(format!(
+                    "--online learns task1 and task2 (got {})",
+                    other.name()
+                ));
+            }
+        };
+        let mut q = vec![[0.0; N_ACTIONS]; encoding.n_states()];
+        if let Some(p) = init {
+            let h = &p.header;
+            if h.task != cfg.task || h.state_encoding != encoding || h.actions != actions {
+                return Err(format!(
+                    "--init policy is for {} on a {}×{} grid; the online run is {} on the sim's {rows}×{cols} arena",
+                    h.task.name(),
+                    h.grid.rows,
+                    h.grid.cols,
+                    cfg.task.name()
+                ));
+            }
+            if cfg.task == Task::Task2 && h.map_identity != Some(cfg.arena.identity()) {
+                return Err("--init policy was trained on another map than the sim's".into());
+            }
+            for (row, src) in q.iter_mut().zip(p.q().chunks(N_ACTIONS)) {
+                row.copy_from_slice(src);
+            }
+        }
+        let starts = match cfg.task {
+            Task::Task2 => {
+                let goal = cfg.goal.unwrap_or(tasks::TASK2_GOAL);
+                let dist = cfg.arena.distances_to(goal);
+                cfg.arena
+                    .free_cells()
+                    .into_iter()
+                    .filter(|&c| {
+                        c != goal && cfg.arena.index(c).is_some_and(|i| dist[i].is_finite())
+                    })
+                    .collect()
+            }
+            _ => cfg.arena.free_cells(),
+        };
+        if starts.is_empty() {
+            return Err("no free cell to start an episode in".into());
+        }
+        Ok(OnlineLearner {
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cfg,
+            encoding,
+            actions,
+            q,
+            model,
+            starts,
+        })
+    }
+
+    pub fn arena(&self) -> &GridMap {
+        &self.cfg.arena
+    }
+
+    pub fn step_max(&self) -> u64 {
+        self.cfg.step_max
+    }
+
+    /// A seeded random start cell, heading (one of the four axes) and goal: task 1's goal
+    /// is another random cell (the report's "new random start and end points").
+    pub fn draw_episode(&mut self) -> EpisodeStart {
+        let start = self.starts[self.rng.random_range(0..self.starts.len())];
+        let yaw_rad = f64::from(self.rng.random_range(0..4u8)) * std::f64::consts::FRAC_PI_2;
+        let goal = match self.cfg.goal {
+            Some(g) => g,
+            None => loop {
+                let g = self.starts[self.rng.random_range(0..self.starts.len())];
+                if g != start {
+                    break g;
+                }
+            },
+        };
+        EpisodeStart {
+            start,
+            yaw_rad,
+            goal,
+        }
+    }
+
+    /// The Q-table row of the robot in `cell` with `goal` (`None` off the grid).
+    pub fn state(&self, cell: Cell, goal: Cell) -> Option<usize> {
+        match self.cfg.task {
+            Task::Task1 => self.encoding.relative(cell, goal),
+            _ => self.encoding.absolute(cell),
+        }
+    }
+
+    /// The report's action choice: greedy on Q, ties to the first (MATLAB `max`).
+    pub fn choose(&self, state: usize) -> usize {
+        argmax_first(&self.q[state]).0
+    }
+
+    /// The cell action `a` aims at from `cell`.
+    pub fn target(&self, cell: Cell, a: usize) -> Cell {
+        let act = &self.actions[a];
+        cell.offset(act.dm, act.dn)
+    }
+
+    /// A completed move from `from` (state `s`) to the cell `reached`: the reward of eq.
+    /// 4.4–4.6 for that displacement seen from `from` (seed 002, Figure 4.14's
+    /// `get_reward`), and the faithful update Q(s, a) = R + γ max Q(s', ·) (α = 1). Returns
+    /// the reward and whether `reached` is the goal.
+    pub fn learn_move(
+        &mut self,
+        s: usize,
+        a: usize,
+        from: Cell,
+        reached: Cell,
+        goal: Cell,
+    ) -> (f64, bool) {
+        let r = report_reward(
+            goal.m - from.m,
+            goal.n - from.n,
+            reached.m - from.m,
+            reached.n - from.n,
+        );
+        let future = match self.state(reached, goal) {
+            Some(nx) if reached != goal => {
+                self.q[nx].iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            }
+            _ => 0.0,
+        };
+        self.q[s][a] = r + self.cfg.gamma * future;
+        (r, reached == goal)
+    }
+
+    /// A move that ended in a contact (`/bumper`): the robot stays in `s`, so
+    /// Q(s, a) = [`BUMP_REWARD`] + γ max Q(s, ·) (α = 1). Returns the reward.
+    pub fn learn_bump(&mut self, s: usize, a: usize) -> f64 {
+        let stay = self.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        self.q[s][a] = BUMP_REWARD + self.cfg.gamma * stay;
+        BUMP_REWARD
+    }
+
+    /// Whether the greedy policy reaches the goal from every start on the grid model (the
+    /// offline trainer's convergence test; the model is used for this check only).
+    pub fn converged(&self) -> bool {
+        let (rows, cols) = (self.cfg.arena.rows(), self.cfg.arena.cols());
+        det_converged(&self.q, &self.model, 4 * (rows + cols))
+    }
+
+    /// The policy file, as the offline trainer writes it.
+    pub fn policy(&self, training: TrainingStats) -> Result<Policy, String> {
+        let grid = GridInfo {
+            rows: self.cfg.arena.rows(),
+            cols: self.cfg.arena.cols(),
+            cell_size_m: self.cfg.arena.cell_size_m(),
+        };
+        let (goal, map_identity) = match self.cfg.task {
+            Task::Task2 => (self.cfg.goal, Some(self.cfg.arena.identity())),
+            _ => (None, None),
+        };
+        Policy::new(
+            self.cfg.task,
+            self.encoding.clone(),
+            grid,
+            self.actions.clone(),
+            goal,
+            map_identity,
+            self.cfg.gamma,
+            training,
+            self.q.iter().flat_map(|r| r.iter().copied()).collect(),
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn learner(task: Task) -> OnlineLearner {
+        let (arena, goal) = match task {
+            Task::Task2 => (
+                GridMap::from_ascii(&tasks::TASK2_MAP, 0.5).expect("map"),
+                Some(tasks::TASK2_GOAL),
+            ),
+            _ => (GridMap::empty(5, 5, 0.5), None),
+        };
+        OnlineLearner::new(
+            OnlineConfig {
+                task,
+                arena,
+                goal,
+                gamma: 0.95,
+                step_max: 20,
+                seed: 3,
+            },
+            None,
+        )
+        .expect("learner")
+    }
+
+    #[test]
+    fn a_move_is_rewarded_by_what_happened_and_backed_up_as_the_report_does() {
+        let mut l = learner(Task::Task1);
+        let (from, goal) = (Cell::new(2, 0), Cell::new(2, 4));
+        let s = l.state(from, goal).expect("state");
+        // Aimed east (action 4 of task 1 is E: relative change (0, −1)), reached (2, 1):
+        // on the line to the goal, d1 = 0, d2 = 4 − 1 = 3 → R = −(1 + 0)(1 + 3) = −4.
+        let a = 4;
+        assert_eq!(l.target(from, a), Cell::new(2, 1));
+        let (r, done) = l.learn_move(s, a, from, Cell::new(2, 1), goal);
+        assert_eq!((r, done), (-4.0, false));
+        assert_eq!(l.q[s][a], -4.0); // + γ · max Q(s') = 0 (untried)
+        // Drifted into (1, 1) instead, seen from `from`: rel (0, 4), change (−1, 1):
+        // d1 = |0·1 − 4·(−1)| / 4 = 1, d2 = 4 − 4/4 = 3 → R = −(1 + 1)(1 + 3) = −8.
+        let (r, _) = l.learn_move(s, a, from, Cell::new(1, 1), goal);
+        assert_eq!(r, -8.0);
+        // A contact: −100 + γ · max Q(s, ·), and max Q(s, ·) is 0 (actions 0–3 untried).
+        assert_eq!(l.learn_bump(s, 0), BUMP_REWARD);
+        assert_eq!(l.q[s][0], -100.0);
+        assert_ne!(l.choose(s), 0);
+    }
+
+    #[test]
+    fn reaching_the_goal_ends_the_episode_without_a_future_term() {
+        let mut l = learner(Task::Task2);
+        let goal = tasks::TASK2_GOAL;
+        let from = goal.offset(0, -1);
+        let s = l.state(from, goal).expect("state");
+        let (r, done) = l.learn_move(s, 3, from, goal, goal);
+        assert!(done);
+        // One cell straight at the goal: d1 = 0, d2 = 1 − 1 = 0 → R = −1.
+        assert_eq!((r, l.q[s][3]), (-1.0, -1.0));
+    }
+
+    #[test]
+    fn episodes_start_in_free_cells_away_from_the_goal_and_repeat_for_a_seed() {
+        let mut a = learner(Task::Task2);
+        let mut b = learner(Task::Task2);
+        for _ in 0..50 {
+            let e = a.draw_episode();
+            assert_eq!(e, b.draw_episode());
+            assert!(a.arena().is_free(e.start) && e.start != e.goal);
+        }
+    }
+
+    #[test]
+    fn an_init_policy_for_another_grid_is_refused_with_both_sizes() {
+        let cfg = OnlineConfig {
+            task: Task::Task1,
+            arena: GridMap::empty(4, 4, 0.5),
+            goal: None,
+            gamma: 0.95,
+            step_max: 20,
+            seed: 1,
+        };
+        let p = learner(Task::Task1)
+            .policy(TrainingStats::default())
+            .expect("policy");
+        let e = OnlineLearner::new(cfg, Some(&p)).err().expect("refused");
+        assert!(e.contains("5×5") && e.contains("4×4"), "{e}");
+    }
+}

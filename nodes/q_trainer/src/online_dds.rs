@@ -1,0 +1,473 @@
+//! The DDS side of `q_trainer train --online` (tasks 1 and 2): drives the running sim with
+//! the executor's own motion layer and feeds what happened to [`OnlineLearner`].
+//!
+//! One move: the state from the cell `/odom` puts the robot in; the action chosen by Q; the
+//! leg to that cell's centre driven by `policy_executor::motion::MotionController` (the
+//! executor's §3.3.1 `turn_to` + `move_to_next`, one `/cmd_vel` per `/odom`, braking at
+//! the centre) until it arrives or `/bumper` reports a contact. An episode starts with
+//! `/sim/set_pose` (robot at rest at a random free cell's centre) and
+//! `/odometry/set_pose` (the estimate there too, so `/odom` is in the map frame as the
+//! executor assumes). Run the sim in lockstep at `real_time_factor 0` (learn.sh does).
+
+use std::time::{Duration, Instant};
+
+use gridmap::Cell;
+use msgs::{
+    Bool, OccupancyGrid, Odometry, PoseWithCovarianceStamped, SetMapRequest, SetMapResponse, Twist,
+};
+use node_runtime::futures::{FutureExt, select};
+use node_runtime::ros2_client::{Client, Name, ServiceMapping, ServiceTypeName};
+use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, qos, smol};
+use policy_executor::motion::{MotionConfig, MotionController};
+use policy_executor::sensing::Pose2;
+
+use crate::online::{EpisodeStart, OnlineLearner};
+
+/// A service reply not there after this long [wall] is asked for again (a request can be
+/// lost while the service is still being discovered).
+const CALL_RETRY: Duration = Duration::from_secs(2);
+/// Calls before giving up on a service.
+const CALL_ATTEMPTS: u32 = 30;
+/// No `/odom` for this long [wall]: the run stops with the reason.
+const ODOM_SILENT: Duration = Duration::from_secs(20);
+/// A leg not finished after this much sim time counts as blocked [s].
+const LEG_TIMEOUT_S: f64 = 30.0;
+/// An info line every this many episodes.
+const LOG_EVERY: u64 = 25;
+/// After a set-pose, `/odom` must show the pose to within this [m] (and 10× this in rad).
+const SETTLED_M: f64 = 0.01;
+
+type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
+
+/// Counters of an online run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MoveCounts {
+    /// Legs driven (arrived or bumped).
+    pub moves: u64,
+    /// Legs that ended in a contact.
+    pub bumps: u64,
+}
+
+/// One episode's result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeResult {
+    pub episode_return: f64,
+    pub reached: bool,
+    pub moves: u64,
+}
+
+/// The topics and services the learner uses.
+pub struct OnlineWires {
+    odom: Sub<Odometry>,
+    bumper: Sub<Bool>,
+    cmd_vel: Pub<Twist>,
+    sim_set_pose: SetPoseClient,
+    odom_set_pose: SetPoseClient,
+    /// Frames the set-pose calls give their pose in (`map` for the sim, `odom` for
+    /// odometry; the two coincide, DESIGN.md).
+    map_frame: String,
+    odom_frame: String,
+    log: Logger,
+    shutdown: Shutdown,
+}
+
+fn client(node: &mut NodeRuntimeCore, name: &str) -> Result<SetPoseClient, String> {
+    let resolved = node.resolve(name).map_err(|e| e.to_string())?;
+    let ros = Name::parse(&resolved).map_err(|e| format!("service name {resolved}: {e:?}"))?;
+    node.ros_node()
+        .create_client::<Wire<SetMapRequest>, Wire<SetMapResponse>>(
+            ServiceMapping::Enhanced,
+            &ros,
+            &ServiceTypeName::new("nav_msgs", "SetMap"),
+            qos::services(),
+            qos::services(),
+        )
+        .map_err(|e| format!("service client {resolved}: {e:?}"))
+}
+
+/// The sim's arena from its latched `/map`, waiting up to `timeout` [wall].
+pub async fn arena_from_map(
+    node: &mut NodeRuntimeCore,
+    timeout: Duration,
+) -> Result<gridmap::GridMap, String> {
+    let map = node.subscription::<OccupancyGrid>("map", qos::transient_local(1))?;
+    let shutdown = node.shutdown().clone();
+    let msg = select! {
+        m = map.recv().fuse() => m?,
+        _ = FutureExt::fuse(smol::Timer::after(timeout)) => {
+            return Err(format!("no {} from the sim within {} s: is the sim running on this ROS_DOMAIN_ID?", map.topic(), timeout.as_secs()));
+        }
+        () = shutdown.wait().fuse() => return Err("interrupted".into()),
+    };
+    gridmap::ros::grid_of(&msg)
+        .ok_or_else(|| format!("{} is not a grid of square cells", map.topic()))
+}
+
+impl OnlineWires {
+    pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, String> {
+        Ok(OnlineWires {
+            odom: node.subscription("odom", qos::reliable(10))?,
+            bumper: node.subscription("bumper", qos::reliable(10))?,
+            cmd_vel: node.publisher("cmd_vel", qos::reliable(10))?,
+            sim_set_pose: client(node, "sim/set_pose")?,
+            odom_set_pose: client(node, "odometry/set_pose")?,
+            map_frame: node.frame("map"),
+            odom_frame: node.frame("odom"),
+            log: node.logger().clone(),
+            shutdown: node.shutdown().clone(),
+        })
+    }
+
+    fn stop(&self) -> Result<(), String> {
+        self.cmd_vel.publish(Twist::planar(0.0, 0.0))
+    }
+
+    async fn call(
+        &self,
+        client: &SetPoseClient,
+        what: &str,
+        frame: &str,
+        pose: Pose2,
+    ) -> Result<(), String> {
+        let mut req = SetMapRequest {
+            initial_pose: PoseWithCovarianceStamped::default(),
+            ..SetMapRequest::default()
+        };
+        req.initial_pose.header.frame_id = frame.to_owned();
+        let p = &mut req.initial_pose.pose.pose;
+        p.position.x = pose.x_m;
+        p.position.y = pose.y_m;
+        p.orientation = msgs::Quaternion::from_yaw(pose.yaw_rad);
+        for _ in 0..CALL_ATTEMPTS {
+            let reply = select! {
+                r = client.async_call_service(Wire(req.clone())).fuse() => r.ok(),
+                _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
+                () = self.shutdown.wait().fuse() => return Err("interrupted".into()),
+            };
+            match reply {
+                Some(Wire(SetMapResponse { success: true })) => return Ok(()),
+                Some(_) => {
+                    return Err(format!(
+                        "{what} refused ({:.3}, {:.3}) yaw {:.3} (the node's log says why)",
+                        pose.x_m, pose.y_m, pose.yaw_rad
+                    ));
+                }
+                None => {}
+            }
+        }
+        Err(format!(
+            "no reply from {what} after {CALL_ATTEMPTS} calls: are the sim and odometry running?"
+        ))
+    }
+
+    async fn next_odom(&self) -> Result<(Pose2, f64), String> {
+        let m = select! {
+            m = self.odom.recv().fuse() => m?,
+            _ = FutureExt::fuse(smol::Timer::after(ODOM_SILENT)) => {
+                return Err(format!("no {} for {} s: did odometry or the sim stop?", self.odom.topic(), ODOM_SILENT.as_secs()));
+            }
+            () = self.shutdown.wait().fuse() => return Err("interrupted".into()),
+        };
+        let p = &m.pose.pose;
+        let stamp_s = m.header.stamp.to_nanos() as f64 * 1e-9;
+        Ok((
+            Pose2 {
+                x_m: p.position.x,
+                y_m: p.position.y,
+                yaw_rad: p.orientation.yaw(),
+            },
+            stamp_s,
+        ))
+    }
+
+    /// True if a `/bumper` sample waiting says "in contact" (all waiting are taken).
+    fn bumped(&self) -> Result<bool, String> {
+        let mut any = false;
+        while let Some(b) = self.bumper.try_recv()? {
+            any |= b.data;
+        }
+        Ok(any)
+    }
+
+    /// Robot and estimate at rest at `pose`; returns once `/odom` shows it.
+    async fn place(&self, pose: Pose2) -> Result<Pose2, String> {
+        self.stop()?;
+        self.call(&self.sim_set_pose, "/sim/set_pose", &self.map_frame, pose)
+            .await?;
+        self.call(
+            &self.odom_set_pose,
+            "/odometry/set_pose",
+            &self.odom_frame,
+            pose,
+        )
+        .await?;
+        loop {
+            let (p, _) = self.next_odom().await?;
+            let yaw_err = policy_executor::sensing::wrap_rad(p.yaw_rad - pose.yaw_rad);
+            if (p.x_m - pose.x_m).hypot(p.y_m - pose.y_m) < SETTLED_M
+                && yaw_err.abs() < 10.0 * SETTLED_M
+            {
+                // Contacts from before the set-pose are not this episode's.
+                self.bumped()?;
+                return Ok(p);
+            }
+        }
+    }
+
+    /// Drives one leg to `target_m`; the pose at the end and whether it ended in a contact.
+    async fn drive(
+        &self,
+        motion: &mut MotionController,
+        pose: Pose2,
+        target_m: (f64, f64),
+    ) -> Result<(Pose2, bool), String> {
+        motion.start_leg(pose, target_m, true);
+        let mut start_s = None;
+        loop {
+            let (p, t) = self.next_odom().await?;
+            let t0 = *start_s.get_or_insert(t);
+            if self.bumped()? {
+                self.stop()?;
+                return Ok((p, true));
+            }
+            let step = motion.step(p);
+            if step.arrived {
+                self.stop()?;
+                return Ok((p, false));
+            }
+            if t - t0 > LEG_TIMEOUT_S {
+                self.stop()?;
+                self.log.warn(format!(
+                    "a leg to ({:.2}, {:.2}) took over {LEG_TIMEOUT_S} s of sim time: counted as blocked",
+                    target_m.0, target_m.1
+                ));
+                return Ok((p, true));
+            }
+            self.cmd_vel
+                .publish(Twist::planar(step.v_mps, step.w_radps))?;
+        }
+    }
+
+    /// One episode of the report's loop (Figures 4.5 / 4.14) on the robot: from the start's
+    /// cell, greedy on Q; a completed move is backed up with its reward, a contact with
+    /// [`crate::online::BUMP_REWARD`] and the robot is put back at the cell it left (as the
+    /// model's blocked move leaves it).
+    pub async fn episode(
+        &self,
+        learner: &mut OnlineLearner,
+        motion: &mut MotionController,
+        ep: EpisodeStart,
+        counts: &mut MoveCounts,
+    ) -> Result<EpisodeResult, String> {
+        let arena = learner.arena().clone();
+        let at = |c: Cell, yaw_rad: f64| {
+            let (x_m, y_m) = arena.centre_of(c);
+            Pose2 { x_m, y_m, yaw_rad }
+        };
+        let mut pose = self.place(at(ep.start, ep.yaw_rad)).await?;
+        let mut cell = ep.start;
+        let mut result = EpisodeResult {
+            episode_return: 0.0,
+            reached: false,
+            moves: 0,
+        };
+        while result.moves < learner.step_max() {
+            let Some(s) = learner.state(cell, ep.goal) else {
+                return Err(format!(
+                    "the robot's cell {cell} is not a state of the grid"
+                ));
+            };
+            let a = learner.choose(s);
+            let target = learner.target(cell, a);
+            let (end, bumped) = self.drive(motion, pose, arena.centre_of(target)).await?;
+            counts.moves += 1;
+            if bumped {
+                counts.bumps += 1;
+                result.episode_return += learner.learn_bump(s, a);
+                pose = self.place(at(cell, end.yaw_rad)).await?;
+                continue;
+            }
+            result.moves += 1;
+            // The cell the robot is in by odometry: usually the target.
+            let reached = arena.cell_at(end.x_m, end.y_m).unwrap_or(target);
+            let (r, done) = learner.learn_move(s, a, cell, reached, ep.goal);
+            result.episode_return += r;
+            pose = end;
+            cell = reached;
+            if done {
+                result.reached = true;
+                break;
+            }
+        }
+        self.stop()?;
+        Ok(result)
+    }
+}
+
+/// The executor's motion controller with the executor's default gains and limits (the
+/// same motion an executed action gets; `params/policy_executor.yaml` keeps the defaults).
+pub fn executor_motion() -> MotionController {
+    let p = policy_executor::Params::default();
+    MotionController::new(MotionConfig {
+        max_linear_mps: p.max_linear_mps,
+        max_angular_radps: p.max_angular_radps,
+        heading_gain_per_s: p.heading_gain_per_s,
+        heading_tolerance_rad: p.heading_tolerance_rad,
+        position_tolerance_m: p.position_tolerance_m,
+        deceleration_mps2: p.deceleration_mps2,
+    })
+}
+
+/// Wall seconds since `t`.
+pub fn since_s(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// What `train --online` was asked for.
+#[derive(Clone, Debug)]
+pub struct OnlineRun {
+    pub task: grid_policy::Task,
+    /// Task 2: the goal, and the map the policy is for (the sim's `/map` must be it).
+    pub goal: Option<Cell>,
+    pub expected_map: Option<gridmap::GridMap>,
+    /// `None`: until converged (at most [`MAX_EPISODES_UNTIL_CONVERGED`]).
+    pub episodes: Option<u64>,
+    pub until_converged: bool,
+    pub gamma: f64,
+    pub step_max: Option<u64>,
+    pub seed: u64,
+    pub init: Option<grid_policy::Policy>,
+}
+
+/// The episode budget of a run without `--episodes`.
+pub const MAX_EPISODES_UNTIL_CONVERGED: u64 = 20_000;
+
+/// What an online run did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct OnlineSummary {
+    pub episodes: u64,
+    pub counts: MoveCounts,
+    pub wall_time_s: f64,
+    /// (episodes, moves, wall seconds) when the greedy policy first reached the goal from
+    /// every start on the grid.
+    pub converged_at: Option<(u64, u64, f64)>,
+    /// Success over the last 100 episodes.
+    pub success_rate: f64,
+}
+
+/// An online run set up on the graph: the arena read from the sim, the wires made.
+pub struct OnlineSession {
+    learner: OnlineLearner,
+    wires: OnlineWires,
+    run: OnlineRun,
+}
+
+/// Reads the sim's arena, checks it against the task and makes the learner and its wires.
+pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSession, String> {
+    let arena = smol::block_on(arena_from_map(node, Duration::from_secs(60)))?;
+    if let Some(m) = &run.expected_map
+        && m.identity() != arena.identity()
+    {
+        return Err(format!(
+            "the sim's /map ({}×{}) is not the task's map (--map, {}×{}): start the sim with the same map",
+            arena.rows(),
+            arena.cols(),
+            m.rows(),
+            m.cols()
+        ));
+    }
+    let step_max = run
+        .step_max
+        .unwrap_or(4 * arena.rows().max(arena.cols()) as u64);
+    let cfg = crate::online::OnlineConfig {
+        task: run.task,
+        goal: run.goal,
+        arena,
+        gamma: run.gamma,
+        step_max,
+        seed: run.seed,
+    };
+    let learner = OnlineLearner::new(cfg, run.init.as_ref())?;
+    let wires = OnlineWires::new(node)?;
+    Ok(OnlineSession {
+        learner,
+        wires,
+        run,
+    })
+}
+
+impl OnlineSession {
+    /// Learns until the episode budget or convergence; returns the policy (the offline
+    /// trainer's file format) and the run's figures. `progress` gets
+    /// `(episode, return, success_rate, 0)` after every episode (seed-faithful: no ε).
+    pub fn run(
+        self,
+        progress: &mut dyn FnMut(u64, f64, f64, f64),
+    ) -> Result<(grid_policy::Policy, OnlineSummary), String> {
+        let OnlineSession {
+            mut learner,
+            wires,
+            run,
+        } = self;
+        smol::block_on(async {
+            let mut motion = executor_motion();
+            let started = Instant::now();
+            let mut summary = OnlineSummary::default();
+            let mut window = std::collections::VecDeque::with_capacity(100);
+            let budget = run.episodes.unwrap_or(MAX_EPISODES_UNTIL_CONVERGED);
+            let stop_at_convergence = run.until_converged || run.episodes.is_none();
+            let check_every = 10;
+            for ep_index in 0..budget {
+                let ep = learner.draw_episode();
+                let r = wires
+                    .episode(&mut learner, &mut motion, ep, &mut summary.counts)
+                    .await?;
+                summary.episodes = ep_index + 1;
+                if window.len() == 100 {
+                    window.pop_front();
+                }
+                window.push_back(r.reached);
+                summary.success_rate =
+                    window.iter().filter(|&&b| b).count() as f64 / window.len() as f64;
+                progress(ep_index, r.episode_return, summary.success_rate, 0.0);
+                if (ep_index + 1) % LOG_EVERY == 0 {
+                    wires.log.info(format!(
+                        "episode {}: {} moves so far ({} ended in a contact), last-100 success {:.0} %, {:.1} s",
+                        ep_index + 1,
+                        summary.counts.moves,
+                        summary.counts.bumps,
+                        100.0 * summary.success_rate,
+                        since_s(started)
+                    ));
+                }
+                if summary.converged_at.is_none()
+                    && (ep_index + 1) % check_every == 0
+                    && learner.converged()
+                {
+                    let at = (ep_index + 1, summary.counts.moves, since_s(started));
+                    summary.converged_at = Some(at);
+                    wires.log.info(format!(
+                        "greedy policy reaches the goal from every start after {} episodes, {} moves, {:.1} s",
+                        at.0, at.1, at.2
+                    ));
+                    if stop_at_convergence {
+                        break;
+                    }
+                }
+            }
+            wires.stop()?;
+            summary.wall_time_s = since_s(started);
+            let stats = grid_policy::TrainingStats {
+                method: "q-learning".into(),
+                mode: "seed-faithful-online".into(),
+                episodes: summary.episodes,
+                q_updates: summary.counts.moves,
+                seed: run.seed,
+                wall_time_s: summary.wall_time_s,
+                converged: summary.converged_at.is_some(),
+                success_rate: summary.success_rate,
+            };
+            Ok((learner.policy(stats)?, summary))
+        })
+    }
+}
