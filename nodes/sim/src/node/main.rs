@@ -79,6 +79,7 @@ async fn run(
             {
                 arm.request_reset();
             }
+            base.serve_set_pose(&mut world, &log)?;
             let resend = |w: &World| base.publish_step(w, events, true);
             lockstep
                 .after_wheel_states(&base, &mut world, &shutdown, &log, resend)
