@@ -236,12 +236,33 @@ struct StderrLogger;
 ///   `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: a participant limited to loopback matches
 ///   readers that advertise only the host's other interfaces (they cannot be reached from
 ///   loopback, which is the point of the setting), and rustdds says so on every send,
-///   about 30 times a second on an idle domain.
+///   about 30 times a second on an idle domain;
+/// - under the same setting, on a host whose loopback has no MULTICAST flag (the default):
+///   rustdds's `No multicast joins succeeded …` (there is no interface in range to join
+///   on; discovery goes to the loopback unicast ports, as Jazzy's LOCALHOST does) and, at
+///   exit, its ERROR `leave_multicast_group: … AddrNotAvailable` for the group it never
+///   joined.
 fn benign(r: &log::Record) -> bool {
+    let localhost = matches!(
+        node_runtime::discovery_range_from_env(),
+        Ok(node_runtime::DiscoveryRange::Localhost)
+    );
+    if r.level() == log::Level::Error {
+        return localhost
+            && r.target() == "rustdds::network::udp_listener"
+            && r.args().to_string().contains("leave_multicast_group")
+            && r.args().to_string().contains("AddrNotAvailable");
+    }
     if r.level() != log::Level::Warn {
         return false;
     }
     match r.target() {
+        "rustdds::network::udp_listener" => {
+            localhost
+                && r.args()
+                    .to_string()
+                    .starts_with("No multicast joins succeeded")
+        }
         "ros2_client::distributions" => std::env::var_os("ROS_DISTRO").is_none(),
         "rustdds::network::udp_sender" => r.args().to_string().contains("Message size = "),
         "rustdds::rtps::writer" => r
