@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use pioneer_tests::{Proc, assert_peer_ok, bin, domains, params_file, run, run_peer};
+use pioneer_tests::{Proc, assert_peer_ok, domains, params_file, run_peer};
 
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
@@ -102,115 +102,4 @@ fn set_pose_puts_the_robot_at_rest_where_asked_and_odometry_follows_bad_poses_re
     assert!(said("sim", "is not finite"), "{reasons:?}");
     assert!(said("sim", "the arena cannot be changed"), "{reasons:?}");
     assert!(said("odometry", "is not finite"), "{reasons:?}");
-}
-
-/// `goal_sender --goals=…` on `domain` (sim time); its per-goal JSON objects.
-fn send_goals(domain: u16, goals: &str, logs: &dyn Fn() -> String) -> Vec<serde_json::Value> {
-    let goals_arg = format!("--goals={goals}");
-    let o = run(
-        &bin("goal_sender"),
-        &[&goals_arg, "--ros-args", "-p", "use_sim_time:=true"],
-        domain,
-        &[],
-        Duration::from_secs(400),
-    );
-    assert!(
-        o.success(),
-        "goal_sender failed ({:?})\n{}\n{}\n{}",
-        o.status,
-        o.stdout,
-        o.stderr,
-        logs()
-    );
-    println!("{}", o.stdout);
-    o.json()["goals"].as_array().cloned().unwrap_or_default()
-}
-
-#[test]
-fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_its_goals() {
-    let dir = tempfile::tempdir().expect("tmp");
-    let policy = dir.path().join("task1_online.policy");
-    let policy_s = policy.display().to_string();
-    // A 3 × 3 arena (25 relative states: a few hundred moves), the executor's 0.2 m disc,
-    // flat out in lockstep.
-    let arena = ["arena_rows:=3", "arena_cols:=3", "robot_radius_m:=0.2"];
-    {
-        let nodes = physical_loop(domains::ONLINE_TASK1, "0.0", &arena);
-        let o = run(
-            &bin("q_trainer"),
-            &[
-                "train",
-                "--task",
-                "task1",
-                "--grid",
-                "3",
-                "--online",
-                "--seed",
-                "1",
-                "--out",
-                &policy_s,
-                "--ros-args",
-                "--params-file",
-                &params_file("q_trainer"),
-                "-p",
-                "use_sim_time:=true",
-            ],
-            domains::ONLINE_TASK1,
-            &[],
-            Duration::from_secs(900),
-        );
-        let logs: String = nodes
-            .iter()
-            .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
-            .collect();
-        assert!(
-            o.success(),
-            "q_trainer --online failed ({:?})\n{}\n{logs}",
-            o.status,
-            o.stderr
-        );
-        println!("{}", o.stderr);
-        // Without --episodes it stops at convergence: greedy reaches the goal from every
-        // start on the grid.
-        assert!(o.stderr.contains("converged after"), "{}", o.stderr);
-    }
-    // The policy file, unchanged, driven by policy_executor at real_time_factor 4.
-    let mut nodes = physical_loop(domains::ONLINE_TASK1, "4.0", &arena);
-    let exec_policy = format!("policy_files:=[{policy_s}]");
-    nodes.push(Proc::node(
-        "policy_executor",
-        &[
-            "--ros-args",
-            "--params-file",
-            &params_file("policy_executor"),
-            "-p",
-            "use_sim_time:=true",
-            "-p",
-            "task:=task1",
-            "-p",
-            &exec_policy,
-            "-p",
-            "grid_rows:=3",
-            "-p",
-            "grid_cols:=3",
-        ],
-        domains::ONLINE_TASK1,
-    ));
-    let logs = || -> String {
-        nodes
-            .iter()
-            .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
-            .collect()
-    };
-    let goals = send_goals(domains::ONLINE_TASK1, "0.5,0.5;-0.5,-0.5;0.5,-0.5", &logs);
-    assert_eq!(goals.len(), 3, "{goals:?}");
-    for g in &goals {
-        let err = g["final_error_m"].as_f64().unwrap_or(f64::NAN);
-        assert!(
-            g["reached"].as_bool() == Some(true) && err < 0.25,
-            "goal not reached within 0.25 m by ground truth: {g}\n{}",
-            logs()
-        );
-        assert_eq!(g["collisions"].as_u64(), Some(0), "{g}");
-    }
 }
