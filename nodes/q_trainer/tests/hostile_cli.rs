@@ -62,8 +62,7 @@ fn train_flags_are_range_checked_like_the_parameters() {
             "train",
             "--task",
             "task1",
-            "--cell-size-m",
-            "-1",
+            "--cell-size-m=-1",
             "--out",
             &out,
         ],
@@ -93,11 +92,16 @@ fn evaluate_refuses_flags_that_cannot_give_an_answer() {
         "--occupied-fraction NaN",
     );
     // Finding 8: an edited header is refused by evaluate (the executor loads the same way).
-    let bytes = std::fs::read(&pol).unwrap();
-    let text =
-        String::from_utf8_lossy(&bytes).replacen("\"grid\":{\"rows\":4", "\"grid\":{\"rows\":5", 1);
+    // The same bytes but one digit of the header (the Q-table after it is binary).
+    let mut bytes = std::fs::read(&pol).unwrap();
+    let from = b"\"grid\":{\"rows\":4";
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from)
+        .expect("grid rows in the header");
+    bytes[at + from.len() - 1] = b'5';
     let edited = dir.path().join("edited.policy");
-    std::fs::write(&edited, text.as_bytes()).unwrap();
+    std::fs::write(&edited, &bytes).unwrap();
     refused(
         &["evaluate", "--policy", edited.to_str().unwrap()],
         "checksum mismatch",

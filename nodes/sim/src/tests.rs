@@ -193,6 +193,8 @@ fn a_one_step_collision_is_still_reported_by_the_next_bumper_publication() {
     let mut w = world_in_empty_arena(
         Params {
             start_x_m: 2.249_999,
+            // The geometry above is for a 0.25 m disc (the default is 0.2 m).
+            robot_radius_m: 0.25,
             ..quiet()
         },
         10,
@@ -242,6 +244,8 @@ fn collision_stops_the_robot_outside_the_obstacle_and_presses_the_bumper() {
     let mut w = World::new(
         Params {
             start_y_m: 0.25,
+            // The bounds below are for a 0.25 m disc (the default is 0.2 m).
+            robot_radius_m: 0.25,
             ..quiet()
         },
         map,
