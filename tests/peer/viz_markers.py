@@ -55,7 +55,8 @@ def body(node):
     check(g.header.frame_id == "map", f"sensed map frame {g.header.frame_id}")
     check((g.info.width, g.info.height) == (w, h), "sensed map size differs from the map file")
     check((g.info.origin.position.x, g.info.origin.position.y) == (x0, y0), "sensed map origin")
-    check(set(g.data) <= {-1, 0, 100}, f"sensed map values {sorted(set(g.data))}")
+    # The executor's log-odds belief: -1 unknown, else the occupancy probability in percent.
+    check(all(v == -1 or 0 <= v <= 100 for v in g.data), f"sensed map values {sorted(set(g.data))}")
     check(len(g.data) == w * h, "sensed map data length")
 
     arrows = next(m for m in marks[-1].markers if m.ns == "policy")
