@@ -339,24 +339,20 @@ impl NetNs {
     /// Makes namespace `pioneer_<tag>_<pid>`; panics with `ip`'s message if that fails
     /// (the tests run as root, as CI does).
     pub fn new(tag: &str) -> NetNs {
-        let name = format!("pioneer_{tag}_{}", std::process::id());
-        let ip = |args: &[&str]| {
-            let o = Command::new("ip")
-                .args(args)
-                .output()
-                .unwrap_or_else(|e| panic!("ip {args:?}: {e}"));
-            assert!(
-                o.status.success(),
-                "ip {args:?}: {}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-        };
-        let _ = Command::new("ip").args(["netns", "del", &name]).output();
-        ip(&["netns", "add", &name]);
-        ip(&["-n", &name, "link", "set", "lo", "up"]);
-        ip(&["-n", &name, "link", "set", "lo", "multicast", "on"]);
-        ip(&["-n", &name, "route", "add", "224.0.0.0/4", "dev", "lo"]);
-        NetNs { name }
+        let ns = NetNs::bare(&format!("pioneer_{tag}_{}", std::process::id()));
+        ip(&["-n", &ns.name, "link", "set", "lo", "multicast", "on"]);
+        ip(&["-n", &ns.name, "route", "add", "224.0.0.0/4", "dev", "lo"]);
+        ns
+    }
+
+    /// Namespace `name` (made anew) with loopback up and nothing else.
+    fn bare(name: &str) -> NetNs {
+        let _ = Command::new("ip").args(["netns", "del", name]).output();
+        ip(&["netns", "add", name]);
+        ip(&["-n", name, "link", "set", "lo", "up"]);
+        NetNs {
+            name: name.to_owned(),
+        }
     }
 
     fn wrapped<'a>(&'a self, program: &'a Path, args: &[&'a str]) -> Vec<&'a str> {
@@ -432,13 +428,7 @@ const NFT_TABLE: &str = "pioneer_link";
 impl Link {
     /// Makes the two namespaces (`pioneer_<tag>r_<pid>`, `pioneer_<tag>b_<pid>`) and the link.
     pub fn new(tag: &str) -> Link {
-        let make = |side: &str| {
-            let name = format!("pioneer_{tag}{side}_{}", std::process::id());
-            let _ = Command::new("ip").args(["netns", "del", &name]).output();
-            ip(&["netns", "add", &name]);
-            ip(&["-n", &name, "link", "set", "lo", "up"]);
-            NetNs { name }
-        };
+        let make = |side: &str| NetNs::bare(&format!("pioneer_{tag}{side}_{}", std::process::id()));
         let (robot, base) = (make("r"), make("b"));
         // Created inside the namespaces, so the names never meet another test's.
         ip(&[
