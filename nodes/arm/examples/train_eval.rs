@@ -9,8 +9,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use arm::plot::{Curve, CurveText, write_labelled_learning_curves};
 use arm::{ArmParams, Goal, RewardConfig, TrainConfig, evaluate, train};
+use pioneer_plot::curves::{Curve, CurveText, write_labelled_learning_curves};
 use plotters::style::{BLUE, RED};
 
 /// Training seed of both goals (fixed, so the figures in README can be reproduced).

@@ -59,12 +59,4 @@ pub enum ArmError {
         /// The OS error (part of the message, not `source()`, so it prints once).
         error: std::io::Error,
     },
-    /// Drawing the learning curve failed.
-    #[error("plot {path}: {reason}")]
-    Plot {
-        /// Path of the image.
-        path: String,
-        /// What the drawing backend said.
-        reason: String,
-    },
 }

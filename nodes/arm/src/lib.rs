@@ -12,8 +12,6 @@
 //! | [`learner`] | tile-coded Q-learning: `train` |
 //! | [`policy`] | the policy file, the greedy executor loop, `evaluate` |
 //! | [`nodeloop`] | the sim ↔ executor message loop in process (optional latency) |
-//! | [`plot`] | learning-curve PNG |
-//! | [`plot_font`] | the font and text styles of every PNG plot of the workspace |
 //! | [`dqn`] | the draft's DQN (experience replay, fixed Q-targets) for comparison |
 //!
 //! No DDS here: the node wrappers call these per tick.
@@ -27,8 +25,6 @@ pub mod kinematics;
 pub mod learner;
 pub mod nodeloop;
 pub mod params;
-pub mod plot;
-pub mod plot_font;
 pub mod policy;
 pub mod sim;
 pub mod tiles;

@@ -1,15 +1,15 @@
 //! Per-goal figures, the evaluation table and the trajectory PNG, shared by the clients
 //! (`goal_sender`, `executor_eval`). The PNG has a title, x and y axes in metres and a
-//! legend beside the map, in the font of [`arm::plot_font`]; without one it is drawn
-//! without text, and [`LEGEND`], printed beside its path, still says what is what.
+//! legend beside the map, in the bundled font of [`pioneer_plot::font`] (drawn without text only if plotters
+//! refused it), and [`LEGEND`], printed beside its path, still says what is what.
 
 use std::path::Path;
 
-use arm::plot_font::{
-    self, MapArea, MapLegend, draw_map_figure, legend_dot, legend_line, legend_square,
+use gridmap::GridMap;
+use pioneer_plot::font::{
+    self as plot_font, MapArea, MapLegend, draw_map_figure, legend_dot, legend_line, legend_square,
     map_figure_px,
 };
-use gridmap::GridMap;
 use plotters::element::ComposedElement;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -19,6 +19,17 @@ pub struct ArmTrainSummary {
     pub wall_time_s: f64,
 }
 
+/// Why `train_arm` failed: the arm's learning or policy file, or its learning-curve PNG.
+#[derive(Debug, thiserror::Error)]
+pub enum ArmTaskError {
+    /// Training, or writing the policy.
+    #[error(transparent)]
+    Arm(#[from] arm::ArmError),
+    /// Drawing or writing the learning curve.
+    #[error(transparent)]
+    Plot(#[from] pioneer_plot::PlotError),
+}
+
 /// Loads the arm parameters: `path` if it exists, the built-in defaults if `path` is the
 /// default file and missing, an error naming the file otherwise.
 pub fn load_arm_params(path: &Path, is_default: bool) -> Result<ArmParams, arm::ArmError> {
@@ -38,7 +49,7 @@ pub fn train_arm(
     out: &Path,
     plot: Option<&Path>,
     progress: &mut dyn FnMut(u64, f64, f64, f64),
-) -> Result<ArmTrainSummary, arm::ArmError> {
+) -> Result<ArmTrainSummary, ArmTaskError> {
     let mut config = TrainConfig::new(goal);
     if let Some(e) = episodes {
         config.episodes = e;
@@ -57,7 +68,7 @@ pub fn train_arm(
     let wall_time_s = start.elapsed().as_secs_f64();
     result.policy.save(out)?;
     if let Some(path) = plot {
-        let curve = arm::plot::Curve {
+        let curve = pioneer_plot::curves::Curve {
             wins: &result.wins,
             color: plotters::style::RGBColor(30, 90, 200),
         };
@@ -65,11 +76,11 @@ pub fn train_arm(
             "Arm learning curve, goal \"{}\": training accuracy",
             goal.as_str()
         );
-        let text = arm::plot::CurveText {
+        let text = pioneer_plot::curves::CurveText {
             title: &title,
             labels: &[],
         };
-        arm::plot::write_labelled_learning_curves(path, &[curve], &text, 10, 1000, 500)?;
+        pioneer_plot::curves::write_labelled_learning_curves(path, &[curve], &text, 10, 1000, 500)?;
     }
     Ok(ArmTrainSummary {
         episodes: config.episodes,

@@ -1,5 +1,5 @@
 //! PNG plots with plotters, labelled like matplotlib figures (the font comes from
-//! [`arm::plot_font`]; without one they are drawn the same but without text): the learning
+//! [`pioneer_plot::font`], bundled): the learning
 //! curve (mean return per block on top, success rate over the last 100 episodes below, grid
 //! lines at the tick labels, axis labels, a legend per panel) and the policy map (obstacles
 //! black, goal green, one arrow per free cell pointing along the greedy action; x and y in
@@ -7,13 +7,13 @@
 
 use std::path::{Path, PathBuf};
 
-use arm::plot_font::{
-    self, MapLegend, chart_builder, draw_curve_axes, draw_legend, draw_map_figure, legend_dot,
-    legend_line, legend_square, map_figure_px,
-};
 use grid_policy::navigator::{NavOutcome, Navigator};
 use grid_policy::{Policy, SonarZones, Task};
 use gridmap::{Cell, GridMap};
+use pioneer_plot::font::{
+    self as plot_font, MapLegend, chart_builder, draw_curve_axes, draw_legend, draw_map_figure,
+    legend_dot, legend_line, legend_square, map_figure_px,
+};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use rand::SeedableRng;

@@ -3,13 +3,11 @@
 //! sizes, label areas, titles, the axes of curves and maps, legends.
 //!
 //! plotters (feature `ab_glyph`) draws text only with a font registered at run time, and
-//! none ships with it. [`text_available`] reads one TrueType/OpenType file once per process
-//! — `$PIONEER_PLOT_FONT` if set, else Debian's DejaVu Sans (package fonts-dejavu-core) —
-//! and registers it as `sans-serif`, the family plotters' own labels use. Without a font
-//! the plots are drawn as before, without any text, after one warning line on stderr.
+//! none ships with it. The font is bundled: DejaVu Sans from the `dejavu` crate (its bytes
+//! are in the binary), registered once per process by [`text_available`] as `sans-serif`,
+//! the family plotters' own labels use. Every PNG is therefore drawn with the same glyphs on
+//! every machine; no font is looked up on the system.
 
-use std::ffi::OsString;
-use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::chart::MeshStyle;
@@ -20,12 +18,13 @@ use plotters::prelude::*;
 use plotters::style::register_font;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-/// Environment variable naming a font file tried before [`DEJAVU_SANS`].
-pub const FONT_ENV: &str = "PIONEER_PLOT_FONT";
-/// DejaVu Sans of Debian's fonts-dejavu-core.
-pub const DEJAVU_SANS: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 /// The family the font is registered as (plotters' default for tick labels).
 pub const FAMILY: &str = "sans-serif";
+
+/// The bundled font: DejaVu Sans 2.37, TrueType.
+pub fn bundled_font() -> &'static [u8] {
+    dejavu::sans::regular()
+}
 
 /// Title (caption) text height [px].
 const TITLE_PX: u32 = 21;
@@ -38,79 +37,16 @@ const X_LABEL_AREA_PX: u32 = 54;
 /// Width of the y label area left of a chart: ticks, tick labels and the axis label [px].
 const Y_LABEL_AREA_PX: u32 = 76;
 
-/// No candidate was a readable font file.
-#[derive(Debug, thiserror::Error)]
-#[error("no font for plot text (tried {}); plots are drawn without text", tried_list(.tried))]
-pub struct FontMissing {
-    /// The paths tried, in order.
-    pub tried: Vec<PathBuf>,
-}
-
-fn tried_list(tried: &[PathBuf]) -> String {
-    let shown: Vec<String> = tried.iter().map(|p| p.display().to_string()).collect();
-    shown.join(", ")
-}
-
-/// The font files to try, in order: `env_value` (the value of [`FONT_ENV`]) if set and not
-/// empty, then [`DEJAVU_SANS`].
-pub fn candidate_paths(env_value: Option<OsString>) -> Vec<PathBuf> {
-    env_value
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .into_iter()
-        .chain([PathBuf::from(DEJAVU_SANS)])
-        .collect()
-}
-
-/// The bytes of `path` if it reads and starts like a TrueType/OpenType font (or collection).
-fn read_font_file(path: &Path) -> Option<Vec<u8>> {
-    const MAGIC: [&[u8; 4]; 4] = [b"\x00\x01\x00\x00", b"OTTO", b"true", b"ttcf"];
-    let bytes = std::fs::read(path).ok()?;
-    MAGIC.iter().any(|m| bytes.starts_with(*m)).then_some(bytes)
-}
-
-/// The first of `candidates` that reads as a font file and that `install` accepts (it
-/// returns false for a file the font parser refuses). Missing and unreadable files are
-/// skipped; none accepted is [`FontMissing`] naming all of them.
-pub fn first_font(
-    candidates: &[PathBuf],
-    mut install: impl FnMut(Vec<u8>) -> bool,
-) -> Result<&Path, FontMissing> {
-    candidates
-        .iter()
-        .find(|p| read_font_file(p).is_some_and(&mut install))
-        .map(PathBuf::as_path)
-        .ok_or_else(|| FontMissing {
-            tried: candidates.to_vec(),
-        })
-}
-
-/// Whether the plots can draw text: registers the font on the first call (the file is read
-/// once per process), prints one warning line if there is none (or if `$PIONEER_PLOT_FONT`
-/// was set but not used), and answers from memory afterwards.
+/// Whether the plots can draw text: registers the bundled font on the first call and
+/// answers from memory afterwards. False only if plotters refuses the font (one warning
+/// line on stderr); the plots are then drawn the same, without text.
 pub fn text_available() -> bool {
     static TEXT: OnceLock<bool> = OnceLock::new();
-    *TEXT.get_or_init(|| {
-        let from_env = std::env::var_os(FONT_ENV).filter(|v| !v.is_empty());
-        let candidates = candidate_paths(from_env.clone());
-        // plotters keeps a registered font for the whole process, hence the leak (once).
-        let register =
-            |bytes: Vec<u8>| register_font(FAMILY, FontStyle::Normal, Vec::leak(bytes)).is_ok();
-        match first_font(&candidates, register) {
-            Ok(path) => {
-                if let Some(wanted) = from_env.filter(|w| Path::new(w) != path) {
-                    eprintln!(
-                        "warning: {FONT_ENV}={} is not a readable font file; plots use {}",
-                        Path::new(&wanted).display(),
-                        path.display()
-                    );
-                }
-                true
-            }
-            Err(missing) => {
-                eprintln!("warning: {missing}");
-                false
-            }
+    *TEXT.get_or_init(|| match register_font(FAMILY, FontStyle::Normal, bundled_font()) {
+        Ok(()) => true,
+        Err(_) => {
+            eprintln!("warning: plotters refused the bundled DejaVu Sans; plots are drawn without text");
+            false
         }
     })
 }
@@ -416,65 +352,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn candidates_are_the_environment_path_then_dejavu() {
-        assert_eq!(candidate_paths(None), vec![PathBuf::from(DEJAVU_SANS)]);
-        assert_eq!(
-            candidate_paths(Some(OsString::new())),
-            vec![PathBuf::from(DEJAVU_SANS)]
-        );
-        assert_eq!(
-            candidate_paths(Some("/opt/f.ttf".into())),
-            vec![PathBuf::from("/opt/f.ttf"), PathBuf::from(DEJAVU_SANS)]
-        );
-    }
-
-    #[test]
-    fn finds_dejavu_on_this_machine_and_registers_it() {
-        // fonts-dejavu-core is part of this machine kind's base image.
-        let candidates = [PathBuf::from(DEJAVU_SANS)];
-        assert_eq!(
-            first_font(&candidates, |_| true).unwrap(),
-            Path::new(DEJAVU_SANS)
+    fn the_bundled_font_is_registered_and_measures_text() {
+        assert!(
+            bundled_font().starts_with(b"\x00\x01\x00\x00"),
+            "a TrueType font"
         );
         assert!(text_available());
-        let size = ("sans-serif", 20).into_font().box_size("Episode").unwrap();
+        let size = (FAMILY, 20).into_font().box_size("Episode").unwrap();
         assert!(size.0 > 40 && size.1 > 10, "{size:?}");
     }
 
     #[test]
-    fn a_missing_environment_path_falls_back_to_dejavu() {
-        let candidates = candidate_paths(Some("/nonexistent/font.ttf".into()));
-        let mut offered = 0;
-        let found = first_font(&candidates, |_| {
-            offered += 1;
-            true
-        });
-        assert_eq!(found.unwrap(), Path::new(DEJAVU_SANS));
-        assert_eq!(offered, 1, "only the readable file is offered");
-    }
-
-    #[test]
-    fn no_font_names_every_path_tried() {
-        let dir = tempfile::tempdir().unwrap();
-        let not_a_font = dir.path().join("notes.ttf");
-        std::fs::write(&not_a_font, "plain text").unwrap();
-        let candidates = [PathBuf::from("/nonexistent/font.ttf"), not_a_font.clone()];
-        let missing = first_font(&candidates, |_| true).unwrap_err();
-        assert_eq!(missing.tried, candidates);
-        let line = missing.to_string();
-        assert!(line.contains("/nonexistent/font.ttf"), "{line}");
-        assert!(line.contains(&not_a_font.display().to_string()), "{line}");
-    }
-
-    #[test]
-    fn a_font_the_parser_refuses_is_skipped() {
-        let candidates = [PathBuf::from(DEJAVU_SANS), PathBuf::from(DEJAVU_SANS)];
-        let mut calls = 0;
-        let found = first_font(&candidates, |_| {
-            calls += 1;
-            false
-        });
-        assert!(found.is_err());
-        assert_eq!(calls, 2);
+    fn text_is_measured_the_same_on_every_machine() {
+        // DejaVu Sans 2.37 at 20 px: fixed by the bundled file, not by what is installed.
+        assert!(text_available());
+        let a = (FAMILY, 20)
+            .into_font()
+            .box_size("training episode")
+            .unwrap();
+        let b = (FAMILY, 20)
+            .into_font()
+            .box_size("training episode")
+            .unwrap();
+        assert_eq!(a, b);
+        assert!(a.0 > 120 && a.0 < 200, "{a:?}");
     }
 }

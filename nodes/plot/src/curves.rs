@@ -3,16 +3,17 @@
 //! "accuracy [%]" with tick labels, horizontal grid lines at 0 %, 25 %, 50 %, 75 %, 100 %,
 //! light vertical grid lines at the episode ticks, a frame, and a legend. Each curve is drawn
 //! per 10 episodes (light, thin) and per 200 episodes (bold) on top. The text needs the font
-//! of [`crate::plot_font`]; without one the same plot is drawn without text.
+//! of [`crate::font`] (bundled).
 
 use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::ArmError;
-use crate::plot_font::{
-    self, XyChart, chart_builder, draw_curve_axes, draw_legend, legend_entry, legend_line,
+use crate::PlotError;
+use crate::font::{
+    self as plot_font, XyChart, chart_builder, draw_curve_axes, draw_legend, legend_entry,
+    legend_line,
 };
 
 /// One curve: win flags per episode and its colour.
@@ -50,7 +51,7 @@ pub fn write_learning_curves(
     bin: usize,
     width_px: u32,
     height_px: u32,
-) -> Result<(), ArmError> {
+) -> Result<(), PlotError> {
     let text = CurveText {
         title: DEFAULT_TITLE,
         labels: &[],
@@ -66,11 +67,11 @@ pub fn write_labelled_learning_curves(
     bin: usize,
     width_px: u32,
     height_px: u32,
-) -> Result<(), ArmError> {
+) -> Result<(), PlotError> {
     let root = BitMapBackend::new(path, (width_px, height_px)).into_drawing_area();
     draw(&root, curves, text, bin, plot_font::text_available())
         .and_then(|()| root.present())
-        .map_err(|e| ArmError::Plot {
+        .map_err(|e| PlotError {
             path: path.display().to_string(),
             reason: e.to_string(),
         })
