@@ -38,7 +38,7 @@ sim:
     k_d_nm_per_v: 0.37125           # [N m/V] K_d = K_m L/4, > 0. Wrong: turning gain inconsistent with the wheels.
     k_w_nms_per_rad: 1.225125       # [N m s/rad] K_w = K_v L^2/4 (wheels at +/-12 V: 7.27 rad/s), > 0. Wrong: as k_d_nm_per_v.
     battery_voltage_v: 12.0         # [V] each wheel saturates at +/- this (P3-DX 12 V batteries), > 0. Higher: faster than a real P3-DX.
-    motor_watchdog_s: 2.0           # [s] motors off if /motor_cmd is older (P3 firmware watchdog), >= 0, 0 = off. Off: a dead controller drives on.
+    motor_watchdog_s: 0.5           # [s sim] motors off (0 V) if /motor_cmd is older (P3 firmware watchdog), >= 0, 0 = off. Off: a dead controller drives on.
     # --- wheel encoders ---
     encoder_ticks_per_rev: 19150    # [ticks] 500-tick encoders x 38.3:1 gears (Pioneer 3 manual), >= 1. Coarser: noisier odometry.
     wheel_slip_std: 0.01            # [fraction] per-wheel slip std, in [0, 0.5], 0 = none. Odometry drifts from ground truth by about this.

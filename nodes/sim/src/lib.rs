@@ -43,6 +43,20 @@ pub enum SimError {
     /// The map could not be loaded or parsed.
     #[error("map: {0}")]
     Map(#[from] gridmap::MapError),
+    /// The start pose is not inside the map at all.
+    #[error(
+        "{key} {value} is outside the arena ({lo} to {hi} m on that axis of the map): choose a start in a free cell"
+    )]
+    StartOffMap {
+        /// `start_x_m` or `start_y_m`.
+        key: &'static str,
+        /// Its value [m].
+        value: f64,
+        /// The map's extent on that axis [m].
+        lo: f64,
+        /// Upper end [m].
+        hi: f64,
+    },
     /// The robot's disc would overlap an obstacle or wall at its start pose.
     #[error(
         "start pose ({x_m}, {y_m}) puts the robot disc (radius {radius_m} m) into an obstacle or wall: choose start_x_m/start_y_m in a free cell"

@@ -54,6 +54,15 @@ impl Occupancy {
             return true;
         }
         let c = self.cell_m;
+        // A centre off the map is in the off-map wall (and its cell index, 1e20 m away,
+        // would not fit an i64: the saturated index put the wall far from the disc).
+        let (x1_m, y1_m) = (
+            self.x0_m + self.cols as f64 * c,
+            self.y0_m + self.rows as f64 * c,
+        );
+        if !(self.x0_m..=x1_m).contains(&x_m) || !(self.y0_m..=y1_m).contains(&y_m) {
+            return true;
+        }
         let gx = |x: f64| ((x - self.x0_m) / c).floor() as i64;
         let gy = |y: f64| ((y - self.y0_m) / c).floor() as i64;
         let r2 = radius_m * radius_m;
@@ -179,5 +188,10 @@ mod tests {
         assert!(!o.disc_collides(2.24, -1.0, 0.25));
         assert!(o.disc_collides(2.26, -1.0, 0.25));
         assert!(o.disc_collides(f64::NAN, 0.0, 0.25));
+        // Far off the map (issue 15: start_x_m:=1e20 was free), any distance.
+        for far in [3.0, 1e10, 1e20, -1e300, f64::MAX] {
+            assert!(o.disc_collides(far, 0.0, 0.25), "{far}");
+            assert!(o.disc_collides(0.0, far, 0.25), "{far}");
+        }
     }
 }

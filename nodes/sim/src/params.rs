@@ -160,7 +160,7 @@ impl Default for Params {
             k_d_nm_per_v: k_m * wheel_separation_m / 4.0,
             k_w_nms_per_rad: k_v * wheel_separation_m * wheel_separation_m / 4.0,
             battery_voltage_v: 12.0,
-            motor_watchdog_s: 2.0,
+            motor_watchdog_s: 0.5,
             encoder_ticks_per_rev: 19_150,
             wheel_slip_std: 0.01,
             wheel_slip_correlation_s: 0.5,

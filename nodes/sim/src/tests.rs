@@ -290,6 +290,32 @@ fn large_time_step_does_not_tunnel_through_a_one_cell_wall() {
 }
 
 #[test]
+fn a_start_outside_the_arena_is_refused_with_the_parameter_name() {
+    // Issue 15: start_x_m:=1e20 was accepted (sonar round trips of 0 s).
+    for (key, x, y) in [
+        ("start_x_m", 1e20, 0.0),
+        ("start_x_m", -2.6, 0.0),
+        ("start_y_m", 0.0, 1e20),
+        ("start_y_m", 0.0, -1e300),
+    ] {
+        let e = World::new(
+            Params {
+                start_x_m: x,
+                start_y_m: y,
+                ..quiet()
+            },
+            GridMap::empty(10, 10, 0.5),
+        )
+        .expect_err("must refuse");
+        let text = e.to_string();
+        assert!(
+            text.starts_with(key) && text.contains("outside the arena (-2.5 to 2.5 m"),
+            "{text}"
+        );
+    }
+}
+
+#[test]
 fn start_inside_an_obstacle_is_refused() {
     let map = GridMap::from_ascii(&["#."], 0.5).expect("valid");
     // Cell "#" spans x ∈ [−0.5, 0]; the start (0, 0) is on its edge.

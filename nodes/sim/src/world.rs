@@ -123,6 +123,15 @@ impl World {
             y_m: params.start_y_m,
             yaw_rad: odometry::wrap_angle(params.start_yaw_rad),
         };
+        let (x0, x1, y0, y1) = map.bounds_m();
+        for (key, value, lo, hi) in [
+            ("start_x_m", start.x_m, x0, x1),
+            ("start_y_m", start.y_m, y0, y1),
+        ] {
+            if !(lo..=hi).contains(&value) {
+                return Err(SimError::StartOffMap { key, value, lo, hi });
+            }
+        }
         if occupancy.disc_collides(start.x_m, start.y_m, params.robot_radius_m) {
             return Err(SimError::StartInObstacle {
                 x_m: start.x_m,
