@@ -10,6 +10,7 @@
 //! | `localiser` | odometry fused with the sonar ring by scan matching against the map |
 //! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
 //! | `executor` | policy loading and checks, the per-cell decision loop, status, recovery, failures |
+//! | `follow` | does the robot follow `/cmd_vel`? (a dead velocity_controller, issue 15) |
 //! | `closed_loop` | (tests, feature `closed-loop`) sim + sonar + odometry + controller + executor in one process |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
@@ -17,6 +18,7 @@
 #[cfg(any(test, feature = "closed-loop"))]
 pub mod closed_loop;
 pub mod executor;
+pub mod follow;
 pub mod localiser;
 pub mod lockstep;
 pub mod motion;

@@ -13,6 +13,7 @@ use msgs::{
 };
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::{NodeRuntime, Pub, qos, smol};
+use policy_executor::follow::{Follow, FollowWatch};
 use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
 
 fn main() {
@@ -161,6 +162,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
             .map(|(i, s)| Box::pin(s.stream().map(move |m| (i, m)))),
     );
     let mut tick = smol::Timer::interval(Duration::from_millis(50));
+    let mut follow = FollowWatch::new();
+    let mut pressed = false;
     node.logger().info(format!(
         "waiting for goals on {} (use_sim_time {})",
         goal.topic(),
@@ -174,6 +177,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 let pose = Pose2 { x_m: p.position.x, y_m: p.position.y, yaw_rad: p.orientation.yaw() };
                 let out = exec.on_odom(pose, now_s(), wall_s());
                 wires.publish(out, &exec, node)?;
+                let twist = (o.twist.twist.linear.x, o.twist.twist.angular.z);
+                watch_following(&mut follow, &exec, &wires, node, now_s(), twist, pressed)?;
             }
             r = range_stream.select_next_some() => {
                 let (i, m) = r;
@@ -190,7 +195,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 wires.publish(out, &exec, node)?;
             }
             m = bumper.recv().fuse() => {
-                let out = exec.on_bumper(m?.data);
+                pressed = m?.data;
+                let out = exec.on_bumper(pressed);
                 wires.publish(out, &exec, node)?;
             }
             _ = tick.next().fuse() => {
@@ -213,4 +219,37 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
     node.logger().info("shutting down");
     Ok(())
+}
+
+/// After each `/odom` of a drive: does the robot follow `/cmd_vel` ([`FollowWatch`])? A
+/// dead velocity_controller is `waiting: the robot does not follow /cmd_vel …` on
+/// `/executor/status`; when the robot moves again the executor's own status is said again.
+fn watch_following(
+    follow: &mut FollowWatch,
+    exec: &Executor,
+    wires: &Wires,
+    node: &NodeRuntime<Params>,
+    now_s: f64,
+    odom_vw: (f64, f64),
+    bumper: bool,
+) -> Result<(), String> {
+    if !matches!(exec.status(), Status::Driving | Status::Recovering(_)) {
+        follow.reset();
+        return Ok(());
+    }
+    let text = match follow.on_odom(now_s, wires.last_cmd.get(), odom_vw, bumper) {
+        Follow::Same => return Ok(()),
+        Follow::Stalled(why) => {
+            let s = Status::Waiting(why).text();
+            node.logger().warn(&s);
+            s
+        }
+        Follow::Follows => {
+            let s = exec.status().text();
+            node.logger()
+                .info(format!("the robot follows /cmd_vel again: {s}"));
+            s
+        }
+    };
+    wires.status.publish(StringMsg { data: text })
 }

@@ -97,9 +97,13 @@ fn start_cells(map: &GridMap) -> Vec<Cell> {
     v
 }
 
-fn make_case(args: &Args, index: usize) -> Case {
+/// `None` once a stop is asked for (a dense map can take many draws).
+fn make_case(args: &Args, index: usize, stop: &node_runtime::Shutdown) -> Option<Case> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed.wrapping_mul(1_000_003) + index as u64);
     loop {
+        if stop.is_requested() {
+            return None;
+        }
         let mut map = GridMap::random(args.grid, args.grid, 0.5, args.occupancy, rng.random());
         let starts = start_cells(&map);
         for &c in &starts {
@@ -124,7 +128,7 @@ fn make_case(args: &Args, index: usize) -> Case {
             }
         }
         if goals.len() == args.goals {
-            return Case { map, goals };
+            return Some(Case { map, goals });
         }
     }
 }
@@ -149,12 +153,19 @@ impl Node {
     }
 }
 
-impl Drop for Node {
-    fn drop(&mut self) {
+impl Node {
+    /// Asks it to stop (SIGINT); `Drop` then waits for it.
+    fn interrupt(&self) {
         let _ = Command::new("kill")
             .args(["-INT", &self.child.id().to_string()])
             .stderr(Stdio::null())
             .status();
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        self.interrupt();
         let end = Instant::now() + Duration::from_secs(5);
         while Instant::now() < end {
             if let Ok(Some(_)) = self.child.try_wait() {
@@ -259,8 +270,8 @@ fn run_case(
     // The sim last, once the others had time to join: its first control period then finds
     // every subscription matched (a rustdds reader that matches during the start hold can
     // miss the period sent again; see README, lockstep).
-    if lockstep {
-        std::thread::sleep(Duration::from_secs(2));
+    if lockstep && stop.wait_timeout(Duration::from_secs(2)) {
+        bail!("interrupted");
     }
     nodes.push(Node::spawn(
         &bin_dir.join("sim"),
@@ -300,6 +311,10 @@ fn run_case(
         }
         std::thread::sleep(Duration::from_millis(100));
     };
+    // All at once, then wait for each: a Ctrl-C is over in a fraction of a second.
+    for n in std::iter::once(&client).chain(&nodes) {
+        n.interrupt();
+    }
     drop(client);
     drop(nodes);
     if !status.is_some_and(|s| s.success()) {
@@ -349,6 +364,16 @@ fn main() -> Result<()> {
             args.policy.display()
         );
     }
+    // The executor's own checks, before any map (issue 15: a corrupt policy ran every map,
+    // each executor refusing it, and exited 0): one line and status 2.
+    if let Err(e) = policy_executor::load(&policy_executor::Params {
+        policy_files: vec![args.policy.display().to_string()],
+        grid_rows: i64::try_from(args.grid).unwrap_or(i64::MAX),
+        grid_cols: i64::try_from(args.grid).unwrap_or(i64::MAX),
+        ..policy_executor::Params::default()
+    }) {
+        refuse(format!("--policy {}: {e}", args.policy.display()));
+    }
     std::fs::create_dir_all(&args.out)?;
     // Ctrl-C: the running map's nodes are stopped (their `Drop`) and the table printed.
     let stop = node_runtime::Shutdown::new();
@@ -357,11 +382,9 @@ fn main() -> Result<()> {
     let mut errors = 0;
     let t0 = Instant::now();
     for i in 0..args.maps {
-        if stop.is_requested() {
-            println!("interrupted after {i} maps");
+        let Some(case) = make_case(&args, i, &stop) else {
             break;
-        }
-        let case = make_case(&args, i);
+        };
         match run_case(&args, &bin_dir, i, &case, &stop) {
             Ok(r) => {
                 let s = summarise(&r);
@@ -378,6 +401,7 @@ fn main() -> Result<()> {
                 }
                 all.extend(r);
             }
+            Err(_) if stop.is_requested() => break,
             Err(e) => {
                 errors += 1;
                 println!("map {i:>3}: run failed: {e:#}");
@@ -410,6 +434,10 @@ fn main() -> Result<()> {
     if errors > 0 {
         println!("({errors} map runs did not complete; their goals are not counted)");
     }
+    let interrupted = stop.is_requested();
+    if interrupted {
+        println!("interrupted (Ctrl-C): the figures are of the maps finished before it");
+    }
     std::fs::write(
         args.out.join("results.json"),
         serde_json::to_string_pretty(&serde_json::json!({
@@ -420,7 +448,11 @@ fn main() -> Result<()> {
             "wall_s": wall_s,
             "goals_per_wall_minute": per_minute,
             "lockstep": args.lockstep || args.rtf == 0.0,
+            "interrupted": interrupted,
         }))?,
     )?;
+    if interrupted {
+        std::process::exit(130);
+    }
     Ok(())
 }
