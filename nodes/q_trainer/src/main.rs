@@ -254,34 +254,43 @@ fn check_evaluate_flags(episodes: u64, grid: Option<usize>, occupied_fraction: f
 /// The largest share of obstacle cells `evaluate` draws maps with.
 const MAX_OCCUPIED_FRACTION: f64 = 0.9;
 
-/// Ctrl-C (SIGINT, SIGTERM: the node runtime takes them) ends a training run at once: a
-/// half-trained table is not a policy worth writing, and the loops do not look up. Only
-/// while the returned guard lives: the runtime also asks for a stop when the node is
-/// dropped at the end of a run, which is not an interruption.
-fn exit_on_shutdown(node: &NodeRuntime<TrainerParams>) -> StillTraining {
+/// Ctrl-C (SIGINT, SIGTERM) ends a long run at once with status 130 and one line saying
+/// what was given up: a half-trained table is not a policy worth writing, and the loops of
+/// training, evaluation and the solvers do not look up. Only while the returned guard
+/// lives: the node runtime also asks `stop` for a stop when a node is dropped at the end of
+/// a run, which is not an interruption.
+fn exit_on_stop(stop: node_runtime::Shutdown, what: &'static str) -> StillRunning {
     let active = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
-    let (stop, flag) = (node.shutdown().clone(), std::sync::Arc::clone(&active));
+    let flag = std::sync::Arc::clone(&active);
     let watcher = std::thread::Builder::new()
         .name("ctrl-c".into())
         .spawn(move || {
             node_runtime::smol::block_on(stop.wait());
             if flag.load(std::sync::atomic::Ordering::SeqCst) {
-                eprintln!("q_trainer: interrupted: training stopped, no policy written");
+                eprintln!("q_trainer: interrupted: {what}");
                 std::process::exit(130);
             }
         });
     if let Err(e) = watcher {
-        node.logger().warn(format!(
-            "no Ctrl-C watcher ({e}): training stops only at its end"
-        ));
+        eprintln!("q_trainer: warning: no Ctrl-C watcher ({e}): the run stops only at its end");
     }
-    StillTraining(active)
+    StillRunning(active)
 }
 
-/// While it lives, a stop request ends the process (see [`exit_on_shutdown`]).
-struct StillTraining(std::sync::Arc<std::sync::atomic::AtomicBool>);
+/// [`exit_on_stop`] for the commands that are no node (`solve`, `evaluate`): their own
+/// SIGINT/SIGTERM handlers, which also replace an ignored SIGINT (a non-interactive shell
+/// starts `cmd &` with SIGINT ignored: issue 15, finding 6).
+fn exit_on_signal(what: &'static str) -> Result<StillRunning> {
+    let stop = node_runtime::Shutdown::new();
+    stop.install_signal_handlers()
+        .context("installing the SIGINT/SIGTERM handlers")?;
+    Ok(exit_on_stop(stop, what))
+}
 
-impl Drop for StillTraining {
+/// While it lives, a stop request ends the process (see [`exit_on_stop`]).
+struct StillRunning(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Drop for StillRunning {
     fn drop(&mut self) {
         self.0.store(false, std::sync::atomic::Ordering::SeqCst);
     }
@@ -419,6 +428,7 @@ fn run() -> Result<()> {
                 horizon,
                 exploration,
             };
+            let _solving = exit_on_signal("solve stopped, nothing printed")?;
             let mdp = q_trainer::spec::load_spec(&spec)?;
             let sol = cli::solve(&mdp, &args)?;
             if format == Format::Json {
@@ -458,7 +468,10 @@ fn run() -> Result<()> {
             // on /trainer/progress.
             let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
             // Declared after the node, so dropped before it.
-            let _training = exit_on_shutdown(&node);
+            let _training = exit_on_stop(
+                node.shutdown().clone(),
+                "training stopped, no policy written",
+            );
             let p = node.params();
             let task: TaskArg = task.map_or_else(|| parse_enum(&p.task), Ok)?;
             let state: StateArg = state.map_or_else(|| parse_enum(&p.state), Ok)?;
@@ -610,6 +623,7 @@ fn run() -> Result<()> {
             format,
         } => {
             check_evaluate_flags(episodes, grid, occupied_fraction)?;
+            let _evaluating = exit_on_signal("evaluation stopped, no figures printed")?;
             let mut rows: Vec<EvalResult> = Vec::new();
             let mut arm_docs = Vec::new();
             for p in &policy {
