@@ -164,6 +164,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let mut tick = smol::Timer::interval(Duration::from_millis(50));
     let mut follow = FollowWatch::new();
     let mut pressed = false;
+    let mut bad_odom: u64 = 0;
     node.logger().info(format!(
         "waiting for goals on {} (use_sim_time {})",
         goal.topic(),
@@ -173,8 +174,20 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
         select! {
             m = odom.recv().fuse() => {
                 let o = m?;
-                let p = o.pose.pose;
-                let pose = Pose2 { x_m: p.position.x, y_m: p.position.y, yaw_rad: p.orientation.yaw() };
+                let Some(pose) = usable_pose(&o) else {
+                    if bad_odom == 0 {
+                        node.logger().warn(format!(
+                            "{}: a pose that is not finite or beyond {MAX_POSE_M} m ({:?}); dropped, going on (once per streak)",
+                            odom.topic(), o.pose.pose.position
+                        ));
+                    }
+                    bad_odom += 1;
+                    continue;
+                };
+                if bad_odom > 0 {
+                    node.logger().info(format!("{}: good again after {bad_odom}", odom.topic()));
+                    bad_odom = 0;
+                }
                 let out = exec.on_odom(pose, now_s(), wall_s());
                 wires.publish(out, &exec, node)?;
                 let twist = (o.twist.twist.linear.x, o.twist.twist.angular.z);
@@ -182,8 +195,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
             }
             r = range_stream.select_next_some() => {
                 let (i, m) = r;
-                if let Ok(m) = m {
-                    exec.on_range(i, f64::from(m.range));
+                if let Some(r) = m.ok().and_then(|m| usable_range(m.range)) {
+                    exec.on_range(i, r);
                 }
             }
             m = goal.recv().fuse() => {
@@ -219,6 +232,28 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
     node.logger().info("shutting down");
     Ok(())
+}
+
+/// Farthest `/odom` position taken [m]: beyond it (1e300, say) the localiser's sums overflow.
+const MAX_POSE_M: f64 = 1e6;
+
+/// The pose of an `/odom`, if it is finite and within [`MAX_POSE_M`] (issue 15: a NaN or
+/// 1e300 from a hostile publisher made the executor's pose NaN for good).
+fn usable_pose(o: &Odometry) -> Option<Pose2> {
+    let p = o.pose.pose;
+    let pose = Pose2 {
+        x_m: p.position.x,
+        y_m: p.position.y,
+        yaw_rad: p.orientation.yaw(),
+    };
+    let near = |v: f64| v.is_finite() && v.abs() <= MAX_POSE_M;
+    (near(pose.x_m) && near(pose.y_m) && pose.yaw_rad.is_finite()).then_some(pose)
+}
+
+/// A `/sonar/range_NN` reading the executor takes: finite and >= 0, or +inf (nothing in
+/// range, REP 117); NaN, -inf and negative ranges are dropped.
+pub(crate) fn usable_range(r: f32) -> Option<f64> {
+    (r >= 0.0).then_some(f64::from(r))
 }
 
 /// After each `/odom` of a drive: does the robot follow `/cmd_vel` ([`FollowWatch`])? A
