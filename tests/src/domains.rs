@@ -3,7 +3,7 @@
 //! 40–49, executor and main job 50–79, arm 80–99, parameter verbs 100–109, lockstep
 //! evaluation 110–129, recorder 150–169, viz 170–179, online learning 180–199;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`); faults
-//! 212–230.
+//! 212–230 and soak (launch_scripts/soak.sh, by hand) 43.
 //! Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
@@ -133,6 +133,20 @@ pub const KILLED_READERS: u16 = 213;
 pub const UNDECODABLE_SAMPLES: u16 = 214;
 /// Faults: the executor reports a dead velocity_controller while driving.
 pub const CONTROLLER_KILLED: u16 = 215;
+/// Faults: `kill -9` of odometry mid-drive.
+pub const ODOMETRY_KILLED: u16 = 216;
+/// Faults: `kill -9` of sonar mid-drive.
+pub const SONAR_KILLED: u16 = 217;
+/// Faults: Ctrl-C ends `q_trainer train` (a node while it trains).
+pub const CTRL_C_TRAIN: u16 = 218;
+/// Faults: Ctrl-C ends `executor_eval` and its node set.
+pub const CTRL_C_EVAL: u16 = 219;
+/// Faults: `executor_eval` refuses a corrupt policy before starting anything.
+pub const CORRUPT_POLICY_EVAL: u16 = 220;
+/// Faults: NaN/inf/1e300 in every float field, wrong array lengths.
+pub const HOSTILE_VALUES: u16 = 221;
+/// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
+pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
 pub const EXECUTOR_LOCKSTEP_EVAL_A: u16 = 110;
 /// The second run, at the same time as the first (a busy machine).
@@ -199,6 +213,13 @@ pub const ALL: &[u16] = &[
     KILLED_READERS,
     UNDECODABLE_SAMPLES,
     CONTROLLER_KILLED,
+    ODOMETRY_KILLED,
+    SONAR_KILLED,
+    CTRL_C_TRAIN,
+    CTRL_C_EVAL,
+    CORRUPT_POLICY_EVAL,
+    HOSTILE_VALUES,
+    SOAK,
 ];
 
 #[cfg(test)]
