@@ -535,14 +535,6 @@ fn ctrl_c_ends_q_trainer_evaluate_and_solve_at_once_even_started_with_sigint_ign
         assert!(Instant::now() < end, "no pid from bash:\n{}", sh.stderr());
         std::thread::sleep(Duration::from_millis(50));
     };
-    let ignored = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    println!(
-        "background q_trainer evaluate: {}",
-        ignored
-            .lines()
-            .find(|l| l.starts_with("SigIgn"))
-            .unwrap_or("-")
-    );
     std::thread::sleep(Duration::from_secs(2));
     let _ = std::process::Command::new("kill")
         .args(["-INT", &pid.to_string()])
