@@ -98,6 +98,9 @@ fn main() {
     }
 }
 
+/// History of the ground-truth and bumper readers [samples]: 10 s of sim time at 100 Hz.
+const TRACK_DEPTH: usize = 1000;
+
 /// Where a goal run is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Phase {
@@ -165,11 +168,14 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     let status = node
         .subscription::<StringMsg>("executor/status", qos::transient_local(1))
         .map_err(e)?;
+    // Every sample counts (the path length is summed over them, the collisions are their
+    // rising edges): a keep-last-10 reader that falls 10 samples behind on a busy machine
+    // loses some, and two lockstep runs of the same seed then differ in the 7th digit.
     let truth = node
-        .subscription::<Odometry>("ground_truth/odom", qos::reliable(10))
+        .subscription::<Odometry>("ground_truth/odom", qos::reliable(TRACK_DEPTH))
         .map_err(e)?;
     let bumper = node
-        .subscription::<Bool>("bumper", qos::reliable(10))
+        .subscription::<Bool>("bumper", qos::reliable(TRACK_DEPTH))
         .map_err(e)?;
     let goal_pub = node
         .publisher::<PoseStamped>("goal_pose", qos::reliable(10))
