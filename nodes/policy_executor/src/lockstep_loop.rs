@@ -4,9 +4,16 @@
 //! A decision happens at each new `/odom` stamp t (one per control period; the sim holds
 //! at t until the period is answered). Before it, in this order:
 //! 1. the sonar ranges stamped ≤ t, waiting (up to `lockstep_sonar_wait_s`, wall) for all
-//!    16 of the latest firing at or before t ([`RangeBuffer`]);
+//!    16 of the latest firing at or before t ([`RangeBuffer`]); until a firing has been
+//!    complete once, up to `lockstep_goal_wait_s` instead: at the start the sonar's path
+//!    (sim → sonar → 16 range topics, best effort) may still be matching, and the sim sends
+//!    a period again while it waits, so the first firing comes whole however late the path
+//!    matched;
 //! 2. every `/bumper` received: the sim publishes a period's `/bumper` before its
-//!    `/wheel_states` in lockstep, so all of them up to t, and none later, are here;
+//!    `/wheel_states` in lockstep, so all of them up to t, and none later, are here; the
+//!    first decision waits (up to `lockstep_goal_wait_s`) for its period's `/bumper`, which
+//!    the sim's start hold sends again until the loop answers: once it came, the bumper's
+//!    path is matched for the rest of the run;
 //! 3. the goals received; with no goal to drive to (idle, reached, failed) the executor
 //!    waits up to `lockstep_goal_wait_s` (wall) for the next one, once per idle streak:
 //!    the sim stands still at t meanwhile, so a goal sent on `reached` starts at a fixed
@@ -72,6 +79,9 @@ pub async fn run(
         .ok_or("lockstep without a /cmd_vel_stamped publisher")?;
     // After a sonar wait given up on: no more waits until a firing is complete again.
     let mut sonar_passing = false;
+    // A firing was complete once (the sonar path is matched), and a `/bumper` came.
+    let mut sonar_matched = false;
+    let mut bumper_seen = false;
     // The goal wait of this idle streak is used up.
     let mut goal_wait_spent = false;
     let mut checks: u64 = 0;
@@ -110,7 +120,8 @@ pub async fn run(
 
         // 1. Sonar: every range stamped <= t; wait for the latest firing.
         if !buffer.complete_for(t_ns) && !sonar_passing {
-            let mut timer = FutureExt::fuse(smol::Timer::after(sonar_wait));
+            let wait = if sonar_matched { sonar_wait } else { goal_wait };
+            let mut timer = FutureExt::fuse(smol::Timer::after(wait));
             while !buffer.complete_for(t_ns) {
                 select! {
                     r = range_stream.select_next_some() => {
@@ -122,7 +133,7 @@ pub async fn run(
                         log.warn(format!(
                             "lockstep: the sonar ranges of the firing at {:.3} s did not all come within {:.1} s (wall): deciding without them until a firing is complete",
                             buffer.firing_at_or_before(t_ns).unwrap_or(0) as f64 * 1e-9,
-                            sonar_wait.as_secs_f64()
+                            wait.as_secs_f64()
                         ));
                         sonar_passing = true;
                         break;
@@ -133,11 +144,30 @@ pub async fn run(
         } else if sonar_passing && buffer.complete_for(t_ns) {
             sonar_passing = false;
         }
+        if buffer.firing_at_or_before(t_ns).is_some() && buffer.complete_for(t_ns) {
+            sonar_matched = true;
+        }
         for (i, r) in buffer.take_up_to(t_ns) {
             exec.on_range(i, r);
         }
 
-        // 2. Bumper: every reading up to this period.
+        // 2. Bumper: every reading up to this period (at the first decision, at least one).
+        if !bumper_seen {
+            let mut timer = FutureExt::fuse(smol::Timer::after(goal_wait));
+            select! {
+                b = io.bumper.recv().fuse() => {
+                    let out = exec.on_bumper(b?.data);
+                    wires.publish(out, exec, node)?;
+                }
+                _ = timer => log.warn(format!(
+                    "lockstep: no {} within {:.1} s (wall) of the first period: deciding without it",
+                    io.bumper.topic(),
+                    goal_wait.as_secs_f64()
+                )),
+                () = shutdown.wait().fuse() => return Ok(()),
+            }
+            bumper_seen = true;
+        }
         while let Some(b) = io.bumper.try_recv()? {
             let out = exec.on_bumper(b.data);
             wires.publish(out, exec, node)?;

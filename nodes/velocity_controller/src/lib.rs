@@ -82,6 +82,35 @@ impl MotorCommand {
     pub fn to_msg(&self) -> Float64MultiArray {
         Float64MultiArray::vector("e_am_e_ad_volts", vec![self.e_am_v, self.e_ad_v])
     }
+
+    /// The lockstep answer to the `/odom` stamped `stamp`: [`MotorCommand::to_msg`] with a
+    /// second layout dimension of size 1 labelled `answers_ns=<stamp, ns>` (the data stays
+    /// `[e_am, e_ad]`), so the sim can tell the answer to a period from the same answer
+    /// sent again ([`answered_stamp`]).
+    pub fn to_msg_answering(&self, stamp: msgs::Time) -> Float64MultiArray {
+        let mut m = self.to_msg();
+        m.layout.dim.push(msgs::MultiArrayDimension {
+            label: format!("{ANSWER_STAMP_PREFIX}{}", stamp.to_nanos()),
+            size: 1,
+            stride: 1,
+        });
+        m
+    }
+}
+
+/// Prefix of the label of a lockstep `/motor_cmd`'s second layout dimension
+/// ([`MotorCommand::to_msg_answering`]).
+pub const ANSWER_STAMP_PREFIX: &str = "answers_ns=";
+
+/// The `/odom` stamp a lockstep `/motor_cmd` answers; `None` for a command without one
+/// (timer or odom trigger, another publisher).
+pub fn answered_stamp(m: &Float64MultiArray) -> Option<msgs::Time> {
+    m.layout.dim.iter().find_map(|d| {
+        d.label
+            .strip_prefix(ANSWER_STAMP_PREFIX)
+            .and_then(|ns| ns.parse::<i64>().ok())
+            .map(msgs::Time::from_nanos)
+    })
 }
 
 /// Limits the per-wheel voltages to ±`battery_v`, giving the differential channel priority

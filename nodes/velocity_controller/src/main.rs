@@ -76,12 +76,12 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 let t = m?;
                 if lockstep {
                     lock.on_command(t);
-                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
+                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
                 }
             }
             () = give_up.fuse() => {
                 lock.give_up(&log, wait_for);
-                lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
+                lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
             }
             m = cmd_vel.recv().fuse() => {
                 let t = m?;
@@ -104,11 +104,11 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                     }
                 } else if lockstep {
                     if lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z)
-                        && let Some(m) = lock.last_answer
+                        && let Some(m) = &lock.last_answer
                     {
-                        motor_cmd.publish(m.to_msg())?;
+                        motor_cmd.publish(m.clone())?;
                     }
-                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m.to_msg()))?;
+                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
                 } else {
                     let (m, e) = ctrl.on_odom(tw.linear.x, tw.angular.z, stamp_s);
                     errors.outcome(&log, e.as_ref());
@@ -153,9 +153,10 @@ struct CmdLockstep {
     /// After a wait given up on: answer at once until a stamped command comes again.
     passing: bool,
     ever_commanded: bool,
-    /// The last `/odom` stamp answered and its answer.
+    /// The last `/odom` stamp answered and its answer (stamped with the period it answers,
+    /// so a repeat is known as one: [`MotorCommand::to_msg_answering`]).
     answered: Option<Time>,
-    last_answer: Option<MotorCommand>,
+    last_answer: Option<Float64MultiArray>,
     told_plain: bool,
 }
 
@@ -218,7 +219,7 @@ impl CmdLockstep {
         ctrl: &mut VelocityController,
         errors: &mut ErrorLog,
         log: &Logger,
-        publish: impl Fn(MotorCommand) -> Result<(), String>,
+        publish: impl Fn(Float64MultiArray) -> Result<(), String>,
     ) -> Result<(), String> {
         while let Some(&(stamp, v, w, _)) = self.odoms.front() {
             if !self.passing && self.cmd_stamp.is_none_or(|c| c < stamp) {
@@ -236,9 +237,10 @@ impl CmdLockstep {
             }
             let (m, e) = ctrl.on_odom(v, w, secs(stamp));
             errors.outcome(log, e.as_ref());
-            publish(m)?;
+            let answer = m.to_msg_answering(stamp);
+            publish(answer.clone())?;
             self.answered = Some(stamp);
-            self.last_answer = Some(m);
+            self.last_answer = Some(answer);
         }
         Ok(())
     }

@@ -115,6 +115,29 @@ impl BaseIo {
         Ok(())
     }
 
+    /// Lockstep, while the sim waits for the answer to the period just published: that
+    /// period's topics again, `/bumper` only if `with_bumper` (the start hold).
+    pub fn resend_step(
+        &self,
+        world: &World,
+        events: StepEvents,
+        with_bumper: bool,
+    ) -> Result<(), String> {
+        if with_bumper {
+            self.publish_step(world, events, true)
+        } else {
+            self.wheel_states.publish(sim::wheel_states_msg(world))?;
+            if events.clock_due {
+                self.clock.publish(sim::clock_msg(world))?;
+            }
+            self.ground_truth.publish(sim::ground_truth_msg(world))?;
+            if events.sonar_fired {
+                self.echo.publish(sim::echo_msg(world))?;
+            }
+            Ok(())
+        }
+    }
+
     /// Answers waiting `/sim/reset` calls; returns how many (the arm resets on them too).
     pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<usize, String> {
         let served = self.reset.serve_pending(|_req| {

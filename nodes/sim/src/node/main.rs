@@ -80,7 +80,7 @@ async fn run(
                 arm.request_reset();
             }
             base.serve_set_pose(&mut world, &log)?;
-            let resend = |w: &World| base.publish_step(w, events, true);
+            let resend = |w: &World, bumper: bool| base.resend_step(w, events, bumper);
             lockstep
                 .after_wheel_states(&base, &mut world, &shutdown, &log, resend)
                 .await?;

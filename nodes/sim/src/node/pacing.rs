@@ -55,15 +55,20 @@ pub struct Lockstep {
     timeout: Duration,
     queue: LockstepQueue<Float64MultiArray>,
     ever_answered: bool,
+    /// Stamp of the newest stamped answer received ([`velocity_controller::answered_stamp`]):
+    /// an answer stamped at or before it is the same answer sent again, dropped.
+    newest_answer: Option<msgs::Time>,
     missed_in_a_row: u64,
     /// Start hold (`lockstep_start_timeout_s`): its length, and when it began.
     start_hold: Duration,
     hold_began: Option<Instant>,
 }
 
-/// During the start hold the first control period's topics go out again this often: a
-/// node that joined after the first send gets them.
-const HOLD_RESEND: Duration = Duration::from_millis(200);
+/// While the sim waits for an answer, the period's topics go out again this often: a node
+/// that joined after the first send (the start hold), or a best-effort `/sonar/echo` lost on
+/// a busy machine, gets them. Every node downstream knows a period it has seen by its stamp
+/// and answers it again instead of twice (odometry, sonar ranges, executor, controller).
+const RESEND: Duration = Duration::from_millis(200);
 
 impl Lockstep {
     /// From the `lockstep`, `lockstep_timeout_s` and `lockstep_delay_periods` parameters.
@@ -73,6 +78,7 @@ impl Lockstep {
             timeout: Duration::from_secs_f64(p.lockstep_timeout_s),
             queue: LockstepQueue::new(p.lockstep_delay_periods),
             ever_answered: false,
+            newest_answer: None,
             missed_in_a_row: 0,
             start_hold: Duration::from_secs_f64(if p.lockstep {
                 p.lockstep_start_timeout_s
@@ -88,12 +94,28 @@ impl Lockstep {
     pub fn poll(&mut self, io: &BaseIo, world: &mut World, log: &Logger) -> Result<(), String> {
         for m in io.take_motor_commands()? {
             if self.enabled {
-                self.queue.receive(m);
+                self.receive(m);
             } else {
                 apply_motor_command(world, &m, log);
             }
         }
         Ok(())
+    }
+
+    /// Queues an answer, unless it is one already received sent again. The start hold sends
+    /// its period several times, and every node of the chain answers each copy that reaches
+    /// it after its first answer (a node that joined late must get one): those repeats may
+    /// come at any time later, on a busy machine after the next period went out, and
+    /// counted there they would shift every later period by one. The controller stamps each
+    /// answer with the period it answers, so a repeat is known exactly.
+    fn receive(&mut self, m: Float64MultiArray) {
+        if let Some(t) = velocity_controller::answered_stamp(&m) {
+            if self.newest_answer.is_some_and(|n| t <= n) {
+                return;
+            }
+            self.newest_answer = Some(t);
+        }
+        self.queue.receive(m);
     }
 
     /// Before a `/wheel_states` goes out.
@@ -121,21 +143,23 @@ impl Lockstep {
     }
 
     /// After a `/wheel_states`: applies the answers now due, waiting up to the timeout
-    /// (wall) for each. A missing answer is given up on with one warning per streak (before
-    /// the first answer ever, one note that the sim waits for a controller). Before the
-    /// first answer ever the start hold (if set) keeps sim time where it is and calls
-    /// `resend` every 0.2 s (wall) until an answer comes or the hold ends.
+    /// (wall) for each and calling `resend(world, false)` every 0.2 s (wall) meanwhile. A
+    /// missing answer is given up on with one warning per streak (before the first answer
+    /// ever, one note that the sim waits for a controller). Before the first answer ever the
+    /// start hold (if set) keeps sim time where it is and calls `resend(world, true)` (with
+    /// `/bumper`) every 0.2 s until an answer comes or the hold ends.
     pub async fn after_wheel_states(
         &mut self,
         io: &BaseIo,
         world: &mut World,
         shutdown: &Shutdown,
         log: &Logger,
-        resend: impl Fn(&World) -> Result<(), String>,
+        resend: impl Fn(&World, bool) -> Result<(), String>,
     ) -> Result<(), String> {
         if !self.enabled {
             return Ok(());
         }
+        let began = Instant::now();
         loop {
             match self.queue.next_due() {
                 Due::Ready => return Ok(()),
@@ -143,11 +167,11 @@ impl Lockstep {
                     apply_motor_command(world, &m, log);
                     let held = !self.ever_answered && self.hold_began.is_some();
                     self.answered(world.time_s(), log);
-                    if held {
-                        // The held period went out several times, and a node that joined
-                        // late may answer it more than once: those repeats, sent within
-                        // moments of the first answer, must not count as the next period's.
-                        let until = Instant::now() + HOLD_RESEND / 2;
+                    if held && velocity_controller::answered_stamp(&m).is_none() {
+                        // An answer without a stamp (not our controller): its repeats
+                        // cannot be told from the next period's answer; those sent within
+                        // moments of the first one are dropped here at least.
+                        let until = Instant::now() + RESEND / 2;
                         while let Some(left) = until.checked_duration_since(Instant::now()) {
                             if io.next_motor_command(left, shutdown).await?.is_none() {
                                 break;
@@ -156,28 +180,35 @@ impl Lockstep {
                     }
                 }
                 Due::Wait if self.holding() => {
-                    if self.hold_began.is_some_and(|b| b.elapsed() < HOLD_RESEND) {
+                    if self.hold_began.is_some_and(|b| b.elapsed() < RESEND) {
                         log.info(format!(
                             "lockstep: holding sim time at {:.3} s until the loop answers (up to {:.1} s wall)",
                             world.time_s(),
                             self.start_hold.as_secs_f64()
                         ));
                     }
-                    match io.next_motor_command(HOLD_RESEND, shutdown).await? {
-                        Some(m) => self.queue.receive(m),
+                    match io.next_motor_command(RESEND, shutdown).await? {
+                        Some(m) => self.receive(m),
                         None if shutdown.is_requested() => return Ok(()),
-                        None => resend(world)?,
+                        None => resend(world, true)?,
                     }
                 }
-                Due::Wait => match io.next_motor_command(self.timeout, shutdown).await? {
-                    Some(m) => self.queue.receive(m),
-                    None if shutdown.is_requested() => return Ok(()),
-                    None => {
-                        self.queue.give_up();
-                        self.missed(world.time_s(), log);
-                        return Ok(());
+                Due::Wait => {
+                    let left = self.timeout.saturating_sub(began.elapsed());
+                    match io.next_motor_command(left.min(RESEND), shutdown).await? {
+                        Some(m) => self.receive(m),
+                        None if shutdown.is_requested() => return Ok(()),
+                        None if began.elapsed() >= self.timeout => {
+                            self.queue.give_up();
+                            self.missed(world.time_s(), log);
+                            return Ok(());
+                        }
+                        // Not `/bumper` after the start: it is reliable, matched by then (the
+                        // executor waits for the held period's), and an executor would take
+                        // a contact reading sent again as a new contact.
+                        None => resend(world, false)?,
                     }
-                },
+                }
             }
         }
     }
