@@ -51,6 +51,9 @@ policy_executor:
     position_tolerance_m: 0.03      # [m] move_to_next is done inside this distance, in [0.001, 0.2].
     deceleration_mps2: 0.4          # [m/s^2] braking before a centre where the robot turns, > 0; keep below the
                                     #   velocity_controller's 1.5 m/s^2 ramp or the robot overshoots the centre.
+    slow_clearance_m: 0.0           # [m] in [0, 5], 0 = off. Slow down by clearance: with less free space ahead than this (nearest range of
+                                    #   the four front sonars, +-30 deg) move_to_next's top speed is max_linear_mps * clearance / this, at
+                                    #   least 40 % of it. Large: slow near every wall; off: full speed up to the braking point.
     map_frame_id: map               # frame of goals and /executor/path (goals in `odom` are accepted: identical at start).
     frame_prefix: ""                # put before every frame id published and expected of goals (robot1/ -> goals in robot1/map), no leading /. Wrong: goals refused. Read at start.
     # --- lockstep on sim time (executor_eval; nodes/policy_executor/src/lockstep.rs) ---
@@ -60,8 +63,10 @@ policy_executor:
                                     #   same run on a busy or idle machine. Off: decisions follow DDS arrival order (fine at rtf > 0 for watching).
     lockstep_sonar_rate_hz: 25.0    # [Hz sim] in [0.1, 1000]; must equal the sim's sonar_rate_hz, or decisions wait for firings that never come.
     lockstep_sonar_wait_s: 1.0      # [s wall] > 0; longest wait for a firing's 16 ranges, then decide without them (one warning; no sonar node).
+                                    #   Until one firing was complete (start-up: the sonar path still matching) lockstep_goal_wait_s instead.
     lockstep_goal_wait_s: 5.0       # [s wall] > 0; idle: longest wait at a decision for the next goal (sim time stands still), once per idle
-                                    #   streak. Must stay below velocity_controller's cmd_wait_timeout_s. Too short: goal_sender's goals land late.
+                                    #   streak; also the first decision's wait for its /bumper and the first firing's for its ranges.
+                                    #   Must stay below velocity_controller's cmd_wait_timeout_s. Too short: goal_sender's goals land late.
     # --- arm mode (task: arm; seed 001): the arm policy of policy_files[0] against the sim's arm ---
     arm_goal: ""                    # any | gripper | "" = whichever the policy was trained for. A policy of another goal is refused.
     arm_episodes: 100               # [episodes] run this many (each reported on /executor/status), then exit 0 with the accuracy;

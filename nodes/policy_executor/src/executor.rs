@@ -265,7 +265,11 @@ impl Executor {
             range_lag_s: Self::RANGE_LAG_S,
         });
         Executor {
-            motion: MotionController::new(motion_config(&params)),
+            motion: {
+                let mut m = MotionController::new(motion_config(&params));
+                m.set_slow_clearance_m(params.slow_clearance_m);
+                m
+            },
             localiser,
             recovery: None,
             last_v_mps: 0.0,
@@ -583,6 +587,7 @@ impl Executor {
             path: self.path(),
             ..Outputs::default()
         };
+        self.motion.set_clearance_m(self.front_clearance_m());
         let step = self.motion.step(pose);
         out.cmd_vel = Some((step.v_mps, step.w_radps));
         out
@@ -771,6 +776,7 @@ impl Executor {
         let Some(target) = d.target else {
             return self.begin(pose);
         };
+        self.motion.set_clearance_m(self.front_clearance_m());
         let step = self.motion.step(pose);
         if step.arrived {
             let cell = self
@@ -890,6 +896,15 @@ impl Executor {
                 out
             }
         }
+    }
+
+    /// Free space ahead [m]: the nearest latest reading of the four front transducers
+    /// (±10°, ±30°; `inf` if none sees anything). The motion controller slows down by it.
+    pub(crate) fn front_clearance_m(&self) -> f64 {
+        self.readings[2..=5]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range).

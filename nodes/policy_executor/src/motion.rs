@@ -32,6 +32,9 @@ impl MotionConfig {
     pub const MIN_LINEAR_MPS: f64 = 0.03;
     /// Braking ends this far before the centre [m] (what the lagging robot still rolls).
     pub const BRAKE_LEAD_M: f64 = 0.015;
+    /// Slowing down by clearance never takes the top speed below this fraction of
+    /// `max_linear_mps` (a robot in a corridor one cell wide still gets through).
+    pub const CLEARANCE_SPEED_FLOOR: f64 = 0.4;
 }
 
 /// Which half of the report's motion primitive is running.
@@ -63,6 +66,11 @@ pub struct MotionController {
     /// Whether to brake to a stop at the target (false: the next leg goes straight on).
     stop_at_target: bool,
     phase: MotionPhase,
+    /// Slow down by clearance ([`MotionController::set_slow_clearance_m`]): below this much
+    /// free space ahead [m] the top speed scales down; 0 = off.
+    slow_clearance_m: f64,
+    /// Free space ahead [m], as last measured ([`MotionController::set_clearance_m`]).
+    clearance_m: f64,
 }
 
 impl MotionController {
@@ -73,7 +81,36 @@ impl MotionController {
             target_m: (0.0, 0.0),
             stop_at_target: true,
             phase: MotionPhase::Turn,
+            slow_clearance_m: 0.0,
+            clearance_m: f64::INFINITY,
         }
+    }
+
+    /// Slow down by clearance: with free space ahead c below `slow_m`, `move_to_next`'s top
+    /// speed is `max_linear_mps · max(c / slow_m, CLEARANCE_SPEED_FLOOR)`, so the robot
+    /// comes up to an obstacle slowly enough that a pose error shows in the sonar before it
+    /// is a contact. `slow_m` = 0 turns it off (the top speed is `max_linear_mps`).
+    pub fn set_slow_clearance_m(&mut self, slow_m: f64) {
+        self.slow_clearance_m = slow_m.max(0.0);
+    }
+
+    /// The free space ahead [m] (the executor: its nearest front sonar range); `inf` = none
+    /// seen.
+    pub fn set_clearance_m(&mut self, clearance_m: f64) {
+        self.clearance_m = if clearance_m.is_nan() {
+            f64::INFINITY
+        } else {
+            clearance_m.max(0.0)
+        };
+    }
+
+    /// `max_linear_mps` scaled by the clearance ahead (see [`Self::set_slow_clearance_m`]).
+    pub fn top_speed_mps(&self) -> f64 {
+        let max = self.config.max_linear_mps;
+        if self.slow_clearance_m <= 0.0 || self.clearance_m >= self.slow_clearance_m {
+            return max;
+        }
+        max * (self.clearance_m / self.slow_clearance_m).max(MotionConfig::CLEARANCE_SPEED_FLOOR)
     }
 
     /// Starts a leg from the current pose to `target_m`. A leg that goes on in the
@@ -163,8 +200,8 @@ impl MotionController {
                 } else {
                     f64::INFINITY
                 };
-                let v = c
-                    .max_linear_mps
+                let v = self
+                    .top_speed_mps()
                     .min(brake)
                     .max(MotionConfig::MIN_LINEAR_MPS)
                     * err.cos().max(0.0);

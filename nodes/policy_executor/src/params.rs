@@ -46,6 +46,9 @@ pub struct Params {
     pub heading_tolerance_rad: f64,
     pub position_tolerance_m: f64,
     pub deceleration_mps2: f64,
+    /// Slow down by clearance: below this free space ahead [m] (nearest of the four front
+    /// sonars) the top speed scales down in proportion (to 40 % at least); 0 = off.
+    pub slow_clearance_m: f64,
     /// Localisation by scan matching the sonar ring against the map
     /// (`localiser::Localiser`): fraction of the matched offset applied per scan
     /// (0 = odometry only), longest reading used [m], largest residual kept [m].
@@ -112,6 +115,7 @@ impl Default for Params {
             heading_tolerance_rad: 0.03,
             position_tolerance_m: 0.03,
             deceleration_mps2: 0.4,
+            slow_clearance_m: 0.0,
             localiser_gain: 0.1,
             localiser_max_range_m: 1.2,
             localiser_max_residual_m: 0.08,
@@ -199,6 +203,7 @@ impl NodeParams for Params {
             0.2,
         )?;
         check_positive("deceleration_mps2", self.deceleration_mps2)?;
+        check_range("slow_clearance_m", self.slow_clearance_m, 0.0, 5.0)?;
         check_range("localiser_gain", self.localiser_gain, 0.0, 1.0)?;
         check_range(
             "localiser_max_range_m",
@@ -269,6 +274,9 @@ impl NodeParams for Params {
             "heading_tolerance_rad" => "turn_to is done within this heading error [rad]",
             "position_tolerance_m" => "move_to_next is done within this distance [m]",
             "deceleration_mps2" => "Braking before a cell centre where the robot turns [m/s^2]",
+            "slow_clearance_m" => {
+                "Below this free space ahead [m] the top speed scales down (to 40 % at least); 0 = off"
+            }
             "localiser_gain" => {
                 "Fraction of the sonar scan-match offset applied per scan [-], 0 = odometry only"
             }

@@ -281,6 +281,61 @@ fn a_leg_straight_on_skips_the_turn_and_does_not_brake() {
     assert!((s.v_mps - expected).abs() < 1e-9, "{s:?}");
 }
 
+#[test]
+fn slow_down_by_clearance_scales_the_top_speed_down_to_its_floor_and_is_off_at_zero() {
+    let mut c = MotionController::new(config());
+    let max = config().max_linear_mps;
+    let p = pose(0.25, 0.25, 0.0);
+    // A leg straight on (no braking), far from its end: the top speed decides.
+    let speed = |c: &mut MotionController, clearance: f64| {
+        c.start_leg(p, (2.25, 0.25), false);
+        c.set_clearance_m(clearance);
+        c.step(pose(0.3, 0.25, 0.0)).v_mps
+    };
+    assert!((speed(&mut c, 0.1) - max).abs() < 1e-9, "off by default");
+    c.set_slow_clearance_m(0.5);
+    assert!((speed(&mut c, f64::INFINITY) - max).abs() < 1e-9);
+    assert!(
+        (speed(&mut c, 0.6) - max).abs() < 1e-9,
+        "clear beyond 0.5 m"
+    );
+    assert!(
+        (speed(&mut c, 0.4) - 0.8 * max).abs() < 1e-9,
+        "0.4 / 0.5 of it"
+    );
+    let floor = MotionConfig::CLEARANCE_SPEED_FLOOR * max;
+    assert!(
+        (speed(&mut c, 0.05) - floor).abs() < 1e-9,
+        "never below the floor"
+    );
+    assert!(
+        (speed(&mut c, f64::NAN) - max).abs() < 1e-9,
+        "no reading: clear"
+    );
+    c.set_slow_clearance_m(0.0);
+    assert!((speed(&mut c, 0.05) - max).abs() < 1e-9, "0 turns it off");
+}
+
+#[test]
+fn the_executor_slows_down_by_its_front_sonars_when_slow_clearance_m_is_set() {
+    let params = Params {
+        slow_clearance_m: 0.5,
+        ..Params::default()
+    };
+    let mut e = Executor::new(
+        params,
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    assert!(e.front_clearance_m().is_infinite());
+    for i in 0..16 {
+        e.on_range(i, if i == 3 { 0.3 } else { 4.0 });
+    }
+    assert!((e.front_clearance_m() - 0.3).abs() < 1e-12);
+    e.on_range(3, f64::NAN);
+    e.on_range(0, 0.1); // the left side: not ahead
+    assert!((e.front_clearance_m() - 4.0).abs() < 1e-12);
+}
+
 // ---------------------------------------------------------------- the decision loop
 
 fn executor_task1() -> Executor {
