@@ -2,20 +2,22 @@
 //! default `--rtf 0` runs sim, sonar, odometry, velocity_controller, policy_executor and
 //! goal_sender as separate processes, every node waiting for the one before it each
 //! control period; two runs with the same seed, at the same time (so each runs on a machine
-//! the other makes busy), must give the same goals, entry for entry, to the last bit.
+//! the other makes busy), and with different nodes joining last (run a: the executor, 1 s
+//! after the others; run b: all at once), must give the same goals, entry for entry, to the
+//! last bit; and every goal is reached without a contact (issue 12's small CI evaluation).
 
 use std::path::Path;
 use std::time::Duration;
 
 use pioneer_tests::{bin, domains, root, run};
 
-fn eval(policy: &Path, out: &Path, domain: u16) -> (serde_json::Value, String) {
+fn eval(policy: &Path, out: &Path, domain: u16, start: &[&str]) -> (serde_json::Value, String) {
     let (p, o, r) = (
         policy.display().to_string(),
         out.display().to_string(),
         root().display().to_string(),
     );
-    let args = [
+    let mut args = vec![
         "--policy",
         &p,
         "--maps",
@@ -31,6 +33,7 @@ fn eval(policy: &Path, out: &Path, domain: u16) -> (serde_json::Value, String) {
         "--root",
         &r,
     ];
+    args.extend_from_slice(start);
     let run_out = run(
         &bin("executor_eval"),
         &args,
@@ -73,6 +76,7 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
                 &policy,
                 &dir.path().join("a"),
                 domains::EXECUTOR_LOCKSTEP_EVAL_A,
+                &["--start-last", "policy_executor", "--start-pause-s", "1"],
             )
         });
         let b = s.spawn(|| {
@@ -80,6 +84,7 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
                 &policy,
                 &dir.path().join("b"),
                 domains::EXECUTOR_LOCKSTEP_EVAL_B,
+                &[],
             )
         });
         (a.join().expect("run a"), b.join().expect("run b"))
@@ -120,7 +125,10 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
     assert_eq!(table(&a.1), table(&b.1));
     assert!(a.1.contains("goals per wall minute"), "{}", a.1);
     assert!(da["goals_per_wall_minute"].as_f64().unwrap_or(0.0) > 0.0);
-    // Something was driven: a deterministic run that reaches nothing would also agree.
-    let reached = ga.iter().filter(|g| g["reached"] == true).count();
-    assert!(reached >= 1, "no goal reached:\n{}", a.1);
+    // Every goal reached, none with a contact (a deterministic run that reaches nothing
+    // would also agree).
+    for g in &ga {
+        assert_eq!(g["reached"], true, "not reached: {g}\n{}", a.1);
+        assert_eq!(g["collisions"], 0, "a contact: {g}\n{}", a.1);
+    }
 }

@@ -37,6 +37,10 @@ struct Args {
     /// Number of random maps.
     #[arg(long, default_value_t = 50)]
     maps: usize,
+    /// Index of the first map (maps `--first-map` … `--first-map + --maps − 1`; each map and
+    /// its goals depend only on the seed and its index, so a run can be split or resumed).
+    #[arg(long, default_value_t = 0)]
+    first_map: usize,
     /// Goals per map (a sequence: each starts where the last ended).
     #[arg(long, default_value_t = 3)]
     goals: usize,
@@ -56,6 +60,18 @@ struct Args {
     /// Lockstep at an rtf above 0 too (at rtf 0 it is always on).
     #[arg(long)]
     lockstep: bool,
+    /// Wheel slip std of the sim (fraction, `wheel_slip_std`); default the one of
+    /// params/sim.yaml (0.01).
+    #[arg(long)]
+    slip: Option<f64>,
+    /// Start this node (sim, sonar, odometry, velocity_controller, policy_executor,
+    /// goal_sender) `--start-pause-s` after the others: the run must not depend on which
+    /// node joins last (lockstep start-up).
+    #[arg(long)]
+    start_last: Option<String>,
+    /// Pause before the node of `--start-last` [s wall].
+    #[arg(long, default_value_t = 2.0)]
+    start_pause_s: f64,
     /// Sim disc radius [m]; default the one of params/sim.yaml (the one value every run uses).
     #[arg(long)]
     robot_radius_m: Option<f64>,
@@ -217,6 +233,9 @@ fn run_case(
                 .flat_map(|kv| ["-p".into(), kv.to_string()]),
         );
     }
+    if let Some(slip) = args.slip {
+        sim_args.extend(["-p".into(), format!("wheel_slip_std:={slip}")]);
+    }
     let with = |extra: &[&str]| -> Vec<String> {
         let mut v = sim_time.clone();
         if lockstep {
@@ -224,6 +243,8 @@ fn run_case(
         }
         v
     };
+    // (binary, arguments) of every process of the run.
+    let mut starts: Vec<(&str, Vec<String>)> = Vec::new();
     for (n, extra) in [
         ("sonar", &[][..]),
         ("odometry", &[][..]),
@@ -232,12 +253,7 @@ fn run_case(
             &["control_trigger:=lockstep", "cmd_wait_timeout_s:=40.0"][..],
         ),
     ] {
-        nodes.push(Node::spawn(
-            &bin_dir.join(n),
-            &ros(n, &with(extra)),
-            &dir.join(format!("{n}.log")),
-            &domain,
-        )?);
+        starts.push((n, ros(n, &with(extra))));
     }
     // A goal can take a while to come at the start (goal_sender's discovery on a busy
     // machine); later ones come within a second of `reached`.
@@ -250,24 +266,8 @@ fn run_case(
         "-p".into(),
         format!("grid_cols:={}", args.grid),
     ]);
-    nodes.push(Node::spawn(
-        &bin_dir.join("policy_executor"),
-        &ros("policy_executor", &exec_args),
-        &dir.join("policy_executor.log"),
-        &domain,
-    )?);
-    // The sim last, once the others had time to join: its first control period then finds
-    // every subscription matched (a rustdds reader that matches during the start hold can
-    // miss the period sent again; see README, lockstep).
-    if lockstep {
-        std::thread::sleep(Duration::from_secs(2));
-    }
-    nodes.push(Node::spawn(
-        &bin_dir.join("sim"),
-        &ros("sim", &sim_args),
-        &dir.join("sim.log"),
-        &domain,
-    )?);
+    starts.push(("policy_executor", ros("policy_executor", &exec_args)));
+    starts.push(("sim", ros("sim", &sim_args)));
     let goals: Vec<String> = case.goals.iter().map(|(x, y)| format!("{x},{y}")).collect();
     let json = dir.join("results.json");
     let mut client_args = vec![
@@ -284,12 +284,29 @@ fn run_case(
         "-p".into(),
         "use_sim_time:=true".into(),
     ]);
-    let mut client = Node::spawn(
-        &bin_dir.join("goal_sender"),
-        &client_args,
-        &dir.join("goal_sender.log"),
-        &domain,
-    )?;
+    starts.push(("goal_sender", client_args));
+    // In lockstep every start order gives the same run (the sim holds its first period
+    // until the chain has answered it, sent again until then): `--start-last` checks it.
+    if let Some(last) = &args.start_last
+        && let Some(i) = starts.iter().position(|(n, _)| n == last)
+    {
+        let s = starts.remove(i);
+        starts.push(s);
+    }
+    let mut client = None;
+    let count = starts.len();
+    for (k, (n, a)) in starts.into_iter().enumerate() {
+        if k + 1 == count && args.start_last.is_some() {
+            std::thread::sleep(Duration::from_secs_f64(args.start_pause_s));
+        }
+        let node = Node::spawn(&bin_dir.join(n), &a, &dir.join(format!("{n}.log")), &domain)?;
+        if n == "goal_sender" {
+            client = Some(node);
+        } else {
+            nodes.push(node);
+        }
+    }
+    let mut client = client.context("no goal_sender started")?;
     let end = Instant::now() + Duration::from_secs_f64(args.map_timeout_s);
     let status = loop {
         if let Some(s) = client.child.try_wait()? {
@@ -331,6 +348,33 @@ fn main() -> Result<()> {
             args.occupancy
         ));
     }
+    if let Some(slip) = args.slip
+        && !(0.0..=0.5).contains(&slip)
+    {
+        refuse(format!("--slip {slip}: expected a fraction in [0, 0.5]"));
+    }
+    const NODES: [&str; 6] = [
+        "sim",
+        "sonar",
+        "odometry",
+        "velocity_controller",
+        "policy_executor",
+        "goal_sender",
+    ];
+    if let Some(n) = &args.start_last
+        && !NODES.contains(&n.as_str())
+    {
+        refuse(format!(
+            "--start-last {n}: expected one of {}",
+            NODES.join(", ")
+        ));
+    }
+    if !(args.start_pause_s.is_finite() && args.start_pause_s >= 0.0) {
+        refuse(format!(
+            "--start-pause-s {}: expected a value >= 0",
+            args.start_pause_s
+        ));
+    }
     if let Some(r) = args.robot_radius_m
         && !(r.is_finite() && r > 0.0)
     {
@@ -356,9 +400,9 @@ fn main() -> Result<()> {
     let mut all = Vec::new();
     let mut errors = 0;
     let t0 = Instant::now();
-    for i in 0..args.maps {
+    for i in args.first_map..args.first_map + args.maps {
         if stop.is_requested() {
-            println!("interrupted after {i} maps");
+            println!("interrupted after {} maps", i - args.first_map);
             break;
         }
         let case = make_case(&args, i);
@@ -385,8 +429,17 @@ fn main() -> Result<()> {
         }
     }
     let s = summarise(&all);
+    let from = if args.first_map > 0 {
+        format!(
+            " (maps {}–{})",
+            args.first_map,
+            args.first_map + args.maps - 1
+        )
+    } else {
+        String::new()
+    };
     let label = format!(
-        "{} on {} random {}×{} maps ({:.0} % occupied), {} goals each, seed {}",
+        "{} on {} random {}×{} maps{from} ({:.0} % occupied), {} goals each, seed {}",
         args.policy.display(),
         args.maps,
         args.grid,

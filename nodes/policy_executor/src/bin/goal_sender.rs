@@ -18,6 +18,10 @@ use node_runtime::{Invalid, NodeParams, NodeRuntime, qos, smol};
 use policy_executor::report::{GoalResult, LEGEND, plot_trajectory, summarise};
 use serde::{Deserialize, Serialize};
 
+/// A goal counts as reached when the executor says `reached` and the ground truth is
+/// within this of the goal [m] (half a 0.5 m cell: issue 12).
+const REACHED_WITHIN_M: f64 = 0.25;
+
 /// No ROS parameters of its own (everything is on the command line).
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -298,17 +302,20 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                 _ = timer => {}
             }
         }
+        let final_error_m = (track.cur.0 - gx).hypot(track.cur.1 - gy);
         let r = GoalResult {
             index,
             goal_x_m: gx,
             goal_y_m: gy,
-            reached: final_status == "reached",
+            // Reached is what the ground truth says (issue 12: within half a cell), not
+            // only what the executor believes: `status` keeps what it said.
+            reached: final_status == "reached" && final_error_m <= REACHED_WITHIN_M,
             status: final_status,
             time_s: track.stamp_s - truth_t0,
             path_length_m: track.length_m - length_before_m,
             optimal_m,
             collisions: track.collisions - collisions_before,
-            final_error_m: (track.cur.0 - gx).hypot(track.cur.1 - gy),
+            final_error_m,
             recoveries,
         };
         println!("{}", r.line());
