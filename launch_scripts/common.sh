@@ -22,6 +22,24 @@ PIONEER_FAILED=0
 
 log() { printf '[launch] %s\n' "$*" >&2; }
 
+# Lockstep on sim time (real_time_factor 0, as executor_eval runs it): the `-p` arguments
+# NODE needs on top of use_sim_time. The sim waits each control period for the controller's
+# answer and holds its first period (sent again every 0.2 s) until the chain has answered,
+# so the run does not depend on which node joins last; the controller answers each /odom on
+# the executor's /cmd_vel_stamped; the executor decides at each /odom stamp. The waits nest
+# (executor 30 s < controller 40 s < sim 50 s): nobody gives up on a node that only waits
+# for another. Use: `mapfile -t a < <(lockstep_args sim)`.
+lockstep_args() {
+  case $1 in
+    sim) printf '%s
+' -p lockstep:=true -p lockstep_timeout_s:=50.0 -p lockstep_start_timeout_s:=120.0 ;;
+    velocity_controller) printf '%s
+' -p control_trigger:=lockstep -p cmd_wait_timeout_s:=40.0 ;;
+    policy_executor) printf '%s
+' -p lockstep:=true -p lockstep_goal_wait_s:=30.0 ;;
+  esac
+}
+
 # Builds the release binaries once (cargo is a no-op when they are up to date).
 build_nodes() {
   if [[ ${PIONEER_NO_BUILD:-0} != 1 ]]; then

@@ -12,6 +12,9 @@
 # For each goal it prints reached or not, time, path length (vs the grid optimum) and
 # collisions, and writes a trajectory PNG per experiment (map, obstacles, driven path from
 # /ground_truth/odom, goals) and the JSON figures into --out (default target/demo).
+# --rtf X: the sim's real-time factor, default 0: every node in lockstep on sim time as
+# fast as the loop allows (executor_eval's set-up), so the printed table is the same on
+# every run; --rtf 1 to watch it at real time.
 # --record DIR records each experiment as a rosbag2 bag DIR/taskN (when the recorder is
 # built). --viz also starts viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765), for
 # each experiment. --respawn restarts a node that dies instead of stopping the set.
@@ -21,7 +24,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 source "$here/common.sh"
 cd "$PIONEER_ROOT"
 
-record="" rtf=4.0 out=target/demo viz=()
+record="" rtf=0 out=target/demo viz=()
 while (($#)); do
   case $1 in
     --record|--rtf|--out)
@@ -31,7 +34,7 @@ while (($#)); do
     --out) out=$2; shift 2 ;;
     --viz) viz=(--viz); shift ;;
     --respawn) export PIONEER_RESPAWN=1; shift ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done

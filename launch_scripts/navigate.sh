@@ -18,7 +18,9 @@
 #                params/maps/demo_clutter.txt (the executor does not know it: sonar only)
 #   --goal-cells task 2: cells "M,N" to train policies for (default "5,5", the report's)
 #   --record DIR records every topic with the recorder, if it is built
-#   --rtf X      sim real-time factor (default 1)
+#   --rtf X      sim real-time factor (default 1); 0 = lockstep on sim time, as fast as the
+#                loop allows, the same run every time (executor_eval's set-up, common.sh)
+#   --lockstep   lockstep at an rtf above 0 too
 #   --viz        also start viz, the Foxglove WebSocket bridge (ws://127.0.0.1:8765, see
 #                params/viz.yaml), drawing the policy's greedy actions
 #   --respawn    restart a node that dies (after 1 s) instead of stopping the set, as ROS 2
@@ -27,7 +29,7 @@ set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-task=task3 map="" record="" goal_cells="5,5" rtf=1.0 goals="" plot="" json="" viz=0
+task=task3 map="" record="" goal_cells="5,5" rtf=1.0 goals="" plot="" json="" viz=0 lockstep=0
 while (($#)); do
   case $1 in
     --task|--map|--record|--goal-cells|--rtf|--goals|--plot|--json)
@@ -38,11 +40,12 @@ while (($#)); do
     --goal-cells) goal_cells=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --viz) viz=1; shift ;;
+    --lockstep) lockstep=1; shift ;;
     --respawn) export PIONEER_RESPAWN=1; shift ;;
     --goals) goals=$2; shift 2 ;;
     --plot) plot=$2; shift 2 ;;
     --json) json=$2; shift 2 ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -93,12 +96,20 @@ policy_list=$(IFS=,; echo "[${policies[*]}]")
 sim_args=(-p real_time_factor:="$rtf")
 [[ -n $map ]] && sim_args+=(-p map_file:="$map")
 sim_time=(-p use_sim_time:=true)
+# rtf 0: lockstep (as executor_eval); any start order gives the same run.
+[[ $rtf =~ ^0*\.?0*$ ]] && lockstep=1
+ls_sim=() ls_ctrl=() ls_exec=()
+if ((lockstep)); then
+  mapfile -t ls_sim < <(lockstep_args sim)
+  mapfile -t ls_ctrl < <(lockstep_args velocity_controller)
+  mapfile -t ls_exec < <(lockstep_args policy_executor)
+fi
 
-launch sim --ros-args "${sim_args[@]}"
+launch sim --ros-args "${sim_args[@]}" "${ls_sim[@]}"
 launch sonar --ros-args "${sim_time[@]}"
 launch odometry --ros-args "${sim_time[@]}"
-launch velocity_controller --ros-args "${sim_time[@]}"
-launch policy_executor --ros-args "${sim_time[@]}" -p task:="$task" \
+launch velocity_controller --ros-args "${sim_time[@]}" "${ls_ctrl[@]}"
+launch policy_executor --ros-args "${sim_time[@]}" "${ls_exec[@]}" -p task:="$task" \
   -p policy_files:="$policy_list" -p map_file:="$exec_map"
 ((viz)) && launch viz --ros-args "${sim_time[@]}" -p policy_file:="${policies[0]}"
 if [[ -n $record ]]; then
