@@ -1,10 +1,13 @@
 //! Parameters of the `odometry` node (`params/odometry.yaml`), validated once at start.
+//! Each parameter is one row of the table below (type, default, unit, range, what goes
+//! wrong outside it, what it does); `pioneer_params::declare_params!` makes the struct,
+//! `Default`, `validate` and the `ros2 param describe` table from it.
 
 use serde::{Deserialize, Serialize};
 
-/// A parameter that is out of its range (key, value, expectation, consequence): the
-/// runtime's shared refusal type.
-pub use node_runtime::params::Refusal as ParamError;
+/// A parameter that is out of its range (key, value, expectation, consequence): the shared
+/// refusal type.
+pub use pioneer_params::Refusal as ParamError;
 
 /// What the pose is integrated from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -16,122 +19,57 @@ pub enum IntegrateFrom {
     Velocity,
 }
 
-/// Every key of `odometry: ros__parameters:`; unknown keys are refused.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Params {
-    /// Wheel radius R [m].
-    pub wheel_radius_m: f64,
-    /// Distance between the wheel contact points L [m].
-    pub wheel_separation_m: f64,
-    /// `JointState` name of the left wheel.
-    pub left_wheel_joint: String,
-    /// `JointState` name of the right wheel.
-    pub right_wheel_joint: String,
-    /// `position` or `velocity`.
-    pub integrate_from: IntegrateFrom,
-    /// Frame of the pose (header.frame_id).
-    pub odom_frame_id: String,
-    /// Frame of the robot (child_frame_id).
-    pub base_frame_id: String,
-    /// Publish `odom` → `base_link` on `/tf`.
-    pub enable_odom_tf: bool,
-    /// Diagonal of the pose covariance (x, y, z, rot x, rot y, rot z) [m², rad²].
-    pub pose_covariance_diagonal: [f64; 6],
-    /// Diagonal of the twist covariance [(m/s)², (rad/s)²].
-    pub twist_covariance_diagonal: [f64; 6],
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Params {
-            // P3-DX datasheet: 195 mm wheel diameter.
-            wheel_radius_m: 0.0975,
-            // P3-DX wheel base; see params/sim.yaml for the source.
-            wheel_separation_m: 0.33,
-            left_wheel_joint: "left_wheel_joint".to_owned(),
-            right_wheel_joint: "right_wheel_joint".to_owned(),
-            integrate_from: IntegrateFrom::Position,
-            odom_frame_id: "odom".to_owned(),
-            base_frame_id: "base_link".to_owned(),
-            enable_odom_tf: true,
-            // diff_drive_controller's defaults.
-            pose_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
-            twist_covariance_diagonal: [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
-        }
+pioneer_params::declare_params! {
+    /// Every key of `odometry: ros__parameters:`; unknown keys are refused.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct Params {
+        /// Wheel radius R (eq. 3.3; P3-DX datasheet: 195 mm wheels); if wrong, distances are
+        /// scaled wrong.
+        wheel_radius_m: f64 = 0.0975, "m", (x > 0), "distances would be scaled wrong";
+        /// Distance between the wheels L (eq. 3.5; the P3-DX wheel base, see params/sim.yaml
+        /// for the source); if wrong, the robot will not behave correctly in curves.
+        wheel_separation_m: f64 = 0.33, "m", (x > 0),
+            "the robot will not behave correctly in curves";
+        /// JointState name of the left wheel; if wrong, no odometry is published.
+        left_wheel_joint: String = "left_wheel_joint".to_owned(), "name", non_empty,
+            "no wheel state would ever match, so no odometry is published";
+        /// JointState name of the right wheel, not the left's; if wrong, no odometry is
+        /// published.
+        right_wheel_joint: String = "right_wheel_joint".to_owned(), "name", non_empty,
+            "no wheel state would ever match, so no odometry is published";
+        /// Encoder deltas (recommended) or velocity x dt; velocity accumulates timing jitter.
+        integrate_from: IntegrateFrom = IntegrateFrom::Position, "position | velocity", -;
+        /// Parent frame of the pose (header.frame_id); if wrong, tf2 cannot connect map to
+        /// the robot.
+        odom_frame_id: String = "odom".to_owned(), "frame", frame_id,
+            "tf2 could not connect the frames";
+        /// Child frame (child_frame_id); if wrong, sensors on base_link float free.
+        base_frame_id: String = "base_link".to_owned(), "frame", frame_id,
+            "tf2 could not connect the frames";
+        /// Publish odom -> base_link on /tf; turn off only if another node publishes it.
+        enable_odom_tf: bool = true, "bool", -;
+        /// Diagonal of the pose covariance [x, y, z, rx, ry, rz] (diff_drive_controller's
+        /// defaults). If wrong, fusion nodes trust the odometry too much or too little.
+        pose_covariance_diagonal: [f64; 6] = [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
+            "m^2/rad^2", (each x >= 0),
+            "a negative variance makes the covariance meaningless to fusion nodes";
+        /// Diagonal of the twist covariance [vx, vy, vz, wx, wy, wz]. As for the pose.
+        twist_covariance_diagonal: [f64; 6] = [0.001, 0.001, 0.001, 0.001, 0.001, 0.01],
+            "(m/s)^2/(rad/s)^2", (each x >= 0),
+            "a negative variance makes the covariance meaningless to fusion nodes";
     }
+    // Every key is applied while the node runs (main.rs rebuilds the core).
+    applied_at_run_time: |_key| true;
+    cross_checks: Self::two_wheel_joints;
 }
 
 /// Key and description of every parameter, for the runtime to declare.
-pub const DESCRIPTIONS: &[(&str, &str)] = &[
-    (
-        "wheel_radius_m",
-        "m, > 0. Wheel radius R (eq. 3.3); if wrong, distances are scaled wrong.",
-    ),
-    (
-        "wheel_separation_m",
-        "m, > 0. Distance between the wheels L (eq. 3.5); if wrong, the robot will not behave correctly in curves.",
-    ),
-    (
-        "left_wheel_joint",
-        "JointState name of the left wheel, non-empty; if wrong, no odometry is published.",
-    ),
-    (
-        "right_wheel_joint",
-        "JointState name of the right wheel, non-empty; if wrong, no odometry is published.",
-    ),
-    (
-        "integrate_from",
-        "position | velocity. Encoder deltas (recommended) or velocity x dt; velocity accumulates timing jitter.",
-    ),
-    (
-        "odom_frame_id",
-        "frame, non-empty, no leading '/'. Parent frame of the pose; if wrong, tf2 cannot connect map to the robot.",
-    ),
-    (
-        "base_frame_id",
-        "frame, non-empty, no leading '/'. Child frame; if wrong, sensors on base_link float free.",
-    ),
-    (
-        "enable_odom_tf",
-        "bool. Publish odom -> base_link on /tf; turn off only if another node publishes it.",
-    ),
-    (
-        "pose_covariance_diagonal",
-        "[x, y, z, rx, ry, rz] m^2/rad^2, each >= 0. If wrong, fusion nodes trust the odometry too much or too little.",
-    ),
-    (
-        "twist_covariance_diagonal",
-        "[vx, vy, vz, wx, wy, wz] (m/s)^2/(rad/s)^2, each >= 0. As for the pose.",
-    ),
-];
+pub const DESCRIPTIONS: &[(&str, &str)] = Params::DESCRIPTIONS;
 
 impl Params {
-    /// Checks every key, returning the first one out of range.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        positive(
-            "wheel_radius_m",
-            self.wheel_radius_m,
-            "distances would be scaled wrong",
-        )?;
-        positive(
-            "wheel_separation_m",
-            self.wheel_separation_m,
-            "the robot will not behave correctly in curves",
-        )?;
-        for (key, v) in [
-            ("left_wheel_joint", &self.left_wheel_joint),
-            ("right_wheel_joint", &self.right_wheel_joint),
-        ] {
-            if v.is_empty() {
-                return Err(ParamError {
-                    key,
-                    value: "\"\"".to_owned(),
-                    expected: "a non-empty joint name",
-                    consequence: "no wheel state would ever match, so no odometry is published",
-                });
-            }
-        }
+    /// The two wheels read different joints.
+    fn two_wheel_joints(&self) -> Result<(), ParamError> {
         if self.left_wheel_joint == self.right_wheel_joint {
             return Err(ParamError {
                 key: "right_wheel_joint",
@@ -140,53 +78,9 @@ impl Params {
                 consequence: "both wheels would read the same joint and the robot never turns",
             });
         }
-        for (key, v) in [
-            ("odom_frame_id", &self.odom_frame_id),
-            ("base_frame_id", &self.base_frame_id),
-        ] {
-            if v.is_empty() || v.starts_with('/') {
-                return Err(ParamError {
-                    key,
-                    value: format!("{v:?}"),
-                    expected: "a non-empty frame id without a leading '/'",
-                    consequence: "tf2 could not connect the frames",
-                });
-            }
-        }
-        for (key, diag) in [
-            ("pose_covariance_diagonal", &self.pose_covariance_diagonal),
-            ("twist_covariance_diagonal", &self.twist_covariance_diagonal),
-        ] {
-            if diag.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-                return Err(ParamError {
-                    key,
-                    value: format!("{diag:?}"),
-                    expected: "six finite values >= 0",
-                    consequence: "a negative variance makes the covariance meaningless to fusion nodes",
-                });
-            }
-        }
         Ok(())
     }
 }
-
-fn positive(key: &'static str, v: f64, consequence: &'static str) -> Result<(), ParamError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ParamError {
-            key,
-            value: v.to_string(),
-            expected: "a finite value > 0",
-            consequence,
-        })
-    }
-}
-
-// The runtime's view of these parameters: the core's own checks, reported as the runtime's
-// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-// Every key is applied while the node runs (main.rs rebuilds the core or sets the gains).
-node_runtime::node_params!(Params, DESCRIPTIONS, run_time: |_key: &str| true);
 
 #[cfg(test)]
 mod tests {
@@ -195,7 +89,7 @@ mod tests {
     #[test]
     fn defaults_are_valid_and_parse_from_a_flat_map() {
         assert_eq!(
-            node_runtime::params::check_defaults_and_descriptions::<Params>(DESCRIPTIONS),
+            pioneer_params::check_defaults_and_descriptions::<Params>(DESCRIPTIONS),
             Ok(())
         );
         let p: Params = serde_json::from_value(serde_json::json!({
@@ -258,7 +152,7 @@ mod tests {
     #[test]
     fn params_file_parses_validates_and_documents_every_key() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/odometry.yaml");
-        let section = node_runtime::params::node_section_of_params_file(path, "odometry");
+        let section = pioneer_params::node_section_of_params_file(path, "odometry");
         let p: Params = serde_yaml_ng::from_value(section.clone()).expect("keys match Params");
         assert_eq!(p.validate(), Ok(()));
         for (k, _) in DESCRIPTIONS {

@@ -28,7 +28,8 @@ pub use node::{
     Wire, configure, discovery_range_from, discovery_range_from_env, domain_id_from_env,
     logger_name, new_context,
 };
-pub use params::{Invalid, NodeParams, ParamValue, check_positive, check_range};
+pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
+pub use pioneer_params::{declare_params, node_params};
 pub use shutdown::Shutdown;
 
 pub use futures;

@@ -12,10 +12,17 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
-use serde::de::DeserializeOwned;
 use serde_json::Value as Json;
 use serde_yaml_ng::Value as Yaml;
+
+// The declarations (`declare_params!`, `NodeParams`, `Refusal`, ...) live in the DDS-free
+// `pioneer_params`, so that node cores use them without this crate; they are re-exported
+// here under their old paths.
+pub use pioneer_params::{
+    FRAME_PREFIX, Invalid, NodeParams, RUNTIME_PARAMS, Refusal, USE_SIM_TIME,
+    check_defaults_and_descriptions, check_params_file, check_positive, check_range, describe_from,
+    is_runtime_param, node_section_of_params_file,
+};
 
 /// A parameter value of one of the ROS 2 parameter types (byte arrays are not used here).
 #[derive(Clone, Debug, PartialEq)]
@@ -247,156 +254,6 @@ impl fmt::Display for Source {
     }
 }
 
-/// A value a `validate` method refuses: the key and what was expected.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Invalid {
-    /// Dotted parameter name.
-    pub key: String,
-    /// What a good value looks like, and what goes wrong otherwise.
-    pub expected: String,
-}
-
-impl Invalid {
-    /// A refusal of `key`.
-    pub fn new(key: impl Into<String>, expected: impl Into<String>) -> Self {
-        Invalid {
-            key: key.into(),
-            expected: expected.into(),
-        }
-    }
-}
-
-/// A value a node's core refuses, in the diff_drive_controller habit: the key, the value,
-/// what is accepted and what would go wrong with the value given. Node cores return it from
-/// their own `validate`; it converts into the runtime's [`Invalid`].
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("parameter `{key}` = {value}: expected {expected}; {consequence}")]
-pub struct Refusal {
-    /// The parameter key as written in the params file.
-    pub key: &'static str,
-    /// The offending value, printed.
-    pub value: String,
-    /// The accepted range or form.
-    pub expected: &'static str,
-    /// What goes wrong if the value were used.
-    pub consequence: &'static str,
-}
-
-impl From<Refusal> for Invalid {
-    fn from(r: Refusal) -> Invalid {
-        Invalid::new(r.key, format!("{}; {}", r.expected, r.consequence))
-    }
-}
-
-/// The description of `key` in a node's `(key, description)` table.
-pub fn describe_from(
-    table: &'static [(&'static str, &'static str)],
-    key: &str,
-) -> Option<&'static str> {
-    table.iter().find(|(k, _)| *k == key).map(|(_, d)| *d)
-}
-
-/// Checks `lo ≤ value ≤ hi` (and finiteness) for `key`.
-pub fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<(), Invalid> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(())
-    } else {
-        Err(Invalid::new(key, format!("a number in [{lo}, {hi}]")))
-    }
-}
-
-/// Checks `value > 0` (and finiteness) for `key`.
-pub fn check_positive(key: &str, value: f64) -> Result<(), Invalid> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(Invalid::new(key, "a finite number > 0"))
-    }
-}
-
-/// Implements [`NodeParams`] for a node's parameter struct `$ty` that has its own
-/// `validate(&self) -> Result<(), E>` (with `E: Into<Invalid>`, e.g. a [`Refusal`]) and a
-/// `(key, description)` table for `ros2 param describe`.
-#[macro_export]
-macro_rules! node_params {
-    ($ty:ty, $descriptions:expr) => {
-        $crate::node_params!($ty, $descriptions, run_time: |_key: &str| false);
-    };
-    ($ty:ty, $descriptions:expr, run_time: $applied:expr) => {
-        impl $crate::NodeParams for $ty {
-            fn validate(&self) -> Result<(), $crate::Invalid> {
-                <$ty>::validate(self).map_err(Into::into)
-            }
-
-            fn describe(key: &str) -> Option<&'static str> {
-                $crate::params::describe_from($descriptions, key)
-            }
-
-            fn applied_at_run_time(key: &str) -> bool {
-                let applied: fn(&str) -> bool = $applied;
-                applied(key)
-            }
-        }
-    };
-}
-
-/// For a node's unit tests: the defaults of `P` pass its checks and every key of the
-/// description `table` is a field of `P` (a described key that does not exist would only
-/// show in `ros2 param describe`). The error names the offending key.
-pub fn check_defaults_and_descriptions<P: NodeParams>(
-    table: &[(&str, &str)],
-) -> Result<(), String> {
-    P::default()
-        .validate()
-        .map_err(|e| format!("defaults refused: {e:?}"))?;
-    for (key, _) in table {
-        let probe = serde_json::json!({ *key: serde_json::Value::Null });
-        if let Err(e) = serde_json::from_value::<P>(probe)
-            && e.to_string().contains("unknown field")
-        {
-            return Err(format!("'{key}' is described but is not a parameter: {e}"));
-        }
-    }
-    Ok(())
-}
-
-/// For a node's unit tests: the `NODE: ros__parameters:` mapping of the params file at
-/// `path`, without the keys the runtime declares on every node ([`RUNTIME_PARAMS`]: a file
-/// may document them beside the node's own, but they are not fields of the node's struct).
-/// Panics with the reason if the file is missing or not of that shape.
-pub fn node_section_of_params_file(path: &str, node: &str) -> Yaml {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let doc: Yaml = serde_yaml_ng::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let mut section = doc[node]["ros__parameters"].clone();
-    let Yaml::Mapping(map) = &mut section else {
-        panic!("{path}: no mapping {node}: ros__parameters:");
-    };
-    for (key, _) in RUNTIME_PARAMS {
-        map.remove(*key);
-    }
-    section
-}
-
-/// A node's typed parameters.
-pub trait NodeParams:
-    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
-{
-    /// Checks cross-field and range constraints.
-    fn validate(&self) -> Result<(), Invalid>;
-
-    /// One line on a key (unit, meaning), for `ros2 param describe` and error messages.
-    fn describe(_key: &str) -> Option<&'static str> {
-        None
-    }
-
-    /// Whether the node applies a new value of `key` while it runs. Every other key is
-    /// declared `read_only` in its descriptor and a `set_parameters` of it is refused, as
-    /// rclcpp does, instead of being accepted and then ignored.
-    fn applied_at_run_time(_key: &str) -> bool {
-        false
-    }
-}
-
 /// Why parameters could not be loaded or set. Each message is one line naming the key,
 /// the source and the expectation.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -481,32 +338,6 @@ pub enum ParamError {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamTable {
     values: BTreeMap<String, (ParamValue, Source)>,
-}
-
-/// The always-declared `use_sim_time` parameter.
-pub const USE_SIM_TIME: &str = "use_sim_time";
-
-/// The always-declared `frame_prefix` parameter: prepended to every frame id the node
-/// publishes (as robot_state_publisher's `frame_prefix`), e.g. `robot1/`.
-pub const FRAME_PREFIX: &str = "frame_prefix";
-
-/// The parameters the runtime declares on every node, read at start only (a set is
-/// refused), with their `ros2 param describe` text.
-pub const RUNTIME_PARAMS: &[(&str, &str)] = &[
-    (
-        USE_SIM_TIME,
-        "Follow /clock (rosgraph_msgs/msg/Clock) instead of the wall clock; read at start",
-    ),
-    (
-        FRAME_PREFIX,
-        "Prefix of every frame id this node publishes, e.g. robot1/ (no leading '/'; empty = none); \
-         wrong: two robots publish the same odom/base_link frames; read at start",
-    ),
-];
-
-/// Whether `key` is one of [`RUNTIME_PARAMS`] (read at start, refused at run time).
-pub fn is_runtime_param(key: &str) -> bool {
-    RUNTIME_PARAMS.iter().any(|(k, _)| *k == key)
 }
 
 /// Checks a `frame_prefix`: empty, or a tf2 frame id start (letters, digits, `_`, `-`, `.`,

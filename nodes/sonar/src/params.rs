@@ -1,12 +1,14 @@
-//! Parameters of the `sonar` node (`params/sonar.yaml`), validated once at start.
+//! Parameters of the `sonar` node (`params/sonar.yaml`), validated once at start. Each
+//! parameter is one row of the table below; `pioneer_params::declare_params!` makes the
+//! struct, `Default`, `validate` and the `ros2 param describe` table from it.
 
 use serde::{Deserialize, Serialize};
 
 use crate::ring;
 
-/// A parameter that is out of its range (key, value, expectation, consequence): the
-/// runtime's shared refusal type.
-pub use node_runtime::params::Refusal as ParamError;
+/// A parameter that is out of its range (key, value, expectation, consequence): the shared
+/// refusal type.
+pub use pioneer_params::Refusal as ParamError;
 
 /// Outlier rejection applied per transducer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -18,153 +20,64 @@ pub enum Filter {
     Median,
 }
 
-/// Every key of `sonar: ros__parameters:`; unknown keys are refused.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Params {
-    /// Speed of sound used to turn round-trip times into ranges [m/s].
-    pub speed_of_sound_mps: f64,
-    /// Readings closer than this are published as −inf [m].
-    pub min_range_m: f64,
-    /// Readings beyond this (or no echo) are published as +inf [m].
-    pub max_range_m: f64,
-    /// Full cone opening angle written into each Range message [rad].
-    pub field_of_view_rad: f64,
-    /// Variance written into each Range message [m²].
-    pub variance_m2: f64,
-    /// `none` or `median`.
-    pub filter: Filter,
-    /// Readings per transducer the median runs over (1 = no filtering).
-    pub median_window: usize,
-    /// Parent frame of the transducer frames on `/tf_static`.
-    pub base_frame_id: String,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Params {
-            speed_of_sound_mps: ring::SPEED_OF_SOUND_MPS,
-            min_range_m: ring::P3DX_MIN_RANGE_M,
-            max_range_m: ring::P3DX_MAX_RANGE_M,
-            field_of_view_rad: ring::P3DX_FIELD_OF_VIEW_RAD,
-            // σ = 1 cm, the sim's default `sonar_noise_std_m`.
-            variance_m2: 1e-4,
-            filter: Filter::Median,
-            median_window: 3,
-            base_frame_id: "base_link".to_owned(),
-        }
+pioneer_params::declare_params! {
+    /// Every key of `sonar: ros__parameters:`; unknown keys are refused.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct Params {
+        /// Speed of sound; converts round-trip echo times to ranges; if wrong every range is
+        /// scaled wrong.
+        speed_of_sound_mps: f64 = ring::SPEED_OF_SOUND_MPS, "m/s", (x > 0),
+            "every range would be scaled wrong";
+        /// Below max_range_m. Closer readings are published as -inf; if too small, ringing
+        /// artefacts pass as obstacles.
+        min_range_m: f64 = ring::P3DX_MIN_RANGE_M, "m", (x >= 0),
+            "near obstacles could not be classified";
+        /// Above min_range_m. Farther readings (and no echo) are +inf; if larger than the
+        /// sim's, far walls vanish as +inf.
+        max_range_m: f64 = ring::P3DX_MAX_RANGE_M, "m", (x > 0),
+            "no reading could ever be in range";
+        /// Cone opening written into Range; consumers that model the cone get it wrong
+        /// otherwise.
+        field_of_view_rad: f64 = ring::P3DX_FIELD_OF_VIEW_RAD, "rad", (0 < x < pi),
+            "consumers modelling the cone would place obstacles wrongly";
+        /// Range noise variance written into Range (σ = 1 cm, the sim's default
+        /// `sonar_noise_std_m`); filters downstream trust readings too much or too little.
+        variance_m2: f64 = 1e-4, "m^2", (x >= 0),
+            "downstream filters would weight the readings wrongly";
+        /// Median over the last median_window readings rejects single spikes at the cost of
+        /// lag.
+        filter: Filter = Filter::Median, "none | median", -;
+        /// Window of the median filter (1 = no filtering); too long and obstacles appear
+        /// late.
+        median_window: usize = 3, "readings", (1 <= n <= 15),
+            "0 would publish nothing; a long window makes obstacles appear late";
+        /// Parent of sonar_NN on /tf_static; if wrong, ranges cannot be placed on the robot.
+        base_frame_id: String = "base_link".to_owned(), "frame", frame_id,
+            "tf2 could not place the transducers on the robot";
     }
+    // Every key is applied while the node runs (main.rs rebuilds the core).
+    applied_at_run_time: |_key| true;
+    cross_checks: Self::max_above_min;
 }
 
 /// Key and description of every parameter, for the runtime to declare (ros2 param describe).
-pub const DESCRIPTIONS: &[(&str, &str)] = &[
-    (
-        "speed_of_sound_mps",
-        "m/s, > 0. Converts round-trip echo times to ranges; if wrong every range is scaled wrong.",
-    ),
-    (
-        "min_range_m",
-        "m, >= 0 and < max_range_m. Closer readings are published as -inf; if too small, ringing artefacts pass as obstacles.",
-    ),
-    (
-        "max_range_m",
-        "m, > min_range_m. Farther readings (and no echo) are +inf; if larger than the sim's, far walls vanish as +inf.",
-    ),
-    (
-        "field_of_view_rad",
-        "rad, in (0, pi). Cone opening written into Range; consumers that model the cone get it wrong otherwise.",
-    ),
-    (
-        "variance_m2",
-        "m^2, >= 0. Range noise variance written into Range; filters downstream trust readings too much or too little.",
-    ),
-    (
-        "filter",
-        "none | median. Median over the last median_window readings rejects single spikes at the cost of lag.",
-    ),
-    (
-        "median_window",
-        "readings, 1..=15. Window of the median filter; too long and obstacles appear late.",
-    ),
-    (
-        "base_frame_id",
-        "frame, non-empty, no leading '/'. Parent of sonar_NN on /tf_static; if wrong, ranges cannot be placed on the robot.",
-    ),
-];
+pub const DESCRIPTIONS: &[(&str, &str)] = Params::DESCRIPTIONS;
 
 impl Params {
-    /// Checks every key, returning the first one out of range.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        let err = |key, value: String, expected, consequence| ParamError {
-            key,
-            value,
-            expected,
-            consequence,
-        };
-        if !(self.speed_of_sound_mps.is_finite() && self.speed_of_sound_mps > 0.0) {
-            return Err(err(
-                "speed_of_sound_mps",
-                self.speed_of_sound_mps.to_string(),
-                "a finite value > 0",
-                "every range would be scaled wrong",
-            ));
+    /// Some reading can be in range.
+    fn max_above_min(&self) -> Result<(), ParamError> {
+        if self.max_range_m > self.min_range_m {
+            return Ok(());
         }
-        if !(self.min_range_m.is_finite() && self.min_range_m >= 0.0) {
-            return Err(err(
-                "min_range_m",
-                self.min_range_m.to_string(),
-                "a finite value >= 0",
-                "near obstacles could not be classified",
-            ));
-        }
-        if !(self.max_range_m.is_finite() && self.max_range_m > self.min_range_m) {
-            return Err(err(
-                "max_range_m",
-                self.max_range_m.to_string(),
-                "a finite value > min_range_m",
-                "no reading could ever be in range",
-            ));
-        }
-        if !(self.field_of_view_rad > 0.0 && self.field_of_view_rad < std::f64::consts::PI) {
-            return Err(err(
-                "field_of_view_rad",
-                self.field_of_view_rad.to_string(),
-                "a value in (0, pi)",
-                "consumers modelling the cone would place obstacles wrongly",
-            ));
-        }
-        if !(self.variance_m2.is_finite() && self.variance_m2 >= 0.0) {
-            return Err(err(
-                "variance_m2",
-                self.variance_m2.to_string(),
-                "a finite value >= 0",
-                "downstream filters would weight the readings wrongly",
-            ));
-        }
-        if !(1..=15).contains(&self.median_window) {
-            return Err(err(
-                "median_window",
-                self.median_window.to_string(),
-                "an integer in 1..=15",
-                "0 would publish nothing; a long window makes obstacles appear late",
-            ));
-        }
-        if self.base_frame_id.is_empty() || self.base_frame_id.starts_with('/') {
-            return Err(err(
-                "base_frame_id",
-                format!("{:?}", self.base_frame_id),
-                "a non-empty frame id without a leading '/'",
-                "tf2 could not place the transducers on the robot",
-            ));
-        }
-        Ok(())
+        Err(ParamError {
+            key: "max_range_m",
+            value: self.max_range_m.to_string(),
+            expected: "a finite value > min_range_m",
+            consequence: "no reading could ever be in range",
+        })
     }
 }
-
-// The runtime's view of these parameters: the core's own checks, reported as the runtime's
-// one-line refusal, and [`DESCRIPTIONS`] for `ros2 param describe`.
-// Every key is applied while the node runs (main.rs rebuilds the core or sets the gains).
-node_runtime::node_params!(Params, DESCRIPTIONS, run_time: |_key: &str| true);
 
 #[cfg(test)]
 mod tests {
@@ -217,7 +130,7 @@ mod tests {
     #[test]
     fn params_file_parses_validates_and_documents_every_key() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/sonar.yaml");
-        let section = node_runtime::params::node_section_of_params_file(path, "sonar");
+        let section = pioneer_params::node_section_of_params_file(path, "sonar");
         let p: Params = serde_yaml_ng::from_value(section.clone()).expect("keys match Params");
         assert_eq!(p.validate(), Ok(()));
         for (k, _) in DESCRIPTIONS {
