@@ -25,7 +25,7 @@ mod world;
 pub use dynamics::{ChannelStep, Plant, first_order_step};
 pub use lockstep::{Due, LockstepQueue};
 pub use occupancy::Occupancy;
-pub use params::{DESCRIPTIONS, ParamError, Params};
+pub use params::{DESCRIPTIONS, MAX_ARENA_CELLS, ParamError, Params};
 pub use world::{StepEvents, WheelStates, World};
 
 use msgs::{
