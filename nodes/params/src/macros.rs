@@ -185,13 +185,13 @@ macro_rules! __param_row {
     (@ok $v:ident, (x > $lo:literal)) => { $crate::__param_row!(@real $v, |x| x > $crate::Num::to_f64($lo)) };
     (@ok $v:ident, (x >= $lo:literal)) => { $crate::__param_row!(@real $v, |x| x >= $crate::Num::to_f64($lo)) };
     (@ok $v:ident, ($lo:literal <= x <= $hi:literal)) => {
-        $crate::__param_row!(@real $v, |x| x >= $crate::Num::to_f64($lo) && x <= $crate::Num::to_f64($hi))
+        $crate::__param_row!(@real $v, |x| ($crate::Num::to_f64($lo)..=$crate::Num::to_f64($hi)).contains(&x))
     };
     (@ok $v:ident, ($lo:literal < x <= $hi:literal)) => {
         $crate::__param_row!(@real $v, |x| x > $crate::Num::to_f64($lo) && x <= $crate::Num::to_f64($hi))
     };
     (@ok $v:ident, ($lo:literal <= x < $hi:literal)) => {
-        $crate::__param_row!(@real $v, |x| x >= $crate::Num::to_f64($lo) && x < $crate::Num::to_f64($hi))
+        $crate::__param_row!(@real $v, |x| ($crate::Num::to_f64($lo)..$crate::Num::to_f64($hi)).contains(&x))
     };
     (@ok $v:ident, ($lo:literal < x < pi)) => {
         $crate::__param_row!(@real $v, |x| x > $crate::Num::to_f64($lo) && x < ::core::f64::consts::PI)
@@ -205,7 +205,7 @@ macro_rules! __param_row {
     };
     (@ok $v:ident, ($lo:literal <= n <= $hi:literal)) => {{
         let n = $crate::Num::to_f64(*$v);
-        n >= $crate::Num::to_f64($lo) && n <= $crate::Num::to_f64($hi)
+        ($crate::Num::to_f64($lo)..=$crate::Num::to_f64($hi)).contains(&n)
     }};
     (@ok $v:ident, (each x >= $lo:literal)) => {
         $v.iter()
@@ -239,7 +239,8 @@ macro_rules! __param_row {
     };
     (@check $self:ident, $field:ident, $check:tt, [$($note:literal)?], [$c:literal]) => {
         let v = &$self.$field;
-        if !$crate::__param_row!(@ok v, $check) {
+        let ok: bool = $crate::__param_row!(@ok v, $check);
+        if !ok {
             return Err($crate::Refusal {
                 key: stringify!($field),
                 value: $crate::__param_row!(@value v, $check),
