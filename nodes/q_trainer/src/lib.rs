@@ -14,10 +14,12 @@
 //! | `plot`, `report`, `cli` | PNGs, `solve` output, the binary's glue |
 //! | `arm_task` | `train --task arm` / `evaluate` of arm policies, via the `arm` crate |
 //! | `node_params` | the node's ROS parameters (`params/q_trainer.yaml`) |
+//! | `convergence` | a task-1/2 greedy policy rolled out on the real arena, every start × goal |
 //! | `online`, `online_dds` | `train --online`: tasks 1–2 learnt by driving the sim through DDS |
 
 pub mod arm_task;
 pub mod cli;
+pub mod convergence;
 pub mod detmodel;
 pub mod evaluate;
 pub mod model;

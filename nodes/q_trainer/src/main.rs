@@ -362,9 +362,11 @@ fn online_train(
         s.counts.bumps,
         s.counts.moves as f64 / s.wall_time_s.max(1e-9),
         100.0 * s.success_rate,
-        s.converged_at.map_or("no".to_string(), |(e, m, t)| format!(
-            "after {e} episodes, {m} moves, {t:.1} s"
-        )),
+        match (&s.not_converged, s.converged_at) {
+            (None, Some((e, m, t))) => format!("after {e} episodes, {m} moves, {t:.1} s"),
+            (Some(why), _) => format!("no ({why})"),
+            (None, None) => "no".to_string(),
+        },
         out.display()
     ));
     Ok(())

@@ -24,9 +24,9 @@ use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::detmodel::{DetTable, argmax_first, report_reward};
+use crate::convergence::{ArenaCheck, check_rollouts};
+use crate::detmodel::{argmax_first, report_reward};
 use crate::tasks;
-use crate::train::det_converged;
 
 /// Actions of tasks 1 and 2.
 pub const N_ACTIONS: usize = 8;
@@ -59,14 +59,12 @@ pub struct EpisodeStart {
     pub goal: Cell,
 }
 
-/// The learner's state: Q, the encoding, the model used only to say when the greedy policy
-/// has converged (every start reaches the goal on the grid), the episode draws.
+/// The learner's state: Q, the encoding, the episode draws.
 pub struct OnlineLearner {
     cfg: OnlineConfig,
     encoding: StateEncoding,
     actions: Vec<Action>,
     q: Vec<[f64; N_ACTIONS]>,
-    model: DetTable<N_ACTIONS>,
     /// Start cells that can reach the goal (task 2), every free cell (task 1).
     starts: Vec<Cell>,
     rng: ChaCha8Rng,
@@ -77,26 +75,22 @@ impl OnlineLearner {
     /// be for the same task and grid.
     pub fn new(cfg: OnlineConfig, init: Option<&Policy>) -> Result<OnlineLearner, String> {
         let (rows, cols) = (cfg.arena.rows(), cfg.arena.cols());
-        let (encoding, actions, model) = match cfg.task {
+        // The task models are built only to refuse what they refuse (a grid too small, a
+        // goal in an obstacle or unreachable); the learner does not use them.
+        let (encoding, actions) = match cfg.task {
             Task::Task1 => {
                 if cfg.arena.free_cells().len() != rows * cols {
                     return Err(
                         "task 1 is learnt in an empty arena: the sim's /map has obstacles".into(),
                     );
                 }
-                (
-                    StateEncoding::RelativeCell { rows, cols },
-                    task1_actions(),
-                    tasks::task1(rows, cols).map_err(|e| e.to_string())?,
-                )
+                tasks::task1(rows, cols).map_err(|e| e.to_string())?;
+                (StateEncoding::RelativeCell { rows, cols }, task1_actions())
             }
             Task::Task2 => {
                 let goal = cfg.goal.ok_or("task 2 needs a goal cell")?;
-                (
-                    StateEncoding::AbsoluteCell { rows, cols },
-                    task2_actions(),
-                    tasks::task2(&cfg.arena, goal).map_err(|e| e.to_string())?,
-                )
+                tasks::task2(&cfg.arena, goal).map_err(|e| e.to_string())?;
+                (StateEncoding::AbsoluteCell { rows, cols }, task2_actions())
             }
             other => {
                 return Err(format!(
@@ -147,7 +141,6 @@ impl OnlineLearner {
             encoding,
             actions,
             q,
-            model,
             starts,
         })
     }
@@ -236,11 +229,27 @@ impl OnlineLearner {
         BUMP_REWARD
     }
 
-    /// Whether the greedy policy reaches the goal from every start on the grid model (the
-    /// offline trainer's convergence test; the model is used for this check only).
-    pub fn converged(&self) -> bool {
-        let (rows, cols) = (self.cfg.arena.rows(), self.cfg.arena.cols());
-        det_converged(&self.q, &self.model, 4 * (rows + cols))
+    /// Whether the greedy policy is done: rolled out on the sim's arena, as the executor
+    /// drives the same table, it reaches the goal from every start cell (task 1: for every
+    /// goal cell) without leaving the arena, entering an obstacle or looping
+    /// ([`crate::convergence`]); the first failing pair otherwise.
+    pub fn arena_check(&self) -> ArenaCheck {
+        let enc = &self.encoding;
+        let greedy_move = |s: usize| {
+            let a = grid_policy::greedy(&self.q[s])?;
+            let act = &self.actions[a];
+            Some((act.dm, act.dn))
+        };
+        let arena = &self.cfg.arena;
+        match self.cfg.goal {
+            Some(goal) => check_rollouts(arena, &[goal], &|c, _| enc.absolute(c), &greedy_move),
+            None => check_rollouts(
+                arena,
+                &arena.free_cells(),
+                &|c, g| enc.relative(c, g),
+                &greedy_move,
+            ),
+        }
     }
 
     /// The policy file, as the offline trainer writes it.

@@ -343,16 +343,18 @@ pub struct OnlineRun {
 pub const MAX_EPISODES_UNTIL_CONVERGED: u64 = 20_000;
 
 /// What an online run did.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct OnlineSummary {
     pub episodes: u64,
     pub counts: MoveCounts,
     pub wall_time_s: f64,
-    /// (episodes, moves, wall seconds) when the greedy policy first reached the goal from
-    /// every start on the grid.
+    /// (episodes, moves, wall seconds) when the greedy policy first passed the arena check
+    /// ([`crate::convergence`]: every start × goal pair reached on the sim's arena).
     pub converged_at: Option<(u64, u64, f64)>,
     /// Success over the last 100 episodes.
     pub success_rate: f64,
+    /// Not converged: the first start × goal pair on which the greedy policy still fails.
+    pub not_converged: Option<String>,
 }
 
 /// An online run set up on the graph: the arena read from the sim, the wires made.
@@ -416,7 +418,6 @@ impl OnlineSession {
             let mut window = std::collections::VecDeque::with_capacity(100);
             let budget = run.episodes.unwrap_or(MAX_EPISODES_UNTIL_CONVERGED);
             let stop_at_convergence = run.until_converged || run.episodes.is_none();
-            let check_every = 10;
             for ep_index in 0..budget {
                 let ep = learner.draw_episode();
                 let r = wires
@@ -440,23 +441,32 @@ impl OnlineSession {
                         since_s(started)
                     ));
                 }
-                if summary.converged_at.is_none()
-                    && (ep_index + 1) % check_every == 0
-                    && learner.converged()
-                {
-                    let at = (ep_index + 1, summary.counts.moves, since_s(started));
-                    summary.converged_at = Some(at);
-                    wires.log.info(format!(
-                        "greedy policy reaches the goal from every start after {} episodes, {} moves, {:.1} s",
-                        at.0, at.1, at.2
-                    ));
-                    if stop_at_convergence {
-                        break;
+                // The arena check after every episode (a few thousand grid steps even on
+                // 10 × 10), so the figures say the very episode it converged at.
+                if summary.converged_at.is_none() {
+                    let check = learner.arena_check();
+                    match check.failure {
+                        None => {
+                            let at = (ep_index + 1, summary.counts.moves, since_s(started));
+                            summary.converged_at = Some(at);
+                            summary.not_converged = None;
+                            wires.log.info(format!(
+                                "converged: the greedy policy reaches the goal on the arena for all {} start × goal pairs after {} episodes, {} moves, {:.1} s",
+                                check.pairs, at.0, at.1, at.2
+                            ));
+                            if stop_at_convergence {
+                                break;
+                            }
+                        }
+                        Some(f) => summary.not_converged = Some(f.to_string()),
                     }
                 }
             }
             wires.stop()?;
             summary.wall_time_s = since_s(started);
+            // What the file holds is judged, not a table seen earlier in the run (α = 1
+            // updates after a first convergence can undo it).
+            summary.not_converged = learner.arena_check().failure.map(|f| f.to_string());
             let stats = grid_policy::TrainingStats {
                 method: "q-learning".into(),
                 mode: "seed-faithful-online".into(),
@@ -464,7 +474,7 @@ impl OnlineSession {
                 q_updates: summary.counts.moves,
                 seed: run.seed,
                 wall_time_s: summary.wall_time_s,
-                converged: summary.converged_at.is_some(),
+                converged: summary.not_converged.is_none(),
                 success_rate: summary.success_rate,
             };
             Ok((learner.policy(stats)?, summary))
