@@ -227,8 +227,18 @@ pub struct Agreement {
     pub states: usize,
     /// Of those, where the reference's greedy move is the same.
     pub agree: usize,
-    /// Where they differ: (cell, goal, the policy's move, the reference's move).
-    pub differ: Vec<(Cell, Cell, Option<(i32, i32)>, Option<(i32, i32)>)>,
+    /// Where they differ.
+    pub differ: Vec<Disagreement>,
+}
+
+/// A visited state where the two greedy moves differ.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Disagreement {
+    pub cell: Cell,
+    pub goal: Cell,
+    /// The driven policy's (Δm, Δn), the reference's.
+    pub policy_move: Option<(i32, i32)>,
+    pub reference_move: Option<(i32, i32)>,
 }
 
 impl Agreement {
@@ -294,7 +304,12 @@ pub fn agreement(
             if mine == theirs {
                 out.agree += 1;
             } else {
-                out.differ.push((c, goal, mine, theirs));
+                out.differ.push(Disagreement {
+                    cell: c,
+                    goal,
+                    policy_move: mine,
+                    reference_move: theirs,
+                });
             }
         }
         out.legs.push(path);
@@ -508,12 +523,12 @@ mod tests {
         assert_eq!((a.states, a.agree), (2, 1));
         assert_eq!(
             a.differ,
-            vec![(
-                Cell::new(2, 2),
-                Cell::new(0, 2),
-                Some((-1, -1)),
-                Some((-1, 0))
-            )]
+            vec![Disagreement {
+                cell: Cell::new(2, 2),
+                goal: Cell::new(0, 2),
+                policy_move: Some((-1, -1)),
+                reference_move: Some((-1, 0)),
+            }]
         );
         assert_eq!(a.fraction(), 0.5);
         // A policy for another grid is refused with both sizes.
@@ -524,8 +539,7 @@ mod tests {
             Cell::new(2, 2),
             &[],
         )
-        .err()
-        .expect("refused");
+        .expect_err("refused");
         assert!(e.contains("5×5") && e.contains("3×3"), "{e}");
     }
 }
