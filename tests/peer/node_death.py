@@ -26,7 +26,10 @@ from std_msgs.msg import Float64MultiArray, String
 from peerlib import check, main, spin_until
 
 REST_M_S = 0.01
-DRIVING_M_S = 0.1
+# The kill comes once the robot is well under way (it cruises at ~0.34 m/s): killed while it
+# still accelerated through 0.1 m/s, its last /motor_cmd a period earlier found it slower
+# than the 0.1 m/s the test asks of "driving" (seen once under nextest).
+DRIVING_M_S = 0.2
 
 
 def body(node):
