@@ -271,26 +271,10 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
         );
     }
     // And the set still works: a goal is driven to.
-    let o = run(
-        &bin("goal_sender"),
-        &[
-            "--goals=1.25,1.25",
-            "--ros-args",
-            "-p",
-            "use_sim_time:=true",
-        ],
-        d,
-        &[],
-        Duration::from_secs(200),
-    );
-    let all: Vec<&Proc> = nodes.iter().collect();
-    assert!(o.success(), "{}\n{}\n{}", o.stdout, o.stderr, logs(&all));
-    let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
+    let (goals, report) = drive_to_one_goal(d, &nodes);
     assert!(
         goals.len() == 1 && goals[0]["reached"].as_bool() == Some(true),
-        "{}\n{}",
-        o.stdout,
-        logs(&all)
+        "{report}"
     );
     // Samples of real publishers after the bad ones end each streak.
     for reader in ["odometry", "velocity_controller", "sim"] {
@@ -337,6 +321,27 @@ fn launchers_refuse_a_flag_without_its_value_in_one_line() {
 }
 
 /// Trains the task-1 policy into `dir` (a fraction of a second).
+/// `goal_sender` sends (1.25, 1.25) m to the running `set` on `domain` and must exit 0;
+/// returns its per-goal results and, for a failing assertion, its output and the set's logs.
+fn drive_to_one_goal(domain: u16, set: &[Proc]) -> (Vec<serde_json::Value>, String) {
+    let o = run(
+        &bin("goal_sender"),
+        &[
+            "--goals=1.25,1.25",
+            "--ros-args",
+            "-p",
+            "use_sim_time:=true",
+        ],
+        domain,
+        &[],
+        Duration::from_secs(200),
+    );
+    let all: Vec<&Proc> = set.iter().collect();
+    assert!(o.success(), "{}\n{}\n{}", o.stdout, o.stderr, logs(&all));
+    let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
+    (goals, format!("{}\n{}", o.stdout, logs(&all)))
+}
+
 fn task1_policy(dir: &Path) -> String {
     let policy = dir.join("task1.policy").display().to_string();
     let o = run(
@@ -880,27 +885,11 @@ fn nan_inf_1e300_and_wrong_lengths_in_every_float_field_end_no_node_and_poison_n
     }
     // No NaN reached a state: a sim, odometry or executor pose that took one stays NaN,
     // and no goal is reached from it. This one is, within a few centimetres.
-    let o = run(
-        &bin("goal_sender"),
-        &[
-            "--goals=1.25,1.25",
-            "--ros-args",
-            "-p",
-            "use_sim_time:=true",
-        ],
-        d,
-        &[],
-        Duration::from_secs(200),
-    );
-    let all: Vec<&Proc> = set.iter().collect();
-    assert!(o.success(), "{}\n{}\n{}", o.stdout, o.stderr, logs(&all));
-    let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
+    let (goals, report) = drive_to_one_goal(d, &set);
     assert!(
         goals.len() == 1
             && goals[0]["reached"].as_bool() == Some(true)
             && goals[0]["final_error_m"].as_f64().is_some_and(|e| e < 0.25),
-        "{}\n{}",
-        o.stdout,
-        logs(&all)
+        "{report}"
     );
 }
