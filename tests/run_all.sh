@@ -27,6 +27,9 @@ cargo build --release --workspace --bins --locked
 if [ "${PIONEER_TEST_RUNNER:-}" != cargo ] && cargo nextest --version >/dev/null 2>&1; then
   echo "run_all: running the tests (cargo-nextest)" >&2
   cargo nextest run --release --workspace --locked --no-fail-fast "$@"
+  # nextest does not run doctests (pioneer_params's declare_params! example is one).
+  echo "run_all: running the doctests" >&2
+  cargo test --release --workspace --locked --doc
 else
   echo "run_all: running the tests (cargo test)" >&2
   cargo test --release --workspace --locked --no-fail-fast "$@"
