@@ -15,8 +15,10 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_yaml_ng::Value as Yaml;
 
+pub mod files;
 #[doc(hidden)]
 pub mod macros;
+pub mod table;
 
 /// A value a `validate` method refuses: the key and what was expected.
 #[derive(Clone, Debug, PartialEq, Eq)]
