@@ -5,26 +5,14 @@ use thiserror::Error;
 /// Errors of the arm model, the learning problem and the policy file.
 #[derive(Debug, Error)]
 pub enum ArmError {
-    /// A parameter is unknown, mistyped or out of range.
-    #[error("{file}: parameter `{key}`: expected {expected}, got {got}")]
-    Param {
-        /// Where the value came from (a params file path, or `<defaults>` / `<override>`).
-        file: String,
-        /// The parameter name as written in `params/arm.yaml`.
-        key: String,
-        /// What a valid value looks like (type and range).
-        expected: String,
-        /// The offending value as read.
-        got: String,
-    },
-    /// The params file is not YAML of the `arm: ros__parameters:` shape.
-    #[error("{file}: {reason}")]
-    ParamsFile {
-        /// The params file path.
-        file: String,
-        /// What is wrong with it.
-        reason: String,
-    },
+    /// The params file cannot be read, is not YAML of the `arm: ros__parameters:` shape, or
+    /// has an unknown key, a mistyped value or one out of range: as every node's
+    /// `--params-file` is refused, naming the file and the key.
+    #[error(transparent)]
+    ParamsFile(#[from] pioneer_params::table::ParamError),
+    /// Parameters set in code are out of range (the refusal names the key).
+    #[error("arm parameters: {0}")]
+    Params(pioneer_params::Refusal),
     /// A message from the wire does not have the expected shape.
     #[error("bad message on {topic}: {reason}")]
     Message {

@@ -1,10 +1,17 @@
 //! Arm parameters: geometry, joint and velocity limits, ground threshold, the object and its
-//! placement. Read from the `arm:` section of a ROS 2 params file (`params/arm.yaml`, the
-//! `/**:` wildcard too); every key has a default, every value is range-checked, and an error
-//! names the key, the file and the expected range (DESIGN.md, "Command line of every node").
+//! placement. Declared once (`pioneer_params::declare_params!`: type, default, unit, range,
+//! consequence) and read from the `arm:` section of a ROS 2 params file (`params/arm.yaml`,
+//! the `/**:` wildcard too) by the same reader every node's `--params-file` goes through
+//! (`pioneer_params::table`); every key has a default, every value is range-checked, and an
+//! error names the file, the key and the expected range (DESIGN.md, "Command line of every
+//! node").
 
+use std::f64::consts::PI;
+use std::path::Path;
+
+use pioneer_params::Refusal;
+use pioneer_params::table::ParamTable;
 use serde::{Deserialize, Serialize};
-use serde_yaml_ng::Value;
 
 use crate::ArmError;
 
@@ -17,78 +24,77 @@ pub const ELBOW: usize = 2;
 /// Joint names on `/arm/joint_states`, in joint-index order (DESIGN.md, topics table).
 pub const JOINT_NAMES: [&str; 3] = ["base_joint", "shoulder_joint", "elbow_joint"];
 
-/// Everything the simulated arm needs; field names are the parameter keys.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ArmParams {
-    /// Height of the shoulder axis above the ground [m].
-    pub base_height_m: f64,
-    /// Shoulder → elbow [m].
-    pub upper_arm_length_m: f64,
-    /// Elbow → wrist (gripper root) [m].
-    pub forearm_length_m: f64,
-    /// Wrist → gripper tip [m]; the gripper continues the forearm's direction.
-    pub gripper_length_m: f64,
-    /// Radius of the upper-arm and forearm capsules used for contacts [m].
-    pub link_radius_m: f64,
-    /// Half width of the gripper box (its capsule radius) [m].
-    pub gripper_half_width_m: f64,
-    /// Lower joint limits, order base, shoulder, elbow [rad].
-    pub joint_min_rad: [f64; 3],
-    /// Upper joint limits, order base, shoulder, elbow [rad].
-    pub joint_max_rad: [f64; 3],
-    /// Magnitude limit of each joint velocity command [rad/s].
-    pub joint_velocity_limit_radps: [f64; 3],
-    /// The draft's `groundContact`: an arm part whose lowest point is below this is in
-    /// ground contact [m] (seed 001, section 4 listing).
-    pub ground_contact_m: f64,
-    /// Radius of the cylindrical object [m].
-    pub object_radius_m: f64,
-    /// Height of the object, standing on the ground [m].
-    pub object_height_m: f64,
-    /// Re-place the object at random on every reset (else it goes back to the fixed place).
-    pub object_randomise: bool,
-    /// Fixed placement: horizontal distance of the object axis from the base axis [m].
-    pub object_distance_m: f64,
-    /// Fixed placement: bearing of the object from `arm_base` x, counter-clockwise [rad].
-    pub object_bearing_rad: f64,
-    /// Random placement: distance drawn uniformly from [min, max] [m].
-    pub object_distance_min_m: f64,
-    /// Random placement: upper end of the distance range [m].
-    pub object_distance_max_m: f64,
-    /// Random placement: bearing drawn uniformly from [min, max] [rad].
-    pub object_bearing_min_rad: f64,
-    /// Random placement: upper end of the bearing range [rad].
-    pub object_bearing_max_rad: f64,
-    /// Seed of the object-placement RNG (ChaCha8) of the sim node.
-    pub object_seed: u64,
-}
+/// The name the arm's section goes by in a params file (`arm:`, `/arm:` or `/**:`).
+pub const PARAMS_NODE: &str = "/arm";
 
-impl Default for ArmParams {
-    fn default() -> Self {
-        ArmParams {
-            base_height_m: 0.25,
-            upper_arm_length_m: 0.35,
-            forearm_length_m: 0.30,
-            gripper_length_m: 0.10,
-            link_radius_m: 0.03,
-            gripper_half_width_m: 0.03,
-            joint_min_rad: [-2.8, -1.8, -2.5],
-            joint_max_rad: [2.8, 1.8, 2.5],
-            joint_velocity_limit_radps: [1.5, 1.5, 1.5],
-            ground_contact_m: 0.05,
-            object_radius_m: 0.04,
-            object_height_m: 0.15,
-            object_randomise: true,
-            object_distance_m: 0.50,
-            object_bearing_rad: 0.0,
-            object_distance_min_m: 0.30,
-            object_distance_max_m: 0.70,
-            object_bearing_min_rad: 0.0,
-            object_bearing_max_rad: 0.0,
-            object_seed: 6,
-        }
+pioneer_params::declare_params! {
+    /// Everything the simulated arm needs; field names are the parameter keys, in the order
+    /// of `params/arm.yaml` (which is also the order of the canonical JSON behind
+    /// [`ArmParams::fingerprint`]).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    pub struct ArmParams {
+        /// Height of the shoulder axis above the ground.
+        base_height_m: f64 = 0.25, "m", (0 < x <= 5),
+            "the reach towards the ground is off: the gripper hits the ground or never gets down";
+        /// Shoulder → elbow.
+        upper_arm_length_m: f64 = 0.35, "m", (0 < x <= 5),
+            "forward kinematics and so every contact are off";
+        /// Elbow → wrist (gripper root).
+        forearm_length_m: f64 = 0.30, "m", (0 < x <= 5),
+            "forward kinematics and so every contact are off";
+        /// Wrist → gripper tip [m]; the gripper continues the forearm's direction.
+        gripper_length_m: f64 = 0.10, "m", (0 < x <= 5),
+            "the gripper touch is detected too early or too late";
+        /// Radius of the upper-arm and forearm capsules used for contacts (at most half the
+        /// shorter link).
+        link_radius_m: f64 = 0.03, "m", (x > 0),
+            "the arm would pass through the object's edge";
+        /// Half width of the gripper box (its capsule radius), no longer than
+        /// gripper_length_m.
+        gripper_half_width_m: f64 = 0.03, "m", (x > 0),
+            "gripper touches and the ground check are off";
+        /// Lower joint limits [base, shoulder, elbow], each in [-π, 0].
+        joint_min_rad: [f64; 3] = [-2.8, -1.8, -2.5], "rad", -;
+        /// Upper joint limits [base, shoulder, elbow], each in [0, π], above the minimum.
+        joint_max_rad: [f64; 3] = [2.8, 1.8, 2.5], "rad", -;
+        /// Magnitude limit of each joint velocity command [base, shoulder, elbow], each in
+        /// (0, 20]; commands beyond it are clamped.
+        joint_velocity_limit_radps: [f64; 3] = [1.5, 1.5, 1.5], "rad/s", (each x >= 0),
+            "a negative limit would reverse the command";
+        /// The draft's `groundContact`: an arm part whose lowest point is below this is in
+        /// ground contact (seed 001, section 4 listing); below base_height_m.
+        ground_contact_m: f64 = 0.05, "m", (x >= 0),
+            "legal reaches would count as ground hits";
+        /// Radius of the cylindrical object.
+        object_radius_m: f64 = 0.04, "m", (0 < x <= 1), "touches are misjudged";
+        /// Height of the object, standing on the ground; above ground_contact_m +
+        /// gripper_half_width_m.
+        object_height_m: f64 = 0.15, "m", (0 < x <= 5), "touches are misjudged";
+        /// Re-place the object at random on every reset (else it goes back to the fixed
+        /// place).
+        object_randomise: bool = true, "bool", -;
+        /// Fixed placement: horizontal distance of the object axis from the base axis, in
+        /// (object_radius_m + link_radius_m, reach + object_radius_m].
+        object_distance_m: f64 = 0.50, "m", (x > 0), "the object would be inside the base";
+        /// Fixed placement: bearing of the object from `arm_base` x, counter-clockwise, in
+        /// [-π, π].
+        object_bearing_rad: f64 = 0.0, "rad", finite, "the object would be nowhere";
+        /// Random placement: distance drawn uniformly from [min, max]; same range as
+        /// object_distance_m.
+        object_distance_min_m: f64 = 0.30, "m", (x > 0), "the object would be inside the base";
+        /// Random placement: upper end of the distance range.
+        object_distance_max_m: f64 = 0.70, "m", (x > 0), "the object would be inside the base";
+        /// Random placement: bearing drawn uniformly from [min, max], in [-π, π].
+        object_bearing_min_rad: f64 = 0.0, "rad", finite, "the object would be nowhere";
+        /// Random placement: upper end of the bearing range.
+        object_bearing_max_rad: f64 = 0.0, "rad", finite, "the object would be nowhere";
+        /// Seed of the object-placement RNG (ChaCha8) of the sim node: same seed, same
+        /// sequence of placements.
+        object_seed: u64 = 6, "seed", -;
     }
+    cross_checks: Self::links_fit, Self::joint_limits, Self::ground_below_the_shoulder,
+        Self::object_touchable, Self::object_within_reach, Self::bearings;
 }
 
 /// Parameter keys, in the order of `params/arm.yaml`.
@@ -127,145 +133,29 @@ pub const PLACEMENT_KEYS: [&str; 8] = [
     "object_seed",
 ];
 
-fn param_err(
-    file: &str,
-    key: &str,
-    expected: impl Into<String>,
-    got: impl Into<String>,
-) -> ArmError {
-    ArmError::Param {
-        file: file.to_owned(),
-        key: key.to_owned(),
-        expected: expected.into(),
-        got: got.into(),
-    }
-}
-
-fn show(v: &Value) -> String {
-    serde_yaml_ng::to_string(v)
-        .map(|s| s.trim().to_owned())
-        .unwrap_or_else(|_| format!("{v:?}"))
-}
-
-fn as_f64(file: &str, key: &str, v: &Value) -> Result<f64, ArmError> {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .ok_or_else(|| param_err(file, key, "a finite number", show(v)))
-}
-
-fn as_f64x3(file: &str, key: &str, v: &Value) -> Result<[f64; 3], ArmError> {
-    let expected = "a list of 3 finite numbers [base, shoulder, elbow]";
-    let seq = v
-        .as_sequence()
-        .filter(|s| s.len() == 3)
-        .ok_or_else(|| param_err(file, key, expected, show(v)))?;
-    let mut out = [0.0; 3];
-    for (o, item) in out.iter_mut().zip(seq) {
-        *o = item
-            .as_f64()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| param_err(file, key, expected, show(v)))?;
-    }
-    Ok(out)
+fn refuse(
+    key: &'static str,
+    value: String,
+    expected: &'static str,
+    consequence: &'static str,
+) -> Result<(), Refusal> {
+    Err(Refusal {
+        key,
+        value,
+        expected,
+        consequence,
+    })
 }
 
 impl ArmParams {
-    /// Sets one parameter from a YAML value (as ROS 2 parses `-p key:=value`), without the
-    /// cross-key checks of [`ArmParams::validate`]. `file` names the source for errors.
-    pub fn set(&mut self, file: &str, key: &str, v: &Value) -> Result<(), ArmError> {
-        match key {
-            "base_height_m" => self.base_height_m = as_f64(file, key, v)?,
-            "upper_arm_length_m" => self.upper_arm_length_m = as_f64(file, key, v)?,
-            "forearm_length_m" => self.forearm_length_m = as_f64(file, key, v)?,
-            "gripper_length_m" => self.gripper_length_m = as_f64(file, key, v)?,
-            "link_radius_m" => self.link_radius_m = as_f64(file, key, v)?,
-            "gripper_half_width_m" => self.gripper_half_width_m = as_f64(file, key, v)?,
-            "joint_min_rad" => self.joint_min_rad = as_f64x3(file, key, v)?,
-            "joint_max_rad" => self.joint_max_rad = as_f64x3(file, key, v)?,
-            "joint_velocity_limit_radps" => {
-                self.joint_velocity_limit_radps = as_f64x3(file, key, v)?;
-            }
-            "ground_contact_m" => self.ground_contact_m = as_f64(file, key, v)?,
-            "object_radius_m" => self.object_radius_m = as_f64(file, key, v)?,
-            "object_height_m" => self.object_height_m = as_f64(file, key, v)?,
-            "object_randomise" => {
-                self.object_randomise = v
-                    .as_bool()
-                    .ok_or_else(|| param_err(file, key, "true or false", show(v)))?;
-            }
-            "object_distance_m" => self.object_distance_m = as_f64(file, key, v)?,
-            "object_bearing_rad" => self.object_bearing_rad = as_f64(file, key, v)?,
-            "object_distance_min_m" => self.object_distance_min_m = as_f64(file, key, v)?,
-            "object_distance_max_m" => self.object_distance_max_m = as_f64(file, key, v)?,
-            "object_bearing_min_rad" => self.object_bearing_min_rad = as_f64(file, key, v)?,
-            "object_bearing_max_rad" => self.object_bearing_max_rad = as_f64(file, key, v)?,
-            "object_seed" => {
-                self.object_seed = v
-                    .as_u64()
-                    .ok_or_else(|| param_err(file, key, "an integer ≥ 0", show(v)))?;
-            }
-            _ => {
-                return Err(param_err(
-                    file,
-                    key,
-                    format!("one of the known keys ({})", PARAM_KEYS.join(", ")),
-                    "an unknown key",
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Reads the `arm:` (and `/**:`) `ros__parameters` of a ROS 2 params file's text over the
-    /// defaults, then validates. Sections for other nodes are ignored.
-    pub fn from_ros_params_yaml(text: &str, file: &str) -> Result<Self, ArmError> {
-        let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| ArmError::ParamsFile {
-            file: file.to_owned(),
-            reason: format!("not valid YAML: {e}"),
-        })?;
-        let top = doc.as_mapping().ok_or_else(|| ArmError::ParamsFile {
-            file: file.to_owned(),
-            reason: "expected a mapping `arm: {ros__parameters: {...}}` at the top".to_owned(),
-        })?;
-        let mut params = ArmParams::default();
-        // `/**` first so that the node's own section overrides the wildcard, as in rcl.
-        for section in ["/**", "arm", "/arm"] {
-            let Some(node) = top.get(section) else {
-                continue;
-            };
-            let Some(ros) = node.get("ros__parameters") else {
-                return Err(ArmError::ParamsFile {
-                    file: file.to_owned(),
-                    reason: format!("section `{section}` has no `ros__parameters` mapping"),
-                });
-            };
-            let map = ros.as_mapping().ok_or_else(|| ArmError::ParamsFile {
-                file: file.to_owned(),
-                reason: format!("`{section}.ros__parameters` is not a mapping"),
-            })?;
-            for (k, v) in map {
-                let key = k.as_str().ok_or_else(|| ArmError::ParamsFile {
-                    file: file.to_owned(),
-                    reason: format!("parameter name {} is not a string", show(k)),
-                })?;
-                if section == "/**" && !PARAM_KEYS.contains(&key) {
-                    continue; // a wildcard key meant for other nodes (e.g. use_sim_time)
-                }
-                params.set(file, key, v)?;
-            }
-        }
-        params.validate(file)?;
-        Ok(params)
-    }
-
-    /// Reads and validates a params file from disk.
-    pub fn from_file(path: &std::path::Path) -> Result<Self, ArmError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| ArmError::Io {
-            path: file.clone(),
-            error,
-        })?;
-        Self::from_ros_params_yaml(&text, &file)
+    /// Reads the `arm:` (and `/**:`, `/arm:`) `ros__parameters` of a ROS 2 params file over
+    /// the defaults, through the reader of every node's `--params-file` (sections for other
+    /// nodes are ignored; an unknown key, a wrong type or a value out of range is refused
+    /// with the file and the key), then validates.
+    pub fn from_file(path: &Path) -> Result<Self, ArmError> {
+        let mut table = ParamTable::defaults::<ArmParams>();
+        table.load(PARAMS_NODE, &[path.to_owned()], &[])?;
+        Ok(table.to_params::<ArmParams>()?)
     }
 
     /// Total reach from the shoulder axis to the gripper tip with the elbow straight [m].
@@ -273,167 +163,140 @@ impl ArmParams {
         self.upper_arm_length_m + self.forearm_length_m + self.gripper_length_m
     }
 
-    /// Range and consistency checks; the error names the first offending key.
-    pub fn validate(&self, file: &str) -> Result<(), ArmError> {
-        let in_range = |key: &str, x: f64, lo: f64, hi: f64, what: &str| {
-            if x.is_finite() && x > lo && x <= hi {
-                Ok(())
-            } else {
-                Err(param_err(
-                    file,
-                    key,
-                    format!("{what} in ({lo}, {hi}]"),
-                    x.to_string(),
-                ))
-            }
-        };
-        in_range(
-            "base_height_m",
-            self.base_height_m,
-            0.0,
-            5.0,
-            "a height [m]",
-        )?;
-        in_range(
-            "upper_arm_length_m",
-            self.upper_arm_length_m,
-            0.0,
-            5.0,
-            "a length [m]",
-        )?;
-        in_range(
-            "forearm_length_m",
-            self.forearm_length_m,
-            0.0,
-            5.0,
-            "a length [m]",
-        )?;
-        in_range(
-            "gripper_length_m",
-            self.gripper_length_m,
-            0.0,
-            5.0,
-            "a length [m]",
-        )?;
+    /// The link capsules fit their links; the gripper box fits the gripper.
+    fn links_fit(&self) -> Result<(), Refusal> {
         let shortest = self.upper_arm_length_m.min(self.forearm_length_m);
-        in_range(
-            "link_radius_m",
-            self.link_radius_m,
-            0.0,
-            shortest / 2.0,
-            "a radius [m]",
-        )?;
-        in_range(
-            "gripper_half_width_m",
-            self.gripper_half_width_m,
-            0.0,
-            self.gripper_length_m.max(0.01),
-            "a half width [m] no longer than gripper_length_m",
-        )?;
-        let pi = std::f64::consts::PI;
+        if self.link_radius_m > shortest / 2.0 {
+            return refuse(
+                "link_radius_m",
+                self.link_radius_m.to_string(),
+                "a radius in (0, half the shorter of upper_arm_length_m and forearm_length_m]",
+                "the capsules would stick out of their links: phantom touches",
+            );
+        }
+        if self.gripper_half_width_m > self.gripper_length_m.max(0.01) {
+            return refuse(
+                "gripper_half_width_m",
+                self.gripper_half_width_m.to_string(),
+                "a half width in (0, gripper_length_m]",
+                "gripper touches and the ground check are off",
+            );
+        }
+        Ok(())
+    }
+
+    /// Each joint's limits: the minimum in [-π, 0], the maximum in [0, π] above it (upright
+    /// must be allowed), the velocity limit in (0, 20].
+    fn joint_limits(&self) -> Result<(), Refusal> {
         for (j, joint) in JOINT_NAMES.iter().enumerate() {
             let (lo, hi) = (self.joint_min_rad[j], self.joint_max_rad[j]);
-            if !(lo.is_finite() && (-pi..=0.0).contains(&lo)) {
-                return Err(param_err(
-                    file,
+            if !(lo.is_finite() && (-PI..=0.0).contains(&lo)) {
+                return refuse(
                     "joint_min_rad",
-                    format!("{} limit in [-π, 0] rad (upright must be allowed)", joint),
-                    lo.to_string(),
-                ));
+                    format!("{lo} for {joint}"),
+                    "each limit in [-π, 0] rad (upright must be allowed)",
+                    "the arm folds into itself or cannot reach the object",
+                );
             }
-            if !(hi.is_finite() && (0.0..=pi).contains(&hi) && hi > lo) {
-                return Err(param_err(
-                    file,
+            if !(hi.is_finite() && (0.0..=PI).contains(&hi) && hi > lo) {
+                return refuse(
                     "joint_max_rad",
-                    format!("{} limit in [0, π] rad and above joint_min_rad", joint),
-                    hi.to_string(),
-                ));
+                    format!("{hi} for {joint}"),
+                    "each limit in [0, π] rad and above joint_min_rad",
+                    "the arm folds into itself or cannot reach the object",
+                );
             }
-            in_range(
-                "joint_velocity_limit_radps",
-                self.joint_velocity_limit_radps[j],
-                0.0,
-                20.0,
-                "each velocity limit [rad/s]",
-            )?;
+            let v = self.joint_velocity_limit_radps[j];
+            if !(v > 0.0 && v <= 20.0) {
+                return refuse(
+                    "joint_velocity_limit_radps",
+                    format!("{v} for {joint}"),
+                    "each velocity limit in (0, 20] rad/s",
+                    "the joint would not move, or move faster than any arm",
+                );
+            }
         }
-        if !(self.ground_contact_m.is_finite()
-            && self.ground_contact_m >= 0.0
-            && self.ground_contact_m < self.base_height_m)
-        {
-            return Err(param_err(
-                file,
-                "ground_contact_m",
-                "a height [m] in [0, base_height_m)",
-                self.ground_contact_m.to_string(),
-            ));
+        Ok(())
+    }
+
+    /// Ground contact is judged below the shoulder.
+    fn ground_below_the_shoulder(&self) -> Result<(), Refusal> {
+        if self.ground_contact_m < self.base_height_m {
+            return Ok(());
         }
-        in_range(
-            "object_radius_m",
-            self.object_radius_m,
-            0.0,
-            1.0,
-            "a radius [m]",
-        )?;
-        if !(self.object_height_m.is_finite()
-            && self.object_height_m > self.ground_contact_m + self.gripper_half_width_m
-            && self.object_height_m <= 5.0)
-        {
-            return Err(param_err(
-                file,
-                "object_height_m",
-                "a height [m] above ground_contact_m + gripper_half_width_m (else the gripper \
-                 cannot touch it without ground contact) and ≤ 5",
-                self.object_height_m.to_string(),
-            ));
+        refuse(
+            "ground_contact_m",
+            self.ground_contact_m.to_string(),
+            "a height in [0, base_height_m)",
+            "the arm would be in ground contact at its reset pose",
+        )
+    }
+
+    /// The gripper can touch the object without touching the ground.
+    fn object_touchable(&self) -> Result<(), Refusal> {
+        if self.object_height_m > self.ground_contact_m + self.gripper_half_width_m {
+            return Ok(());
         }
-        // The object must not overlap the base column and must be within reach.
+        refuse(
+            "object_height_m",
+            self.object_height_m.to_string(),
+            "a height above ground_contact_m + gripper_half_width_m",
+            "the gripper cannot touch the object without ground contact",
+        )
+    }
+
+    /// Every placement distance is clear of the base column and within reach.
+    fn object_within_reach(&self) -> Result<(), Refusal> {
         let near = self.object_radius_m + self.link_radius_m;
         let far = self.reach_m() + self.object_radius_m;
-        let distance_ok = |key: &str, d: f64| {
-            if d.is_finite() && d > near && d <= far {
-                Ok(())
-            } else {
-                Err(param_err(
-                    file,
+        for (key, d) in [
+            ("object_distance_m", self.object_distance_m),
+            ("object_distance_min_m", self.object_distance_min_m),
+            ("object_distance_max_m", self.object_distance_max_m),
+        ] {
+            if !(d > near && d <= far) {
+                return refuse(
                     key,
-                    format!("a distance [m] in ({near}, {far}] (clear of the base, within reach)"),
                     d.to_string(),
-                ))
+                    "a distance in (object_radius_m + link_radius_m, reach + object_radius_m] (clear of the base, within reach)",
+                    "the object would be inside the base or out of reach",
+                );
             }
-        };
-        distance_ok("object_distance_m", self.object_distance_m)?;
-        distance_ok("object_distance_min_m", self.object_distance_min_m)?;
-        distance_ok("object_distance_max_m", self.object_distance_max_m)?;
-        if self.object_distance_max_m < self.object_distance_min_m {
-            return Err(param_err(
-                file,
-                "object_distance_max_m",
-                format!("≥ object_distance_min_m = {}", self.object_distance_min_m),
-                self.object_distance_max_m.to_string(),
-            ));
         }
+        if self.object_distance_max_m < self.object_distance_min_m {
+            return refuse(
+                "object_distance_max_m",
+                self.object_distance_max_m.to_string(),
+                "a distance >= object_distance_min_m",
+                "the random placement range would be empty",
+            );
+        }
+        Ok(())
+    }
+
+    /// Every bearing in [-π, π], the random range not empty.
+    fn bearings(&self) -> Result<(), Refusal> {
         for (key, b) in [
             ("object_bearing_rad", self.object_bearing_rad),
             ("object_bearing_min_rad", self.object_bearing_min_rad),
             ("object_bearing_max_rad", self.object_bearing_max_rad),
         ] {
-            if !(b.is_finite() && (-pi..=pi).contains(&b)) {
-                return Err(param_err(
-                    file,
+            if !(-PI..=PI).contains(&b) {
+                return refuse(
                     key,
-                    "a bearing in [-π, π] rad",
                     b.to_string(),
-                ));
+                    "a bearing in [-π, π] rad",
+                    "the object would be placed at an angle the arm_base frame does not use",
+                );
             }
         }
         if self.object_bearing_max_rad < self.object_bearing_min_rad {
-            return Err(param_err(
-                file,
+            return refuse(
                 "object_bearing_max_rad",
-                format!("≥ object_bearing_min_rad = {}", self.object_bearing_min_rad),
                 self.object_bearing_max_rad.to_string(),
-            ));
+                "a bearing >= object_bearing_min_rad",
+                "the random placement range would be empty",
+            );
         }
         Ok(())
     }
@@ -487,9 +350,21 @@ pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
 mod tests {
     use super::*;
 
+    /// `text` as a params file in a temp dir, read as the sim reads `arm_params_file`.
+    fn read(text: &str) -> Result<ArmParams, ArmError> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("arm.yaml");
+        std::fs::write(&path, text).unwrap();
+        ArmParams::from_file(&path)
+    }
+
+    fn refusal(text: &str) -> String {
+        read(text).unwrap_err().to_string()
+    }
+
     #[test]
     fn defaults_are_valid() {
-        ArmParams::default().validate("<defaults>").unwrap();
+        ArmParams::default().validate().unwrap();
     }
 
     #[test]
@@ -497,7 +372,7 @@ mod tests {
         let text = "/**:\n  ros__parameters:\n    use_sim_time: true\n    link_radius_m: 0.02\n\
                     arm:\n  ros__parameters:\n    upper_arm_length_m: 0.4\n    joint_max_rad: [2.0, 1.5, 2.0]\n\
                     sim:\n  ros__parameters:\n    anything: 1\n";
-        let p = ArmParams::from_ros_params_yaml(text, "t.yaml").unwrap();
+        let p = read(text).unwrap();
         assert_eq!(p.upper_arm_length_m, 0.4);
         assert_eq!(p.link_radius_m, 0.02);
         assert_eq!(p.joint_max_rad, [2.0, 1.5, 2.0]);
@@ -505,58 +380,78 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named_with_the_file() {
-        let text = "arm:\n  ros__parameters:\n    upper_arm_lenght_m: 0.4\n";
-        let e = ArmParams::from_ros_params_yaml(text, "p/arm.yaml")
-            .unwrap_err()
-            .to_string();
+        let e = refusal("arm:\n  ros__parameters:\n    upper_arm_lenght_m: 0.4\n");
         assert!(
-            e.contains("p/arm.yaml") && e.contains("upper_arm_lenght_m"),
+            e.contains("arm.yaml") && e.contains("upper_arm_lenght_m"),
             "{e}"
         );
     }
 
     #[test]
-    fn out_of_range_value_names_key_and_range() {
-        let text = "arm:\n  ros__parameters:\n    forearm_length_m: -0.3\n";
-        let e = ArmParams::from_ros_params_yaml(text, "a.yaml")
-            .unwrap_err()
-            .to_string();
+    fn out_of_range_or_mistyped_values_name_key_and_range() {
+        let e = refusal("arm:\n  ros__parameters:\n    forearm_length_m: -0.3\n");
         assert!(
-            e.contains("forearm_length_m") && e.contains("(0, 5]"),
+            e.contains("arm.yaml") && e.contains("forearm_length_m") && e.contains("(0, 5]"),
             "{e}"
         );
-        let text = "arm:\n  ros__parameters:\n    joint_min_rad: [0.1, -1, -1]\n";
-        let e = ArmParams::from_ros_params_yaml(text, "a.yaml")
-            .unwrap_err()
-            .to_string();
+        let e = refusal("arm:\n  ros__parameters:\n    joint_min_rad: [0.1, -1, -1]\n");
         assert!(
-            e.contains("joint_min_rad") && e.contains("base_joint"),
+            e.contains("joint_min_rad") && e.contains("[0.1, -1.0, -1.0]") && e.contains("[-π, 0]"),
             "{e}"
         );
-        let text = "arm:\n  ros__parameters:\n    object_randomise: 3\n";
-        let e = ArmParams::from_ros_params_yaml(text, "a.yaml")
-            .unwrap_err()
-            .to_string();
+        let e = refusal("arm:\n  ros__parameters:\n    joint_max_rad: [1.0, 1.0]\n");
+        assert!(e.contains("joint_max_rad"), "{e}");
+        let e = refusal("arm:\n  ros__parameters:\n    object_randomise: 3\n");
+        assert!(e.contains("object_randomise") && e.contains("bool"), "{e}");
+        let e = refusal("arm:\n  ros__parameters:\n    object_distance_m: 0.9\n");
         assert!(
-            e.contains("object_randomise") && e.contains("true or false"),
+            e.contains("object_distance_m") && e.contains("within reach"),
             "{e}"
         );
+        let e = refusal("arm:\n  ros__parameters:\n    object_bearing_rad: .nan\n");
+        assert!(e.contains("object_bearing_rad"), "{e}");
+    }
+
+    #[test]
+    fn a_file_that_is_not_a_params_file_is_refused_in_one_line() {
+        for text in [
+            "",
+            "[1, 2]",
+            "arm: 3\n",
+            "arm:\n  ros__parameters: [1]\n",
+            "\u{0}\u{1}",
+        ] {
+            let e = refusal(text);
+            assert!(e.contains("arm.yaml") && !e.contains('\n'), "{text:?}: {e}");
+        }
+        let e = ArmParams::from_file(Path::new("/nonexistent/arm.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/nonexistent/arm.yaml"), "{e}");
     }
 
     #[test]
     fn shipped_params_file_parses() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../params/arm.yaml");
-        let p = ArmParams::from_file(std::path::Path::new(path)).unwrap();
+        let p = ArmParams::from_file(Path::new(path)).unwrap();
         assert_eq!(
             p,
             ArmParams::default(),
             "params/arm.yaml documents the defaults"
+        );
+        let keys: Vec<&str> = ArmParams::DESCRIPTIONS.iter().map(|(k, _)| *k).collect();
+        assert_eq!(
+            keys, PARAM_KEYS,
+            "PARAM_KEYS lists the declared keys in order"
         );
     }
 
     #[test]
     fn fingerprint_tracks_values() {
         let a = ArmParams::default();
+        // The canonical JSON (field order and names) is what policy files were written
+        // with: the declared struct keeps it.
+        assert_eq!(a.fingerprint(), FINGERPRINT_OF_THE_DEFAULTS);
         let mut b = a.clone();
         assert_eq!(a.fingerprint(), b.fingerprint());
         b.forearm_length_m = 0.31;
@@ -572,4 +467,8 @@ mod tests {
         assert_eq!(a.differing_keys(&moved).len(), 2);
         assert!(a.differing_shape_keys(&moved).is_empty());
     }
+
+    /// `ArmParams::default().fingerprint()` before the parameters were declared with
+    /// `declare_params!` (commit de13541).
+    const FINGERPRINT_OF_THE_DEFAULTS: &str = "413f686d84658d1a";
 }

@@ -291,7 +291,7 @@ impl ArmPolicy {
         let weights = codec::decode_sparse(&bytes, expected_len, w.nonzero)
             .map_err(|e| refuse(format!("weights: {e}")))?;
         file.arm_params
-            .validate(path)
+            .validate()
             .map_err(|e| refuse(format!("arm params: {e}")))?;
         file.env
             .validate(&file.arm_params)

@@ -30,7 +30,7 @@ pub struct ArmSim {
 impl ArmSim {
     /// A validated arm at its reset pose; `seed` drives the object placement.
     pub fn new(params: ArmParams, seed: u64) -> Result<Self, ArmError> {
-        params.validate("<arm params>")?;
+        params.validate().map_err(ArmError::Params)?;
         let object = ObjectCylinder::at(
             params.object_distance_m,
             params.object_bearing_rad,
