@@ -23,8 +23,10 @@ fn rclpy_hears_trainer_progress_while_training() {
             Duration::from_secs(90),
         )
     });
-    // Give the peer a moment to start listening, then train long enough (a few seconds)
-    // for discovery to complete and several progress messages to go out.
+    // Give the peer a moment to start listening, then train long enough for discovery to
+    // complete and several progress messages (20 a second) to go out: 150 000 task-3
+    // episodes take about 10 s on an idle 2-core machine (600 000 took 40-100 s, most of
+    // it after the peer had its 3 messages).
     std::thread::sleep(Duration::from_secs(2));
     let mut trainer = Proc::spawn(
         "q_trainer",
@@ -34,7 +36,7 @@ fn rclpy_hears_trainer_progress_while_training() {
             "--task",
             "task3",
             "--episodes",
-            "600000",
+            "150000",
             "--out",
             out_file.to_str().unwrap(),
             "--ros-args",
