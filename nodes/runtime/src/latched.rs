@@ -18,6 +18,17 @@
 //! joiner therefore gets exactly the newest sample, except in the [`LINGER`] window after two
 //! publications that came closer together than [`LINGER`], when it gets those two.
 //!
+//! Only the first writer of a topic is made through the ros2-client node (so it is in the
+//! node's `ros_discovery_info`, and rclpy's graph names the node); every fresh one after it
+//! is made on the participant directly. ros2-client 0.12 never forgets a writer it made
+//! (`Node::add_writer` keeps its GID for good) and republishes the node's whole entity list
+//! on `ros_discovery_info` for each new one, and that writer (transient local) keeps every
+//! such sample while no reader of the topic is matched (none of our nodes reads it): the
+//! executor, whose status and `/rosout` rotate a writer per publication, held 10.5 MB of
+//! those lists after 6 minutes of the soak, growing as the square of the writers made
+//! (README, Soak). The price: `ros2 topic info -v` shows a latched topic's later writers
+//! without their node's name.
+//!
 //! With a lifespan (rcl's `/rosout`: keep last 1000, 10 s) a writer takes samples for half
 //! the lifespan before a fresh one takes over, and one whose first sample has reached the
 //! lifespan is replaced by an empty one, so a late joiner never gets an expired record (the
@@ -30,7 +41,8 @@ use std::time::{Duration, Instant};
 use msgs::RosMsg;
 use ros2_client::WriteError;
 use ros2_client::{Publisher, QosProfile};
-use rustdds::Topic;
+use rustdds::no_key::DataWriterCdr;
+use rustdds::{QosPolicies, Topic};
 
 /// How long a superseded writer stays after its sample was written [s]: time for matched
 /// readers to receive and take it.
@@ -102,8 +114,28 @@ fn retire_loop(rx: &Receiver<(Instant, Job)>) {
     }
 }
 
+/// One DDS writer of a latched topic.
+enum Writer<M: RosMsg> {
+    /// The first, made through the node: it is in the node's `ros_discovery_info`.
+    Node(Publisher<M>),
+    /// A fresh one, made on the participant (the module's doc says why).
+    Raw(DataWriterCdr<M>),
+}
+
+impl<M: RosMsg> Writer<M> {
+    fn publish(&self, msg: M) -> Result<(), WriteError<()>> {
+        match self {
+            Writer::Node(p) => p.publish(msg).map_err(WriteError::forget_data),
+            // What ros2-client's `Publisher::publish` does: the source timestamp is now.
+            Writer::Raw(w) => w
+                .write(msg, Some(rustdds::Timestamp::now()))
+                .map_err(|e| WriteError::from(e).forget_data()),
+        }
+    }
+}
+
 struct Current<M: RosMsg> {
-    writer: Publisher<M>,
+    writer: Writer<M>,
     /// Counts writers, so a scheduled expiry knows whether its writer is still current.
     generation: u64,
     /// When `writer` wrote its first and its last sample; `None` while it has written none.
@@ -160,17 +192,35 @@ struct Maker {
     node: Weak<Mutex<ros2_client::Node>>,
     topic: Topic,
     qos: QosProfile,
+    /// The DDS publisher the fresh writers are made on (ros2-client's default QoS).
+    dds: rustdds::Publisher,
     context: ros2_client::Context,
 }
 
 impl Maker {
-    fn writer<M: RosMsg>(&self) -> Result<Publisher<M>, String> {
+    /// The first writer, made through the node.
+    fn first<M: RosMsg>(&self) -> Result<Writer<M>, String> {
         let node = self
             .node
             .upgrade()
             .ok_or_else(|| "the node has stopped".to_owned())?;
         let mut node = node.lock().map_err(|_| "node lock poisoned".to_owned())?;
         node.create_publisher::<M>(&self.topic, Some(self.qos.clone()))
+            .map(Writer::Node)
+            .map_err(|e| format!("{e:?}"))
+    }
+
+    /// A fresh writer, made on the participant while the node runs.
+    fn fresh<M: RosMsg>(&self) -> Result<Writer<M>, String> {
+        if self.node.strong_count() == 0 {
+            return Err("the node has stopped".to_owned());
+        }
+        self.dds
+            .create_datawriter_no_key::<M, _>(
+                &self.topic,
+                Some(QosPolicies::from(self.qos.clone())),
+            )
+            .map(Writer::Raw)
             .map_err(|e| format!("{e:?}"))
     }
 }
@@ -186,13 +236,18 @@ impl<M: RosMsg> Latched<M> {
         retention: Retention,
         retirer: Retirer,
     ) -> Result<Latched<M>, String> {
+        let dds = context
+            .domain_participant()
+            .create_publisher(&QosPolicies::from(QosProfile::publisher_default()))
+            .map_err(|e| format!("DDS publisher: {e:?}"))?;
         let maker = Maker {
             node: Arc::downgrade(&node),
             topic,
             qos,
+            dds,
             context,
         };
-        let writer = maker.writer()?;
+        let writer = maker.first()?;
         Ok(Latched {
             maker,
             retention,
@@ -220,14 +275,11 @@ impl<M: RosMsg> Latched<M> {
         {
             let fresh = self
                 .maker
-                .writer()
+                .fresh()
                 .map_err(|reason| WriteError::Internal { reason })?;
             self.replace(&mut current, fresh, now);
         }
-        current
-            .writer
-            .publish(msg)
-            .map_err(WriteError::forget_data)?;
+        current.writer.publish(msg)?;
         if current.first_written.is_none() {
             current.first_written = Some(now);
             if let Some(lifespan) = self.retention.lifespan {
@@ -239,7 +291,7 @@ impl<M: RosMsg> Latched<M> {
     }
 
     /// Makes `fresh` the current writer; the old one leaves [`LINGER`] after its last sample.
-    fn replace(&self, current: &mut Current<M>, fresh: Publisher<M>, now: Instant) {
+    fn replace(&self, current: &mut Current<M>, fresh: Writer<M>, now: Instant) {
         let old = std::mem::replace(&mut current.writer, fresh);
         let leave = current
             .last_written
@@ -271,7 +323,7 @@ impl<M: RosMsg> Latched<M> {
                 if current.generation != generation {
                     return;
                 }
-                if let Ok(fresh) = me.maker.writer() {
+                if let Ok(fresh) = me.maker.fresh() {
                     // Expired: nothing of the old writer's may reach a late joiner.
                     current.last_written = None;
                     me.replace(&mut current, fresh, Instant::now());
