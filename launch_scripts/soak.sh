@@ -68,7 +68,9 @@ launch velocity_controller --ros-args "${sim_time[@]}" -p control_trigger:=locks
   -p cmd_wait_timeout_s:=40.0
 launch policy_executor --ros-args "${sim_time[@]}" -p lockstep:=true \
   -p lockstep_goal_wait_s:=30.0 -p task:=task3 -p "policy_files:=[$policy]"
-launch recorder record -o "$out/bag" --cache-samples 100000 /wheel_states /odom \
+# The recorder's DDS cache keeps taken samples up to its limit: 5000 per topic (83 s of
+# backlog at the soak's ~60 Hz) fills within the warm-up, so its RSS is flat after it.
+launch recorder record -o "$out/bag" --cache-samples 5000 /wheel_states /odom \
   /ground_truth/odom /cmd_vel_stamped /motor_cmd /bumper /goal_pose /executor/status \
   --ros-args "${sim_time[@]}"
 sleep 2 # the sim last, once every subscription can match (as executor_eval)

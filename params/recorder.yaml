@@ -20,6 +20,11 @@ recorder:
     # How often the graph is searched for new topics [s] (-a records topics that appear
     # later). Too large misses the first messages of a new topic.
     discovery_period: 0.1
-    # Samples per topic DDS holds for the recorder before dropping the oldest: how far it
-    # may fall behind a burst without loss. Memory: up to this × message size per topic.
+    # Samples per topic DDS holds for the recorder before dropping the oldest, at most: how
+    # far it may fall behind a burst without loss.
     cache_samples: 20000
+    # Bytes per topic DDS holds for the recorder (rustdds keeps taken samples too, up to the
+    # limit, so this is the recorder's memory per topic): the sample limit is this over the
+    # largest of the topic's first 32 samples (1000 until then), at most cache_samples.
+    # 4 MiB: ~6000 samples of /odom (700 bytes), 60 s at 100 Hz.
+    max_cache_size: 4194304

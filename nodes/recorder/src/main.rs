@@ -81,6 +81,12 @@ struct RecordArgs {
     /// behind a burst without loss (memory: this × message size per topic) [default: 20000].
     #[arg(long)]
     cache_samples: Option<i32>,
+    /// Bytes per topic DDS holds before dropping the oldest: the sample limit is this over
+    /// the largest of the topic's first 32 samples (1000 until then), at most
+    /// --cache-samples. Taken samples stay in the cache up to the limit, so this is also
+    /// the recorder's memory per topic [default: 4194304].
+    #[arg(long)]
+    max_cache_size: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -173,6 +179,10 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         )?,
         flush_period: seconds("flush-period", args.flush_period.unwrap_or(p.flush_period))?,
         cache_samples: args.cache_samples.unwrap_or(p.cache_samples as i32).max(1),
+        cache_bytes: args
+            .max_cache_size
+            .unwrap_or(p.max_cache_size.unsigned_abs())
+            .max(1),
     };
     let stop = stop_flag(node.shutdown())?;
     let bag = BagWriter::create(&args.output, options)?;

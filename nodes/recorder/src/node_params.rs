@@ -20,8 +20,10 @@ pub struct RecorderParams {
     pub flush_period: f64,
     /// Graph search period [s].
     pub discovery_period: f64,
-    /// DDS samples held per topic.
+    /// DDS samples held per topic, at most.
     pub cache_samples: i64,
+    /// DDS bytes held per topic, at most (after its first samples have been sized).
+    pub max_cache_size: i64,
 }
 
 impl Default for RecorderParams {
@@ -34,6 +36,7 @@ impl Default for RecorderParams {
             flush_period: 1.0,
             discovery_period: 0.1,
             cache_samples: 20_000,
+            max_cache_size: 4 * 1024 * 1024,
         }
     }
 }
@@ -53,7 +56,8 @@ impl NodeParams for RecorderParams {
             self.cache_samples as f64,
             1.0,
             f64::from(i32::MAX),
-        )
+        )?;
+        check_range("max_cache_size", self.max_cache_size as f64, 1024.0, 1e12)
     }
 
     fn describe(key: &str) -> Option<&'static str> {
@@ -66,7 +70,10 @@ impl NodeParams for RecorderParams {
             }
             "flush_period" => "Close the open chunk this often [s]: the most a kill -9 can lose",
             "discovery_period" => "How often the graph is searched for new topics [s]",
-            "cache_samples" => "Samples per topic DDS holds before dropping the oldest",
+            "cache_samples" => "Samples per topic DDS holds before dropping the oldest, at most",
+            "max_cache_size" => {
+                "Bytes per topic DDS holds before dropping the oldest (sized on its first 32 samples)"
+            }
             _ => return None,
         })
     }

@@ -47,12 +47,70 @@ pub struct RecordTiming {
     pub flush_period: Duration,
     /// Samples per topic DDS may hold for us before evicting the oldest (see `dds_qos`).
     pub cache_samples: i32,
+    /// Bytes per topic that DDS may hold for us (the sample limit is this over the largest
+    /// of the topic's first [`SIZE_PROBE`] samples, at most `cache_samples`).
+    pub cache_bytes: u64,
+}
+
+/// Samples each topic's DDS cache starts with, before its sample size is known (rcl's
+/// `/rosout` keeps 1000 for a late joiner).
+const INITIAL_CACHE_SAMPLES: i32 = 1000;
+
+/// The topic's sample size is the largest of its first this many samples.
+const SIZE_PROBE: u64 = 32;
+
+/// How many samples a topic's DDS cache may hold: `bytes` over the largest sample seen
+/// (at least one byte), between the initial limit and `cap`.
+fn cache_limit(bytes: u64, largest: usize, cap: i32) -> i32 {
+    let n = bytes / (largest.max(1) as u64);
+    let n = i32::try_from(n).unwrap_or(i32::MAX);
+    n.clamp(INITIAL_CACHE_SAMPLES.min(cap), cap)
 }
 
 struct Subscribed {
     reader: SimpleDataReader<RawCdr, RawAdapter>,
     id: TopicId,
     name: String,
+    /// Sizing the DDS cache by bytes: the DDS topic, type and QoS the reader was made with.
+    dds_topic: String,
+    dds_type: String,
+    request: QosProfile,
+    /// Samples taken so far (up to [`SIZE_PROBE`]) and the largest payload among them.
+    probed: u64,
+    largest: usize,
+}
+
+impl Subscribed {
+    /// Counts a taken payload of `len` bytes; after the [`SIZE_PROBE`]th, raises the topic's
+    /// DDS cache to `timing`'s bytes over the largest (rustdds raises a topic cache's limits
+    /// when the topic is made again with larger ones; it never lowers them).
+    fn probe(&mut self, dp: &rustdds::DomainParticipant, len: usize, timing: RecordTiming) {
+        if self.probed >= SIZE_PROBE {
+            return;
+        }
+        self.probed += 1;
+        self.largest = self.largest.max(len);
+        if self.probed < SIZE_PROBE {
+            return;
+        }
+        let n = cache_limit(timing.cache_bytes, self.largest, timing.cache_samples);
+        let qos = recorder::graph::dds_qos(&self.request, Some(n));
+        match dp.create_topic(
+            self.dds_topic.clone(),
+            self.dds_type.clone(),
+            &qos,
+            rustdds::TopicKind::NoKey,
+        ) {
+            Ok(_) => info!(
+                "{}: DDS cache {n} samples (largest of the first {SIZE_PROBE}: {} bytes)",
+                self.name, self.largest
+            ),
+            Err(e) => warn!(
+                "{}: DDS cache stays at {INITIAL_CACHE_SAMPLES}: {e}",
+                self.name
+            ),
+        }
+    }
 }
 
 /// Longest time spent draining readers after a stop request.
@@ -95,7 +153,7 @@ pub fn record(
                     &mut bag,
                     &topic,
                     &offers,
-                    timing.cache_samples,
+                    INITIAL_CACHE_SAMPLES.min(timing.cache_samples),
                 ) {
                     Ok(s) => subs.push(s),
                     Err(e) => warn!("not recording {topic}: {e:#}"),
@@ -103,7 +161,7 @@ pub fn record(
             }
         }
         let mut taken = 0usize;
-        for s in &subs {
+        for s in &mut subs {
             for _ in 0..TAKE_BATCH {
                 match s.reader.try_take_one() {
                     Ok(Some(sample)) => {
@@ -111,6 +169,7 @@ pub fn record(
                         let publish_ns = sample.source_timestamp().map_or(log_ns, timestamp_ns);
                         bag.write(s.id, log_ns, publish_ns, &sample.sample.0)
                             .with_context(|| format!("writing a message of {}", s.name))?;
+                        s.probe(&dp, sample.sample.0.len(), timing);
                         taken += 1;
                     }
                     Ok(None) => break,
@@ -169,6 +228,7 @@ fn subscribe(
         ros_type,
         request,
     } = raw_reader(dp, subscriber, topic, offers, None, Some(cache_samples))?;
+    let dds_type = offers.first().map(|o| o.0.clone()).unwrap_or_default();
     let profiles: Vec<QosProfile> = offers.iter().map(|o| o.1).collect();
     let type_hash = offers.iter().find_map(|o| o.2.clone()).unwrap_or_default();
     let added = bag.add_topic(TopicSpec {
@@ -195,5 +255,28 @@ fn subscribe(
         reader,
         id: added.id,
         name: topic.to_string(),
+        dds_topic: recorder::names::dds_topic_from_ros(topic),
+        dds_type,
+        request,
+        probed: 0,
+        largest: 0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cache_limit_is_the_bytes_over_the_largest_sample_within_its_bounds() {
+        // 4 MiB of 700-byte samples; a cap of 20 000 samples.
+        assert_eq!(cache_limit(4 << 20, 700, 20_000), 5991);
+        // Small samples: the cap holds.
+        assert_eq!(cache_limit(4 << 20, 8, 20_000), 20_000);
+        // Huge samples: never below the initial limit (nor above the cap).
+        assert_eq!(cache_limit(4 << 20, 1 << 30, 20_000), 1000);
+        assert_eq!(cache_limit(4 << 20, 1 << 30, 10), 10);
+        // An empty payload counts as one byte; a budget beyond i32 saturates at the cap.
+        assert_eq!(cache_limit(u64::MAX, 0, i32::MAX), i32::MAX);
+    }
 }
