@@ -101,13 +101,19 @@ fn kill_9_of_the_controller_then_of_odometry_ends_no_other_node() {
         "publish on /wheel_states: reliable send window full",
         60,
     );
-    // The finding's nodes died ~41 s after the kill: give them 60 s.
-    while killed.elapsed() < Duration::from_secs(60) {
-        for p in [&mut sim, &mut sonar] {
-            assert!(p.is_running(), "{} died:\n{}", p.label(), p.stderr());
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    // The finding's nodes died ~41 s after the kill. Here the sim's streak lasts until the
+    // dead odometry's lease runs out (~42 s after its kill, README) and its window drains:
+    // sim and sonar must live through all of it (polled, not a fixed 60 s).
+    wait_alive(
+        &mut [&mut sim, &mut sonar],
+        0,
+        "publish on /wheel_states: good again after",
+        90,
+    );
+    println!(
+        "the sim's /wheel_states window drained {:.1} s after the kill of velocity_controller",
+        killed.elapsed().as_secs_f64()
+    );
     let (sim_err, odo_err) = (sim.stderr(), odometry.stderr());
     // Logged once per streak, not once per dropped sample.
     assert!(
@@ -136,8 +142,14 @@ const EMPTY_HEADER: &str = "00000000000000000100000000000000";
 /// A sequence (or string) length of 2^31, little endian.
 const LEN_2_31: &str = "00000080";
 
-/// Sends `payloads` (hex) on `topic` under `type_name`, each `repeat` times.
-fn send_bad(domain: u16, topic: &str, type_name: &str, payloads: &[String], repeat: usize) {
+/// Starts `bad_sample`: `payloads` (hex) on `topic` under `type_name`, each `repeat` times.
+fn spawn_bad(
+    domain: u16,
+    topic: &str,
+    type_name: &str,
+    payloads: &[String],
+    repeat: usize,
+) -> Proc {
     let mut args = vec![
         "--topic".to_string(),
         topic.into(),
@@ -149,14 +161,8 @@ fn send_bad(domain: u16, topic: &str, type_name: &str, payloads: &[String], repe
     for p in payloads {
         args.extend(["--payload".into(), p.clone()]);
     }
-    let o = run(
-        &bin("bad_sample"),
-        &args.iter().map(String::as_str).collect::<Vec<_>>(),
-        domain,
-        &[],
-        Duration::from_secs(60),
-    );
-    assert!(o.success(), "bad_sample {args:?}: {}", o.stderr);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    Proc::spawn(topic, &bin("bad_sample"), &args, domain, &[])
 }
 
 #[test]
@@ -237,22 +243,36 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
             "policy_executor",
         ),
     ];
-    for (topic, type_name, payloads, reader) in &cases {
-        send_bad(d, topic, type_name, payloads, 20);
+    // All topics at once (each bad_sample waits 3 s for discovery and 2 s for repairs; one
+    // after the other they took 7 × 5 s).
+    let mut senders: Vec<Proc> = cases
+        .iter()
+        .map(|(topic, type_name, payloads, _)| spawn_bad(d, topic, type_name, payloads, 20))
+        .collect();
+    for s in &mut senders {
+        let status = s.wait_timeout(Duration::from_secs(60));
+        assert!(
+            status.is_some_and(|st| st.success()),
+            "bad_sample on {}: {status:?}\n{}",
+            s.label(),
+            s.stderr()
+        );
+    }
+    for (topic, _, _, reader) in &cases {
         let p = nodes
             .iter()
             .find(|p| p.label() == *reader)
             .expect("a node of the set");
         // The first bad sample of the streak is logged, with what was wrong.
         p.wait_for_stderr(&format!("{topic}: a sample that does not decode"));
-        for n in nodes.iter_mut() {
-            assert!(
-                n.is_running(),
-                "{} died after bad samples on {topic}:\n{}",
-                n.label(),
-                n.stderr()
-            );
-        }
+    }
+    for n in nodes.iter_mut() {
+        assert!(
+            n.is_running(),
+            "{} died after the bad samples:\n{}",
+            n.label(),
+            n.stderr()
+        );
     }
     // Each streak is one line, however many samples it had (/odom has two readers).
     for (topic, _, _, reader) in &cases {
@@ -840,19 +860,7 @@ fn nan_inf_1e300_and_wrong_lengths_in_every_float_field_end_no_node_and_poison_n
     let mut senders: Vec<Proc> = cases
         .iter()
         .map(|(topic, type_name, payloads, repeat)| {
-            let mut args = vec![
-                "--topic".to_string(),
-                (*topic).into(),
-                "--type".into(),
-                (*type_name).into(),
-                "--repeat".into(),
-                repeat.to_string(),
-            ];
-            for p in payloads {
-                args.extend(["--payload".into(), p.clone()]);
-            }
-            let args: Vec<&str> = args.iter().map(String::as_str).collect();
-            Proc::spawn(topic, &bin("bad_sample"), &args, d, &[])
+            spawn_bad(d, topic, type_name, payloads, *repeat)
         })
         .collect();
     for s in &mut senders {
