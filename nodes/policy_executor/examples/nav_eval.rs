@@ -24,6 +24,9 @@ struct Args {
     policy: PathBuf,
     #[arg(long, default_value_t = 70)]
     maps: usize,
+    /// Index of the first map (as `executor_eval --first-map`).
+    #[arg(long, default_value_t = 0)]
+    first_map: usize,
     #[arg(long, default_value_t = 3)]
     goals: usize,
     #[arg(long, default_value_t = 0.15)]
@@ -38,6 +41,14 @@ struct Args {
     /// Longest sim time per goal [s].
     #[arg(long, default_value_t = 300.0)]
     goal_timeout_s: f64,
+    /// The sim's noise seed for every map (as the DDS run, whose sim reads params/sim.yaml's
+    /// `seed`, 42); default `--seed` + map index.
+    #[arg(long)]
+    sim_seed: Option<u64>,
+    /// Print every 0.25 s of sim time the ground truth beside the executor's pose (to see
+    /// where they part), for each goal of the maps run.
+    #[arg(long)]
+    trace: bool,
 }
 
 fn main() -> Result<()> {
@@ -56,14 +67,45 @@ fn main() -> Result<()> {
     let (mut goals, mut reached, mut clean, mut recovered) = (0, 0, 0, 0);
     let (mut ratios, mut max_err) = (Vec::new(), 0.0f64);
     let mut misses = Vec::new();
-    for i in 0..args.maps {
+    for i in args.first_map..args.first_map + args.maps {
         let case = make_case(args.seed, i, args.grid, args.occupancy, args.goals);
         let exec = Executor::new(params.clone(), Ok(loaded.clone()));
-        let mut l = Loop::new(case.map.clone(), exec, args.slip, args.seed + i as u64);
+        let mut l = Loop::new(
+            case.map.clone(),
+            exec,
+            args.slip,
+            args.sim_seed.unwrap_or(args.seed + i as u64),
+        );
+        if args.trace {
+            l.pose_log = Some(Vec::new());
+        }
         let mut at = case.map.cell_at(0.1, 0.1);
         for (k, &(gx, gy)) in case.goals.iter().enumerate() {
             let (from, bumps) = (l.trace.len(), l.bumps);
             let s = l.run_goal(gx, gy, args.goal_timeout_s);
+            if let Some(log) = &mut l.pose_log {
+                println!(
+                    "map {i} goal {k} ({gx:.2}, {gy:.2}): t, truth (x, y, yaw°), estimate, error [m], bumper"
+                );
+                let mut next = f64::NEG_INFINITY;
+                for (t, tr, es, bump) in log.drain(..) {
+                    if t >= next || bump {
+                        next = t + 0.25;
+                        println!(
+                            "  {t:7.2}  ({:6.3}, {:6.3}, {:7.1})  ({:6.3}, {:6.3}, {:7.1})  {:.3}{}",
+                            tr.x_m,
+                            tr.y_m,
+                            tr.yaw_rad.to_degrees(),
+                            es.x_m,
+                            es.y_m,
+                            es.yaw_rad.to_degrees(),
+                            (tr.x_m - es.x_m).hypot(tr.y_m - es.y_m),
+                            if bump { "  BUMP" } else { "" }
+                        );
+                    }
+                }
+                println!("  -> {}", s.text());
+            }
             let err = l.truth_error_m(gx, gy);
             let ok = s == Status::Reached && err < 0.25;
             let contacts = l.bumps - bumps;

@@ -30,6 +30,9 @@ pub struct Loop {
     /// A shove the odometry does not see: once the true x passes x₀ [m] the true pose
     /// moves by (dx, dy) [m] and stops (applied once; the disc must fit there).
     pub push: Option<(f64, f64, f64)>,
+    /// When `Some`: every control period's (sim time [s], ground truth, the executor's
+    /// estimate, bumper), for tracing where the two part (`nav_eval --trace`).
+    pub pose_log: Option<Vec<(f64, Pose2, Pose2, bool)>>,
 }
 
 /// The disc radius the loop simulates: the P3-DX is 381 mm wide; 0.2 m as the scripts use.
@@ -60,6 +63,7 @@ impl Loop {
             statuses: Vec::new(),
             max_pose_error_m: 0.0,
             push: None,
+            pose_log: None,
         }
     }
 
@@ -124,11 +128,19 @@ impl Loop {
             }
             let truth = self.world.pose();
             self.trace.push((truth.x_m, truth.y_m));
+            let bump = self.world.bumper();
             if let Some(p) = self.exec.pose() {
                 let e = (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m);
                 self.max_pose_error_m = self.max_pose_error_m.max(e);
+                if let Some(log) = &mut self.pose_log {
+                    let t = Pose2 {
+                        x_m: truth.x_m,
+                        y_m: truth.y_m,
+                        yaw_rad: truth.yaw_rad,
+                    };
+                    log.push((now, t, p, bump));
+                }
             }
-            let bump = self.world.bumper();
             if bump && !self.bumper_was {
                 self.bumps += 1;
             }

@@ -54,13 +54,23 @@ pub struct Localiser {
 impl Localiser {
     /// Rays across a cone for the predicted range.
     const RAYS: usize = 9;
-    /// Fewest readings for a match (fewer constrain too little).
-    const MIN_READINGS: usize = 3;
-    /// Levenberg–Marquardt damping [m² per unit of the parameter²].
-    const DAMPING: f64 = 0.02;
+    /// Fewest readings for a match. Three readings fit three unknowns exactly, noise
+    /// included: in clutter (three transducers on one face or corner) such fits proposed
+    /// offsets of 0.2–0.4 m and 20°, mostly to one side, and the applied fractions walked
+    /// the estimate a cell off while odometry alone stayed within 2 cm (executor_eval seed
+    /// 1, map 32; `nav_eval --first-map 32 --sim-seed 8 --trace`). One spare reading at least.
+    const MIN_READINGS: usize = 4;
+    /// Damping: a prior on the offset per scan, (σ_range / σ_prior)² with a range noise of
+    /// 2 cm and a prior of 6 cm and 0.06 rad, so that a direction the readings hardly
+    /// constrain (the heading from readings on one face: lever arms of 0.15 m) stays where
+    /// odometry put it instead of fitting noise. (0.44, a prior of 3 cm, held the pose too
+    /// firmly at 3 % slip: 7.4 cm in the localisation test.)
+    const DAMPING: [f64; 3] = [0.1, 0.1, 0.1];
     /// Largest correction per scan, position [m] and heading [rad].
     const MAX_STEP_M: f64 = 0.02;
     const MAX_STEP_RAD: f64 = 0.02;
+    /// Largest heading offset a match may propose [rad] (see the gate in `correct`).
+    const MAX_MATCH_RAD: f64 = 0.06;
     /// Residual gate while relocalising [m].
     pub const RELOCALISE_RESIDUAL_M: f64 = 0.2;
 
@@ -215,7 +225,7 @@ impl Localiser {
                 }
             }
             for (i, row) in a.iter_mut().enumerate() {
-                row[i] += Self::DAMPING * inl.len() as f64 / 16.0 + 1e-9;
+                row[i] += Self::DAMPING[i] + 1e-9;
             }
             let Some(delta) = solve3(a, g) else {
                 return;
@@ -226,6 +236,12 @@ impl Localiser {
             if delta.iter().all(|x| x.abs() < 1e-4) {
                 break;
             }
+        }
+        // An offset beyond the residual gate cannot come from readings within it: a
+        // degenerate fit (the readings explained by a jump), not drift. Left out.
+        if d[0].hypot(d[1]) > cfg.max_residual_m || d[2].abs() > Self::MAX_MATCH_RAD {
+            self.last_match = Some(([0.0; 3], 0));
+            return;
         }
         let step = |x: f64, lim: f64| (cfg.gain * x).clamp(-lim, lim);
         let c = [
@@ -404,6 +420,44 @@ mod tests {
         assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
         for _ in 0..20 {
             loc.correct(&map, &scan(&map, truth), 0.0, true);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!(
+            (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn three_readings_do_not_move_the_estimate() {
+        // Three readings fit the three unknowns exactly, their noise included (map 32 of
+        // executor_eval seed 1 walked a cell off that way): at least four are needed.
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.0,
+        };
+        let start = Pose2 {
+            x_m: -0.72,
+            ..truth
+        };
+        let full = scan(&map, truth);
+        let mut r = [f64::INFINITY; SONAR_COUNT];
+        let seen: Vec<usize> = (0..SONAR_COUNT).filter(|&i| full[i].is_finite()).collect();
+        assert!(seen.len() >= 4, "{full:?}");
+        for &i in &seen[..3] {
+            r[i] = full[i];
+        }
+        let mut loc = Localiser::new(config());
+        loc.predict(start);
+        for _ in 0..20 {
+            loc.correct(&map, &r, 0.0, false);
+        }
+        assert_eq!(loc.pose(), Some(start));
+        // With all of them it converges.
+        for _ in 0..40 {
+            loc.correct(&map, &full, 0.0, false);
         }
         let p = loc.pose().expect("estimate");
         assert!(

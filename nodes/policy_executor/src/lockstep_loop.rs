@@ -44,6 +44,9 @@ pub struct Io<'a> {
     pub sensed_map: &'a Pub<msgs::OccupancyGrid>,
 }
 
+/// Period of the pose's debug log [ns sim].
+const POSE_LOG_PERIOD_NS: i64 = 100_000_000;
+
 /// Period of the executor's check (`on_timer`) [s sim].
 const CHECK_PERIOD_S: f64 = 0.05;
 
@@ -231,6 +234,22 @@ pub async fn run(
         };
         let out = exec.on_odom(pose, t, t);
         wires.publish(out, exec, node)?;
+        // Every 0.1 s of sim time, at debug level: the estimate beside odometry (compare
+        // with goal_sender's ground truth at the same stamps: `executor_eval --log-level
+        // debug`).
+        if t_ns % POSE_LOG_PERIOD_NS == 0
+            && let Some(e) = exec.pose()
+        {
+            log.debug(format!(
+                "pose at {t:.2} s: estimate ({:.3}, {:.3}, {:.1}°), odometry ({:.3}, {:.3}, {:.1}°)",
+                e.x_m,
+                e.y_m,
+                e.yaw_rad.to_degrees(),
+                pose.x_m,
+                pose.y_m,
+                pose.yaw_rad.to_degrees()
+            ));
+        }
         let (v, w) = wires.last_cmd.get();
         let a = TwistStamped {
             header: Header::new(stamp, o.child_frame_id.clone()),

@@ -84,6 +84,10 @@ struct Args {
     /// Workspace root (for params/); default the current directory.
     #[arg(long, default_value = ".")]
     root: PathBuf,
+    /// Log level of policy_executor and goal_sender (`debug`: every 0.1 s of sim time the
+    /// executor's pose estimate and the ground truth, in their logs, to see where they part).
+    #[arg(long)]
+    log_level: Option<String>,
     /// Longest wall time per map [s].
     #[arg(long, default_value_t = 240.0)]
     map_timeout_s: f64,
@@ -277,6 +281,12 @@ fn run_case(
         "-p".into(),
         format!("grid_cols:={}", args.grid),
     ]);
+    let log_level: Vec<String> = args
+        .log_level
+        .iter()
+        .flat_map(|l| ["--log-level".to_string(), l.clone()])
+        .collect();
+    exec_args.extend(log_level.iter().cloned());
     starts.push(("policy_executor", ros("policy_executor", &exec_args)));
     starts.push(("sim", ros("sim", &sim_args)));
     let goals: Vec<String> = case.goals.iter().map(|(x, y)| format!("{x},{y}")).collect();
@@ -295,6 +305,7 @@ fn run_case(
         "-p".into(),
         "use_sim_time:=true".into(),
     ]);
+    client_args.extend(log_level);
     starts.push(("goal_sender", client_args));
     // In lockstep every start order gives the same run (the sim holds its first period
     // until the chain has answered it, sent again until then): `--start-last` checks it.
@@ -394,6 +405,15 @@ fn main() -> Result<()> {
         && !(r.is_finite() && r > 0.0)
     {
         refuse(format!("--robot-radius-m {r}: expected a value > 0"));
+    }
+    const LEVELS: [&str; 5] = ["debug", "info", "warn", "error", "fatal"];
+    if let Some(l) = &args.log_level
+        && !LEVELS.contains(&l.as_str())
+    {
+        refuse(format!(
+            "--log-level {l}: expected one of {}",
+            LEVELS.join(", ")
+        ));
     }
     let bin_dir = match &args.bin_dir {
         Some(b) => b.clone(),

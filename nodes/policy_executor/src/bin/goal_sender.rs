@@ -14,7 +14,7 @@ use clap::Parser;
 use gridmap::GridMap;
 use msgs::{Bool, Header, Odometry, Point, Pose, PoseStamped, Quaternion, StringMsg};
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::{Invalid, NodeParams, NodeRuntime, qos, smol};
+use node_runtime::{Invalid, Logger, NodeParams, NodeRuntime, qos, smol};
 use policy_executor::report::{GoalResult, LEGEND, plot_trajectory, summarise};
 use serde::{Deserialize, Serialize};
 
@@ -133,9 +133,20 @@ struct Track {
 }
 
 impl Track {
-    fn on_truth_msg(&mut self, m: &Odometry) {
+    fn on_truth_msg(&mut self, m: &Odometry, log: &Logger) {
         self.stamp_s = self.stamp_s.max(m.header.stamp.to_secs_f64());
         self.on_truth(m.pose.pose.position);
+        // Every 0.1 s of sim time, at debug level (beside the executor's estimate).
+        if m.header.stamp.to_nanos() % 100_000_000 == 0 {
+            let q = m.pose.pose;
+            log.debug(format!(
+                "truth at {:.2} s: ({:.3}, {:.3}, {:.1}°)",
+                m.header.stamp.to_secs_f64(),
+                q.position.x,
+                q.position.y,
+                q.orientation.yaw().to_degrees()
+            ));
+        }
     }
 
     fn on_truth(&mut self, p: Point) {
@@ -287,7 +298,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                         done = Some(s);
                     }
                 }
-                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?),
+                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?, &log),
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
                 () = shutdown.wait().fuse() => bail!("interrupted"),
@@ -302,7 +313,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         while settle.elapsed() < Duration::from_millis(300) {
             let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(50)));
             select! {
-                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?),
+                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?, &log),
                 // A bump that ended the goal may arrive after the status.
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
