@@ -363,12 +363,13 @@ fn online_train(
     }
     policy.save(out)?;
     node.logger().info(format!(
-        "trained {} online in {:.1} s: {} episodes, {} moves ({} ended in a contact, {:.1} moves/s), last-100 success {:.0} %, converged {}; wrote {}",
+        "trained {} online in {:.1} s: {} episodes, {} moves ({} ended in a contact, {} of them grazes of a legal move; {:.1} moves/s), last-100 success {:.0} %, converged {}; wrote {}",
         task.name(),
         s.wall_time_s,
         s.episodes,
         s.counts.moves,
         s.counts.bumps,
+        s.counts.grazes,
         s.counts.moves as f64 / s.wall_time_s.max(1e-9),
         100.0 * s.success_rate,
         match (&s.not_converged, s.converged_at) {
@@ -577,6 +578,11 @@ fn run() -> Result<()> {
                     gamma: cfg.gamma,
                     step_max,
                     seed: cfg.seed,
+                    // Online, only the flag counts (the params file's α is the model's).
+                    step_size: alpha.map_or(
+                        q_trainer::online::StepSize::SampleAverage,
+                        q_trainer::online::StepSize::Constant,
+                    ),
                     init: init
                         .map(|f| {
                             Policy::load(&f).with_context(|| format!("--init {}", f.display()))

@@ -14,8 +14,10 @@
 //!   a move −∞ for good; on the robot a *legal* move along a wall can also graze it (the
 //!   disc has 5 cm to spare in a cell), and −∞ would forbid that move from that state for
 //!   ever (first runs walled states in that way). So a contact costs [`BUMP_REWARD`] and
-//!   is backed up like any move that stays put: a move that always bumps keeps its penalty,
-//!   one that grazed once is overwritten by its true reward when it is next tried.
+//!   is backed up like any move that stays put, with the sample-average step size
+//!   ([`StepSize`]): a move that always bumps keeps its penalty, one that bumps from some
+//!   of the positions a relative state stands for (or grazed once) gets the mean of its
+//!   outcomes instead of flipping with the last one.
 
 use grid_policy::encoding::{task1_actions, task2_actions};
 use grid_policy::{Action, GridInfo, Policy, StateEncoding, Task, TrainingStats};
@@ -49,6 +51,46 @@ pub struct OnlineConfig {
     /// Moves per episode (the report's step_max).
     pub step_max: u64,
     pub seed: u64,
+    /// The step size of the update ([`StepSize`]).
+    pub step_size: StepSize,
+}
+
+/// α of the lecture's Q-learning update (seed 000, "Q-Learning Algorithm"):
+/// Q(S,A) ← Q(S,A) + α [R + γ max_a Q(S',a) − Q(S,A)].
+///
+/// The report's loop uses α = 1 (Q(s,a) = r + γ max Q(s',a'), the lecture's deterministic
+/// rule), right for its grid model, where a move always has the same outcome. On the robot
+/// it does not: task 1's relative-cell state stands for every arena position with the same
+/// offset to the goal, and a move that is legal from one of them bumps from another (or a
+/// legal move grazes once), so under α = 1 the last outcome overwrites Q(s,a) and flips the
+/// greedy choice for as long as that move is not tried again. The online default is
+/// therefore the sample average α = 1/n(s,a) (n: the updates of (s,a) so far, this one
+/// included): the seed's α = 1 on a first visit, and then the mean of every outcome seen,
+/// the textbook step size for a stochastic target (Sutton & Barto §2.4, as the lecture's
+/// pseudo-code leaves α to choose).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StepSize {
+    /// α = 1/n(s,a) (the default online).
+    SampleAverage,
+    /// A constant α in (0, 1] (`--alpha`; 1 is the report's rule).
+    Constant(f64),
+}
+
+impl StepSize {
+    fn alpha(self, n: u32) -> f64 {
+        match self {
+            StepSize::SampleAverage => 1.0 / f64::from(n.max(1)),
+            StepSize::Constant(a) => a,
+        }
+    }
+
+    /// What the policy file's `training.mode` says about it.
+    pub fn describe(self) -> String {
+        match self {
+            StepSize::SampleAverage => "alpha=1/n".into(),
+            StepSize::Constant(a) => format!("alpha={a}"),
+        }
+    }
 }
 
 /// One episode's start: the robot's cell and heading, and the goal.
@@ -65,6 +107,8 @@ pub struct OnlineLearner {
     encoding: StateEncoding,
     actions: Vec<Action>,
     q: Vec<[f64; N_ACTIONS]>,
+    /// Updates of each Q(s, a) so far (the n of α = 1/n).
+    n: Vec<[u32; N_ACTIONS]>,
     /// Start cells that can reach the goal (task 2), every free cell (task 1).
     starts: Vec<Cell>,
     rng: ChaCha8Rng,
@@ -135,7 +179,16 @@ impl OnlineLearner {
         if starts.is_empty() {
             return Err("no free cell to start an episode in".into());
         }
+        if let StepSize::Constant(a) = cfg.step_size
+            && !(a > 0.0 && a <= 1.0)
+        {
+            return Err(format!("--alpha must be in (0, 1] (got {a})"));
+        }
+        // An --init table counts as one sample per entry: its first online outcome is
+        // averaged with it, not written over it.
+        let n0 = u32::from(init.is_some());
         Ok(OnlineLearner {
+            n: vec![[n0; N_ACTIONS]; q.len()],
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
             encoding,
@@ -195,8 +248,9 @@ impl OnlineLearner {
 
     /// A completed move from `from` (state `s`) to the cell `reached`: the reward of eq.
     /// 4.4–4.6 for that displacement seen from `from` (seed 002, Figure 4.14's
-    /// `get_reward`), and the faithful update Q(s, a) = R + γ max Q(s', ·) (α = 1). Returns
-    /// the reward and whether `reached` is the goal.
+    /// `get_reward`), and the update towards R + γ max Q(s', ·) ([`StepSize`]; with α = 1
+    /// the report's Q(s, a) = R + γ max Q(s', ·)). Returns the reward and whether
+    /// `reached` is the goal.
     pub fn learn_move(
         &mut self,
         s: usize,
@@ -217,15 +271,24 @@ impl OnlineLearner {
             }
             _ => 0.0,
         };
-        self.q[s][a] = r + self.cfg.gamma * future;
+        self.update(s, a, r + self.cfg.gamma * future);
         (r, reached == goal)
     }
 
-    /// A move that ended in a contact (`/bumper`): the robot stays in `s`, so
-    /// Q(s, a) = [`BUMP_REWARD`] + γ max Q(s, ·) (α = 1). Returns the reward.
+    /// Q(s,a) ← Q(s,a) + α [target − Q(s,a)] (seed 000's Q-learning update).
+    fn update(&mut self, s: usize, a: usize, target: f64) {
+        let n = &mut self.n[s][a];
+        *n = n.saturating_add(1);
+        let alpha = self.cfg.step_size.alpha(*n);
+        let q = &mut self.q[s][a];
+        *q += alpha * (target - *q);
+    }
+
+    /// A move that ended in a contact (`/bumper`): the robot stays in `s`, so the target
+    /// is [`BUMP_REWARD`] + γ max Q(s, ·). Returns the reward.
     pub fn learn_bump(&mut self, s: usize, a: usize) -> f64 {
         let stay = self.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        self.q[s][a] = BUMP_REWARD + self.cfg.gamma * stay;
+        self.update(s, a, BUMP_REWARD + self.cfg.gamma * stay);
         BUMP_REWARD
     }
 
@@ -298,6 +361,7 @@ mod tests {
                 gamma: 0.95,
                 step_max: 20,
                 seed: 3,
+                step_size: StepSize::SampleAverage,
             },
             None,
         )
@@ -324,6 +388,53 @@ mod tests {
         assert_eq!(l.learn_bump(s, 0), BUMP_REWARD);
         assert_eq!(l.q[s][0], -100.0);
         assert_ne!(l.choose(s), 0);
+    }
+
+    #[test]
+    fn an_aliased_move_that_bumps_once_is_averaged_not_overwritten() {
+        // Task 1 on 3 × 3, goal two cells right of the robot: relative state (0, 2) stands
+        // for the robot in any row of the left column. Straight right (action 4, E) is legal
+        // from every row; a graze of it once (−100) must not make it lose to the diagonal
+        // (which bumps from the bottom row) for good.
+        let cfg = |step_size| OnlineConfig {
+            task: Task::Task1,
+            arena: GridMap::empty(3, 3, 0.5),
+            goal: None,
+            gamma: 0.95,
+            step_max: 12,
+            seed: 1,
+            step_size,
+        };
+        let (from, goal) = (Cell::new(0, 0), Cell::new(0, 2));
+        let east = 4;
+        for (step, straight_wins) in [
+            (StepSize::SampleAverage, true),
+            (StepSize::Constant(1.0), false),
+        ] {
+            let mut l = OnlineLearner::new(cfg(step), None).expect("learner");
+            let s = l.state(from, goal).expect("state");
+            // Tried every action once: the diagonals and the moves away bump (−100), the
+            // straight move gives −2 (d1 = 0, d2 = 1), future 0 (untried).
+            for a in 0..N_ACTIONS {
+                if a == east {
+                    l.learn_move(s, a, from, Cell::new(0, 1), goal);
+                } else {
+                    l.learn_bump(s, a);
+                }
+            }
+            for _ in 0..9 {
+                l.learn_move(s, east, from, Cell::new(0, 1), goal);
+            }
+            // Then one graze of the legal move: with α = 1 its Q becomes −100 + γ·(−2)
+            // and a bumped action, −100 + γ·0 when it was tried, is the greedy one.
+            l.learn_bump(s, east);
+            assert_eq!(l.choose(s) == east, straight_wins, "{step:?}: {:?}", l.q[s]);
+            if straight_wins {
+                // The mean of ten −2 and one −100 + γ·(−2): −11.08.
+                let mean = (10.0 * -2.0 - 100.0 - 0.95 * 2.0) / 11.0;
+                assert!((l.q[s][east] - mean).abs() < 1e-9, "{}", l.q[s][east]);
+            }
+        }
     }
 
     #[test]
@@ -358,6 +469,7 @@ mod tests {
             gamma: 0.95,
             step_max: 20,
             seed: 1,
+            step_size: StepSize::SampleAverage,
         };
         let p = learner(Task::Task1)
             .policy(TrainingStats::default())

@@ -36,6 +36,19 @@ const LEG_TIMEOUT_S: f64 = 30.0;
 const LOG_EVERY: u64 = 25;
 /// After a set-pose, `/odom` must show the pose to within this [m] (and 10× this in rad).
 const SETTLED_M: f64 = 0.01;
+/// Sim time [s] without a `/cmd_vel` before a set-pose: longer than velocity_controller's
+/// `cmd_vel_timeout_s` (0.5 s, params/velocity_controller.yaml) plus its reference ramp
+/// from top speed (0.35 m/s at 1.5 m/s², 0.23 s), so the controller has found the command
+/// stale, braked its reference to zero and emptied its integrators (0 V on the motors).
+/// Without it the PI state of the leg before — wound up while the bumper held the robot
+/// against a wall — drove the robot, put back at rest at a cell centre, 5–7 cm along its
+/// heading in the next half second: into the wall it had just touched, a graze of the next
+/// (legal) move (18 of the first 237 moves on 3 × 3, seed 1; README "Online learning").
+const QUIET_BEFORE_SET_POSE_S: f64 = 1.0;
+/// At rest: `/odom`'s twist below this [m/s] (and 5× this in rad/s).
+const AT_REST_MPS: f64 = 0.005;
+/// Longest wait for the robot to come to rest after an arrival [s sim].
+const REST_TIMEOUT_S: f64 = 5.0;
 
 type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
 
@@ -46,6 +59,9 @@ pub struct MoveCounts {
     pub moves: u64,
     /// Legs that ended in a contact.
     pub bumps: u64,
+    /// Of those, legs of a legal move (to a free cell of the arena, no obstacle corner cut):
+    /// a graze, a motion error, not a move the policy must learn to avoid.
+    pub grazes: u64,
 }
 
 /// One episode's result.
@@ -161,6 +177,11 @@ impl OnlineWires {
     }
 
     async fn next_odom(&self) -> Result<(Pose2, f64), String> {
+        self.next_odom_twist().await.map(|(p, t, _)| (p, t))
+    }
+
+    /// The next `/odom`: pose, stamp [s] and twist (v [m/s], ω [rad/s]).
+    async fn next_odom_twist(&self) -> Result<(Pose2, f64, (f64, f64)), String> {
         let m = select! {
             m = self.odom.recv().fuse() => m?,
             _ = FutureExt::fuse(smol::Timer::after(ODOM_SILENT)) => {
@@ -170,6 +191,7 @@ impl OnlineWires {
         };
         let p = &m.pose.pose;
         let stamp_s = m.header.stamp.to_nanos() as f64 * 1e-9;
+        let tw = &m.twist.twist;
         Ok((
             Pose2 {
                 x_m: p.position.x,
@@ -177,7 +199,27 @@ impl OnlineWires {
                 yaw_rad: p.orientation.yaw(),
             },
             stamp_s,
+            (tw.linear.x, tw.angular.z),
         ))
+    }
+
+    /// After an arrival: zero commands until `/odom` shows the robot at rest, and the pose
+    /// there (and whether it touched anything on the way). The motion layer's arrival fires
+    /// within `position_tolerance_m` while the robot still rolls (its PI loop lags the
+    /// braking reference by ~0.2 s); a next leg started at once turned in place while it
+    /// rolled on 5–8 cm along the old heading — into the wall beyond a border cell, a graze
+    /// of a legal move. At rest, the next leg's turn is a turn in place.
+    async fn come_to_rest(&self, t0: f64) -> Result<(Pose2, bool), String> {
+        loop {
+            self.stop()?;
+            let (p, t, (v, w)) = self.next_odom_twist().await?;
+            if self.bumped()? {
+                return Ok((p, true));
+            }
+            if (v.abs() < AT_REST_MPS && w.abs() < 5.0 * AT_REST_MPS) || t - t0 > REST_TIMEOUT_S {
+                return Ok((p, false));
+            }
+        }
     }
 
     /// True if a `/bumper` sample waiting says "in contact" (all waiting are taken).
@@ -189,9 +231,17 @@ impl OnlineWires {
         Ok(any)
     }
 
-    /// Robot and estimate at rest at `pose`; returns once `/odom` shows it.
+    /// Robot and estimate at rest at `pose`, the velocity controller at rest too
+    /// ([`QUIET_BEFORE_SET_POSE_S`]); returns once `/odom` shows the pose.
     async fn place(&self, pose: Pose2) -> Result<Pose2, String> {
         self.stop()?;
+        let (_, t0) = self.next_odom().await?;
+        loop {
+            let (_, t) = self.next_odom().await?;
+            if t - t0 >= QUIET_BEFORE_SET_POSE_S {
+                break;
+            }
+        }
         self.call(&self.sim_set_pose, "/sim/set_pose", &self.map_frame, pose)
             .await?;
         self.call(
@@ -232,8 +282,7 @@ impl OnlineWires {
             }
             let step = motion.step(p);
             if step.arrived {
-                self.stop()?;
-                return Ok((p, false));
+                return self.come_to_rest(t).await;
             }
             if t - t0 > LEG_TIMEOUT_S {
                 self.stop()?;
@@ -283,6 +332,14 @@ impl OnlineWires {
             counts.moves += 1;
             if bumped {
                 counts.bumps += 1;
+                let act = (target.m - cell.m, target.n - cell.n);
+                if arena.contains(target) && arena.move_allowed(cell, act.0, act.1) {
+                    counts.grazes += 1;
+                    self.log.info(format!(
+                        "graze: a legal move {cell} → {target} (goal {}) ended in a contact at ({:.3}, {:.3}) yaw {:.3}, leg started at ({:.3}, {:.3}) yaw {:.3}",
+                        ep.goal, end.x_m, end.y_m, end.yaw_rad, pose.x_m, pose.y_m, pose.yaw_rad
+                    ));
+                }
                 result.episode_return += learner.learn_bump(s, a);
                 pose = self.place(at(cell, end.yaw_rad)).await?;
                 continue;
@@ -337,6 +394,8 @@ pub struct OnlineRun {
     pub step_max: Option<u64>,
     pub seed: u64,
     pub init: Option<grid_policy::Policy>,
+    /// The update's step size (`--alpha` a constant, else α = 1/n(s,a)).
+    pub step_size: crate::online::StepSize,
 }
 
 /// The episode budget of a run without `--episodes`.
@@ -388,6 +447,7 @@ pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSessi
         gamma: run.gamma,
         step_max,
         seed: run.seed,
+        step_size: run.step_size,
     };
     let learner = OnlineLearner::new(cfg, run.init.as_ref())?;
     let wires = OnlineWires::new(node)?;
@@ -431,20 +491,27 @@ impl OnlineSession {
                 summary.success_rate =
                     window.iter().filter(|&&b| b).count() as f64 / window.len() as f64;
                 progress(ep_index, r.episode_return, summary.success_rate, 0.0);
-                if (ep_index + 1) % LOG_EVERY == 0 {
-                    wires.log.info(format!(
-                        "episode {}: {} moves so far ({} ended in a contact), last-100 success {:.0} %, {:.1} s",
-                        ep_index + 1,
-                        summary.counts.moves,
-                        summary.counts.bumps,
-                        100.0 * summary.success_rate,
-                        since_s(started)
-                    ));
-                }
                 // The arena check after every episode (a few thousand grid steps even on
                 // 10 × 10), so the figures say the very episode it converged at.
+                let check = learner.arena_check();
+                if (ep_index + 1) % LOG_EVERY == 0 {
+                    let c = &summary.counts;
+                    wires.log.info(format!(
+                        "episode {}: {} moves so far ({} ended in a contact: {} off the arena or into an obstacle, {} grazes of a legal move), last-100 success {:.0} %, {:.1} s; arena check: {}",
+                        ep_index + 1,
+                        c.moves,
+                        c.bumps,
+                        c.bumps - c.grazes,
+                        c.grazes,
+                        100.0 * summary.success_rate,
+                        since_s(started),
+                        check.failure.as_ref().map_or_else(
+                            || format!("all {} pairs pass", check.pairs),
+                            |f| format!("fails {f}")
+                        ),
+                    ));
+                }
                 if summary.converged_at.is_none() {
-                    let check = learner.arena_check();
                     match check.failure {
                         None => {
                             let at = (ep_index + 1, summary.counts.moves, since_s(started));
@@ -468,7 +535,7 @@ impl OnlineSession {
             // updates after a first convergence can undo it).
             summary.not_converged = learner.arena_check().failure.map(|f| f.to_string());
             let stats = grid_policy::TrainingStats {
-                method: "q-learning".into(),
+                method: format!("q-learning {}", run.step_size.describe()),
                 mode: "seed-faithful-online".into(),
                 episodes: summary.episodes,
                 q_updates: summary.counts.moves,
