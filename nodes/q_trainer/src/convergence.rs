@@ -70,6 +70,18 @@ impl fmt::Display for RolloutFailure {
     }
 }
 
+impl RolloutFailure {
+    /// The (start, goal) pair that failed.
+    pub fn pair(&self) -> (Cell, Cell) {
+        match *self {
+            RolloutFailure::OffArena { start, goal, .. }
+            | RolloutFailure::Blocked { start, goal, .. }
+            | RolloutFailure::Loop { start, goal, .. }
+            | RolloutFailure::NoAction { start, goal, .. } => (start, goal),
+        }
+    }
+}
+
 /// The outcome of [`check_on_arena`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArenaCheck {

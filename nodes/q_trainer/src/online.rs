@@ -206,6 +206,27 @@ impl OnlineLearner {
         self.cfg.step_max
     }
 
+    /// The next episode's start with exploring starts (Sutton & Barto §5.3): the (start,
+    /// goal) pair on which the greedy policy still fails the arena check (`failing`, the
+    /// check of the table as it is), else [`OnlineLearner::draw_episode`]'s random one; the
+    /// heading is drawn either way. With the report's uniform draw, task 1's rarest
+    /// relative states (an offset of (±2, ±2) on 3 × 3 comes from one start × goal pair in
+    /// 72) are seen about once in 72 episodes, and each of their 8 actions must be tried
+    /// before the greedy policy (an untried action's Q = 0 is the largest) passes the
+    /// check: 575 episodes did not (README "Online learning"). Starting where it fails
+    /// spends every episode on a state × action the check still needs.
+    pub fn draw_episode_at(&mut self, failing: Option<(Cell, Cell)>) -> EpisodeStart {
+        let random = self.draw_episode();
+        match failing {
+            Some((start, goal)) if self.arena().is_free(start) && start != goal => EpisodeStart {
+                start,
+                goal,
+                ..random
+            },
+            _ => random,
+        }
+    }
+
     /// A seeded random start cell, heading (one of the four axes) and goal: task 1's goal
     /// is another random cell (the report's "new random start and end points").
     pub fn draw_episode(&mut self) -> EpisodeStart {
@@ -458,6 +479,20 @@ mod tests {
             assert_eq!(e, b.draw_episode());
             assert!(a.arena().is_free(e.start) && e.start != e.goal);
         }
+    }
+
+    #[test]
+    fn an_episode_starts_where_the_greedy_policy_still_fails_the_arena_check() {
+        let mut l = learner(Task::Task1);
+        // Q = 0: the greedy move everywhere is action 0, which fails somewhere.
+        let failing = l.arena_check().failure.map(|f| f.pair());
+        let (start, goal) = failing.expect("an untrained table fails the check");
+        let e = l.draw_episode_at(failing);
+        assert_eq!((e.start, e.goal), (start, goal));
+        // Passed (no failing pair): the report's random draw, the same as a twin's.
+        let mut twin = learner(Task::Task1);
+        twin.draw_episode();
+        assert_eq!(l.draw_episode_at(None), twin.draw_episode());
     }
 
     #[test]

@@ -50,6 +50,17 @@ const AT_REST_MPS: f64 = 0.005;
 /// Longest wait for the robot to come to rest after an arrival [s sim].
 const REST_TIMEOUT_S: f64 = 5.0;
 
+/// How a leg ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Leg {
+    /// At the target, at rest.
+    Arrived,
+    /// At the target, but a contact while it braked to rest (it rolled on into a wall).
+    ArrivedTouching,
+    /// A contact on the way (or the leg timed out): a blocked move.
+    Contact,
+}
+
 type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
 
 /// Counters of an online run.
@@ -264,13 +275,13 @@ impl OnlineWires {
         }
     }
 
-    /// Drives one leg to `target_m`; the pose at the end and whether it ended in a contact.
+    /// Drives one leg to `target_m`; the pose at the end and how it ended.
     async fn drive(
         &self,
         motion: &mut MotionController,
         pose: Pose2,
         target_m: (f64, f64),
-    ) -> Result<(Pose2, bool), String> {
+    ) -> Result<(Pose2, Leg), String> {
         motion.start_leg(pose, target_m, true);
         let mut start_s = None;
         loop {
@@ -278,11 +289,19 @@ impl OnlineWires {
             let t0 = *start_s.get_or_insert(t);
             if self.bumped()? {
                 self.stop()?;
-                return Ok((p, true));
+                return Ok((p, Leg::Contact));
             }
             let step = motion.step(p);
             if step.arrived {
-                return self.come_to_rest(t).await;
+                let (p, touched) = self.come_to_rest(t).await?;
+                return Ok((
+                    p,
+                    if touched {
+                        Leg::ArrivedTouching
+                    } else {
+                        Leg::Arrived
+                    },
+                ));
             }
             if t - t0 > LEG_TIMEOUT_S {
                 self.stop()?;
@@ -290,7 +309,7 @@ impl OnlineWires {
                     "a leg to ({:.2}, {:.2}) took over {LEG_TIMEOUT_S} s of sim time: counted as blocked",
                     target_m.0, target_m.1
                 ));
-                return Ok((p, true));
+                return Ok((p, Leg::Contact));
             }
             self.cmd_vel
                 .publish(Twist::planar(step.v_mps, step.w_radps))?;
@@ -328,9 +347,20 @@ impl OnlineWires {
             };
             let a = learner.choose(s);
             let target = learner.target(cell, a);
-            let (end, bumped) = self.drive(motion, pose, arena.centre_of(target)).await?;
+            let (end, leg) = self.drive(motion, pose, arena.centre_of(target)).await?;
             counts.moves += 1;
-            if bumped {
+            if leg == Leg::ArrivedTouching {
+                // The move reached its cell; the robot rolled on into the wall beyond it
+                // while braking. A motion error, not the move's outcome: the move is backed
+                // up as arrived, and the robot put back at rest at the cell's centre.
+                counts.bumps += 1;
+                counts.grazes += 1;
+                self.log.info(format!(
+                    "graze: a legal move {cell} → {target} (goal {}) arrived, then touched while braking at ({:.3}, {:.3}) yaw {:.3}",
+                    ep.goal, end.x_m, end.y_m, end.yaw_rad
+                ));
+            }
+            if leg == Leg::Contact {
                 counts.bumps += 1;
                 let act = (target.m - cell.m, target.n - cell.n);
                 if arena.contains(target) && arena.move_allowed(cell, act.0, act.1) {
@@ -351,6 +381,9 @@ impl OnlineWires {
             result.episode_return += r;
             pose = end;
             cell = reached;
+            if leg == Leg::ArrivedTouching && !done {
+                pose = self.place(at(cell, end.yaw_rad)).await?;
+            }
             if done {
                 result.reached = true;
                 break;
@@ -478,8 +511,9 @@ impl OnlineSession {
             let mut window = std::collections::VecDeque::with_capacity(100);
             let budget = run.episodes.unwrap_or(MAX_EPISODES_UNTIL_CONVERGED);
             let stop_at_convergence = run.until_converged || run.episodes.is_none();
+            let mut failing = learner.arena_check().failure.map(|f| f.pair());
             for ep_index in 0..budget {
-                let ep = learner.draw_episode();
+                let ep = learner.draw_episode_at(failing);
                 let r = wires
                     .episode(&mut learner, &mut motion, ep, &mut summary.counts)
                     .await?;
@@ -494,6 +528,7 @@ impl OnlineSession {
                 // The arena check after every episode (a few thousand grid steps even on
                 // 10 × 10), so the figures say the very episode it converged at.
                 let check = learner.arena_check();
+                failing = check.failure.as_ref().map(|f| f.pair());
                 if (ep_index + 1) % LOG_EVERY == 0 {
                     let c = &summary.counts;
                     wires.log.info(format!(
