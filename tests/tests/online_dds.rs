@@ -1,11 +1,13 @@
 //! Online learning through DDS (issue 14): how an episode starts (`/sim/set_pose` and
 //! `/odometry/set_pose`, called from rclpy as a ROS 2 user would) and bad requests refused
-//! with a reason. The physical loop runs as separate processes, the sim in lockstep with
-//! the velocity controller. Each test has its own ROS_DOMAIN_ID.
+//! with a reason; a small task-1 run learnt online until its greedy policy passes the arena
+//! check, then driven by `policy_executor` to goals. The physical loop runs as separate
+//! processes, the sim in lockstep at `real_time_factor 0`. Each test has its own
+//! ROS_DOMAIN_ID.
 
 use std::time::Duration;
 
-use pioneer_tests::{Proc, assert_peer_ok, domains, params_file, run_peer};
+use pioneer_tests::{Proc, assert_peer_ok, bin, domains, params_file, run, run_peer};
 
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
@@ -13,17 +15,6 @@ const PEER_TIMEOUT: Duration = Duration::from_secs(240);
 /// sim (lockstep, `real_time_factor`), sonar, odometry and velocity_controller (triggered by
 /// `/odom`, as in lockstep) on sim time; `sim_extra` are more `-p` overrides of the sim.
 fn physical_loop(domain: u16, real_time_factor: &str, sim_extra: &[&str]) -> Vec<Proc> {
-    let with_params = |node: &str, extra: &[String]| -> Vec<String> {
-        let mut a = vec![
-            "--ros-args".to_owned(),
-            "--params-file".to_owned(),
-            params_file(node),
-        ];
-        for p in extra {
-            a.extend(["-p".to_owned(), p.clone()]);
-        }
-        a
-    };
     let mut sim = vec![
         format!("real_time_factor:={real_time_factor}"),
         "lockstep:=true".to_owned(),
@@ -34,19 +25,26 @@ fn physical_loop(domain: u16, real_time_factor: &str, sim_extra: &[&str]) -> Vec
         "use_sim_time:=true".to_owned(),
         "control_trigger:=odom".to_owned(),
     ];
-    let spawn = |name: &str, args: Vec<String>| {
-        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-        Proc::node(name, &refs, domain)
-    };
     vec![
-        spawn("sim", with_params("sim", &sim)),
-        spawn("sonar", with_params("sonar", &sim_time)),
-        spawn("odometry", with_params("odometry", &sim_time)),
-        spawn(
-            "velocity_controller",
-            with_params("velocity_controller", &ctrl),
-        ),
+        spawn_node(domain, "sim", &sim),
+        spawn_node(domain, "sonar", &sim_time),
+        spawn_node(domain, "odometry", &sim_time),
+        spawn_node(domain, "velocity_controller", &ctrl),
     ]
+}
+
+/// `node --ros-args --params-file params/node.yaml -p extra…` on `domain`.
+fn spawn_node(domain: u16, node: &str, extra: &[String]) -> Proc {
+    let mut a = vec![
+        "--ros-args".to_owned(),
+        "--params-file".to_owned(),
+        params_file(node),
+    ];
+    for p in extra {
+        a.extend(["-p".to_owned(), p.clone()]);
+    }
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    Proc::node(node, &refs, domain)
 }
 
 fn f(j: &serde_json::Value, key: &str) -> f64 {
@@ -102,4 +100,151 @@ fn set_pose_puts_the_robot_at_rest_where_asked_and_odometry_follows_bad_poses_re
     assert!(said("sim", "is not finite"), "{reasons:?}");
     assert!(said("sim", "the arena cannot be changed"), "{reasons:?}");
     assert!(said("odometry", "is not finite"), "{reasons:?}");
+}
+
+/// The executor's node set in lockstep at `real_time_factor 0`, as `executor_eval` runs it
+/// (the waits nest: executor 30 s < controller 40 s < sim 50 s), on the empty `sim_arena`;
+/// the sim last, once the others have joined.
+fn executor_in_lockstep(domain: u16, sim_arena: &[&str], policy: &str, grid: usize) -> Vec<Proc> {
+    let st = || vec!["use_sim_time:=true".to_owned()];
+    let mut ctrl = st();
+    ctrl.extend([
+        "control_trigger:=lockstep".to_owned(),
+        "cmd_wait_timeout_s:=40.0".to_owned(),
+    ]);
+    let mut exec = st();
+    exec.extend([
+        "lockstep:=true".to_owned(),
+        "lockstep_goal_wait_s:=30.0".to_owned(),
+        "task:=task1".to_owned(),
+        format!("policy_files:=[{policy}]"),
+        format!("grid_rows:={grid}"),
+        format!("grid_cols:={grid}"),
+    ]);
+    let mut nodes = vec![
+        spawn_node(domain, "sonar", &st()),
+        spawn_node(domain, "odometry", &st()),
+        spawn_node(domain, "velocity_controller", &ctrl),
+        spawn_node(domain, "policy_executor", &exec),
+    ];
+    std::thread::sleep(Duration::from_secs(2));
+    let mut sim: Vec<String> = [
+        "real_time_factor:=0.0",
+        "lockstep:=true",
+        "lockstep_timeout_s:=50.0",
+        "lockstep_start_timeout_s:=120.0",
+    ]
+    .iter()
+    .map(|s| (*s).to_owned())
+    .collect();
+    sim.extend(sim_arena.iter().map(|s| (*s).to_owned()));
+    nodes.push(spawn_node(domain, "sim", &sim));
+    nodes
+}
+
+fn logs_of(nodes: &[Proc]) -> String {
+    nodes
+        .iter()
+        .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
+        .collect()
+}
+
+#[test]
+fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let policy = dir.path().join("task1_online.policy");
+    let policy_s = policy.display().to_string();
+    // A 3 × 3 arena (25 relative states), the executor's 0.2 m disc, flat out in lockstep.
+    let arena = ["arena_rows:=3", "arena_cols:=3", "robot_radius_m:=0.2"];
+    {
+        let nodes = physical_loop(domains::ONLINE_TASK1, "0.0", &arena);
+        let o = run(
+            &bin("q_trainer"),
+            &[
+                "train",
+                "--task",
+                "task1",
+                "--grid",
+                "3",
+                "--online",
+                "--seed",
+                "1",
+                "--out",
+                &policy_s,
+                "--ros-args",
+                "--params-file",
+                &params_file("q_trainer"),
+                "-p",
+                "use_sim_time:=true",
+            ],
+            domains::ONLINE_TASK1,
+            &[],
+            Duration::from_secs(900),
+        );
+        assert!(
+            o.success(),
+            "q_trainer --online failed ({:?})\n{}\n{}",
+            o.status,
+            o.stderr,
+            logs_of(&nodes)
+        );
+        println!("{}", o.stderr);
+        // Without --episodes it stops only when the greedy policy, rolled out on the
+        // 3 × 3 arena, reaches every goal cell from every other cell: 9 × 8 pairs.
+        assert!(
+            o.stderr.contains(
+                "the greedy policy reaches the goal on the arena for all 72 start × goal pairs"
+            ),
+            "{}",
+            o.stderr
+        );
+    }
+    // The file says so too.
+    let bytes = std::fs::read(&policy).expect("policy written");
+    let header_end = bytes.iter().position(|&b| b == b'\n').expect("header line");
+    let header: serde_json::Value =
+        serde_json::from_slice(&bytes[..header_end]).expect("header is JSON");
+    assert_eq!(header["training"]["converged"], true, "{header}");
+    assert_eq!(
+        header["training"]["mode"], "seed-faithful-online",
+        "{header}"
+    );
+    // The file, unchanged, driven by policy_executor in lockstep at real_time_factor 0,
+    // from the centre to every corner and across, including the leg the weak check let
+    // off the arena (from (−0.5, −0.5) to (0.5, −0.5)).
+    let nodes = executor_in_lockstep(domains::ONLINE_TASK1, &arena, &policy_s, 3);
+    let o = run(
+        &bin("goal_sender"),
+        &[
+            "--goals=0.5,0.5;-0.5,-0.5;0.5,-0.5;-0.5,0.5;0.0,-0.5",
+            "--grid",
+            "3",
+            "--ros-args",
+            "-p",
+            "use_sim_time:=true",
+        ],
+        domains::ONLINE_TASK1,
+        &[],
+        Duration::from_secs(400),
+    );
+    assert!(
+        o.success(),
+        "goal_sender failed ({:?})\n{}\n{}\n{}",
+        o.status,
+        o.stdout,
+        o.stderr,
+        logs_of(&nodes)
+    );
+    println!("{}", o.stdout);
+    let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
+    assert_eq!(goals.len(), 5, "{goals:?}");
+    for g in &goals {
+        let err = g["final_error_m"].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            g["reached"].as_bool() == Some(true) && err < 0.25,
+            "goal not reached within 0.25 m by ground truth: {g}\n{}",
+            logs_of(&nodes)
+        );
+        assert_eq!(g["collisions"].as_u64(), Some(0), "{g}");
+    }
 }
