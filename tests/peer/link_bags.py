@@ -10,14 +10,16 @@ messages the robot's recorder received (bag log time, wall clock) while the link
 packets, the share that never reached the base (`loss`). Prints one JSON object.
 
 --timeline, for a partition from CUT_FROM to CUT_TO (wall clock): the robot's speed by its
-ground truth when the link was cut, how long after the cut (sim seconds, by the stamps) it
+ground truth when the link was cut (by the sim's publish times), how long after the cut (sim seconds, by the stamps) it
 began to slow down (0.02 m/s below that) and was at rest (< 0.01 m/s), and how long (wall
 seconds) after the link came back the first /odom reached the base (`odom_back_after_s`).
 """
 
 import json
 import sys
+from pathlib import Path
 
+from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
@@ -38,17 +40,22 @@ def stamps(bag, topics):
 
 def timeline(robot_bag, base_bag, cut_from, cut_to):
     # (sim stamp, speed) of the robot's ground truth; the cut in sim time is the stamp of the
-    # last sample its own recorder had received (wall clock) when the link was cut.
+    # last sample the sim had published (the record's publish time: the DDS source
+    # timestamp, wall clock, same host) when the link was cut. Not the recorder's log time:
+    # on a loaded machine the recorder takes samples a few hundred ms late, which put the
+    # cut that much too early and the braking onset that much too late.
     speeds, cut_sim = [], None
-    with Reader(robot_bag) as reader:
-        conns = [c for c in reader.connections if c.topic == "/ground_truth/odom"]
-        for conn, log_ns, raw in reader.messages(connections=conns):
-            msg = STORE.deserialize_cdr(raw, conn.msgtype)
-            v = msg.twist.twist.linear
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            speeds.append((stamp, (v.x * v.x + v.y * v.y) ** 0.5))
-            if log_ns <= cut_from:
-                cut_sim = stamp
+    for path in sorted(Path(robot_bag).glob("*.mcap")):
+        with open(path, "rb") as f:
+            for _schema, _channel, message in make_reader(f).iter_messages(
+                topics=["/ground_truth/odom"]
+            ):
+                msg = STORE.deserialize_cdr(message.data, "nav_msgs/msg/Odometry")
+                v = msg.twist.twist.linear
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                speeds.append((stamp, (v.x * v.x + v.y * v.y) ** 0.5))
+                if message.publish_time <= cut_from and (cut_sim is None or stamp > cut_sim):
+                    cut_sim = stamp
     speeds.sort()
     report = {"speed_at_cut_m_s": None, "braking_after_s": None, "stopped_after_s": None}
     if cut_sim is not None:
