@@ -34,6 +34,8 @@ pub struct RosArgs {
     pub remaps: Vec<Remap>,
     /// `--log-level LEVEL` (`debug`, `info`, `warn`, `error`, `fatal`).
     pub log_level: Option<String>,
+    /// `--enclave NAME` (`-e`): the SROS2 enclave (security.rs), the last one given.
+    pub enclave: Option<String>,
     /// Arguments that are not ROS arguments, program name first.
     pub own: Vec<String>,
 }
@@ -153,10 +155,7 @@ impl RosArgs {
                     }
                     out.log_level = Some(bare);
                 }
-                // Accepted for compatibility with launch tools; security is not used here.
-                "--enclave" | "-e" => {
-                    value_of(&arg)?;
-                }
+                "--enclave" | "-e" => out.enclave = Some(value_of(&arg)?),
                 "--disable-rosout-logs"
                 | "--enable-rosout-logs"
                 | "--disable-stdout-logs"
@@ -172,6 +171,16 @@ impl RosArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn enclave_is_kept_the_last_one_winning() {
+        let a = RosArgs::parse(["n", "--ros-args", "--enclave", "/a", "-e", "/sim"]).unwrap();
+        assert_eq!(a.enclave.as_deref(), Some("/sim"));
+        assert_eq!(
+            RosArgs::parse(["n", "--ros-args", "--enclave"]),
+            Err(ArgsError::MissingValue("--enclave".into()))
+        );
+    }
 
     #[test]
     fn own_arguments_stay_around_ros_section() {

@@ -18,6 +18,7 @@ mod node;
 mod param_services;
 pub mod params;
 pub mod qos;
+pub mod security;
 pub mod shutdown;
 mod type_description;
 
@@ -25,8 +26,8 @@ pub use clock::Clock;
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
-    Wire, configure, discovery_range_from, discovery_range_from_env, domain_id_from_env,
-    logger_name, new_context,
+    Wire, configure, context_from_env, discovery_range_from, discovery_range_from_env,
+    domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
 pub use pioneer_params::{declare_params, node_params};

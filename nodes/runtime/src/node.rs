@@ -8,8 +8,8 @@ use std::time::Duration;
 use futures::{FutureExt, StreamExt};
 use msgs::{RosMsg, Time};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError,
-    ServiceMapping, ServiceTypeName, WriteError,
+    Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceMapping,
+    ServiceTypeName, WriteError,
 };
 
 use serde::{Deserialize, Serialize};
@@ -23,6 +23,8 @@ use crate::names::{self, NameError};
 use crate::param_services::{ParamServices, Shared};
 use crate::params::{NodeParams, ParamError, ParamTable};
 use crate::qos;
+use crate::security::{Security, SecurityEnv, SecurityError, security_from};
+
 use crate::shutdown::Shutdown;
 use crate::type_description::{self, TypeRegistry};
 
@@ -47,6 +49,9 @@ pub enum InitError {
     /// DDS refused.
     #[error("DDS: {0}")]
     Dds(String),
+    /// `ROS_SECURITY_STRATEGY=Enforce` and the enclave cannot be used (security.rs).
+    #[error("SECURITY (ROS_SECURITY_STRATEGY=Enforce): {0}")]
+    Security(#[from] SecurityError),
 }
 
 /// Reads `ROS_DOMAIN_ID` (unset or empty = 0).
@@ -75,8 +80,8 @@ pub struct Pub<M: RosMsg> {
 }
 
 enum PubInner<M: RosMsg> {
-    /// Volatile: one DDS writer.
-    Plain(ros2_client::Publisher<M>),
+    /// Volatile: one DDS writer (boxed: with DDS Security a writer is twice a latched one).
+    Plain(Box<ros2_client::Publisher<M>>),
     /// Transient local: late joiners get the newest samples only (see latched.rs).
     Latched(Latched<M>),
 }
@@ -348,7 +353,16 @@ pub fn discovery_range_from_env() -> Result<DiscoveryRange, InitError> {
     discovery_range_from(range.as_deref(), localhost_only.as_deref())
 }
 
-/// A DDS context on `domain_id` with discovery limited to `range`.
+/// An unsecured DDS context on `domain_id` with discovery limited to `range` (for tools that
+/// are not nodes; a node's context is made by [`new_secured_context`] from its security
+/// set-up).
+pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, InitError> {
+    new_secured_context(domain_id, range, None)
+}
+
+/// A DDS context on `domain_id` with discovery limited to `range`, secured with the SROS2
+/// enclave directory `enclave` when given (security.rs: rustdds's builtin authentication,
+/// access control and cryptography read its six files under their SROS2 names).
 ///
 /// LOCALHOST advertises only 127.0.0.1: rustdds answers every reliable sample with an
 /// ACKNACK to each unicast address its writer advertised, so on a host with one network
@@ -356,19 +370,49 @@ pub fn discovery_range_from_env() -> Result<DiscoveryRange, InitError> {
 /// once to loopback). Same-host peers then find each other through rustdds's unicast
 /// SPDP announcements to the localhost ports, as Fast DDS does through its localhost
 /// initial peers.
-pub fn new_context(domain_id: u16, range: DiscoveryRange) -> Result<Context, InitError> {
-    match range {
-        DiscoveryRange::Subnet => Context::with_options(ContextOptions::new().domain_id(domain_id))
-            .map_err(|e| InitError::Dds(format!("{e:?}"))),
-        DiscoveryRange::Localhost => {
-            let participant = rustdds::DomainParticipantBuilder::new(domain_id)
-                .with_only_networks([std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
-                .build()
-                .map_err(|e| InitError::Dds(format!("{e:?}")))?;
-            Context::from_domain_participant(participant)
-                .map_err(|e| InitError::Dds(format!("{e:?}")))
-        }
+pub fn new_secured_context(
+    domain_id: u16,
+    range: DiscoveryRange,
+    enclave: Option<&std::path::Path>,
+) -> Result<Context, InitError> {
+    let mut builder = rustdds::DomainParticipantBuilder::new(domain_id);
+    if range == DiscoveryRange::Localhost {
+        builder = builder.with_only_networks([std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)]);
     }
+    if let Some(dir) = enclave {
+        // SROS2 keys are not password-protected (`openssl req -nodes`), and rustdds reads
+        // no encrypted key.
+        builder = builder.builtin_security(
+            rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                dir,
+                String::new(),
+            ),
+        );
+    }
+    let participant = builder.build().map_err(|e| match enclave {
+        Some(dir) => InitError::Dds(format!(
+            "SECURITY: participant with enclave files in {} refused: {e}",
+            dir.display()
+        )),
+        None => InitError::Dds(format!("{e:?}")),
+    })?;
+    Context::from_domain_participant(participant).map_err(|e| InitError::Dds(format!("{e:?}")))
+}
+
+/// The context of a process on `domain_id`: the discovery range and DDS Security from the
+/// environment (`ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_SECURITY_*`, security.rs), `enclave`
+/// the `--enclave` argument if any. Returns how it is secured, for the node to log.
+pub fn context_from_env(
+    domain_id: u16,
+    enclave: Option<&str>,
+) -> Result<(Context, Security), InitError> {
+    let range = discovery_range_from_env()?;
+    let security = security_from(&SecurityEnv::from_env(), enclave)?;
+    let dir = match &security {
+        Security::Enclave { dir, .. } => Some(dir.as_path()),
+        Security::Off { .. } => None,
+    };
+    Ok((new_secured_context(domain_id, range, dir)?, security))
 }
 
 /// The parts of a running node that do not depend on its parameter type.
@@ -428,11 +472,11 @@ impl NodeRuntimeCore {
                 .map_err(|e| format!("publisher {resolved}: {e}"))?,
             )
         } else {
-            PubInner::Plain(
+            PubInner::Plain(Box::new(
                 self.ros_node()
                     .create_publisher::<M>(&topic, Some(qos))
                     .map_err(|e| format!("publisher {resolved}: {e:?}"))?,
-            )
+            ))
         };
         Ok(Pub {
             inner,
@@ -660,7 +704,7 @@ impl<P: NodeParams> NodeRuntime<P> {
         let use_sim_time = table.use_sim_time();
         let frame_prefix: Arc<str> = table.frame_prefix()?.into();
 
-        let context = new_context(domain_id, discovery_range_from_env()?)?;
+        let (context, security) = context_from_env(domain_id, args.enclave.as_deref())?;
         let node_fqn = fqn(&namespace, &name);
         let (tx, updates) = async_channel::unbounded::<P>();
         let shared = Arc::new(Shared {
@@ -735,6 +779,14 @@ impl<P: NodeParams> NodeRuntime<P> {
             .map_err(InitError::Dds)?
             .quiet();
         core.logger.attach_rosout(rosout);
+        match &security {
+            Security::Enclave { enclave, dir } => core.logger.info(format!(
+                "SECURITY: enclave {enclave} ({}): authenticated, access-controlled, encrypted",
+                dir.display()
+            )),
+            Security::Off { warning: Some(w) } => core.logger.warn(w),
+            Security::Off { warning: None } => {}
+        }
         if use_sim_time {
             core.start_sim_time_feed().map_err(InitError::Dds)?;
         }

@@ -8,7 +8,9 @@
 //! ```
 //!
 //! Each `--payload` (hex) is sent `--repeat` times, in turn, on a reliable keep-all writer,
-//! 3 s after start (discovery), then it stays 2 s for repairs and exits 0.
+//! 3 s after start (discovery; `--wait S` for another wait), then it stays 2 s for repairs
+//! and exits 0. It honours `ROS_SECURITY_*` as a node does (enclave:
+//! `ROS_SECURITY_ENCLAVE_OVERRIDE` or `/`).
 
 use std::time::Duration;
 
@@ -16,7 +18,7 @@ use node_runtime::ros2_client::{
     MessageTypeName, Name, NodeName, NodeOptions,
     qos::{History, QosProfile, Reliability},
 };
-use node_runtime::{discovery_range_from_env, domain_id_from_env, new_context};
+use node_runtime::{context_from_env, domain_id_from_env};
 use serde::{Deserialize, Serialize, Serializer, ser::SerializeTuple};
 
 /// Bytes written as they are: a CDR tuple of `u8` has no length and no padding.
@@ -35,7 +37,8 @@ impl Serialize for Raw {
 
 impl node_runtime::ros2_client::Message for Raw {}
 
-/// How long the writer waits for readers to match before it publishes.
+/// How long the writer waits for readers to match before it publishes, unless `--wait S`
+/// says otherwise (a secured match also authenticates and exchanges keys).
 const DISCOVERY: Duration = Duration::from_secs(3);
 
 struct Args {
@@ -43,6 +46,7 @@ struct Args {
     type_name: String,
     payloads: Vec<Vec<u8>>,
     repeat: usize,
+    wait: Duration,
 }
 
 fn hex(s: &str) -> Result<Vec<u8>, String> {
@@ -65,6 +69,7 @@ fn parse(argv: &[String]) -> Result<Args, String> {
         type_name: String::new(),
         payloads: Vec::new(),
         repeat: 1,
+        wait: DISCOVERY,
     };
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
@@ -80,6 +85,14 @@ fn parse(argv: &[String]) -> Result<Args, String> {
                     .parse()
                     .map_err(|_| format!("--repeat {value}: a count"))?;
             }
+            "--wait" => {
+                a.wait = value
+                    .parse::<f64>()
+                    .ok()
+                    .and_then(|s| Duration::try_from_secs_f64(s).ok())
+                    .filter(|d| *d <= Duration::from_secs(600))
+                    .ok_or_else(|| format!("--wait {value}: seconds in [0, 600]"))?;
+            }
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
@@ -94,11 +107,9 @@ fn run(a: &Args) -> Result<(), String> {
         .type_name
         .split_once("/msg/")
         .ok_or_else(|| format!("--type {}: expected PKG/msg/TYPE", a.type_name))?;
-    let ctx = new_context(
-        domain_id_from_env().map_err(|e| e.to_string())?,
-        discovery_range_from_env().map_err(|e| e.to_string())?,
-    )
-    .map_err(|e| e.to_string())?;
+    // Secured as a node is when ROS_SECURITY_ENABLE=true (enclave: the override or `/`).
+    let (ctx, _security) = context_from_env(domain_id_from_env().map_err(|e| e.to_string())?, None)
+        .map_err(|e| e.to_string())?;
     let mut node = ctx
         .new_node(
             NodeName::new("/", "bad_sample").map_err(|e| format!("{e:?}"))?,
@@ -119,10 +130,10 @@ fn run(a: &Args) -> Result<(), String> {
         .map_err(|e| format!("{e:?}"))?;
     let publisher = node
         .create_publisher::<Raw>(&topic, Some(qos))
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(|e| format!("publisher {}: {e:?}", a.topic))?;
     // ros2-client counts matched readers only on a spinning node; wait for discovery
     // (SPDP and SEDP on one host take well under a second) instead.
-    std::thread::sleep(DISCOVERY);
+    std::thread::sleep(a.wait);
     for _ in 0..a.repeat {
         for p in &a.payloads {
             publisher
