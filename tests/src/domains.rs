@@ -3,7 +3,7 @@
 //! 40–49, executor and main job 50–79, arm 80–99, parameter verbs 100–109, lockstep
 //! evaluation 110–129, recorder 150–169, viz 170–179, online learning 180–199;
 //! `cargo bench -p node_runtime --bench twist_rtt` uses 200–211 (`TWIST_RTT_DOMAIN`); faults
-//! 212–230 and soak (launch_scripts/soak.sh, by hand) 43.
+//! 212–230 and soak (launch_scripts/soak.sh, by hand) 43; a secured domain 130–139.
 //! Add new ones here; `all_distinct` checks them.
 
 /// rclpy Twist → runtime_probe relay → rclpy.
@@ -156,8 +156,30 @@ pub const ONLINE_SET_POSE: u16 = 180;
 /// Online learning: a small task-1 run through DDS, its policy then driven by the executor.
 pub const ONLINE_TASK1: u16 = 181;
 
+/// A secured domain (issue 15): Enforce without keys refuses, Permissive runs unsecured.
+pub const SECURE_ENFORCE_REFUSED: u16 = 130;
+/// A secured domain: the probe's samples on the wire hold no plaintext.
+pub const SECURE_CAPTURE: u16 = 131;
+/// A secured domain: the same capture unsecured holds the plaintext (the control).
+pub const SECURE_CAPTURE_CONTROL: u16 = 132;
+/// A secured domain: an rclpy outsider sees and moves nothing.
+pub const SECURE_OUTSIDER: u16 = 133;
+/// A secured domain: the outsider run unsecured does match (the control).
+pub const SECURE_OUTSIDER_CONTROL: u16 = 134;
+/// A secured domain: an enclave without `/cmd_vel` in its permissions cannot publish it.
+pub const SECURE_NO_PERMISSION: u16 = 135;
+/// A secured domain: the node set, one enclave per node, drives to a goal.
+pub const SECURE_DRIVE: u16 = 136;
+
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
+    SECURE_ENFORCE_REFUSED,
+    SECURE_CAPTURE,
+    SECURE_CAPTURE_CONTROL,
+    SECURE_OUTSIDER,
+    SECURE_OUTSIDER_CONTROL,
+    SECURE_NO_PERMISSION,
+    SECURE_DRIVE,
     ONLINE_SET_POSE,
     ONLINE_TASK1,
     PARAM_VERBS_ALL_NODES,

@@ -70,10 +70,13 @@ struct Figures {
     p99_us: f64,
     mean_us: f64,
     max_us: f64,
+    /// From the ping process's start to the first echo back [ms]: participant, discovery
+    /// (and, secured, authentication and key exchange with the echo's participant).
+    startup_ms: f64,
 }
 
 impl Figures {
-    fn from_rtts(mut us: Vec<f64>, lost: usize) -> Figures {
+    fn from_rtts(mut us: Vec<f64>, lost: usize, startup_ms: f64) -> Figures {
         us.sort_by(f64::total_cmp);
         let at = |q: f64| us[((q * us.len() as f64) as usize).min(us.len() - 1)];
         Figures {
@@ -83,17 +86,18 @@ impl Figures {
             p99_us: at(0.99),
             mean_us: us.iter().sum::<f64>() / us.len() as f64,
             max_us: us[us.len() - 1],
+            startup_ms,
         }
     }
 }
 
 /// Times `count` round trips after `warmup`; prints the figures as one JSON line.
-fn ping(count: usize, warmup: usize) -> Result<(), String> {
+fn ping(count: usize, warmup: usize, process_start: Instant) -> Result<(), String> {
     let mut node = NodeRuntime::<NoParams>::from_env("twist_rtt_ping");
     let sub = node.subscription::<Twist>("cmd_vel_echo", qos::reliable(10))?;
     let publisher = node.publisher::<Twist>("cmd_vel", qos::reliable(10))?;
     let send = |seq: usize| publisher.publish(Twist::planar(seq as f64, 0.0));
-    let (rtts, lost) = smol::block_on(async {
+    let (rtts, lost, startup) = smol::block_on(async {
         // Made once: a stream registers with the DDS reader once, not per message.
         let mut echoes = Box::pin(sub.stream());
         // Discovery: probe with sequence 0 until it comes back.
@@ -111,6 +115,7 @@ fn ping(count: usize, warmup: usize) -> Result<(), String> {
                 return Err("no answer on cmd_vel_echo".to_owned());
             }
         }
+        let startup = process_start.elapsed();
         let (mut rtts, mut lost) = (Vec::with_capacity(count), 0);
         for seq in 1..=warmup + count {
             let mut sent = Instant::now();
@@ -135,9 +140,9 @@ fn ping(count: usize, warmup: usize) -> Result<(), String> {
                 }
             }
         }
-        Ok::<_, String>((rtts, lost))
+        Ok::<_, String>((rtts, lost, startup))
     })?;
-    let figures = Figures::from_rtts(rtts, lost);
+    let figures = Figures::from_rtts(rtts, lost, startup.as_secs_f64() * 1e3);
     println!(
         "{}",
         serde_json::to_string(&figures).map_err(|e| e.to_string())?
@@ -321,30 +326,44 @@ fn orchestrate() {
             pin: Some(cpu),
         });
     }
-    let pairs = [
+    // Under ROS_SECURITY_ENABLE=true (inherited by both ends, security.rs) only ours ↔ ours:
+    // the pip Fast DDS has no DDS Security, so rclpy cannot join a secured domain.
+    let secured = std::env::var("ROS_SECURITY_ENABLE").as_deref() == Ok("true");
+    let all_pairs = [
         (Side::Ours, Side::Ours),
         (Side::Ours, Side::Rclpy),
         (Side::Rclpy, Side::Ours),
         (Side::Rclpy, Side::Rclpy),
     ];
+    let pairs = if secured {
+        &all_pairs[..1]
+    } else {
+        &all_pairs[..]
+    };
     println!(
-        "Twist round trip, {count} timed after {warmup} warm-up, one in flight, reliable keep-last-10"
+        "Twist round trip, {count} timed after {warmup} warm-up, one in flight, reliable keep-last-10{}",
+        if secured {
+            " (secured: ROS_SECURITY_ENABLE=true)"
+        } else {
+            ""
+        }
     );
     println!(
-        "| set-up | ping → echo | p50 [µs] | p99 [µs] | mean [µs] | max [µs] | resent |\n| --- | --- | --- | --- | --- | --- | --- |"
+        "| set-up | ping → echo | p50 [µs] | p99 [µs] | mean [µs] | max [µs] | resent | start-up [ms] |\n| --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     for setup in setups {
-        for (ping_side, echo_side) in pairs {
+        for &(ping_side, echo_side) in pairs {
             let pair = format!("{} → {}", ping_side.name(), echo_side.name());
             match measure(ping_side, echo_side, setup, domain, count, warmup) {
                 Ok(f) => println!(
-                    "| {} | {pair} | {:.0} | {:.0} | {:.0} | {:.0} | {} |",
+                    "| {} | {pair} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.0} |",
                     setup.describe(),
                     f.p50_us,
                     f.p99_us,
                     f.mean_us,
                     f.max_us,
-                    f.lost
+                    f.lost,
+                    f.startup_ms
                 ),
                 Err(e) => println!("| {} | {pair} | failed: {e} |", setup.describe()),
             }
@@ -354,13 +373,14 @@ fn orchestrate() {
 }
 
 fn main() {
+    let process_start = Instant::now();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("echo") => echo(),
         Some("ping") => {
             let n = |i: usize| args.get(i).and_then(|a| a.parse::<usize>().ok());
             match (n(1), n(2)) {
-                (Some(count), Some(warmup)) if count > 0 => ping(count, warmup),
+                (Some(count), Some(warmup)) if count > 0 => ping(count, warmup, process_start),
                 _ => Err("usage: twist_rtt ping COUNT WARMUP".to_owned()),
             }
         }
