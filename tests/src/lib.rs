@@ -548,3 +548,26 @@ fn nft(ns: &str, args: &[&str]) -> Result<String, String> {
         Err(String::from_utf8_lossy(&o.stderr).into_owned())
     }
 }
+
+/// Trains a task-1 policy for the default 10 × 10 grid into `dir/task1.policy` (a few
+/// seconds) and returns its path.
+pub fn train_task1(dir: &Path) -> PathBuf {
+    let out = dir.join("task1.policy");
+    let o = run(
+        &bin("q_trainer"),
+        &[
+            "train",
+            "--task",
+            "task1",
+            "--grid",
+            "10",
+            "--out",
+            out.to_str().unwrap_or_default(),
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(o.success(), "q_trainer: {}", o.stderr);
+    out
+}
