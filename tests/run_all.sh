@@ -22,6 +22,16 @@ if ! command -v nft >/dev/null 2>&1; then
   }
 fi
 
+# DDS Security (rustdds's `security` feature, README "A secured domain") links the system
+# OpenSSL (openssl-sys: headers and pkg-config), and tests/tests/security.rs makes its
+# keystores with the openssl command (launch_scripts/keystore.sh).
+if ! pkg-config --exists openssl 2>/dev/null || ! command -v openssl >/dev/null 2>&1; then
+  echo "run_all: installing libssl-dev, pkg-config and openssl (Debian)" >&2
+  apt-get install -y -qq libssl-dev pkg-config openssl >/dev/null 2>&1 || {
+    apt-get update -qq && apt-get install -y -qq libssl-dev pkg-config openssl >/dev/null
+  }
+fi
+
 echo "run_all: building the workspace (release)" >&2
 cargo build --release --workspace --bins --locked
 if [ "${PIONEER_TEST_RUNNER:-}" != cargo ] && cargo nextest --version >/dev/null 2>&1; then

@@ -16,12 +16,13 @@ use pioneer_tests::{
     run_peer, stop_recorder, train_task1,
 };
 
-/// Makes a keystore with every enclave in `dir/keystore` (the script under test).
-fn keystore(dir: &Path) -> PathBuf {
+/// Makes a keystore with `enclaves` (space-separated) in `dir/keystore` (the script under
+/// test; only the enclaves a test uses, each costs a key, a certificate and a signature).
+fn keystore(dir: &Path, enclaves: &str) -> PathBuf {
     let ks = dir.join("keystore");
     let o = run(
         &root().join("launch_scripts/keystore.sh"),
-        &[ks.to_str().expect("utf8")],
+        &[ks.to_str().expect("utf8"), "--enclaves", enclaves],
         0,
         &[],
         Duration::from_secs(120),
@@ -124,7 +125,7 @@ fn enforce_refuses_to_start_without_keys_with_one_line_and_permissive_runs_unsec
         "{line}"
     );
     // The enclave chosen with --enclave, one file missing: the line names it.
-    let ks = keystore(dir.path());
+    let ks = keystore(dir.path(), "/odometry");
     let odom_dir = ks.join("enclaves/odometry");
     std::fs::remove_file(odom_dir.join("key.pem")).expect("rm key");
     let line = refused(
@@ -235,7 +236,7 @@ fn capture_probe(
 #[test]
 fn a_capture_of_the_secured_link_holds_no_plaintext_of_a_known_string_field() {
     let dir = tempfile::tempdir().expect("tmp");
-    let ks = keystore(dir.path());
+    let ks = keystore(dir.path(), "/ /recorder");
     // A frame id nothing else on the host sends.
     let marker = "secret_frame_7f3a9c";
     let (control, control_taken) =
@@ -293,7 +294,7 @@ fn outsider_run(domain: u16, ks: Option<&Path>, dir: &Path) -> (serde_json::Valu
 #[test]
 fn an_rclpy_outsider_sees_no_topic_of_ours_and_its_cmd_vel_and_goal_pose_reach_nothing() {
     let dir = tempfile::tempdir().expect("tmp");
-    let ks = keystore(dir.path());
+    let ks = keystore(dir.path(), "/recorder /velocity_controller");
     let (control, cmd, goal) = outsider_run(domains::SECURE_OUTSIDER_CONTROL, None, dir.path());
     let topics = |j: &serde_json::Value| -> Vec<String> {
         j["topics"]
@@ -355,7 +356,7 @@ fn publish_cmd_vel(domain: u16, ks: &Path, enclave: &str) -> Output {
 #[test]
 fn an_enclave_without_cmd_vel_in_its_permissions_cannot_publish_it() {
     let dir = tempfile::tempdir().expect("tmp");
-    let ks = keystore(dir.path());
+    let ks = keystore(dir.path(), "/recorder /sonar /policy_executor");
     let domain = domains::SECURE_NO_PERMISSION;
     let bag = dir.path().join("bag");
     let mut rec = recorder(&bag, &["/cmd_vel"], domain, Some(&ks));
@@ -378,7 +379,10 @@ fn an_enclave_without_cmd_vel_in_its_permissions_cannot_publish_it() {
 #[test]
 fn the_secured_node_set_one_enclave_per_node_drives_to_a_goal_in_lockstep() {
     let dir = tempfile::tempdir().expect("tmp");
-    let ks = keystore(dir.path());
+    let ks = keystore(
+        dir.path(),
+        "/sim /sonar /odometry /velocity_controller /policy_executor /goal_sender",
+    );
     let domain = domains::SECURE_DRIVE;
     let policy = train_task1(dir.path());
     let ks = Some(ks.as_path());
