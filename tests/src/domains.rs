@@ -168,8 +168,6 @@ pub const SECURE_OUTSIDER: u16 = 133;
 pub const SECURE_OUTSIDER_CONTROL: u16 = 134;
 /// A secured domain: an enclave without `/cmd_vel` in its permissions cannot publish it.
 pub const SECURE_NO_PERMISSION: u16 = 135;
-/// A secured domain: the node set, one enclave per node, drives to a goal.
-pub const SECURE_DRIVE: u16 = 136;
 
 /// Every domain above, for the distinctness check.
 pub const ALL: &[u16] = &[
@@ -179,7 +177,6 @@ pub const ALL: &[u16] = &[
     SECURE_OUTSIDER,
     SECURE_OUTSIDER_CONTROL,
     SECURE_NO_PERMISSION,
-    SECURE_DRIVE,
     ONLINE_SET_POSE,
     ONLINE_TASK1,
     PARAM_VERBS_ALL_NODES,

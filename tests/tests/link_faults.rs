@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use pioneer_tests::{Link, NetNs, Proc, bin, domains, params_file, run, stop_recorder};
+use pioneer_tests::{Link, NetNs, Proc, bin, domains, params_file, stop_recorder, train_task1};
 
 static HEAVY: Mutex<()> = Mutex::new(());
 
@@ -32,27 +32,6 @@ fn wall_ns() -> u64 {
         .duration_since(UNIX_EPOCH)
         .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
         .unwrap_or(0)
-}
-
-fn train_task1(dir: &Path) -> PathBuf {
-    let out = dir.join("task1.policy");
-    let o = run(
-        &bin("q_trainer"),
-        &[
-            "train",
-            "--task",
-            "task1",
-            "--grid",
-            "10",
-            "--out",
-            out.to_str().unwrap_or_default(),
-        ],
-        0,
-        &[],
-        Duration::from_secs(120),
-    );
-    assert!(o.success(), "q_trainer: {}", o.stderr);
-    out
 }
 
 /// One of our nodes with its params file, inside `ns`.

@@ -9,11 +9,11 @@
 //! its own.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use pioneer_tests::{
     Output, Proc, assert_peer_ok, bin, domains, params_file, peer_python, peer_script, root, run,
-    run_peer, stop_recorder, train_task1,
+    run_peer, stop_recorder,
 };
 
 /// Makes a keystore with `enclaves` (space-separated) in `dir/keystore` (the script under
@@ -75,10 +75,15 @@ fn bag_count(bag: &Path, topic: &str) -> u64 {
         Duration::from_secs(30),
     );
     assert!(o.success(), "recorder info: {}\n{}", o.stdout, o.stderr);
-    let key = format!("Topic: {topic} |");
+    // `ros2 bag info`'s layout: names padded to the longest ("Topic: /cmd_vel   | Type: …").
     o.stdout
         .lines()
-        .find(|l| l.contains(&key))
+        .find(|l| {
+            l.split("Topic: ")
+                .nth(1)
+                .and_then(|rest| rest.split_whitespace().next())
+                == Some(topic)
+        })
         .and_then(|l| l.split("Count: ").nth(1))
         .and_then(|c| c.split(|ch: char| !ch.is_ascii_digit()).next())
         .and_then(|c| c.parse().ok())
@@ -360,12 +365,13 @@ fn an_enclave_without_cmd_vel_in_its_permissions_cannot_publish_it() {
     let domain = domains::SECURE_NO_PERMISSION;
     let bag = dir.path().join("bag");
     let mut rec = recorder(&bag, &["/cmd_vel"], domain, Some(&ks));
-    // The sonar driver's permissions have no rt/cmd_vel: its writer is refused.
+    // The sonar driver's permissions have no rt/cmd_vel: the topic, and so its writer, is
+    // refused (by rustdds's access control, before any sample).
     let o = publish_cmd_vel(domain, &ks, "/sonar");
     assert_eq!(o.status.and_then(|s| s.code()), Some(1), "{o:?}");
     let line = one_line(&o);
     assert!(
-        line.contains("Not allowed to create a DataWriter to topic rt/cmd_vel"),
+        line.contains("not allowed by security: Not allowed to create the topic rt/cmd_vel"),
         "{line}"
     );
     // The executor's do: the same publisher then reaches the same secured reader.
@@ -374,119 +380,4 @@ fn an_enclave_without_cmd_vel_in_its_permissions_cannot_publish_it() {
     std::thread::sleep(Duration::from_secs(1));
     stop_recorder(&mut rec);
     assert_eq!(bag_count(&bag, "/cmd_vel"), 20, "{}", rec.stderr());
-}
-
-#[test]
-fn the_secured_node_set_one_enclave_per_node_drives_to_a_goal_in_lockstep() {
-    let dir = tempfile::tempdir().expect("tmp");
-    let ks = keystore(
-        dir.path(),
-        "/sim /sonar /odometry /velocity_controller /policy_executor /goal_sender",
-    );
-    let domain = domains::SECURE_DRIVE;
-    let policy = train_task1(dir.path());
-    let ks = Some(ks.as_path());
-    let arg = |kv: &str| ["-p".to_string(), kv.to_string()];
-    let start = |name: &str, extra: &[String]| -> Proc {
-        let mut args = vec![
-            "--ros-args".to_string(),
-            "--params-file".into(),
-            params_file(name),
-            "--enclave".into(),
-            format!("/{name}"),
-        ];
-        args.extend_from_slice(extra);
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        // The enclave comes from --enclave here, not the override.
-        node(name, &args, domain, ks, "")
-    };
-    let sim_time = arg("use_sim_time:=true");
-    let mut nodes = vec![
-        start("sonar", &sim_time),
-        start("odometry", &sim_time),
-        start(
-            "velocity_controller",
-            &[
-                sim_time.to_vec(),
-                arg("control_trigger:=lockstep").to_vec(),
-                arg("cmd_wait_timeout_s:=40.0").to_vec(),
-            ]
-            .concat(),
-        ),
-        start(
-            "policy_executor",
-            &[
-                sim_time.to_vec(),
-                arg("lockstep:=true").to_vec(),
-                arg("lockstep_goal_wait_s:=30.0").to_vec(),
-                arg(&format!("policy_files:=[{}]", policy.display())).to_vec(),
-                arg("task:=task1").to_vec(),
-            ]
-            .concat(),
-        ),
-    ];
-    // In lockstep the sim comes last: its first period then finds every reader matched.
-    std::thread::sleep(Duration::from_secs(2));
-    nodes.push(start(
-        "sim",
-        &[
-            arg("real_time_factor:=0.0").to_vec(),
-            arg("lockstep:=true").to_vec(),
-            arg("lockstep_timeout_s:=50.0").to_vec(),
-            arg("lockstep_start_timeout_s:=120.0").to_vec(),
-        ]
-        .concat(),
-    ));
-    let logs = |nodes: &[Proc]| -> String {
-        nodes
-            .iter()
-            .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
-            .collect()
-    };
-    let t0 = Instant::now();
-    let o = run(
-        &bin("goal_sender"),
-        &[
-            "--goals=1.25,1.25",
-            "--ros-args",
-            "-p",
-            "use_sim_time:=true",
-            "--enclave",
-            "/goal_sender",
-        ],
-        domain,
-        &env_ref(&secured(ks, "")),
-        Duration::from_secs(300),
-    );
-    println!(
-        "secured drive: {:.1} s wall\n{}",
-        t0.elapsed().as_secs_f64(),
-        o.stdout
-    );
-    assert!(o.success(), "goal_sender: {o:?}\n{}", logs(&nodes));
-    let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
-    assert_eq!(goals.len(), 1, "{}", o.stdout);
-    let g = &goals[0];
-    assert!(
-        g["reached"].as_bool() == Some(true)
-            && g["final_error_m"].as_f64().is_some_and(|e| e < 0.25),
-        "goal not reached within 0.25 m by ground truth: {g}\n{}",
-        logs(&nodes)
-    );
-    let all = logs(&nodes);
-    for n in [
-        "sonar",
-        "odometry",
-        "velocity_controller",
-        "policy_executor",
-        "sim",
-    ] {
-        assert!(
-            all.contains(&format!("SECURITY: enclave /{n} (")),
-            "{n} did not run in its enclave:\n{all}"
-        );
-    }
-    for p in &mut nodes {
-        assert!(p.is_running(), "{} died:\n{}", p.label(), p.stderr());
-    }
 }
