@@ -464,7 +464,8 @@ impl ParamTable {
                 .map(|(v, s)| (v.to_string(), s.clone()))
                 .unwrap_or_else(|| ("?".into(), Source::Default));
             let inner = e.into_inner().to_string();
-            // serde's text is "unknown variant `x`, expected one of `a`, `b`": keep the list.
+            // serde's text is "unknown variant `x`, expected one of `a`, `b`": keep the list
+            // (an empty variant, policy_executor's `task: ""`, is written as `""`).
             // A NaN or infinity reaches serde as text (see `float_json`), so its "expected
             // f64" would read as if the value were not a number at all.
             let non_finite = matches!(entry, Some((ParamValue::Double(d), _)) if !d.is_finite());
@@ -473,7 +474,9 @@ impl ParamTable {
             } else {
                 inner
                     .split_once("expected ")
-                    .map_or(inner.clone(), |(_, rest)| rest.replace('`', ""))
+                    .map_or(inner.clone(), |(_, rest)| {
+                        rest.replace("``", "\"\"").replace('`', "")
+                    })
             };
             ParamError::Invalid {
                 origin,
@@ -1023,6 +1026,53 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "command line (-p): parameter 'control_trigger' = \"fast\": expected odom or timer"
+        );
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+    enum Expected {
+        #[default]
+        #[serde(rename = "")]
+        Any,
+        #[serde(rename = "task1")]
+        Task1,
+    }
+
+    #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+    struct WithEmptyVariant {
+        task: Expected,
+    }
+    impl NodeParams for WithEmptyVariant {
+        fn validate(&self) -> Result<(), Invalid> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn an_empty_enum_variant_is_named_as_two_quotes_among_the_choices() {
+        let mut t = ParamTable::defaults::<WithEmptyVariant>();
+        t.load(
+            "/e",
+            &[],
+            &[(None, "task".into(), ParamValue::Str("task4".into()))],
+        )
+        .unwrap();
+        let err = t.to_params::<WithEmptyVariant>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "command line (-p): parameter 'task' = \"task4\": expected \"\" or task1"
+        );
+        // The empty value itself is the default variant.
+        let mut t = ParamTable::defaults::<WithEmptyVariant>();
+        t.load(
+            "/e",
+            &[],
+            &[(None, "task".into(), ParamValue::Str(String::new()))],
+        )
+        .unwrap();
+        assert_eq!(
+            t.to_params::<WithEmptyVariant>().unwrap().task,
+            Expected::Any
         );
     }
 
