@@ -58,7 +58,7 @@ fn main() -> Result<()> {
     }
     let params = Params {
         policy_files: vec![args.policy.display().to_string()],
-        task: String::new(),
+        task: policy_executor::ExpectedTask::Any,
         grid_rows: args.grid as i64,
         grid_cols: args.grid as i64,
         ..Params::default()

@@ -59,7 +59,7 @@ impl ArmModeConfig {
     pub fn from_params(p: &Params) -> ArmModeConfig {
         ArmModeConfig {
             policy_file: p.policy_files.first().cloned().unwrap_or_default(),
-            goal: p.arm_goal.parse().ok(),
+            goal: p.arm_goal.required(),
             episodes: u32::try_from(p.arm_episodes).unwrap_or(0),
             arm_params_file: p.arm_params_file.clone(),
         }

@@ -93,23 +93,13 @@ pub fn load(params: &Params) -> Result<Loaded, String> {
     for file in &params.policy_files {
         let p = Policy::load(std::path::Path::new(file)).map_err(|e| e.to_string())?;
         let task = p.header.task;
-        let wanted = match params.task.as_str() {
-            "task1" => matches!(task, Task::Task1),
-            "task2" => matches!(task, Task::Task2),
-            "task3" => matches!(task, Task::Task3 | Task::Task3Options),
-            _ => matches!(
-                task,
-                Task::Task1 | Task::Task2 | Task::Task3 | Task::Task3Options
-            ),
-        };
-        if !wanted {
+        if !params.task.accepts(task) {
             return Err(format!(
                 "{file}: policy is for task {}, expected {}",
                 task.name(),
-                if params.task.is_empty() {
-                    "a navigation task"
-                } else {
-                    params.task.as_str()
+                match params.task {
+                    crate::params::ExpectedTask::Any => "a navigation task",
+                    t => t.as_str(),
                 }
             ));
         }
@@ -653,7 +643,7 @@ impl Executor {
                     &echoes,
                     pose.yaw_rad,
                     self.params.obstacle_range_m,
-                    self.params.zone_mode == "nearest",
+                    self.params.zone_mode == crate::params::ZoneMode::Nearest,
                 );
                 let s = enc.relative_sonar(cell, goal, z).ok_or_else(|| {
                     format!("goal {goal} is beyond the policy's grid from {cell}")

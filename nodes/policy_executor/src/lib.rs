@@ -28,7 +28,7 @@ pub mod report;
 pub mod sensing;
 
 pub use executor::{Executor, Loaded, Outputs, Status, load};
-pub use params::Params;
+pub use params::{ArmGoal, ExpectedTask, Params, ZoneMode};
 pub use sensing::Pose2;
 
 #[cfg(test)]

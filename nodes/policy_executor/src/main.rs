@@ -18,7 +18,7 @@ use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
 
 fn main() {
     let mut node = NodeRuntime::<Params>::from_env("policy_executor");
-    if node.params().task == "arm" {
+    if node.params().task == policy_executor::ExpectedTask::Arm {
         std::process::exit(arm_mode::main(&mut node));
     }
     if let Err(e) = smol::block_on(run(&mut node)) {

@@ -432,7 +432,7 @@ fn wrong_grid_policy_is_refused_with_the_reason() {
     task1_policy(12, 12).save(&file).expect("write");
     let params = Params {
         policy_files: vec![file.display().to_string()],
-        task: "task1".into(),
+        task: crate::params::ExpectedTask::Task1,
         ..Params::default()
     };
     let why = load(&params).expect_err("12×12 policy on a 10×10 arena");
@@ -451,13 +451,13 @@ fn wrong_task_policy_is_refused_with_the_reason() {
     task1_policy(10, 10).save(&file).expect("write");
     let params = Params {
         policy_files: vec![file.display().to_string()],
-        task: "task3".into(),
+        task: crate::params::ExpectedTask::Task3,
         ..Params::default()
     };
     let why = load(&params).expect_err("task-1 policy for task 3");
     assert!(why.contains("task task1, expected task3"), "{why}");
     let ok = Params {
-        task: "task1".into(),
+        task: crate::params::ExpectedTask::Task1,
         ..params
     };
     assert!(load(&ok).is_ok());
@@ -573,7 +573,7 @@ fn step_limit_fails_the_goal() {
 fn task3_report_state_turns_away_from_a_sensed_obstacle() {
     let mut e = Executor::new(
         Params {
-            zone_mode: "nearest".into(),
+            zone_mode: crate::params::ZoneMode::Nearest,
             ..Params::default()
         },
         loaded(task3_policy(10, 10), GridMap::empty(10, 10, 0.5)),
