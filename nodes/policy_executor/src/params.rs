@@ -257,3 +257,64 @@ impl Params {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn params_file_parses_validates_and_documents_every_key() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../params/policy_executor.yaml"
+        );
+        let section = pioneer_params::node_section_of_params_file(path, "policy_executor");
+        let p: Params = serde_yaml_ng::from_value(section.clone()).expect("keys match Params");
+        assert_eq!(p.validate(), Ok(()));
+        for (k, _) in DESCRIPTIONS {
+            assert!(
+                section.get(k).is_some(),
+                "{k} missing from params/policy_executor.yaml"
+            );
+        }
+    }
+
+    #[test]
+    fn every_choice_reads_as_written_in_the_params_file() {
+        let read = |yaml: &str| -> Params { serde_yaml_ng::from_str(yaml).expect(yaml) };
+        assert_eq!(read("task: \"\"").task, ExpectedTask::Any);
+        assert_eq!(read("task: task3").task, ExpectedTask::Task3);
+        assert_eq!(read("task: arm").task, ExpectedTask::Arm);
+        assert_eq!(read("zone_mode: all").zone_mode, ZoneMode::All);
+        assert_eq!(
+            read("arm_goal: gripper").arm_goal.required(),
+            Some(arm::Goal::Gripper)
+        );
+        assert_eq!(read("arm_goal: \"\"").arm_goal.required(), None);
+        assert!(serde_yaml_ng::from_str::<Params>("task: task4").is_err());
+        // A task-3 expectation takes both task-3 policies and nothing else.
+        assert!(ExpectedTask::Task3.accepts(Task::Task3Options));
+        assert!(ExpectedTask::Task3.accepts(Task::Task3));
+        assert!(!ExpectedTask::Task3.accepts(Task::Task1));
+        assert!(ExpectedTask::Any.accepts(Task::Task2));
+    }
+
+    #[test]
+    fn the_drive_must_wait_before_it_gives_up_and_needs_a_policy_file() {
+        let bad = Params {
+            odom_give_up_wall_s: 1.0,
+            ..Params::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().key, "odom_give_up_wall_s");
+        let none = Params {
+            policy_files: vec![],
+            ..Params::default()
+        };
+        assert_eq!(none.validate().unwrap_err().key, "policy_files");
+        let empty = Params {
+            policy_files: vec![String::new()],
+            ..Params::default()
+        };
+        assert_eq!(empty.validate().unwrap_err().key, "policy_files");
+    }
+}
