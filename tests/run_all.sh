@@ -8,29 +8,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# python3 with venv + pip is on this kind of machine; on a bare Debian, install it.
-if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
-  echo "run_all: installing python3-venv (Debian)" >&2
-  apt-get update -qq && apt-get install -y -qq python3-venv python3-pip >/dev/null
-fi
+# The Debian packages the build and the tests need (each installed only when missing).
+tests/install_deps.sh
 tests/peer/setup_venv.sh
-# The lossy-link tests drop packets with nftables (tests/tests/link_faults.rs).
-if ! command -v nft >/dev/null 2>&1; then
-  echo "run_all: installing nftables (Debian)" >&2
-  apt-get install -y -qq nftables >/dev/null 2>&1 || {
-    apt-get update -qq && apt-get install -y -qq nftables >/dev/null
-  }
-fi
-
-# DDS Security (rustdds's `security` feature, README "A secured domain") links the system
-# OpenSSL (openssl-sys: headers and pkg-config), and tests/tests/security.rs makes its
-# keystores with the openssl command (launch_scripts/keystore.sh).
-if ! pkg-config --exists openssl 2>/dev/null || ! command -v openssl >/dev/null 2>&1; then
-  echo "run_all: installing libssl-dev, pkg-config and openssl (Debian)" >&2
-  apt-get install -y -qq libssl-dev pkg-config openssl >/dev/null 2>&1 || {
-    apt-get update -qq && apt-get install -y -qq libssl-dev pkg-config openssl >/dev/null
-  }
-fi
 
 echo "run_all: building the workspace (release)" >&2
 cargo build --release --workspace --bins --locked
