@@ -571,3 +571,27 @@ pub fn train_task1(dir: &Path) -> PathBuf {
     assert!(o.success(), "q_trainer: {}", o.stderr);
     out
 }
+
+/// Every process's stderr, each under a `--- label` line: what a failed node-set test shows.
+pub fn stderr_of<'a>(procs: impl IntoIterator<Item = &'a Proc>) -> String {
+    procs
+        .into_iter()
+        .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
+        .collect()
+}
+
+/// The message count of `topic` in `recorder info`'s output, `None` when the bag has no such
+/// topic. The layout is `ros2 bag info`'s: names padded to the longest
+/// (`Topic: /cmd_vel   | Type: … | Count: 80 | …`).
+pub fn bag_info_count(info: &str, topic: &str) -> Option<u64> {
+    let line = info.lines().find(|l| {
+        l.split("Topic: ")
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            == Some(topic)
+    })?;
+    line.split("Count: ")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|c| c.parse().ok())
+}

@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, params_file, root, run, run_peer};
+use pioneer_tests::{
+    Output, Proc, assert_peer_ok, bag_info_count, bin, domains, params_file, root, run, run_peer,
+};
 
 static HEAVY: Mutex<()> = Mutex::new(());
 
@@ -609,17 +611,8 @@ fn navigate_sh_records_the_run_as_a_bag() {
         "/tf",
         "/ground_truth/odom",
     ] {
-        let line = info
-            .stdout
-            .lines()
-            .find(|l| l.contains(&format!("Topic: {topic} ")))
+        let count = bag_info_count(&info.stdout, topic)
             .unwrap_or_else(|| panic!("{topic} not in the bag:\n{}", info.stdout));
-        let count: u64 = line
-            .split("Count: ")
-            .nth(1)
-            .and_then(|r| r.split_whitespace().next())
-            .and_then(|c| c.parse().ok())
-            .unwrap_or(0);
         assert!(count > 0, "{topic}: no messages\n{}", info.stdout);
     }
     assert!(

@@ -12,7 +12,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use pioneer_tests::{Proc, bin, domains, params_file, run};
+use pioneer_tests::{Proc, bin, domains, params_file, run, stderr_of};
 
 /// One node of the set with its params file, sim time (but the sim) and `extra` params.
 fn start(name: &str, domain: u16, extra: &[String]) -> Proc {
@@ -32,13 +32,6 @@ fn start(name: &str, domain: u16, extra: &[String]) -> Proc {
         &args.iter().map(String::as_str).collect::<Vec<_>>(),
         domain,
     )
-}
-
-fn logs(nodes: &[&Proc]) -> String {
-    nodes
-        .iter()
-        .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
-        .collect()
 }
 
 /// Waits up to `secs` for `text` in the stderr of `alive[watch]` while every node of
@@ -123,7 +116,7 @@ fn kill_9_of_the_controller_then_of_odometry_ends_no_other_node() {
                 "publish on /wheel_states: reliable send window full"
             ) == 1,
         "{}",
-        logs(&[&sim, &odometry])
+        stderr_of([&sim, &odometry])
     );
     for p in [&mut sim, &mut sonar] {
         let (status, by_itself) = p.stop();
@@ -356,10 +349,15 @@ fn drive_to_one_goal(domain: u16, set: &[Proc]) -> (Vec<serde_json::Value>, Stri
         &[],
         Duration::from_secs(200),
     );
-    let all: Vec<&Proc> = set.iter().collect();
-    assert!(o.success(), "{}\n{}\n{}", o.stdout, o.stderr, logs(&all));
+    assert!(
+        o.success(),
+        "{}\n{}\n{}",
+        o.stdout,
+        o.stderr,
+        stderr_of(set)
+    );
     let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
-    (goals, format!("{}\n{}", o.stdout, logs(&all)))
+    (goals, format!("{}\n{}", o.stdout, stderr_of(set)))
 }
 
 fn task1_policy(dir: &Path) -> String {
@@ -411,9 +409,8 @@ fn kill_mid_drive(domain: u16, victim: &str, expect: &str) -> serde_json::Value 
         Duration::from_secs(150),
     );
     let dead = set.remove(at);
-    let others: Vec<&Proc> = set.iter().collect();
     pioneer_tests::assert_peer_ok(&o, Some(&dead));
-    assert!(o.success(), "{}", logs(&others));
+    assert!(o.success(), "{}", stderr_of(&set));
     for p in &mut set {
         assert!(
             p.is_running(),

@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use pioneer_tests::{Proc, assert_peer_ok, bin, domains, params_file, run, run_peer};
+use pioneer_tests::{Proc, assert_peer_ok, bin, domains, params_file, run, run_peer, stderr_of};
 
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
@@ -142,13 +142,6 @@ fn executor_in_lockstep(domain: u16, sim_arena: &[&str], policy: &str, grid: usi
     nodes
 }
 
-fn logs_of(nodes: &[Proc]) -> String {
-    nodes
-        .iter()
-        .map(|p| format!("--- {}\n{}", p.label(), p.stderr()))
-        .collect()
-}
-
 #[test]
 fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -186,7 +179,7 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
             "q_trainer --online failed ({:?})\n{}\n{}",
             o.status,
             o.stderr,
-            logs_of(&nodes)
+            stderr_of(&nodes)
         );
         println!("{}", o.stderr);
         // Without --episodes it stops only when the greedy policy, rolled out on the
@@ -233,7 +226,7 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
         o.status,
         o.stdout,
         o.stderr,
-        logs_of(&nodes)
+        stderr_of(&nodes)
     );
     println!("{}", o.stdout);
     let goals = o.json()["goals"].as_array().cloned().unwrap_or_default();
@@ -243,7 +236,7 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
         assert!(
             g["reached"].as_bool() == Some(true) && err < 0.25,
             "goal not reached within 0.25 m by ground truth: {g}\n{}",
-            logs_of(&nodes)
+            stderr_of(&nodes)
         );
         assert_eq!(g["collisions"].as_u64(), Some(0), "{g}");
     }

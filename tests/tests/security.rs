@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use pioneer_tests::{
-    Output, Proc, assert_peer_ok, bin, domains, params_file, peer_python, peer_script, root, run,
-    run_peer, stop_recorder,
+    Output, Proc, assert_peer_ok, bag_info_count, bin, domains, params_file, peer_python,
+    peer_script, root, run, run_peer, stop_recorder,
 };
 
 /// Makes a keystore with `enclaves` (space-separated) in `dir/keystore` (the script under
@@ -75,19 +75,7 @@ fn bag_count(bag: &Path, topic: &str) -> u64 {
         Duration::from_secs(30),
     );
     assert!(o.success(), "recorder info: {}\n{}", o.stdout, o.stderr);
-    // `ros2 bag info`'s layout: names padded to the longest ("Topic: /cmd_vel   | Type: …").
-    o.stdout
-        .lines()
-        .find(|l| {
-            l.split("Topic: ")
-                .nth(1)
-                .and_then(|rest| rest.split_whitespace().next())
-                == Some(topic)
-        })
-        .and_then(|l| l.split("Count: ").nth(1))
-        .and_then(|c| c.split(|ch: char| !ch.is_ascii_digit()).next())
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0)
+    bag_info_count(&o.stdout, topic).unwrap_or(0)
 }
 
 fn one_line(o: &Output) -> &str {
