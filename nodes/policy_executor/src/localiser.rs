@@ -49,6 +49,19 @@ pub struct Localiser {
     yaw_correction_rad: f64,
     /// Last matched offset (x, y, θ) and readings used, for logs and tests.
     last_match: Option<([f64; 3], usize)>,
+    /// How far the estimate may be off beyond the residual gate [m]: grows by
+    /// [`Self::DRIFT_PER_M`] per metre driven, and after an accepted match is what that match
+    /// found and did not apply yet. The gate is `max_residual_m` plus this,
+    /// so that the error odometry builds up on a long stretch with nothing in range (an
+    /// empty arena's diagonal: 0.136 m over 4.5 m at 1 % slip, `nav_eval --occupancy 0
+    /// --first-map 31`) does not leave every wall reading outside the gate once a wall is
+    /// near.
+    excess_m: f64,
+    /// The same for the heading [rad]: grows by [`Self::DRIFT_PER_RAD`] per radian turned
+    /// (wheel slip in a turn on the spot) and the gate on a match's heading offset is
+    /// [`Self::MAX_MATCH_RAD`] plus this (`nav_eval --occupancy 0.15 --first-map 32
+    /// --sim-seed 42`: 6° off after a turn, every match refused, a contact on the next leg).
+    excess_rad: f64,
 }
 
 impl Localiser {
@@ -71,8 +84,16 @@ impl Localiser {
     const MAX_STEP_RAD: f64 = 0.02;
     /// Largest heading offset a match may propose [rad] (see the gate in `correct`).
     const MAX_MATCH_RAD: f64 = 0.06;
-    /// Residual gate while relocalising [m].
+    /// Widest that heading gate grows [rad] (10°).
+    const MAX_MATCH_GROWN_RAD: f64 = 0.175;
+    /// Growth of the heading gate per radian turned [rad/rad]: 1 % slip on each wheel in
+    /// a quarter turn gives about 0.02 rad (1.3 %), with a margin.
+    pub const DRIFT_PER_RAD: f64 = 0.03;
+    /// Residual gate while relocalising [m], and the widest the gate grows driving.
     pub const RELOCALISE_RESIDUAL_M: f64 = 0.2;
+    /// Growth of the gate per metre driven unmatched [m/m]: odometry's drift at 3 % wheel
+    /// slip with a heading error of 1–2° (0.03 m/m measured), with a margin.
+    pub const DRIFT_PER_M: f64 = 0.04;
 
     pub fn new(config: LocaliserConfig) -> Localiser {
         Localiser {
@@ -81,6 +102,8 @@ impl Localiser {
             odom_prev: None,
             yaw_correction_rad: 0.0,
             last_match: None,
+            excess_m: 0.0,
+            excess_rad: 0.0,
         }
     }
 
@@ -100,6 +123,11 @@ impl Localiser {
             (Some(p), Some(prev)) => {
                 let (s, c) = self.yaw_correction_rad.sin_cos();
                 let (dx, dy) = (odom.x_m - prev.x_m, odom.y_m - prev.y_m);
+                self.excess_m += Self::DRIFT_PER_M * dx.hypot(dy);
+                let turned = (odom.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                self.excess_rad += Self::DRIFT_PER_RAD * turned.abs();
                 Pose2 {
                     x_m: p.x_m + c * dx - s * dy,
                     y_m: p.y_m + s * dx + c * dy,
@@ -155,6 +183,8 @@ impl Localiser {
             return;
         };
         let mut cfg = self.config;
+        cfg.max_residual_m = (cfg.max_residual_m + self.excess_m)
+            .min(Self::RELOCALISE_RESIDUAL_M.max(cfg.max_residual_m));
         if relocalise && cfg.gain > 0.0 {
             cfg.gain = cfg.gain.max(0.5);
             cfg.max_residual_m = cfg.max_residual_m.max(Self::RELOCALISE_RESIDUAL_M);
@@ -239,7 +269,8 @@ impl Localiser {
         }
         // An offset beyond the residual gate cannot come from readings within it: a
         // degenerate fit (the readings explained by a jump), not drift. Left out.
-        if d[0].hypot(d[1]) > cfg.max_residual_m || d[2].abs() > Self::MAX_MATCH_RAD {
+        let max_match_rad = (Self::MAX_MATCH_RAD + self.excess_rad).min(Self::MAX_MATCH_GROWN_RAD);
+        if d[0].hypot(d[1]) > cfg.max_residual_m || d[2].abs() > max_match_rad {
             self.last_match = Some(([0.0; 3], 0));
             return;
         }
@@ -250,6 +281,8 @@ impl Localiser {
             step(d[2], Self::MAX_STEP_RAD),
         ];
         self.last_match = Some((d, n_used));
+        self.excess_m = (d[0] - c[0]).hypot(d[1] - c[1]);
+        self.excess_rad = (d[2] - c[2]).abs();
         self.yaw_correction_rad += c[2];
         if let Some(p) = &mut self.pose {
             p.x_m += c[0];
@@ -426,6 +459,47 @@ mod tests {
             (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn after_a_long_unmatched_drive_the_gate_has_grown_to_take_the_drift_back() {
+        // The error of `after_a_contact_a_larger_error_is_relocalised` (12 cm along x,
+        // beyond the 0.08 m gate), built up as odometry builds it: 3 m driven with nothing
+        // matched (the gate grows by 0.04 m/m to 0.2 m). The first wall readings are
+        // then inside the gate and the drift comes back out, driving, not relocalising.
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.0,
+        };
+        let mut loc = Localiser::new(LocaliserConfig {
+            max_residual_m: 0.08,
+            ..config()
+        });
+        for k in 0..=30 {
+            loc.predict(Pose2 {
+                x_m: -3.63 + 0.1 * k as f64,
+                ..truth
+            });
+        }
+        let p = loc.pose().expect("estimate");
+        assert!((p.x_m - (-0.63)).abs() < 1e-9, "{p:?}");
+        for _ in 0..40 {
+            loc.correct(&map, &scan(&map, truth), 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!(
+            (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
+            "{p:?}"
+        );
+        // Matched, the gate is back at its setting: a new 12 cm jump stays out.
+        loc.shift(0.12, 0.0);
+        for _ in 0..20 {
+            loc.correct(&map, &scan(&map, truth), 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
     }
 
     #[test]
