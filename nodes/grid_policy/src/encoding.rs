@@ -1,7 +1,7 @@
 //! Tasks, action sets and state encoders: the only way a (cell, goal, sonar) situation
 //! becomes a row of the Q-table, shared by the trainer and the executor.
 
-use gridmap::Cell;
+use gridmap::{Cell, GridMap};
 use serde::{Deserialize, Serialize};
 
 /// Which learning problem a policy solves.
@@ -146,6 +146,17 @@ impl SonarZones {
         }
     }
 
+    /// The zones of `c` read off a known map, as the trainer's task-3 model has them
+    /// (§4.8.2): an orthogonal neighbour occupied or off the map.
+    pub fn of_map(map: &GridMap, c: Cell) -> SonarZones {
+        SonarZones {
+            north: map.is_occupied(c.offset(-1, 0)),
+            west: map.is_occupied(c.offset(0, -1)),
+            east: map.is_occupied(c.offset(0, 1)),
+            south: map.is_occupied(c.offset(1, 0)),
+        }
+    }
+
     /// Zone of action index i of [`task3_actions`] (N, W, E, S).
     pub fn blocked(self, action: usize) -> bool {
         match action {
@@ -186,6 +197,27 @@ impl StateEncoding {
             }
             StateEncoding::HitPointExtents => crate::navigator::N_DECISION_STATES,
             StateEncoding::Named { states } => states.len(),
+        }
+    }
+
+    /// The Q-table row of a situation for `task`: the one task → state dispatch, used by
+    /// the trainer, the executor and the tools. Task 1: (current, goal); task 2: the
+    /// current cell (the goal is the policy's own); task 3: (current, goal, `zones()`, asked
+    /// only for task 3). `None`: the situation does not fit the table (off the grid, an
+    /// offset beyond it, no goal for task 1 or 3, an encoding of another task), or the task
+    /// has no cell states (options, MDP).
+    pub fn state(
+        &self,
+        task: Task,
+        current: Cell,
+        goal: Option<Cell>,
+        zones: impl FnOnce() -> SonarZones,
+    ) -> Option<usize> {
+        match task {
+            Task::Task1 => self.relative(current, goal?),
+            Task::Task2 => self.absolute(current),
+            Task::Task3 => self.relative_sonar(current, goal?, zones()),
+            Task::Task3Options | Task::Mdp => None,
         }
     }
 

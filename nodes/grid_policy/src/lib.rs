@@ -467,19 +467,28 @@ fn check_sizes(h: &PolicyHeader) -> Result<(), String> {
     }
 }
 
-/// Greedy index over a row: highest value by `total_cmp`, lowest index on ties, NaN and
-/// −∞ skipped; `None` if nothing is left.
+/// The executed greedy choice over a row: [`greedy_among`] with −∞ (a move learnt to be
+/// forbidden) not available; `None` if nothing is left.
 pub fn greedy(row: &[f64]) -> Option<usize> {
+    greedy_among(row, |a| row[a] != f64::NEG_INFINITY)
+}
+
+/// The one greedy rule of the trainer and the executor: among the actions `available`,
+/// the highest value by `total_cmp`, NaN skipped, ties to the lowest index (the report's
+/// MATLAB `max`). −∞ is returned if nothing better is available, so that a learner in the
+/// seed-faithful mode can try such a move (and learn −∞); executing, [`greedy`] leaves
+/// it out.
+pub fn greedy_among(row: &[f64], available: impl Fn(usize) -> bool) -> Option<usize> {
     let mut best: Option<(usize, f64)> = None;
-    for (i, &v) in row.iter().enumerate() {
-        if v.is_nan() || v == f64::NEG_INFINITY {
+    for (a, &v) in row.iter().enumerate() {
+        if v.is_nan() || !available(a) {
             continue;
         }
         if best.is_none_or(|(_, b)| v.total_cmp(&b).is_gt()) {
-            best = Some((i, v));
+            best = Some((a, v));
         }
     }
-    best.map(|(i, _)| i)
+    best.map(|(a, _)| a)
 }
 
 #[cfg(test)]

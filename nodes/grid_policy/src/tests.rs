@@ -166,6 +166,16 @@ fn greedy_breaks_ties_low_and_survives_nan() {
     assert_eq!(greedy(&[f64::NEG_INFINITY, f64::NAN]), None);
     assert_eq!(greedy(&[]), None);
     assert_eq!(greedy(&[f64::NEG_INFINITY, -5.0]), Some(1));
+    // The learner's rule, the same but for −∞: returned when nothing better is available.
+    assert_eq!(
+        greedy_among(&[f64::NEG_INFINITY, f64::NAN], |_| true),
+        Some(0)
+    );
+    assert_eq!(
+        greedy_among(&[f64::NEG_INFINITY, -5.0], |a| a == 0),
+        Some(0)
+    );
+    assert_eq!(greedy_among(&[f64::NEG_INFINITY, -5.0], |_| true), Some(1));
     let p = sample();
     // State 0 row = 0..8 with index 3 = −∞: the max is 7 at index 7.
     assert_eq!(p.greedy_action(0), Some(7));
@@ -221,6 +231,41 @@ fn encoders_follow_the_report() {
         e3.relative_sonar(Cell::new(4, 5), Cell::new(2, 7), z),
         Some(144 * 16 + 9)
     );
+}
+
+#[test]
+fn one_dispatch_gives_every_tasks_row_and_asks_for_zones_only_in_task_3() {
+    let (c, g) = (Cell::new(4, 5), Cell::new(2, 7));
+    let e1 = StateEncoding::RelativeCell { rows: 10, cols: 10 };
+    let e2 = StateEncoding::AbsoluteCell { rows: 10, cols: 10 };
+    let e3 = StateEncoding::RelativeCellSonar4 { rows: 10, cols: 10 };
+    let never = || -> SonarZones { panic!("zones asked for outside task 3") };
+    assert_eq!(e1.state(Task::Task1, c, Some(g), never), Some(144));
+    // Task 2's goal is the policy's own: none needed.
+    assert_eq!(e2.state(Task::Task2, c, None, never), Some(45));
+    // Task 3 zones off a map: (3, 5) north of (4, 5) is occupied, and (4, 5) at the east
+    // edge of a 10 × 6 map has no neighbour east of it (off the map counts as occupied).
+    let mut map = GridMap::empty(10, 6, 0.5);
+    map.set_occupied(Cell::new(3, 5), true);
+    let z = SonarZones::of_map(&map, c);
+    assert_eq!(
+        z,
+        SonarZones {
+            north: true,
+            east: true,
+            ..Default::default()
+        }
+    );
+    assert_eq!(
+        e3.state(Task::Task3, c, Some(g), || z),
+        Some(144 * 16 + 8 + 2)
+    );
+    // No goal for task 1 or 3, an encoding of another task, a task without cell states.
+    assert_eq!(e1.state(Task::Task1, c, None, never), None);
+    assert_eq!(e3.state(Task::Task3, c, None, never), None);
+    assert_eq!(e1.state(Task::Task2, c, Some(g), never), None);
+    assert_eq!(e1.state(Task::Task3Options, c, Some(g), never), None);
+    assert_eq!(e1.state(Task::Mdp, c, Some(g), never), None);
 }
 
 #[test]

@@ -9,7 +9,7 @@
 //! `move_to_next` ([`crate::motion`]).
 
 use grid_policy::navigator::{FOLLOW_LEFT, NavOutcome, Navigator};
-use grid_policy::{Policy, Task};
+use grid_policy::{Policy, SonarZones, Task};
 use gridmap::{Cell, GridMap};
 use sonar::SONAR_COUNT;
 
@@ -622,32 +622,25 @@ impl Executor {
                 .ok_or_else(|| no_action(state))
         };
         match loaded.task {
-            Task::Task1 => {
-                let s = enc.relative(cell, goal).ok_or_else(|| {
-                    format!("goal {goal} is beyond the policy's grid from {cell}")
-                })?;
-                moved(policy.greedy_move(s), s)
-            }
-            Task::Task2 => {
+            Task::Task1 | Task::Task2 | Task::Task3 => {
+                // Task 3: §4.8.2 get_mat_pol, the zones from range and angle + heading.
+                let sonar_zones = || {
+                    let echoes: Vec<_> = (0..SONAR_COUNT)
+                        .map(|i| echo_of(i, self.readings[i]))
+                        .collect();
+                    zones(
+                        &echoes,
+                        pose.yaw_rad,
+                        self.params.obstacle_range_m,
+                        self.params.zone_mode == crate::params::ZoneMode::Nearest,
+                    )
+                };
                 let s = enc
-                    .absolute(cell)
-                    .ok_or_else(|| format!("cell {cell} is outside the policy's grid"))?;
-                moved(policy.greedy_move(s), s)
-            }
-            Task::Task3 => {
-                // §4.8.2 get_mat_pol: zones from range and angle + heading.
-                let echoes: Vec<_> = (0..SONAR_COUNT)
-                    .map(|i| echo_of(i, self.readings[i]))
-                    .collect();
-                let z = zones(
-                    &echoes,
-                    pose.yaw_rad,
-                    self.params.obstacle_range_m,
-                    self.params.zone_mode == crate::params::ZoneMode::Nearest,
-                );
-                let s = enc.relative_sonar(cell, goal, z).ok_or_else(|| {
-                    format!("goal {goal} is beyond the policy's grid from {cell}")
-                })?;
+                    .state(loaded.task, cell, Some(goal), sonar_zones)
+                    .ok_or_else(|| match loaded.task {
+                        Task::Task2 => format!("cell {cell} is outside the policy's grid"),
+                        _ => format!("goal {goal} is beyond the policy's grid from {cell}"),
+                    })?;
                 moved(policy.greedy_move(s), s)
             }
             Task::Task3Options => {
@@ -694,10 +687,8 @@ impl Executor {
                 if c == d.goal {
                     break;
                 }
-                let s = match l.task {
-                    Task::Task1 => enc.relative(c, d.goal),
-                    _ => enc.absolute(c),
-                };
+                // Tasks 1 and 2 only (above): no zones asked.
+                let s = enc.state(l.task, c, Some(d.goal), SonarZones::default);
                 let Some((dm, dn)) = s.and_then(|s| p.greedy_move(s)) else {
                     break;
                 };

@@ -49,14 +49,17 @@ pub struct Localiser {
     yaw_correction_rad: f64,
     /// Last matched offset (x, y, θ) and readings used, for logs and tests.
     last_match: Option<([f64; 3], usize)>,
-    /// How far the estimate may be off beyond the residual gate [m]: grows by
-    /// [`Self::DRIFT_PER_M`] per metre driven, and after an accepted match is what that match
-    /// found and did not apply yet. The gate is `max_residual_m` plus this,
-    /// so that the error odometry builds up on a long stretch with nothing in range (an
-    /// empty arena's diagonal: 0.136 m over 4.5 m at 1 % slip, `nav_eval --occupancy 0
-    /// --first-map 31`) does not leave every wall reading outside the gate once a wall is
-    /// near.
-    excess_m: f64,
+    /// How far the estimate may be off along map x and y beyond the residual gate [m]:
+    /// grows by [`Self::DRIFT_PER_M`] per metre driven, and after a match that constrains
+    /// that axis is what the match found there and did not apply yet. A reading's gate is
+    /// `max_residual_m` plus this along the reading's direction (its Jacobian), so that the
+    /// error odometry builds up on a long stretch with nothing in range (an empty arena's
+    /// diagonal: 0.136 m over 4.5 m at 1 % slip, `nav_eval --occupancy 0 --first-map 31`)
+    /// does not leave every wall reading outside the gate once a wall is near; and a match
+    /// on one wall (which says nothing of the other axis) does not close the gate of the
+    /// other (`executor_eval --occupancy 0 --first-map 12`: the south wall matched y, the
+    /// x error of 0.13 m stayed out of a closed gate, a contact with the west wall).
+    excess_m: [f64; 2],
     /// The same for the heading [rad]: grows by [`Self::DRIFT_PER_RAD`] per radian turned
     /// (wheel slip in a turn on the spot) and the gate on a match's heading offset is
     /// [`Self::MAX_MATCH_RAD`] plus this (`nav_eval --occupancy 0.15 --first-map 32
@@ -94,6 +97,9 @@ impl Localiser {
     /// Growth of the gate per metre driven unmatched [m/m]: odometry's drift at 3 % wheel
     /// slip with a heading error of 1–2° (0.03 m/m measured), with a margin.
     pub const DRIFT_PER_M: f64 = 0.04;
+    /// Information Σ J² along an axis that counts as constraining it (about two readings
+    /// on a face across that axis).
+    const AXIS_INFO: f64 = 1.5;
 
     pub fn new(config: LocaliserConfig) -> Localiser {
         Localiser {
@@ -102,7 +108,7 @@ impl Localiser {
             odom_prev: None,
             yaw_correction_rad: 0.0,
             last_match: None,
-            excess_m: 0.0,
+            excess_m: [0.0; 2],
             excess_rad: 0.0,
         }
     }
@@ -123,7 +129,9 @@ impl Localiser {
             (Some(p), Some(prev)) => {
                 let (s, c) = self.yaw_correction_rad.sin_cos();
                 let (dx, dy) = (odom.x_m - prev.x_m, odom.y_m - prev.y_m);
-                self.excess_m += Self::DRIFT_PER_M * dx.hypot(dy);
+                for e in &mut self.excess_m {
+                    *e += Self::DRIFT_PER_M * dx.hypot(dy);
+                }
                 let turned = (odom.yaw_rad - prev.yaw_rad + std::f64::consts::PI)
                     .rem_euclid(std::f64::consts::TAU)
                     - std::f64::consts::PI;
@@ -183,15 +191,20 @@ impl Localiser {
             return;
         };
         let mut cfg = self.config;
-        cfg.max_residual_m = (cfg.max_residual_m + self.excess_m)
-            .min(Self::RELOCALISE_RESIDUAL_M.max(cfg.max_residual_m));
+        // The gate grows along each axis by its excess, to the relocalising gate at most.
+        let widest = Self::RELOCALISE_RESIDUAL_M.max(cfg.max_residual_m);
+        let mut excess = self.excess_m.map(|e| e.min(widest - cfg.max_residual_m));
         if relocalise && cfg.gain > 0.0 {
             cfg.gain = cfg.gain.max(0.5);
-            cfg.max_residual_m = cfg.max_residual_m.max(Self::RELOCALISE_RESIDUAL_M);
+            cfg.max_residual_m = widest;
+            excess = [0.0; 2];
         }
         if cfg.gain <= 0.0 {
             return;
         }
+        let gate_of = |j: [f64; 3]| {
+            cfg.max_residual_m + j[0].abs().min(1.0) * excess[0] + j[1].abs().min(1.0) * excess[1]
+        };
         // Readings brought up to the pose: the robot moved v · lag along its heading.
         let used: Vec<(usize, f64)> = (0..SONAR_COUNT)
             .filter_map(|i| {
@@ -202,7 +215,7 @@ impl Localiser {
                 Some((i, r - v_mps * P3DX_RING[i].yaw_rad.cos() * cfg.range_lag_s))
             })
             .collect();
-        let far = cfg.max_range_m + cfg.max_residual_m;
+        let far = cfg.max_range_m + widest;
         let residuals = |d: [f64; 3]| -> Vec<Option<f64>> {
             let p = Pose2 {
                 x_m: p0.x_m + d[0],
@@ -218,16 +231,9 @@ impl Localiser {
         };
         let mut d = [0.0; 3];
         let mut n_used = 0;
+        let mut info = [0.0; 2];
         for _ in 0..3 {
             let r0 = residuals(d);
-            let inl: Vec<usize> = (0..r0.len())
-                .filter(|&k| r0[k].is_some_and(|e| e.abs() <= cfg.max_residual_m))
-                .collect();
-            n_used = inl.len();
-            if inl.len() < Self::MIN_READINGS {
-                self.last_match = Some(([0.0; 3], inl.len()));
-                return;
-            }
             // Numeric Jacobian of the predicted ranges: residual = r − e(p), so
             // ∂residual/∂p = −∂e/∂p; steps of 5 mm and 5 mrad.
             let h = [0.005, 0.005, 0.005];
@@ -236,11 +242,19 @@ impl Localiser {
                 let mut dp = d;
                 dp[j] += hj;
                 let rp = residuals(dp);
-                for &k in &inl {
+                for k in 0..r0.len() {
                     if let (Some(a), Some(b)) = (rp[k], r0[k]) {
                         jac[k][j] = (a - b) / hj;
                     }
                 }
+            }
+            let inl: Vec<usize> = (0..r0.len())
+                .filter(|&k| r0[k].is_some_and(|e| e.abs() <= gate_of(jac[k])))
+                .collect();
+            n_used = inl.len();
+            if inl.len() < Self::MIN_READINGS {
+                self.last_match = Some(([0.0; 3], inl.len()));
+                return;
             }
             // (JᵀJ + λI) δ = −Jᵀr
             let mut a = [[0.0; 3]; 3];
@@ -254,6 +268,7 @@ impl Localiser {
                     }
                 }
             }
+            info = [a[0][0], a[1][1]];
             for (i, row) in a.iter_mut().enumerate() {
                 row[i] += Self::DAMPING[i] + 1e-9;
             }
@@ -270,7 +285,10 @@ impl Localiser {
         // An offset beyond the residual gate cannot come from readings within it: a
         // degenerate fit (the readings explained by a jump), not drift. Left out.
         let max_match_rad = (Self::MAX_MATCH_RAD + self.excess_rad).min(Self::MAX_MATCH_GROWN_RAD);
-        if d[0].hypot(d[1]) > cfg.max_residual_m || d[2].abs() > max_match_rad {
+        let beyond = d[0].abs() > cfg.max_residual_m + excess[0]
+            || d[1].abs() > cfg.max_residual_m + excess[1]
+            || d[0].hypot(d[1]) > widest;
+        if beyond || d[2].abs() > max_match_rad {
             self.last_match = Some(([0.0; 3], 0));
             return;
         }
@@ -281,7 +299,11 @@ impl Localiser {
             step(d[2], Self::MAX_STEP_RAD),
         ];
         self.last_match = Some((d, n_used));
-        self.excess_m = (d[0] - c[0]).hypot(d[1] - c[1]);
+        for i in 0..2 {
+            if info[i] >= Self::AXIS_INFO {
+                self.excess_m[i] = (d[i] - c[i]).abs();
+            }
+        }
         self.excess_rad = (d[2] - c[2]).abs();
         self.yaw_correction_rad += c[2];
         if let Some(p) = &mut self.pose {
@@ -500,6 +522,61 @@ mod tests {
         }
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
+    }
+
+    #[test]
+    fn a_match_on_one_axis_leaves_the_gate_of_the_other_open() {
+        // As above, 12 cm off along x after 3 m unmatched; but the first scans have only
+        // the readings that say nothing of x (the north wall's). They must not close the
+        // x gate: once the x readings come, the x error still comes out.
+        let map = corner_map();
+        let truth = Pose2 {
+            x_m: -0.75,
+            y_m: 0.75,
+            yaw_rad: 0.0,
+        };
+        let mut loc = Localiser::new(LocaliserConfig {
+            max_residual_m: 0.08,
+            ..config()
+        });
+        for k in 0..=30 {
+            loc.predict(Pose2 {
+                x_m: -3.63 + 0.1 * k as f64,
+                ..truth
+            });
+        }
+        let full = scan(&map, truth);
+        let moved = scan(
+            &map,
+            Pose2 {
+                x_m: -0.74,
+                ..truth
+            },
+        );
+        let mut y_only = [f64::INFINITY; SONAR_COUNT];
+        for i in 0..SONAR_COUNT {
+            if full[i].is_finite() && (full[i] - moved[i]).abs() < 1e-6 {
+                y_only[i] = full[i];
+            }
+        }
+        let n = y_only.iter().filter(|r| r.is_finite()).count();
+        assert!(
+            n >= 4 && n < full.iter().filter(|r| r.is_finite()).count(),
+            "{y_only:?}"
+        );
+        for _ in 0..20 {
+            loc.correct(&map, &y_only, 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!((p.x_m - (-0.63)).abs() < 0.01, "{p:?}");
+        for _ in 0..40 {
+            loc.correct(&map, &full, 0.0, false);
+        }
+        let p = loc.pose().expect("estimate");
+        assert!(
+            (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
+            "{p:?}"
+        );
     }
 
     #[test]

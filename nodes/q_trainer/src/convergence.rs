@@ -11,7 +11,7 @@
 
 use std::fmt;
 
-use grid_policy::{Policy, Task};
+use grid_policy::{Policy, SonarZones, Task};
 use gridmap::{Cell, GridMap};
 
 /// Why a greedy rollout from `start` to `goal` failed, and where.
@@ -289,10 +289,7 @@ pub fn agreement(
         ));
     }
     let enc = &h.state_encoding;
-    let state_of = |c: Cell, g: Cell| match h.task {
-        Task::Task1 => enc.relative(c, g),
-        _ => enc.absolute(c),
-    };
+    let state_of = |c: Cell, g: Cell| enc.state(h.task, c, Some(g), SonarZones::default);
     if !matches!(h.task, Task::Task1 | Task::Task2) {
         return Err(format!(
             "agreement is measured for task1 and task2 policies (got {})",

@@ -111,21 +111,10 @@ pub fn rollout(
             r.reached = true;
             return r;
         }
-        let state = match policy.header.task {
-            Task::Task1 => enc.relative(c, goal),
-            Task::Task2 => enc.absolute(c),
-            Task::Task3 => {
-                // The report's four zones from the orthogonal neighbours (§4.8.2).
-                let z = SonarZones {
-                    north: map.is_occupied(c.offset(-1, 0)),
-                    west: map.is_occupied(c.offset(0, -1)),
-                    east: map.is_occupied(c.offset(0, 1)),
-                    south: map.is_occupied(c.offset(1, 0)),
-                };
-                enc.relative_sonar(c, goal, z)
-            }
-            _ => None,
-        };
+        // Task 3: the report's four zones from the orthogonal neighbours (§4.8.2).
+        let state = enc.state(policy.header.task, c, Some(goal), || {
+            SonarZones::of_map(map, c)
+        });
         let Some(a) = state.and_then(|s| policy.greedy_action(s)) else {
             return r;
         };

@@ -20,7 +20,7 @@
 //!   outcomes instead of flipping with the last one.
 
 use grid_policy::encoding::{task1_actions, task2_actions};
-use grid_policy::{Action, GridInfo, Policy, StateEncoding, Task, TrainingStats};
+use grid_policy::{Action, GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
 use gridmap::{Cell, GridMap};
 use rand::Rng;
 use rand::SeedableRng;
@@ -250,10 +250,9 @@ impl OnlineLearner {
 
     /// The Q-table row of the robot in `cell` with `goal` (`None` off the grid).
     pub fn state(&self, cell: Cell, goal: Cell) -> Option<usize> {
-        match self.cfg.task {
-            Task::Task1 => self.encoding.relative(cell, goal),
-            _ => self.encoding.absolute(cell),
-        }
+        // Task 3 is refused by `new`: no zones here.
+        self.encoding
+            .state(self.cfg.task, cell, Some(goal), SonarZones::default)
     }
 
     /// The report's action choice: greedy on Q, ties to the first (MATLAB `max`).

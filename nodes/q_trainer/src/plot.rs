@@ -169,20 +169,9 @@ fn panel<DB: DrawingBackend>(
 /// the zones of `map`).
 fn greedy_move(policy: &Policy, map: &GridMap, c: Cell, goal: Cell) -> Option<(i32, i32)> {
     let enc = &policy.header.state_encoding;
-    let s = match policy.header.task {
-        Task::Task1 => enc.relative(c, goal),
-        Task::Task2 => enc.absolute(c),
-        Task::Task3 => {
-            let z = SonarZones {
-                north: map.is_occupied(c.offset(-1, 0)),
-                west: map.is_occupied(c.offset(0, -1)),
-                east: map.is_occupied(c.offset(0, 1)),
-                south: map.is_occupied(c.offset(1, 0)),
-            };
-            enc.relative_sonar(c, goal, z)
-        }
-        _ => None,
-    }?;
+    let s = enc.state(policy.header.task, c, Some(goal), || {
+        SonarZones::of_map(map, c)
+    })?;
     let a = policy.greedy_action(s)?;
     let act = &policy.header.actions[a];
     Some((act.dm, act.dn))

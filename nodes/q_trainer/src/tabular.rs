@@ -33,21 +33,8 @@ impl QTable {
     }
 }
 
-/// Greedy action among those `available`: highest by `total_cmp`, NaN skipped, ties to
-/// the lowest index (the report's MATLAB `max`). −∞ actions are still returned if nothing
-/// better exists, so a greedy learner in the seed-faithful mode can try them (and learn −∞).
-pub fn greedy_among(row: &[f64], available: impl Fn(usize) -> bool) -> Option<usize> {
-    let mut best: Option<(usize, f64)> = None;
-    for (a, &v) in row.iter().enumerate() {
-        if v.is_nan() || !available(a) {
-            continue;
-        }
-        if best.is_none_or(|(_, b)| v.total_cmp(&b).is_gt()) {
-            best = Some((a, v));
-        }
-    }
-    best.map(|(a, _)| a)
-}
+/// The greedy rule is the policy's own (one rule for learning and executing).
+pub use grid_policy::greedy_among;
 
 /// max_a Q(s, a) over available actions; 0 when none (a terminal-like dead end).
 pub fn max_among(row: &[f64], available: impl Fn(usize) -> bool) -> f64 {

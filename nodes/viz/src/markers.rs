@@ -221,14 +221,7 @@ impl MarkerState {
                 .and_then(|g| arena.cell_at(g.pose.position.x, g.pose.position.y)),
         };
         let enc: &StateEncoding = &policy.header.state_encoding;
-        let state = |c: Cell| -> Option<usize> {
-            match policy.header.task {
-                Task::Task1 => enc.relative(c, goal?),
-                Task::Task2 => enc.absolute(c),
-                Task::Task3 => enc.relative_sonar(c, goal?, SonarZones::default()),
-                _ => None,
-            }
-        };
+        let state = |c: Cell| enc.state(policy.header.task, c, goal, SonarZones::default);
         let len = ARROW_LENGTH_CELLS * arena.cell_size_m();
         let mut points = Vec::new();
         for m in 0..arena.rows() as i32 {
