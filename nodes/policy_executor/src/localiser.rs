@@ -483,13 +483,9 @@ mod tests {
         );
     }
 
-    #[test]
-    fn after_a_long_unmatched_drive_the_gate_has_grown_to_take_the_drift_back() {
-        // The error of `after_a_contact_a_larger_error_is_relocalised` (12 cm along x,
-        // beyond the 0.08 m gate), built up as odometry builds it: 3 m driven with nothing
-        // matched (the gate grows by 0.04 m/m to 0.2 m). The first wall readings are
-        // then inside the gate and the drift comes back out, driving, not relocalising.
-        let map = corner_map();
+    /// The corner map's (−0.75, 0.75) facing +x, the estimate 12 cm off along x (beyond a
+    /// 0.08 m gate), as odometry leaves it after 3 m driven with nothing matched.
+    fn twelve_cm_off_after_three_unmatched_metres() -> (Known, Pose2, Localiser) {
         let truth = Pose2 {
             x_m: -0.75,
             y_m: 0.75,
@@ -505,6 +501,16 @@ mod tests {
                 ..truth
             });
         }
+        (corner_map(), truth, loc)
+    }
+
+    #[test]
+    fn after_a_long_unmatched_drive_the_gate_has_grown_to_take_the_drift_back() {
+        // The error of `after_a_contact_a_larger_error_is_relocalised` (12 cm along x,
+        // beyond the 0.08 m gate), built up as odometry builds it: 3 m driven with nothing
+        // matched (the gate grows by 0.04 m/m to 0.2 m). The first wall readings are
+        // then inside the gate and the drift comes back out, driving, not relocalising.
+        let (map, truth, mut loc) = twelve_cm_off_after_three_unmatched_metres();
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - (-0.63)).abs() < 1e-9, "{p:?}");
         for _ in 0..40 {
@@ -529,22 +535,7 @@ mod tests {
         // As above, 12 cm off along x after 3 m unmatched; but the first scans have only
         // the readings that say nothing of x (the north wall's). They must not close the
         // x gate: once the x readings come, the x error still comes out.
-        let map = corner_map();
-        let truth = Pose2 {
-            x_m: -0.75,
-            y_m: 0.75,
-            yaw_rad: 0.0,
-        };
-        let mut loc = Localiser::new(LocaliserConfig {
-            max_residual_m: 0.08,
-            ..config()
-        });
-        for k in 0..=30 {
-            loc.predict(Pose2 {
-                x_m: -3.63 + 0.1 * k as f64,
-                ..truth
-            });
-        }
+        let (map, truth, mut loc) = twelve_cm_off_after_three_unmatched_metres();
         let full = scan(&map, truth);
         let moved = scan(
             &map,
