@@ -3,12 +3,17 @@
 # Read at start only: every key is read-only while training (a ros2 param set is refused).
 q_trainer:
   ros__parameters:
-    # Which problem: task1 | task2 | task3 (arm is trained by the arm crate).
+    # Which problem: task1 | task2 | task3 | arm (the arm of seed 001, trained by the arm
+    # crate's tile-coded Q-learning).
     task: task3
     # Task 3 state: options (seed 002 §5.2.2, the default) or report (the four sonar bits).
     # With `report` the policy fails on cluttered maps: the report's state cannot escape
     # non-convex obstacles.
     state: options
+    # Arm goal: any (any part of the arm touches the object) or gripper (the gripper only),
+    # and the arm's parameters file (ROS 2 params, section `arm`).
+    goal: any
+    arm_params: params/arm.yaml
     # seed-faithful (the report's greedy, α = 1, −∞ loop) or epsilon-greedy.
     mode: seed-faithful
     # Arena size in cells (square) and cell size [m]. Wrong values give a policy the
@@ -33,6 +38,13 @@ q_trainer:
     seed: 1
     # Worker threads for task 3 (rounds merged deterministically).
     threads: 2
+    # Stop at the first convergence check that passes (the greedy policy succeeds from
+    # every start), before `episodes`.
+    until_converged: false
+    # Task 3, epsilon-greedy: back up the expectation over obstacle draws.
+    expected_obstacles: false
+    # Highest rate at which /trainer/progress is published [Hz], > 0.
+    progress_rate_hz: 10.0
     # Output policy file and optional learning-curve PNG.
     out: target/policies/task3_options.policy
     plot: ""

@@ -12,9 +12,9 @@ use node_runtime::args::RosArgs;
 use node_runtime::{NodeRuntime, Pub, qos};
 use q_trainer::cli::{self, Method, SolveArgs};
 use q_trainer::evaluate::{EvalConfig, EvalResult, evaluate, results_table};
-use q_trainer::node_params::TrainerParams;
+use q_trainer::node_params::{TrainFlags, TrainState, TrainTask, TrainerParams};
 use q_trainer::tabular::EpsilonSchedule;
-use q_trainer::train::{LearnMode, TrainConfig};
+use q_trainer::train::TrainConfig;
 
 #[derive(Parser)]
 #[command(
@@ -24,28 +24,6 @@ use q_trainer::train::{LearnMode, TrainConfig};
 struct Cli {
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum TaskArg {
-    Task1,
-    Task2,
-    Task3,
-    Arm,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum ModeArg {
-    SeedFaithful,
-    EpsilonGreedy,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum StateArg {
-    /// The report's (m_rel, n_rel, O_N, O_W, O_E, O_S).
-    Report,
-    /// Options (go to goal / follow wall) chosen from a local sonar state (seed 002 §5.2.2).
-    Options,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
@@ -93,62 +71,8 @@ enum Command {
     /// node's parameters (`--ros-args --params-file params/q_trainer.yaml`); a flag wins.
     /// Publishes `/trainer/progress` while training.
     Train {
-        #[arg(long, value_enum)]
-        task: Option<TaskArg>,
-        /// Arm goal: any (any part touches) or gripper (the gripper only) [default: any].
-        #[arg(long)]
-        goal: Option<String>,
-        /// Arm parameters file (ROS 2 params, section `arm`) [default: params/arm.yaml].
-        #[arg(long)]
-        arm_params: Option<PathBuf>,
-        /// Task 2 map (map_server .yaml or ASCII .txt); default params' fixed 10×10 map.
-        #[arg(long)]
-        map: Option<PathBuf>,
-        /// Task 2 goal cell `M,N` (0-based, row 0 = top).
-        #[arg(long)]
-        goal_cell: Option<String>,
-        /// Arena size in cells (square) [default: 10].
-        #[arg(long)]
-        grid: Option<usize>,
-        /// Cell size [m] [default: 0.5].
-        #[arg(long)]
-        cell_size_m: Option<f64>,
-        #[arg(long)]
-        episodes: Option<u64>,
-        /// [default: 1]
-        #[arg(long)]
-        seed: Option<u64>,
-        /// [default: seed-faithful]
-        #[arg(long, value_enum)]
-        mode: Option<ModeArg>,
-        /// Task 3 state: the report's four bits, or options [default: options].
-        #[arg(long, value_enum)]
-        state: Option<StateArg>,
-        /// [default: 0.95]
-        #[arg(long)]
-        gamma: Option<f64>,
-        /// [default: 0.5]
-        #[arg(long)]
-        alpha: Option<f64>,
-        #[arg(long)]
-        epsilon: Option<String>,
-        /// Steps per episode (the report's step_max); default 4 × grid.
-        #[arg(long)]
-        step_max: Option<u64>,
-        /// [default: 2]
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Stop as soon as the greedy policy succeeds from every start.
-        #[arg(long)]
-        until_converged: bool,
-        /// Task 3, epsilon-greedy: back up the expectation over obstacle configurations.
-        #[arg(long)]
-        expected_obstacles: bool,
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Learning curve PNG; the policy map goes beside it as `<name>_policy.png`.
-        #[arg(long)]
-        plot: Option<PathBuf>,
+        #[command(flatten)]
+        flags: TrainFlags,
         /// Learn by driving the running sim through DDS (tasks 1 and 2; learn.sh starts
         /// the node set). Without --episodes: until the greedy policy converges.
         #[arg(long)]
@@ -200,35 +124,6 @@ fn throttled_progress<'a>(
             }
         }
     }
-}
-
-/// Checks the flags that stand for parameters as the parameters are checked: `--grid
-/// 100000` is refused as `-p grid:=100000` is, before anything is allocated for it.
-fn check_flags_as_params(
-    p: &TrainerParams,
-    grid: usize,
-    cell_size_m: f64,
-    gamma: Option<f64>,
-    alpha: Option<f64>,
-    threads: Option<usize>,
-    episodes: Option<u64>,
-) -> Result<()> {
-    use node_runtime::NodeParams;
-    let mut flags = p.clone();
-    flags.grid = i64::try_from(grid).unwrap_or(i64::MAX);
-    flags.cell_size_m = cell_size_m;
-    flags.gamma = gamma.unwrap_or(p.gamma);
-    flags.alpha = alpha.unwrap_or(p.alpha);
-    flags.threads = threads.map_or(p.threads, |t| i64::try_from(t).unwrap_or(i64::MAX));
-    flags.episodes = episodes.map_or(p.episodes, |e| i64::try_from(e).unwrap_or(i64::MAX));
-    flags.validate().map_err(|bad| {
-        anyhow::anyhow!(
-            "--{}: expected {} (as the parameter `{}`)",
-            bad.key.replace('_', "-"),
-            bad.expected,
-            bad.key
-        )
-    })
 }
 
 /// `evaluate`'s own flags: at least one episode, a grid the policy format allows and an
@@ -297,10 +192,6 @@ impl Drop for StillRunning {
 }
 
 /// A parameter's text as one of clap's value enums (already validated by the params).
-fn parse_enum<T: ValueEnum>(v: &str) -> Result<T> {
-    T::from_str(v, true).map_err(anyhow::Error::msg)
-}
-
 fn parse_cell(s: &str) -> Result<Cell> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [m, n] = parts.as_slice() else {
@@ -444,26 +335,7 @@ fn run() -> Result<()> {
             }
         }
         Command::Train {
-            task,
-            goal,
-            arm_params,
-            map,
-            goal_cell,
-            grid,
-            cell_size_m,
-            episodes,
-            seed,
-            mode,
-            state,
-            gamma,
-            alpha,
-            epsilon,
-            step_max,
-            threads,
-            until_converged,
-            expected_obstacles,
-            out,
-            plot,
+            flags,
             online,
             init,
         } => {
@@ -475,38 +347,32 @@ fn run() -> Result<()> {
                 node.shutdown().clone(),
                 "training stopped, no policy written",
             );
-            let p = node.params();
-            let task: TaskArg = task.map_or_else(|| parse_enum(&p.task), Ok)?;
-            let state: StateArg = state.map_or_else(|| parse_enum(&p.state), Ok)?;
-            let mode: ModeArg = mode.map_or_else(|| parse_enum(&p.mode), Ok)?;
-            let grid = grid.unwrap_or(p.grid as usize);
-            let cell_size_m = cell_size_m.unwrap_or(p.cell_size_m);
-            check_flags_as_params(&p, grid, cell_size_m, gamma, alpha, threads, episodes)?;
+            let p = flags.over(&node.params()).map_err(anyhow::Error::msg)?;
+            let grid = p.grid as usize;
             let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
-            let map = map.or_else(|| nonempty(&p.map).map(PathBuf::from));
-            let goal_cell = goal_cell.or_else(|| nonempty(&p.goal_cell));
+            let map = nonempty(&p.map).map(PathBuf::from);
+            let goal_cell = nonempty(&p.goal_cell);
             // Online, only the flag counts: the params file's budget is the model's (200 000
             // episodes); without the flag an online run stops when it has converged.
-            let online_episodes = episodes;
-            let episodes = episodes.or((p.episodes > 0).then_some(p.episodes as u64));
-            let step_max = step_max.or((p.step_max > 0).then_some(p.step_max as u64));
-            let epsilon = epsilon.or_else(|| nonempty(&p.epsilon));
-            let Some(out) = out.or_else(|| nonempty(&p.out).map(PathBuf::from)) else {
+            let online_episodes = flags.episodes.map(|e| e as u64);
+            let episodes = (p.episodes > 0).then_some(p.episodes as u64);
+            let step_max = (p.step_max > 0).then_some(p.step_max as u64);
+            let epsilon = nonempty(&p.epsilon);
+            let Some(out) = nonempty(&p.out).map(PathBuf::from) else {
                 bail!("no output file: give --out FILE (or the `out` parameter)");
             };
-            let plot = plot.or_else(|| nonempty(&p.plot).map(PathBuf::from));
-            let task = match (task, state) {
-                (TaskArg::Task1, _) => Task::Task1,
-                (TaskArg::Task2, _) => Task::Task2,
-                (TaskArg::Task3, StateArg::Report) => Task::Task3,
-                (TaskArg::Task3, StateArg::Options) => Task::Task3Options,
-                (TaskArg::Arm, _) => {
+            let plot = nonempty(&p.plot).map(PathBuf::from);
+            let task = match (p.task, p.state) {
+                (TrainTask::Task1, _) => Task::Task1,
+                (TrainTask::Task2, _) => Task::Task2,
+                (TrainTask::Task3, TrainState::Report) => Task::Task3,
+                (TrainTask::Task3, TrainState::Options) => Task::Task3Options,
+                (TrainTask::Arm, _) => {
                     // The arm (seed 001): tile-coded Q-learning from the `arm` crate.
-                    let goal_text = goal.unwrap_or_else(|| p.goal.clone());
-                    let goal: arm::Goal = goal_text.parse().map_err(anyhow::Error::msg)?;
-                    let arm_file = arm_params.unwrap_or_else(|| PathBuf::from(&p.arm_params));
-                    let is_default =
-                        arm_file == std::path::Path::new(&TrainerParams::default().arm_params);
+                    let goal_text = format!("{:?}", p.goal).to_lowercase();
+                    let goal = arm::Goal::from(p.goal);
+                    let arm_file = PathBuf::from(&p.arm_params);
+                    let is_default = p.arm_params == TrainerParams::default().arm_params;
                     let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
                     let progress = node
                         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
@@ -517,7 +383,7 @@ fn run() -> Result<()> {
                         &params,
                         goal,
                         episodes,
-                        seed.unwrap_or(p.seed as u64),
+                        p.seed as u64,
                         &out,
                         plot.as_deref(),
                         &mut publish,
@@ -536,18 +402,15 @@ fn run() -> Result<()> {
             let mut cfg = TrainConfig::report_defaults(task);
             cfg.rows = grid;
             cfg.cols = grid;
-            cfg.cell_size_m = cell_size_m;
-            cfg.seed = seed.unwrap_or(p.seed as u64);
-            cfg.gamma = gamma.unwrap_or(p.gamma);
-            cfg.alpha = alpha.unwrap_or(p.alpha);
-            cfg.threads = threads.unwrap_or(p.threads as usize);
-            cfg.stop_when_converged = until_converged || p.until_converged;
-            cfg.expected_obstacles = expected_obstacles || p.expected_obstacles;
+            cfg.cell_size_m = p.cell_size_m;
+            cfg.seed = p.seed as u64;
+            cfg.gamma = p.gamma;
+            cfg.alpha = p.alpha;
+            cfg.threads = p.threads as usize;
+            cfg.stop_when_converged = p.until_converged;
+            cfg.expected_obstacles = p.expected_obstacles;
             cfg.step_max = step_max.unwrap_or(4 * grid as u64);
-            cfg.mode = match mode {
-                ModeArg::SeedFaithful => LearnMode::SeedFaithful,
-                ModeArg::EpsilonGreedy => LearnMode::EpsilonGreedy,
-            };
+            cfg.mode = p.mode.into();
             if let Some(e) = episodes {
                 cfg.episodes = e;
             }
@@ -560,7 +423,7 @@ fn run() -> Result<()> {
                 },
             };
             if task == Task::Task2 {
-                let m = load_map(map.as_ref(), cell_size_m)?;
+                let m = load_map(map.as_ref(), p.cell_size_m)?;
                 cfg.rows = m.rows();
                 cfg.cols = m.cols();
                 cfg.cell_size_m = m.cell_size_m();
@@ -579,7 +442,7 @@ fn run() -> Result<()> {
                     step_max,
                     seed: cfg.seed,
                     // Online, only the flag counts (the params file's α is the model's).
-                    step_size: alpha.map_or(
+                    step_size: flags.alpha.map_or(
                         q_trainer::online::StepSize::SampleAverage,
                         q_trainer::online::StepSize::Constant,
                     ),

@@ -51,7 +51,7 @@ fn train_flags_are_range_checked_like_the_parameters() {
         &[
             "train", "--task", "task1", "--grid", "100000", "--out", &out,
         ],
-        "--grid: expected a number in [2, 1000]",
+        "--grid: expected an integer in [2, 1000]",
     );
     refused(
         &["train", "--task", "task1", "--gamma", "1.5", "--out", &out],
