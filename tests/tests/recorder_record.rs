@@ -262,4 +262,31 @@ fn a_bad_recorder_parameter_stops_it_with_one_line() {
         !bag.exists(),
         "a bag directory was created for a refused start"
     );
+    // A flag stands for its parameter and is checked as it is.
+    let out = recorder(
+        0,
+        &[
+            "record",
+            "-a",
+            "-o",
+            bag.to_str().unwrap(),
+            "--chunk-size",
+            "0",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains(
+            "--chunk-size: expected an integer in [1024, 1e10] (as the parameter `chunk_size`)"
+        ),
+        "{err}"
+    );
+    assert!(
+        !bag.exists(),
+        "a bag directory was created for a refused flag"
+    );
 }

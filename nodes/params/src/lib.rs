@@ -55,6 +55,22 @@ pub struct Refusal {
     pub consequence: &'static str,
 }
 
+impl Refusal {
+    /// The refusal of a command-line flag that stands for this parameter (`--grid` for
+    /// `grid`): `--grid: expected an integer in [2, 1000] (as the parameter `grid`);
+    /// consequence`. Nodes whose flags are put over their parameters (q_trainer `train`,
+    /// recorder `record`) check the merged set with `validate` and report it with this.
+    pub fn as_flag(&self) -> String {
+        format!(
+            "--{}: expected {} (as the parameter `{}`); {}",
+            self.key.replace('_', "-"),
+            self.expected,
+            self.key,
+            self.consequence
+        )
+    }
+}
+
 impl From<Refusal> for Invalid {
     fn from(r: Refusal) -> Invalid {
         Invalid::new(r.key, format!("{}; {}", r.expected, r.consequence))

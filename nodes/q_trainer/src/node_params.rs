@@ -236,15 +236,7 @@ impl TrainFlags {
         );
         p.until_converged |= self.until_converged;
         p.expected_obstacles |= self.expected_obstacles;
-        p.validate().map_err(|bad| {
-            format!(
-                "--{}: expected {} (as the parameter `{}`); {}",
-                bad.key.replace('_', "-"),
-                bad.expected,
-                bad.key,
-                bad.consequence
-            )
-        })?;
+        p.validate().map_err(|bad| bad.as_flag())?;
         Ok(p)
     }
 }

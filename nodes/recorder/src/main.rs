@@ -12,10 +12,10 @@ use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use node_runtime::NodeRuntime;
 use recorder::info::BagInfo;
-use recorder::node_params::RecorderParams;
+use recorder::node_params::{RecordFlags, RecorderParams};
 use recorder::play::Remaps;
 use recorder::reader::{self, BagReader};
-use recorder::{BagWriter, ChunkCompression, WriterOptions};
+use recorder::{BagWriter, WriterOptions};
 
 #[derive(Parser)]
 #[command(
@@ -59,34 +59,9 @@ struct RecordArgs {
     /// Do not record topics matching this regular expression.
     #[arg(short = 'e', long = "exclude")]
     exclude: Option<String>,
-    /// Chunk compression: zstd, lz4 or none [default: parameter `compression`, zstd].
-    #[arg(long)]
-    compression: Option<String>,
-    /// Uncompressed chunk size target [bytes] [default: 1048576].
-    #[arg(long)]
-    chunk_size: Option<u64>,
-    /// Split into a new file after this many bytes (0: never) [default: 0].
-    #[arg(short = 'b', long = "max-bag-size")]
-    max_bag_size: Option<u64>,
-    /// Split into a new file after this many seconds of messages (0: never) [default: 0].
-    #[arg(short = 'd', long = "max-bag-duration")]
-    max_bag_duration: Option<f64>,
-    /// Close the open chunk this often [s]: what a kill -9 can lose at most [default: 1].
-    #[arg(long)]
-    flush_period: Option<f64>,
-    /// Search the graph for new topics this often [s] [default: 0.1].
-    #[arg(long)]
-    discovery_period: Option<f64>,
-    /// Samples per topic DDS holds before dropping the oldest: how far recording may fall
-    /// behind a burst without loss (memory: this × message size per topic) [default: 20000].
-    #[arg(long)]
-    cache_samples: Option<i32>,
-    /// Bytes per topic DDS holds before dropping the oldest: the sample limit is this over
-    /// the largest of the topic's first 32 samples (1000 until then), at most
-    /// --cache-samples. Taken samples stay in the cache up to the limit, so this is also
-    /// the recorder's memory per topic [default: 4194304].
-    #[arg(long)]
-    max_cache_size: Option<u64>,
+    /// The tunables, each also a parameter of the same name (`params/recorder.yaml`).
+    #[command(flatten)]
+    flags: RecordFlags,
 }
 
 #[derive(clap::Args)]
@@ -112,6 +87,11 @@ struct PlayArgs {
     #[arg(long)]
     wait_for_subscribers: Option<f64>,
 }
+
+/// A `record` flag outside its parameter's range (the text names the flag and the range).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct FlagRefused(String);
 
 fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
     Duration::try_from_secs_f64(s)
@@ -149,17 +129,15 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         .transpose()
         .context("--exclude")?;
     let node = start_node();
-    let p = node.params();
-    let max_bag_size = args.max_bag_size.unwrap_or(p.max_bag_size as u64);
-    let max_bag_duration = args.max_bag_duration.unwrap_or(p.max_bag_duration);
+    let p = args.flags.over(&node.params()).map_err(FlagRefused)?;
+    // Every value below passed `validate`: sizes ≥ 0 and periods finite and > 0.
+    let positive = |v: i64| v.unsigned_abs();
     let options = WriterOptions {
-        compression: ChunkCompression::parse(
-            args.compression.as_deref().unwrap_or(&p.compression),
-        )?,
-        chunk_size_bytes: args.chunk_size.unwrap_or(p.chunk_size as u64),
-        max_file_size_bytes: (max_bag_size > 0).then_some(max_bag_size),
-        max_file_duration_ns: (max_bag_duration > 0.0)
-            .then(|| seconds("max-bag-duration", max_bag_duration))
+        compression: p.compression,
+        chunk_size_bytes: positive(p.chunk_size),
+        max_file_size_bytes: (p.max_bag_size > 0).then_some(positive(p.max_bag_size)),
+        max_file_duration_ns: (p.max_bag_duration > 0.0)
+            .then(|| seconds("max-bag-duration", p.max_bag_duration))
             .transpose()?
             .map(|d| d.as_nanos() as u64),
     };
@@ -173,16 +151,10 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         exclude,
     };
     let timing = record_dds::RecordTiming {
-        discovery_period: seconds(
-            "discovery-period",
-            args.discovery_period.unwrap_or(p.discovery_period),
-        )?,
-        flush_period: seconds("flush-period", args.flush_period.unwrap_or(p.flush_period))?,
-        cache_samples: args.cache_samples.unwrap_or(p.cache_samples as i32).max(1),
-        cache_bytes: args
-            .max_cache_size
-            .unwrap_or(p.max_cache_size.unsigned_abs())
-            .max(1),
+        discovery_period: seconds("discovery-period", p.discovery_period)?,
+        flush_period: seconds("flush-period", p.flush_period)?,
+        cache_samples: i32::try_from(p.cache_samples).unwrap_or(i32::MAX),
+        cache_bytes: positive(p.max_cache_size),
     };
     let stop = stop_flag(node.shutdown())?;
     let bag = BagWriter::create(&args.output, options)?;
@@ -318,7 +290,8 @@ fn main() {
     };
     if let Err(e) = run(Cli::parse_from(own)) {
         eprintln!("recorder: error: {e:#}");
-        std::process::exit(1);
+        // A refused flag is a usage error, as clap's and a refused parameter's: 2.
+        std::process::exit(if e.is::<FlagRefused>() { 2 } else { 1 });
     }
 }
 

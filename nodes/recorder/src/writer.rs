@@ -18,27 +18,22 @@ use crate::metadata::{
 };
 use crate::qos::{self, QosProfile};
 
-/// Chunk compression inside the MCAP files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Chunk compression inside the MCAP files (the `compression` parameter and flag: `none`,
+/// `zstd` or `lz4`, read alike by serde and clap).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum ChunkCompression {
-    None,
+    /// zstd: the smallest bags.
     Zstd,
+    /// lz4: the least CPU.
     Lz4,
+    /// Chunks stored as they are.
+    None,
 }
 
 impl ChunkCompression {
-    /// Parses `none`, `zstd` or `lz4` (the `compression` parameter).
-    pub fn parse(text: &str) -> Result<ChunkCompression, BagError> {
-        match text.to_ascii_lowercase().as_str() {
-            "none" | "" => Ok(ChunkCompression::None),
-            "zstd" => Ok(ChunkCompression::Zstd),
-            "lz4" => Ok(ChunkCompression::Lz4),
-            other => Err(BagError::Config(format!(
-                "compression '{other}': expected none, zstd or lz4"
-            ))),
-        }
-    }
-
     /// The name MCAP chunk records carry (`""` for none).
     pub fn mcap_name(self) -> &'static str {
         match self {

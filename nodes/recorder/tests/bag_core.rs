@@ -197,7 +197,6 @@ fn each_compression_is_used_for_the_chunks_and_reads_back() {
         assert_eq!(info.message_count, 1_000);
         assert_eq!(read_all(&dir).len(), 1_000);
     }
-    assert!(ChunkCompression::parse("bzip2").is_err());
 }
 
 /// A recording killed with -9 while writing a chunk: the chunks flushed before are on disk
