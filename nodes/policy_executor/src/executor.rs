@@ -207,6 +207,11 @@ pub struct Executor {
     recovery: Option<Recovery>,
     /// Last commanded forward speed [m/s].
     last_v_mps: f64,
+    /// Sign of the last non-zero forward command (+1 forward, −1 reverse): the way the
+    /// robot moves, or last moved, and so the side a contact is on. A stop command does not
+    /// change it: a robot still rolling back after a back-off, or standing where reversing
+    /// took it, that touches something, touched it behind.
+    moving_dir: f64,
     last_odom: Option<(f64, f64)>,
     /// Last sim time seen [s].
     now_s: f64,
@@ -263,6 +268,7 @@ impl Executor {
             localiser,
             recovery: None,
             last_v_mps: 0.0,
+            moving_dir: 1.0,
             local: OccupancyGrid::new(&arena, BeamModel::new(params.mapping_range_m)),
             params,
             frame_prefix: String::new(),
@@ -703,9 +709,17 @@ impl Executor {
     pub fn on_odom(&mut self, odom: Pose2, now_s: f64, wall_s: f64) -> Outputs {
         let out = self.on_odom_inner(odom, now_s, wall_s);
         if let Some((v, _)) = out.cmd_vel {
-            self.last_v_mps = v;
+            self.note_command(v);
         }
         out
+    }
+
+    /// Keeps the forward command `v_mps` just sent, and the way it moves the robot.
+    fn note_command(&mut self, v_mps: f64) {
+        self.last_v_mps = v_mps;
+        if v_mps != 0.0 {
+            self.moving_dir = v_mps.signum();
+        }
     }
 
     /// The pose the executor drives on: odometry fused with the sonar ([`Localiser`]).
@@ -937,8 +951,10 @@ impl Executor {
             ));
         }
         // The cell hit: the one just beyond the disc in the direction of motion (forward,
-        // or backward when reversing), unless that is the robot's own cell or the goal.
-        let dir = if self.last_v_mps < 0.0 { -1.0 } else { 1.0 };
+        // or backward when reversing or after a reverse), unless that is the robot's own
+        // cell or the goal. The last command alone would not do: after a back-off it is a
+        // stop, and a contact behind taken for one ahead backs the robot into it again.
+        let dir = self.moving_dir;
         let reach = 0.5 * self.arena.cell_size_m() + 0.05;
         let hit = self.arena.cell_at(
             pose.x_m + dir * reach * pose.yaw_rad.cos(),
@@ -957,6 +973,7 @@ impl Executor {
             d.recoveries += 1;
         }
         let v_mps = -dir * self.params.backoff_speed_mps;
+        self.note_command(v_mps);
         self.recovery = Some(Recovery::BackOff {
             from: (pose.x_m, pose.y_m),
             v_mps,

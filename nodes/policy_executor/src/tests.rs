@@ -542,6 +542,44 @@ fn bumper_hit_starts_a_recovery_and_the_limit_fails_the_goal() {
 }
 
 #[test]
+fn a_contact_after_backing_off_is_behind_and_is_backed_off_from_forwards() {
+    // Found by executor_eval at 3 % slip (map 50): after a back-off the command is a stop,
+    // and a contact then (the robot still rolling back, or a new goal started where it
+    // stopped) was taken for one ahead, so the robot reversed into what it had touched,
+    // four times a goal, and every later goal of the map failed where it stood.
+    let mut e = executor_task1();
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    let back = Params::default().backoff_speed_mps;
+    assert_eq!(e.on_bumper(true).cmd_vel, Some((-back, 0.0)));
+    // Reversing 0.12 m west ends the back-off in a stop (settle).
+    let mut t = 0.0;
+    let mut x = 0.25;
+    let mut last = None;
+    while x > 0.25 - Params::default().backoff_distance_m - 0.01 {
+        t += 0.01;
+        x -= back * 0.01;
+        last = e.on_odom(pose(x, 0.25, 0.0), t, t).cmd_vel;
+    }
+    assert_eq!(last, Some((0.0, 0.0)), "settling");
+    let settled = e.clone();
+    // Touched now, the robot touched it behind: the cell west of it (x − 0.3 m = −0.17,
+    // cell (4, 4)) is marked and it moves off forwards.
+    let out = e.on_bumper(true);
+    let Some(Status::Recovering(what)) = &out.status else {
+        panic!("{out:?}")
+    };
+    assert!(what.contains("cell (m 4, n 4) marked occupied"), "{what}");
+    assert!(e.occupancy().occupied(Cell::new(4, 4)));
+    assert_eq!(out.cmd_vel, Some((back, 0.0)));
+    // A new goal started where the back-off stopped: a contact is still behind.
+    let mut e = settled;
+    e.on_goal(-1.25, -1.25, "map", t, t);
+    let out = e.on_bumper(true);
+    assert_eq!(out.cmd_vel, Some((back, 0.0)), "{out:?}");
+}
+
+#[test]
 fn step_limit_fails_the_goal() {
     let params = Params {
         step_limit: 2,
