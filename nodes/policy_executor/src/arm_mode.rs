@@ -20,13 +20,13 @@
 
 use std::time::{Duration, Instant};
 
-use arm::{ArmParams, ArmPolicy, Contact, EvalReport, Goal, Outcome, PolicyRunner};
+use arm::{ArmError, ArmParams, ArmPolicy, Contact, EvalReport, Goal, Outcome, PolicyRunner};
 use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::ros2_client::{Name, ServiceMapping, ServiceTypeName};
-use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, qos, smol};
+use node_runtime::ros2_client::{ServiceMapping, ServiceTypeName};
+use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, WireError, qos, smol};
 use policy_executor::Params;
 
 /// The `arm_params_file` default; missing, the built-in defaults (the same values) are used.
@@ -37,6 +37,52 @@ pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
 const RESET_RETRY: Duration = Duration::from_secs(3);
 /// Nothing on `/arm/joint_states` for this long [wall]: the run stops with the reason.
 const SIM_SILENT: Duration = Duration::from_secs(15);
+
+/// Why arm mode stopped (each is the one line the node logs before it exits 1).
+#[derive(Debug, thiserror::Error)]
+pub enum ArmModeError {
+    /// `arm_params_file` could not be read or was refused.
+    #[error("parameter 'arm_params_file': {0}")]
+    ArmParams(#[source] Box<ArmError>),
+    /// The policy file could not be read or was refused.
+    #[error("arm policy refused: {0}")]
+    PolicyLoad(#[source] Box<ArmError>),
+    /// The policy does not fit the sim's arm or the requested goal.
+    #[error("arm policy {file} refused: {reason}")]
+    PolicyMismatch {
+        /// The policy file.
+        file: String,
+        /// What does not fit.
+        #[source]
+        reason: Box<ArmError>,
+    },
+    /// An endpoint failed (see [`WireError`]).
+    #[error(transparent)]
+    Wire(#[from] WireError),
+    /// A `/sim/reset` request could not be sent.
+    #[error("/sim/reset request: {0}")]
+    ResetRequest(String),
+    /// The sim answered `/sim/reset` with `success: false`.
+    #[error("/sim/reset refused: {0}")]
+    ResetRefused(String),
+    /// No `/arm/joint_states` for [`SIM_SILENT`].
+    #[error("no {topic} for {secs} s: is sim running with arm_enabled?")]
+    SimSilent {
+        /// The resolved `/arm/joint_states` topic.
+        topic: String,
+        /// How long it has been silent [s].
+        secs: u64,
+    },
+    /// The policy could not answer a joint state (a malformed message).
+    #[error(transparent)]
+    Decide(Box<ArmError>),
+}
+
+impl From<ArmError> for ArmModeError {
+    fn from(e: ArmError) -> ArmModeError {
+        ArmModeError::Decide(Box::new(e))
+    }
+}
 
 type ResetClient = node_runtime::ros2_client::Client<Wire<TriggerRequest>, Wire<TriggerResponse>>;
 
@@ -78,7 +124,7 @@ pub fn main(node: &mut NodeRuntime<Params>) -> i32 {
             0
         }
         Err(e) => {
-            node.logger().error(&e);
+            node.logger().error(e.to_string());
             1
         }
     }
@@ -86,19 +132,22 @@ pub fn main(node: &mut NodeRuntime<Params>) -> i32 {
 
 /// Loads the policy and refuses it, with the reason, if it does not fit the arm of
 /// `config.arm_params_file` or the requested goal.
-pub fn load_policy(config: &ArmModeConfig) -> Result<ArmPolicy, String> {
+pub fn load_policy(config: &ArmModeConfig) -> Result<ArmPolicy, ArmModeError> {
     let file = config.arm_params_file.as_str();
     let path = std::path::Path::new(file);
     let params = if file.is_empty() || (file == DEFAULT_ARM_PARAMS_FILE && !path.exists()) {
         ArmParams::default()
     } else {
-        ArmParams::from_file(path).map_err(|e| format!("parameter 'arm_params_file': {e}"))?
+        ArmParams::from_file(path).map_err(|e| ArmModeError::ArmParams(e.into()))?
     };
     let policy = ArmPolicy::load(std::path::Path::new(&config.policy_file))
-        .map_err(|e| format!("arm policy refused: {e}"))?;
+        .map_err(|e| ArmModeError::PolicyLoad(e.into()))?;
     policy
         .check_matches(&params, config.goal)
-        .map_err(|e| format!("arm policy {} refused: {e}", config.policy_file))?;
+        .map_err(|reason| ArmModeError::PolicyMismatch {
+            file: config.policy_file.clone(),
+            reason: reason.into(),
+        })?;
     Ok(policy)
 }
 
@@ -132,36 +181,35 @@ struct ArmWires {
 /// What the run does to the outside world (the DDS endpoints, or a recorder in tests).
 trait ArmOutputs {
     /// Publishes `/arm/joint_velocity_cmd` [rad/s].
-    fn send(&self, radps: [f64; 3]) -> Result<(), String>;
+    fn send(&self, radps: [f64; 3]) -> Result<(), ArmModeError>;
     /// Publishes `/executor/status`.
-    fn status(&self, text: &str) -> Result<(), String>;
+    fn status(&self, text: &str) -> Result<(), ArmModeError>;
     /// Calls `/sim/reset` (the response is not waited for).
-    fn request_reset(&self) -> Result<(), String>;
+    fn request_reset(&self) -> Result<(), ArmModeError>;
 }
 
 impl ArmOutputs for ArmWires {
-    fn send(&self, radps: [f64; 3]) -> Result<(), String> {
-        self.cmd.publish(arm::sim::velocity_msg(radps))
+    fn send(&self, radps: [f64; 3]) -> Result<(), ArmModeError> {
+        Ok(self.cmd.publish(arm::sim::velocity_msg(radps))?)
     }
 
-    fn status(&self, text: &str) -> Result<(), String> {
-        self.status.publish(StringMsg {
+    fn status(&self, text: &str) -> Result<(), ArmModeError> {
+        Ok(self.status.publish(StringMsg {
             data: text.to_owned(),
-        })
+        })?)
     }
 
-    fn request_reset(&self) -> Result<(), String> {
+    fn request_reset(&self) -> Result<(), ArmModeError> {
         self.reset
             .send_request(Wire(TriggerRequest::default()))
             .map(|_| ())
-            .map_err(|e| format!("/sim/reset request: {e:?}"))
+            .map_err(|e| ArmModeError::ResetRequest(format!("{e:?}")))
     }
 }
 
 impl ArmWires {
-    fn new(node: &mut NodeRuntimeCore) -> Result<ArmWires, String> {
-        let resolved = node.resolve("sim/reset").map_err(|e| e.to_string())?;
-        let name = Name::parse(&resolved).map_err(|e| format!("service name {resolved}: {e:?}"))?;
+    fn new(node: &mut NodeRuntimeCore) -> Result<ArmWires, WireError> {
+        let (resolved, name) = node.ros_name("sim/reset")?;
         let reset = node
             .ros_node()
             .create_client::<Wire<TriggerRequest>, Wire<TriggerResponse>>(
@@ -171,7 +219,11 @@ impl ArmWires {
                 qos::services(),
                 qos::services(),
             )
-            .map_err(|e| format!("service client {resolved}: {e:?}"))?;
+            .map_err(|e| WireError::Create {
+                what: "service client",
+                name: resolved,
+                reason: format!("{e:?}"),
+            })?;
         Ok(ArmWires {
             joint_states: node.subscription("arm/joint_states", qos::reliable(10))?,
             target: node.subscription("arm/target", qos::transient_local(1))?,
@@ -225,7 +277,7 @@ impl ArmRun {
     /// Calls `/sim/reset`; the episode starts with the first target stamped after
     /// `sim_now_ns` (the newest sim time seen), so no target of an earlier episode (a late
     /// joiner may get several from the sim's history) can start it.
-    fn reset(&mut self, wires: &impl ArmOutputs, sim_now_ns: i64) -> Result<(), String> {
+    fn reset(&mut self, wires: &impl ArmOutputs, sim_now_ns: i64) -> Result<(), ArmModeError> {
         wires.request_reset()?;
         self.phase = Some(Phase::Resetting {
             sent: Instant::now(),
@@ -235,7 +287,7 @@ impl ArmRun {
     }
 
     /// A `/arm/target`: one stamped after the reset request starts an episode.
-    fn on_target(&mut self, t: PointStamped, wires: &impl ArmOutputs) -> Result<(), String> {
+    fn on_target(&mut self, t: PointStamped, wires: &impl ArmOutputs) -> Result<(), ArmModeError> {
         let stamp_ns = t.header.stamp.to_nanos();
         if self
             .target
@@ -262,7 +314,7 @@ impl ArmRun {
         Ok(())
     }
 
-    fn on_contact(&mut self, msg: &StringMsg, wires: &impl ArmOutputs) -> Result<(), String> {
+    fn on_contact(&mut self, msg: &StringMsg, wires: &impl ArmOutputs) -> Result<(), ArmModeError> {
         let Some(Phase::Episode(ep)) = &mut self.phase else {
             return Ok(());
         };
@@ -292,7 +344,7 @@ impl ArmRun {
         outcome: Outcome,
         decisions: u32,
         wires: &impl ArmOutputs,
-    ) -> Result<(), String> {
+    ) -> Result<(), ArmModeError> {
         self.outcomes.push((outcome, decisions));
         let n = self.outcomes.len();
         let wins = self
@@ -319,7 +371,11 @@ impl ArmRun {
     }
 
     /// A `/arm/joint_states`: answered with exactly one command.
-    fn on_joint_states(&mut self, js: &JointState, wires: &impl ArmOutputs) -> Result<(), String> {
+    fn on_joint_states(
+        &mut self,
+        js: &JointState,
+        wires: &impl ArmOutputs,
+    ) -> Result<(), ArmModeError> {
         let stamp_ns = js.header.stamp.to_nanos();
         self.sim_now_ns = self.sim_now_ns.max(stamp_ns);
         if self.phase.is_none() && !self.done() {
@@ -349,20 +405,20 @@ impl ArmRun {
         let Some(target) = &self.target else {
             return wires.send([0.0; 3]);
         };
-        let cmd = self
-            .runner
-            .decide_msgs(js, target)
-            .map_err(|e| e.to_string())?;
+        let cmd = self.runner.decide_msgs(js, target)?;
         ep.decisions += 1;
         ep.next_decision_ns += self.period_ns;
-        ep.held_radps = arm::sim::velocities_from_msg(&cmd).map_err(|e| e.to_string())?;
+        ep.held_radps = arm::sim::velocities_from_msg(&cmd)?;
         wires.send(ep.held_radps)
     }
 }
 
 /// Runs arm mode on `node` until `config.episodes` episodes are done (or shutdown); returns
 /// the counts of the episodes run.
-pub async fn run(node: &mut NodeRuntimeCore, config: &ArmModeConfig) -> Result<EvalReport, String> {
+pub async fn run(
+    node: &mut NodeRuntimeCore,
+    config: &ArmModeConfig,
+) -> Result<EvalReport, ArmModeError> {
     let policy = load_policy(config)?;
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
@@ -410,7 +466,7 @@ pub async fn run(node: &mut NodeRuntimeCore, config: &ArmModeConfig) -> Result<E
             _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
                 while let Ok(Some((_, Wire(resp)))) = wires.reset.receive_response() {
                     if !resp.success {
-                        return Err(format!("/sim/reset refused: {}", resp.message));
+                        return Err(ArmModeError::ResetRefused(resp.message));
                     }
                 }
                 if let Some(Phase::Resetting { sent, .. }) = &mut run.phase
@@ -421,11 +477,10 @@ pub async fn run(node: &mut NodeRuntimeCore, config: &ArmModeConfig) -> Result<E
                     wires.request_reset()?;
                 }
                 if run.phase.is_some() && heard.elapsed() > SIM_SILENT {
-                    return Err(format!(
-                        "no {} for {} s: is sim running with arm_enabled?",
-                        wires.joint_states.topic(),
-                        SIM_SILENT.as_secs()
-                    ));
+                    return Err(ArmModeError::SimSilent {
+                        topic: wires.joint_states.topic().to_owned(),
+                        secs: SIM_SILENT.as_secs(),
+                    });
                 }
             }
             () = shutdown.wait().fuse() => break,
@@ -468,15 +523,15 @@ mod tests {
     }
 
     impl ArmOutputs for Recorder {
-        fn send(&self, radps: [f64; 3]) -> Result<(), String> {
+        fn send(&self, radps: [f64; 3]) -> Result<(), ArmModeError> {
             self.sent.borrow_mut().push(radps);
             Ok(())
         }
-        fn status(&self, text: &str) -> Result<(), String> {
+        fn status(&self, text: &str) -> Result<(), ArmModeError> {
             self.statuses.borrow_mut().push(text.to_owned());
             Ok(())
         }
-        fn request_reset(&self) -> Result<(), String> {
+        fn request_reset(&self) -> Result<(), ArmModeError> {
             *self.resets.borrow_mut() += 1;
             Ok(())
         }

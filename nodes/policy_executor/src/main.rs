@@ -286,5 +286,5 @@ fn watch_following(
             s
         }
     };
-    wires.status.publish(StringMsg { data: text })
+    Ok(wires.status.publish(StringMsg { data: text })?)
 }

@@ -146,7 +146,7 @@ impl OnlineWires {
     }
 
     fn stop(&self) -> Result<(), String> {
-        self.cmd_vel.publish(Twist::planar(0.0, 0.0))
+        Ok(self.cmd_vel.publish(Twist::planar(0.0, 0.0))?)
     }
 
     async fn call(

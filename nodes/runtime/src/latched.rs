@@ -67,12 +67,15 @@ pub(crate) struct Retirer {
 
 impl Retirer {
     /// Starts the thread; join the handle after [`Retirer::stop`].
-    pub(crate) fn start() -> Result<(Retirer, std::thread::JoinHandle<()>), String> {
+    pub(crate) fn start() -> Result<(Retirer, std::thread::JoinHandle<()>), crate::WireError> {
         let (tx, rx) = channel::<(Instant, Job)>();
         let handle = std::thread::Builder::new()
             .name("latched-retirer".into())
             .spawn(move || retire_loop(&rx))
-            .map_err(|e| format!("latched writer thread: {e}"))?;
+            .map_err(|e| crate::WireError::Thread {
+                what: "latched writer",
+                reason: e.to_string(),
+            })?;
         Ok((Retirer { tx }, handle))
     }
 

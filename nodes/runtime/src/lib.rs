@@ -26,7 +26,7 @@ pub use clock::Clock;
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
-    Wire, configure, context_from_env, discovery_range_from, discovery_range_from_env,
+    Wire, WireError, configure, context_from_env, discovery_range_from, discovery_range_from_env,
     domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};

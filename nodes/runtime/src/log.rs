@@ -130,19 +130,19 @@ impl Logger {
     }
 
     /// Logs at debug level.
-    pub fn debug(&self, msg: impl AsRef<str>) {
-        self.log(Level::Debug, msg.as_ref());
+    pub fn debug(&self, msg: impl std::fmt::Display) {
+        self.log(Level::Debug, &msg.to_string());
     }
     /// Logs at info level.
-    pub fn info(&self, msg: impl AsRef<str>) {
-        self.log(Level::Info, msg.as_ref());
+    pub fn info(&self, msg: impl std::fmt::Display) {
+        self.log(Level::Info, &msg.to_string());
     }
     /// Logs at warn level.
-    pub fn warn(&self, msg: impl AsRef<str>) {
-        self.log(Level::Warn, msg.as_ref());
+    pub fn warn(&self, msg: impl std::fmt::Display) {
+        self.log(Level::Warn, &msg.to_string());
     }
     /// Logs at error level.
-    pub fn error(&self, msg: impl AsRef<str>) {
-        self.log(Level::Error, msg.as_ref());
+    pub fn error(&self, msg: impl std::fmt::Display) {
+        self.log(Level::Error, &msg.to_string());
     }
 }

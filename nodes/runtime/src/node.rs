@@ -49,9 +49,83 @@ pub enum InitError {
     /// DDS refused.
     #[error("DDS: {0}")]
     Dds(String),
+    /// An endpoint every node has (`/rosout`, `/clock`, `~/get_type_description`) could
+    /// not be made.
+    #[error("DDS: {0}")]
+    Wire(#[from] WireError),
     /// `ROS_SECURITY_STRATEGY=Enforce` and the enclave cannot be used (security.rs).
     #[error("SECURITY (ROS_SECURITY_STRATEGY=Enforce): {0}")]
     Security(#[from] SecurityError),
+}
+
+/// Why an endpoint operation failed: which endpoint, what was done, and DDS's reason.
+/// Nodes pass it up with `?` (into their own errors, or into a `String` for the one line
+/// a node prints before it stops); the texts are the ones the nodes have always printed.
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    /// A topic or service name that does not resolve (namespace, remaps).
+    #[error(transparent)]
+    Resolve(#[from] NameError),
+    /// A resolved name that DDS does not take.
+    #[error("name {name}: {reason}")]
+    BadName {
+        /// The resolved name.
+        name: String,
+        /// ros2-client's reason.
+        reason: String,
+    },
+    /// Creating a topic, publisher, subscription, service server or client.
+    #[error("{what} {name}: {reason}")]
+    Create {
+        /// `topic`, `publisher`, `subscription`, `service` or `service client`.
+        what: &'static str,
+        /// The resolved name.
+        name: String,
+        /// DDS's reason.
+        reason: String,
+    },
+    /// A write that failed for a reason other than a full send window (which is counted
+    /// and logged, not an error: see [`Pub::publish`]).
+    #[error("publish on {topic}: {reason}")]
+    Publish {
+        /// The resolved topic.
+        topic: String,
+        /// DDS's reason.
+        reason: String,
+    },
+    /// A take error of the DDS stack itself (a sample that does not decode is skipped and
+    /// counted, not an error: see [`Sub`]).
+    #[error("{topic}: {reason}")]
+    Take {
+        /// The resolved topic.
+        topic: String,
+        /// DDS's reason.
+        reason: String,
+    },
+    /// A service request that could not be read, or a response that could not be sent.
+    #[error("{service}: {what}: {reason}")]
+    Service {
+        /// The resolved service name.
+        service: String,
+        /// `request` or `response`.
+        what: &'static str,
+        /// DDS's reason.
+        reason: String,
+    },
+    /// A helper thread of the node could not be started.
+    #[error("{what} thread: {reason}")]
+    Thread {
+        /// What the thread is for.
+        what: &'static str,
+        /// The OS's reason.
+        reason: String,
+    },
+}
+
+impl From<WireError> for String {
+    fn from(e: WireError) -> String {
+        e.to_string()
+    }
 }
 
 /// Reads `ROS_DOMAIN_ID` (unset or empty = 0).
@@ -95,7 +169,7 @@ impl<M: RosMsg> Pub<M> {
     /// dropped, counted and logged once per streak, and while the streak lasts a publication
     /// does not wait at all, so the node's loop keeps its pace (faults.rs). Any other write
     /// error is returned.
-    pub fn publish(&self, mut msg: M) -> Result<(), String> {
+    pub fn publish(&self, mut msg: M) -> Result<(), WireError> {
         if !self.frame_prefix.is_empty() {
             msg.visit_frame_ids(&mut |frame| prefix_frame(&self.frame_prefix, frame));
         }
@@ -122,7 +196,10 @@ impl<M: RosMsg> Pub<M> {
                 });
                 Ok(())
             }
-            Err(e) => Err(format!("publish on {}: {e}", self.topic)),
+            Err(e) => Err(WireError::Publish {
+                topic: self.topic.clone(),
+                reason: e.to_string(),
+            }),
         }
     }
 
@@ -140,6 +217,15 @@ impl<M: RosMsg> Pub<M> {
     pub(crate) fn quiet(mut self) -> Pub<M> {
         self.log = None;
         self
+    }
+}
+
+/// The error of creating the `what` (topic, publisher, …) of the resolved `name`.
+fn create(what: &'static str, name: &str, reason: String) -> WireError {
+    WireError::Create {
+        what,
+        name: name.to_owned(),
+        reason,
     }
 }
 
@@ -176,7 +262,7 @@ pub struct Sub<M: RosMsg> {
 
 impl<M: RosMsg> Sub<M> {
     /// Counts a sample that did not decode (`Ok`), or passes on an error of the stack.
-    fn skip(&self, e: ReadError) -> Result<(), String> {
+    fn skip(&self, e: ReadError) -> Result<(), WireError> {
         match e {
             ReadError::Deserialization { .. } | ReadError::Malformed => {
                 self.bad.fault(Some(&self.log), || {
@@ -184,7 +270,10 @@ impl<M: RosMsg> Sub<M> {
                 });
                 Ok(())
             }
-            e => Err(format!("{}: {e}", self.topic)),
+            e => Err(WireError::Take {
+                topic: self.topic.clone(),
+                reason: e.to_string(),
+            }),
         }
     }
 
@@ -196,7 +285,7 @@ impl<M: RosMsg> Sub<M> {
 
     /// Takes one waiting message that decodes, if any (samples that do not decode are
     /// skipped, see [`Sub`]).
-    pub fn try_recv(&self) -> Result<Option<M>, String> {
+    pub fn try_recv(&self) -> Result<Option<M>, WireError> {
         loop {
             match self.inner.take() {
                 Ok(m) => return Ok(m.map(|(m, _)| self.good(m))),
@@ -206,7 +295,7 @@ impl<M: RosMsg> Sub<M> {
     }
 
     /// Waits for the next message that decodes.
-    pub async fn recv(&self) -> Result<M, String> {
+    pub async fn recv(&self) -> Result<M, WireError> {
         loop {
             match self.inner.async_take().await {
                 Ok((m, _)) => return Ok(self.good(m)),
@@ -216,7 +305,7 @@ impl<M: RosMsg> Sub<M> {
     }
 
     /// Waits for the next message that decodes and its source (publish) timestamp.
-    pub async fn recv_with_time(&self) -> Result<(M, Option<Time>), String> {
+    pub async fn recv_with_time(&self) -> Result<(M, Option<Time>), WireError> {
         loop {
             match self.inner.async_take().await {
                 Ok((m, info)) => {
@@ -231,7 +320,7 @@ impl<M: RosMsg> Sub<M> {
     }
 
     /// A stream of the messages that decode (and errors of the stack).
-    pub fn stream(&self) -> impl futures::stream::FusedStream<Item = Result<M, String>> + '_ {
+    pub fn stream(&self) -> impl futures::stream::FusedStream<Item = Result<M, WireError>> + '_ {
         self.inner.async_stream().filter_map(move |r| {
             futures::future::ready(match r {
                 Ok((m, _)) => Some(Ok(self.good(m))),
@@ -267,19 +356,27 @@ pub struct ServiceServer<Req: RosMsg, Resp: RosMsg> {
 
 impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     /// Answers every waiting request with `handler`; returns how many were answered.
-    pub fn serve_pending(&self, mut handler: impl FnMut(Req) -> Resp) -> Result<usize, String> {
+    pub fn serve_pending(&self, mut handler: impl FnMut(Req) -> Resp) -> Result<usize, WireError> {
         let mut n = 0;
         loop {
             match self.inner.receive_request() {
                 Ok(Some((id, Wire(req)))) => {
                     self.inner
                         .send_response(id, Wire(handler(req)))
-                        .map_err(|e| format!("{}: response: {e:?}", self.name))?;
+                        .map_err(|e| self.failed("response", format!("{e:?}")))?;
                     n += 1;
                 }
                 Ok(None) => return Ok(n),
-                Err(e) => return Err(format!("{}: request: {e:?}", self.name)),
+                Err(e) => return Err(self.failed("request", format!("{e:?}"))),
             }
+        }
+    }
+
+    fn failed(&self, what: &'static str, reason: String) -> WireError {
+        WireError::Service {
+            service: self.name.clone(),
+            what,
+            reason,
         }
     }
 
@@ -288,18 +385,18 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     /// every turn of the loop.
     pub fn requests(
         &self,
-    ) -> impl futures::stream::FusedStream<Item = Result<Pending<Req>, String>> + '_ {
+    ) -> impl futures::stream::FusedStream<Item = Result<Pending<Req>, WireError>> + '_ {
         self.inner.receive_request_stream().map(|r| {
             r.map(|(id, Wire(request))| Pending { id, request })
-                .map_err(|e| format!("{}: request: {e:?}", self.name))
+                .map_err(|e| self.failed("request", format!("{e:?}")))
         })
     }
 
     /// Sends the response to a request from [`ServiceServer::requests`].
-    pub fn respond(&self, pending: Pending<Req>, response: Resp) -> Result<(), String> {
+    pub fn respond(&self, pending: Pending<Req>, response: Resp) -> Result<(), WireError> {
         self.inner
             .send_response(pending.id, Wire(response))
-            .map_err(|e| format!("{}: response: {e:?}", self.name))
+            .map_err(|e| self.failed("response", format!("{e:?}")))
     }
 
     /// The resolved service name.
@@ -437,23 +534,34 @@ impl NodeRuntimeCore {
         names::resolve(name, &self.namespace, &self.name, &self.remaps)
     }
 
-    fn ros_name(&self, name: &str) -> Result<(String, Name), String> {
-        let resolved = self.resolve(name).map_err(|e| e.to_string())?;
-        let ros = Name::parse(&resolved).map_err(|e| format!("name {resolved}: {e:?}"))?;
-        Ok((resolved, ros))
+    /// `name` resolved, and as ros2-client's [`Name`]; public for the nodes that make
+    /// ros2-client endpoints of their own (a service client).
+    pub fn ros_name(&self, name: &str) -> Result<(String, Name), WireError> {
+        let resolved = self.resolve(name)?;
+        match Name::parse(&resolved) {
+            Ok(ros) => Ok((resolved, ros)),
+            Err(e) => Err(WireError::BadName {
+                name: resolved,
+                reason: format!("{e:?}"),
+            }),
+        }
     }
 
     /// A publisher of `M` on `name` (resolved) with `qos`. A transient-local one gives late
     /// joiners the newest sample only, as rclcpp does, or with a lifespan in `qos` none
     /// older than that (latched.rs says how and why).
-    pub fn publisher<M: RosMsg>(&mut self, name: &str, qos: QosProfile) -> Result<Pub<M>, String> {
+    pub fn publisher<M: RosMsg>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Pub<M>, WireError> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
         self.types.register(info);
         let topic = self
             .ros_node()
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
-            .map_err(|e| format!("topic {resolved}: {e:?}"))?;
+            .map_err(|e| create("topic", &resolved, format!("{e:?}")))?;
         let inner = if qos.durability == ros2_client::qos::Durability::TransientLocal {
             let retirer = match &self.retirer {
                 Some((r, _)) => r.clone(),
@@ -469,13 +577,13 @@ impl NodeRuntimeCore {
                     retention,
                     retirer,
                 )
-                .map_err(|e| format!("publisher {resolved}: {e}"))?,
+                .map_err(|e| create("publisher", &resolved, e.to_string()))?,
             )
         } else {
             PubInner::Plain(Box::new(
                 self.ros_node()
                     .create_publisher::<M>(&topic, Some(qos))
-                    .map_err(|e| format!("publisher {resolved}: {e:?}"))?,
+                    .map_err(|e| create("publisher", &resolved, format!("{e:?}")))?,
             ))
         };
         Ok(Pub {
@@ -492,17 +600,17 @@ impl NodeRuntimeCore {
         &mut self,
         name: &str,
         qos: QosProfile,
-    ) -> Result<Sub<M>, String> {
+    ) -> Result<Sub<M>, WireError> {
         let (resolved, ros) = self.ros_name(name)?;
         let info = M::INFO;
         self.types.register(info);
         let mut node = self.ros_node();
         let topic = node
             .create_topic(&ros, MessageTypeName::new(info.package, info.name), &qos)
-            .map_err(|e| format!("topic {resolved}: {e:?}"))?;
+            .map_err(|e| create("topic", &resolved, format!("{e:?}")))?;
         let inner = node
             .create_subscription::<M>(&topic, Some(qos))
-            .map_err(|e| format!("subscription {resolved}: {e:?}"))?;
+            .map_err(|e| create("subscription", &resolved, format!("{e:?}")))?;
         Ok(Sub {
             inner,
             bad: Streak::new(resolved.clone()),
@@ -517,7 +625,7 @@ impl NodeRuntimeCore {
         name: &str,
         package: &str,
         type_name: &str,
-    ) -> Result<ServiceServer<Req, Resp>, String> {
+    ) -> Result<ServiceServer<Req, Resp>, WireError> {
         let (resolved, ros) = self.ros_name(name)?;
         let inner = self
             .ros_node()
@@ -528,7 +636,7 @@ impl NodeRuntimeCore {
                 qos::services(),
                 qos::services(),
             )
-            .map_err(|e| format!("service {resolved}: {e:?}"))?;
+            .map_err(|e| create("service", &resolved, format!("{e:?}")))?;
         Ok(ServiceServer {
             inner,
             name: resolved,
@@ -775,8 +883,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             types: Arc::default(),
         };
         let rosout = core
-            .publisher::<msgs::Log>("/rosout", qos::rosout())
-            .map_err(InitError::Dds)?
+            .publisher::<msgs::Log>("/rosout", qos::rosout())?
             .quiet();
         core.logger.attach_rosout(rosout);
         match &security {
@@ -788,10 +895,9 @@ impl<P: NodeParams> NodeRuntime<P> {
             Security::Off { warning: None } => {}
         }
         if use_sim_time {
-            core.start_sim_time_feed().map_err(InitError::Dds)?;
+            core.start_sim_time_feed()?;
         }
-        core.start_type_description_service()
-            .map_err(InitError::Dds)?;
+        core.start_type_description_service()?;
         Ok(NodeRuntime {
             core,
             shared,
@@ -829,7 +935,7 @@ impl<P: NodeParams> NodeRuntime<P> {
 
 impl NodeRuntimeCore {
     /// Serves `~/get_type_description` on a thread of its own (see type_description.rs).
-    fn start_type_description_service(&mut self) -> Result<(), String> {
+    fn start_type_description_service(&mut self) -> Result<(), WireError> {
         let server = self.service_server(
             "~/get_type_description",
             "type_description_interfaces",
@@ -843,12 +949,15 @@ impl NodeRuntimeCore {
         std::thread::Builder::new()
             .name("type_description".into())
             .spawn(move || smol::block_on(type_description::serve(server, types, shutdown, logger)))
-            .map_err(|e| format!("type description service thread: {e}"))?;
+            .map_err(|e| WireError::Thread {
+                what: "type description service",
+                reason: e.to_string(),
+            })?;
         Ok(())
     }
 
     /// Subscribes `/clock` and makes the node's clock read it (lazily: see clock.rs).
-    fn start_sim_time_feed(&mut self) -> Result<(), String> {
+    fn start_sim_time_feed(&mut self) -> Result<(), WireError> {
         let sub = Arc::new(
             self.subscription::<msgs::Clock>("/clock", qos::clock())?
                 .inner,

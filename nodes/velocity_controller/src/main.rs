@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use msgs::{Float64MultiArray, Odometry, Time, Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, future, select};
-use node_runtime::{Logger, NodeRuntime, qos, smol};
+use node_runtime::{Logger, NodeRuntime, WireError, qos, smol};
 use velocity_controller::{
     ControlTrigger, ControllerError, MotorCommand, Params, VelocityController,
 };
@@ -219,8 +219,8 @@ impl CmdLockstep {
         ctrl: &mut VelocityController,
         errors: &mut ErrorLog,
         log: &Logger,
-        publish: impl Fn(Float64MultiArray) -> Result<(), String>,
-    ) -> Result<(), String> {
+        publish: impl Fn(Float64MultiArray) -> Result<(), WireError>,
+    ) -> Result<(), WireError> {
         while let Some(&(stamp, v, w, _)) = self.odoms.front() {
             if !self.passing && self.cmd_stamp.is_none_or(|c| c < stamp) {
                 break;

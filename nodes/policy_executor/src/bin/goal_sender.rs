@@ -179,7 +179,9 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         Some(p) => GridMap::load(p)?,
         None => GridMap::empty(args.grid, args.grid, 0.5),
     };
-    let e = |e: String| anyhow!(e);
+    fn e(err: impl std::fmt::Display) -> anyhow::Error {
+        anyhow!("{err}")
+    }
     let status = node
         .subscription::<StringMsg>("executor/status", qos::transient_local(1))
         .map_err(e)?;
