@@ -38,6 +38,7 @@ policy_executor:
                                     #   this long (once per cell) before deciding, in [0, 10]. 0: decide on what is known.
     # --- failures ---
     step_limit: 200                 # [cells] most moves per goal, then "failed: step limit". Too small: far goals fail.
+    goal_timeout_s: 0.0             # [s sim] longest time per goal, then "failed: timeout: ..."; 0 = none. Checked on /odom: deterministic in lockstep.
     odom_timeout_s: 1.0             # [s sim] no /odom this long (and 0.5 s wall) while driving: robot stopped, "waiting: lost odometry ...",
                                     #     the drive goes on when /odom comes back (a cut link, a restarted node).
     odom_timeout_wall_s: 3.0        # [s wall] the same on the wall clock: a killed sim stops /clock, and sim time with it.

@@ -146,6 +146,8 @@ struct Drive {
     steps: u64,
     visited: Vec<Cell>,
     navigator: Navigator,
+    /// When the goal came [s sim].
+    started_s: f64,
     /// Times of the last `/odom` (or the goal, before the first) [s sim, s wall].
     since_s: f64,
     since_wall_s: f64,
@@ -429,6 +431,7 @@ impl Executor {
             steps: 0,
             visited: Vec::new(),
             navigator: Navigator::new(),
+            started_s: now_s,
             since_s: now_s,
             since_wall_s: wall_s,
             waiting: false,
@@ -747,6 +750,13 @@ impl Executor {
         };
         d.since_s = now_s;
         d.since_wall_s = wall_s;
+        let limit_s = self.params.goal_timeout_s;
+        if limit_s > 0.0 && now_s - d.started_s > limit_s {
+            let goal = d.goal;
+            return self.fail(format!(
+                "timeout: goal cell {goal} not reached in {limit_s} s of sim time"
+            ));
+        }
         if std::mem::take(&mut d.waiting) {
             let mut out = self.drive_on(pose, now_s);
             let resumed = if self.recovery.is_some() {

@@ -133,6 +133,11 @@ pioneer_params::declare_params! {
             "the sensed map would miss near obstacles or fill with wide far cones";
         /// Most cell moves per goal before `failed: step limit`.
         step_limit: i64 = 200, "moves", (n >= 1), "every goal would fail at once";
+        /// Longest time a goal may take, in sim time, before `failed: timeout: …`; checked
+        /// on every `/odom`, so in lockstep a goal times out at the same sim time on a busy
+        /// or an idle machine (a client's own wall-clock timer cannot promise that).
+        goal_timeout_s: f64 = 0.0, "s sim", (0 <= x <= 1e9) "0 = none",
+            "a negative limit would fail every goal at once";
         /// No `/odom` for this long (sim time) while driving: the robot is stopped and the
         /// drive waits for `/odom`.
         odom_timeout_s: f64 = 1.0, "s sim", (x > 0), "the drive would stop at once";

@@ -608,6 +608,46 @@ fn step_limit_fails_the_goal() {
 }
 
 #[test]
+fn a_goal_not_reached_in_goal_timeout_s_of_sim_time_fails_at_that_time() {
+    // A robot that does not move (its /odom stays put) never gets there: the goal fails on
+    // the first /odom past the limit, by sim time alone (the wall clock stands still here).
+    let mut e = Executor::new(
+        Params {
+            goal_timeout_s: 2.0,
+            ..Params::default()
+        },
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let p = pose(0.25, 0.25, 0.0);
+    e.on_odom(p, 1.0, 0.0);
+    e.on_goal(2.25, 0.25, "map", 1.0, 0.0);
+    let mut failed = None;
+    for i in 1..=400 {
+        let t = 1.0 + f64::from(i) * 0.01;
+        if let Some(Status::Failed(w)) = e.on_odom(p, t, 0.0).status {
+            failed = Some((t, w));
+            break;
+        }
+    }
+    let (t, why) = failed.expect("fails");
+    assert!(
+        (t - 3.01).abs() < 1e-9,
+        "failed at {t} s, not on the first /odom past 3 s"
+    );
+    assert_eq!(
+        why,
+        "timeout: goal cell (m 4, n 9) not reached in 2 s of sim time"
+    );
+    assert_eq!(e.status().text(), format!("failed: {why}"));
+    // The default has no limit.
+    let mut e = executor_task1();
+    e.on_odom(p, 0.0, 0.0);
+    e.on_goal(2.25, 0.25, "map", 0.0, 0.0);
+    let out = e.on_odom(p, 1e6, 0.0);
+    assert!(!matches!(out.status, Some(Status::Failed(_))), "{out:?}");
+}
+
+#[test]
 fn task3_report_state_turns_away_from_a_sensed_obstacle() {
     let mut e = Executor::new(
         Params {

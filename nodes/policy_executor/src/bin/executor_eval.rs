@@ -91,6 +91,11 @@ struct Args {
     /// Longest wall time per map [s].
     #[arg(long, default_value_t = 240.0)]
     map_timeout_s: f64,
+    /// Longest sim time per goal [s]: the executor's `goal_timeout_s`, so a goal times out
+    /// at the same sim time on every run of a seed (goal_sender's own wall-clock check is
+    /// kept 30 s behind it, as a backstop for a stopped sim).
+    #[arg(long, default_value_t = 120.0)]
+    goal_timeout_s: f64,
 }
 
 /// The sim's lockstep keys for an evaluation run (see `run_case`).
@@ -280,6 +285,8 @@ fn run_case(
         format!("grid_rows:={}", args.grid),
         "-p".into(),
         format!("grid_cols:={}", args.grid),
+        "-p".into(),
+        format!("goal_timeout_s:={:?}", args.goal_timeout_s),
     ]);
     let log_level: Vec<String> = args
         .log_level
@@ -299,6 +306,7 @@ fn run_case(
         json.display().to_string(),
         "--plot".into(),
         dir.join("trajectory.png").display().to_string(),
+        format!("--timeout-s={:?}", args.goal_timeout_s + 30.0),
     ];
     client_args.extend([
         "--ros-args".to_string(),
@@ -399,6 +407,12 @@ fn main() -> Result<()> {
         refuse(format!(
             "--start-pause-s {}: expected a value >= 0",
             args.start_pause_s
+        ));
+    }
+    if !(args.goal_timeout_s.is_finite() && args.goal_timeout_s > 0.0) {
+        refuse(format!(
+            "--goal-timeout-s {}: expected a value > 0 (sim seconds per goal)",
+            args.goal_timeout_s
         ));
     }
     if let Some(r) = args.robot_radius_m
