@@ -308,42 +308,49 @@ def mode_decode(node):
     return out
 
 
-def set_double(node, target, name, value):
-    client = node.create_client(SetParameters, f"{target}/set_parameters")
-    check(client.wait_for_service(timeout_sec=TIMEOUT_S), f"no {target}/set_parameters")
-    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
-    future = client.call_async(SetParameters.Request(parameters=[p]))
-    rclpy.spin_until_future_complete(node, future, timeout_sec=TIMEOUT_S)
-    check(future.done(), "no reply from set_parameters")
-    return future.result().results[0]
+class ParamClient:
+    """`target`'s get/set_parameters clients, made once: before the drive, so that no new
+    endpoint is announced while the loop is being measured."""
 
+    def __init__(self, node, target):
+        self.node, self.target = node, target
+        self.get = node.create_client(GetParameters, f"{target}/get_parameters")
+        self.set = node.create_client(SetParameters, f"{target}/set_parameters")
+        for c, what in ((self.get, "get"), (self.set, "set")):
+            check(c.wait_for_service(timeout_sec=TIMEOUT_S), f"no {target}/{what}_parameters")
 
-def get_double(node, target, name):
-    client = node.create_client(GetParameters, f"{target}/get_parameters")
-    check(client.wait_for_service(timeout_sec=TIMEOUT_S), f"no {target}/get_parameters")
-    future = client.call_async(GetParameters.Request(names=[name]))
-    rclpy.spin_until_future_complete(node, future, timeout_sec=TIMEOUT_S)
-    check(future.done(), "no reply from get_parameters")
-    return future.result().values[0].double_value
+    def call(self, client, request, what):
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(self.node, future, timeout_sec=TIMEOUT_S)
+        check(future.done(), f"no reply from {self.target}/{what}_parameters")
+        return future.result()
+
+    def set_double(self, name, value):
+        p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
+        return self.call(self.set, SetParameters.Request(parameters=[p]), "set").results[0]
+
+    def get_double(self, name):
+        return self.call(self.get, GetParameters.Request(names=[name]), "get").values[0].double_value
 
 
 def mode_gains(node):
     # A 1 m circle: the parameter calls take seconds of wall time, tens of seconds of sim
     # time at real_time_factor 10, and a straight drive would reach the arena's wall.
     r = Robot(node)
+    params = ParamClient(node, "/velocity_controller")
     r.wait_ready()
     t0 = r.drive_until_moving(0.5, 0.5)
     r.wait_until(t0 + 4.0)
     v_before, _ = r.mean(r.odom, t0 + 3.0, t0 + 4.0)
-    ki_before = get_double(node, "/velocity_controller", "ki_linear")
-    res = set_double(node, "/velocity_controller", "ki_linear", 0.0)
+    ki_before = params.get_double("ki_linear")
+    res = params.set_double("ki_linear", 0.0)
     check(res.successful, f"ki_linear := 0.0 refused: {res.reason}")
-    bad = set_double(node, "/velocity_controller", "kp_linear", -1.0)
+    bad = params.set_double("kp_linear", -1.0)
     check(not bad.successful and "kp_linear" in bad.reason, f"kp_linear -1 should be refused: {bad}")
     t1 = r.sim_now()
     r.wait_until(t1 + 4.0)
     v_after, w_after = r.mean(r.odom, t1 + 3.0, t1 + 4.0)
-    return {"ki_before": ki_before, "ki_after": get_double(node, "/velocity_controller", "ki_linear"),
+    return {"ki_before": ki_before, "ki_after": params.get_double("ki_linear"),
             "v_before": v_before, "v_after": v_after, "w_after": w_after, "refused": bad.reason,
             "sim_s_setting_gains": t1 - (t0 + 4.0)}
 
