@@ -129,20 +129,28 @@ impl Logger {
         }
     }
 
+    /// Formats `msg` only if `level` is logged (a disabled debug line in a loop costs no
+    /// allocation).
+    fn emit(&self, level: Level, msg: impl std::fmt::Display) {
+        if level >= self.inner.min {
+            self.log(level, &msg.to_string());
+        }
+    }
+
     /// Logs at debug level.
     pub fn debug(&self, msg: impl std::fmt::Display) {
-        self.log(Level::Debug, &msg.to_string());
+        self.emit(Level::Debug, msg);
     }
     /// Logs at info level.
     pub fn info(&self, msg: impl std::fmt::Display) {
-        self.log(Level::Info, &msg.to_string());
+        self.emit(Level::Info, msg);
     }
     /// Logs at warn level.
     pub fn warn(&self, msg: impl std::fmt::Display) {
-        self.log(Level::Warn, &msg.to_string());
+        self.emit(Level::Warn, msg);
     }
     /// Logs at error level.
     pub fn error(&self, msg: impl std::fmt::Display) {
-        self.log(Level::Error, &msg.to_string());
+        self.emit(Level::Error, msg);
     }
 }
