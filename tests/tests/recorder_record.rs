@@ -233,60 +233,37 @@ fn a_recording_killed_with_sigkill_is_described_and_recovered() {
 
 /// The recorder is a ROS node like the others: a bad parameter stops it at start with one
 /// line naming the key and the expectation, before any bag is created.
-#[test]
-fn a_bad_recorder_parameter_stops_it_with_one_line() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = dir.path().join("never");
-    let out = recorder(
-        0,
-        &[
-            "record",
-            "-a",
-            "-o",
-            bag.to_str().unwrap(),
-            "--ros-args",
-            "-p",
-            "compression:=gzip",
-        ],
-    )
-    .output()
-    .unwrap();
+/// `recorder record -a -o BAG` with `extra`, which must be refused: exit 2, one line on
+/// stderr (returned), and no bag directory made.
+fn refused_record(bag: &std::path::Path, extra: &[&str]) -> String {
+    let mut args = vec!["record", "-a", "-o", bag.to_str().expect("utf8")];
+    args.extend_from_slice(extra);
+    let out = recorder(0, &args).output().expect("recorder runs");
     assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(
-        err.contains("'compression'") && err.contains("one of zstd, lz4, none"),
-        "{err}"
-    );
     assert!(
         !bag.exists(),
         "a bag directory was created for a refused start"
     );
+    err
+}
+
+#[test]
+fn a_bad_recorder_parameter_stops_it_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("never");
+    let err = refused_record(&bag, &["--ros-args", "-p", "compression:=gzip"]);
+    assert!(
+        err.contains("'compression'") && err.contains("one of zstd, lz4, none"),
+        "{err}"
+    );
     // A flag stands for its parameter and is checked as it is.
-    let out = recorder(
-        0,
-        &[
-            "record",
-            "-a",
-            "-o",
-            bag.to_str().unwrap(),
-            "--chunk-size",
-            "0",
-        ],
-    )
-    .output()
-    .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.lines().count(), 1, "{err}");
+    let err = refused_record(&bag, &["--chunk-size", "0"]);
     assert!(
         err.contains(
             "--chunk-size: expected an integer in [1024, 1e10] (as the parameter `chunk_size`)"
         ),
         "{err}"
-    );
-    assert!(
-        !bag.exists(),
-        "a bag directory was created for a refused flag"
     );
 }
