@@ -252,3 +252,20 @@ macro_rules! __param_row {
         }
     };
 }
+
+/// Puts each given flag over its parameter: `put_flags!(flags => params; a, b = conv)` sets
+/// `params.a = flags.a.clone()` if `flags.a` is `Some`, and `params.b = conv(&b)` for a flag
+/// whose type differs from the parameter's (a `PathBuf` flag of a `String` parameter). The
+/// flags struct of a node (q_trainer `train`, recorder `record`) names its fields as the
+/// parameters are named; check the result with the parameters' `validate`
+/// ([`Refusal::as_flag`](crate::Refusal::as_flag) words a refusal as the flag's).
+#[macro_export]
+macro_rules! put_flags {
+    ($flags:expr => $params:ident; $($field:ident $(= $conv:expr)?),* $(,)?) => {
+        $(if let Some(v) = &$flags.$field {
+            $params.$field = $crate::put_flags!(@conv v $(, $conv)?);
+        })*
+    };
+    (@conv $v:ident) => { ::core::clone::Clone::clone($v) };
+    (@conv $v:ident, $conv:expr) => { $conv($v) };
+}

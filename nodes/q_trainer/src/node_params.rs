@@ -205,16 +205,8 @@ impl TrainFlags {
     pub fn over(&self, params: &TrainerParams) -> Result<TrainerParams, String> {
         let mut p = params.clone();
         let path = |f: &PathBuf| f.display().to_string();
-        macro_rules! put {
-            ($($field:ident $(= $conv:expr)?),* $(,)?) => {
-                $(if let Some(v) = &self.$field {
-                    p.$field = put!(@conv v $(, $conv)?);
-                })*
-            };
-            (@conv $v:ident) => { $v.clone() };
-            (@conv $v:ident, $conv:expr) => { $conv($v) };
-        }
-        put!(
+        pioneer_params::put_flags!(
+            self => p;
             task,
             goal,
             mode,

@@ -85,14 +85,8 @@ impl RecordFlags {
     /// so a refusal here is a flag's.
     pub fn over(&self, params: &RecorderParams) -> Result<RecorderParams, String> {
         let mut p = params.clone();
-        macro_rules! put {
-            ($($field:ident),*) => {
-                $(if let Some(v) = self.$field {
-                    p.$field = v;
-                })*
-            };
-        }
-        put!(
+        pioneer_params::put_flags!(
+            self => p;
             compression,
             chunk_size,
             max_bag_size,
