@@ -12,6 +12,7 @@
 //! voltages, e_ad = e_r − e_l their difference (positive turns counter-clockwise, as
 //! T = L (F_R − F_L)/2 in eq. 3.14 says).
 
+pub mod lockstep;
 mod params;
 
 pub use params::{ControlTrigger, DESCRIPTIONS, Gains, ParamError, Params};

@@ -5,13 +5,13 @@
 //! stamped t (policy_executor's lockstep) has come, on that command ([`CmdLockstep`]).
 //! Gains follow `ros2 param set` (bumpless); all logic is in the crate's core.
 
-use std::collections::VecDeque;
 use std::mem::{Discriminant, discriminant};
 use std::time::{Duration, Instant};
 
 use msgs::{Float64MultiArray, Odometry, Time, Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, future, select};
-use node_runtime::{Logger, NodeRuntime, WireError, qos, smol};
+use node_runtime::{Logger, NodeRuntime, Pub, WireError, qos, smol};
+use velocity_controller::lockstep::CmdLockstep;
 use velocity_controller::{
     ControlTrigger, ControllerError, MotorCommand, Params, VelocityController,
 };
@@ -40,6 +40,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let mut errors = ErrorLog::default();
     let mut next_tick = clock.now();
     let mut lock = CmdLockstep::default();
+    let mut told_plain = false;
     log.info(format!(
         "started: {} + {} -> {} (trigger {:?}, kp {} / {}, ki {} / {})",
         cmd_vel.topic(),
@@ -75,18 +76,30 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
             m = cmd_stamped.recv().fuse() => {
                 let t = m?;
                 if lockstep {
-                    lock.on_command(t);
-                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
+                    lock.on_command(&t);
+                    answer_due(&mut lock, &mut ctrl, &mut errors, &log, &motor_cmd)?;
                 }
             }
             () = give_up.fuse() => {
-                lock.give_up(&log, wait_for);
-                lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
+                if let Some(stamp) = lock.give_up() {
+                    log.warn(format!(
+                        "lockstep: no /cmd_vel_stamped for the /odom of {:.3} s within {:.1} s (wall): answering on the last command until one comes",
+                        stamp.to_secs_f64(),
+                        wait_for.as_secs_f64()
+                    ));
+                }
+                answer_due(&mut lock, &mut ctrl, &mut errors, &log, &motor_cmd)?;
             }
             m = cmd_vel.recv().fuse() => {
                 let t = m?;
                 if lockstep {
-                    lock.note_plain_cmd_vel(&log, cmd_vel.topic());
+                    if !told_plain {
+                        log.info(format!(
+                            "{} not used: control_trigger lockstep takes commands on cmd_vel_stamped only",
+                            cmd_vel.topic()
+                        ));
+                        told_plain = true;
+                    }
                     continue;
                 }
                 if let Err(e) = ctrl.set_command(t.linear.x, t.angular.z, secs(clock.now())) {
@@ -103,12 +116,10 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                         errors.log(&log, &e);
                     }
                 } else if lockstep {
-                    if lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z)
-                        && let Some(m) = &lock.last_answer
-                    {
-                        motor_cmd.publish(m.clone())?;
+                    if let Some(again) = lock.on_odom(o.header.stamp, tw.linear.x, tw.angular.z, Instant::now()) {
+                        motor_cmd.publish(again)?;
                     }
-                    lock.answer_due(&mut ctrl, &mut errors, &log, |m| motor_cmd.publish(m))?;
+                    answer_due(&mut lock, &mut ctrl, &mut errors, &log, &motor_cmd)?;
                 } else {
                     let (m, e) = ctrl.on_odom(tw.linear.x, tw.angular.z, stamp_s);
                     errors.outcome(&log, e.as_ref());
@@ -136,114 +147,22 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     Ok(())
 }
 
-/// `control_trigger: lockstep`: `/odom`s waiting for the command stamped for them, and
-/// stamped commands waiting for their `/odom`. An `/odom` stamped t is answered once a
-/// command stamped t or later has come; the commands stamped up to t are applied first, in
-/// stamp order, each at its own stamp. Both queues are ordered by stamp whatever order DDS
-/// delivers the two topics in, so the answers are a function of sim time only.
-#[derive(Default)]
-struct CmdLockstep {
-    /// (stamp, measured v, measured ω, wall time it came).
-    odoms: VecDeque<(Time, f64, f64, Instant)>,
-    /// (stamp, v, ω) of the stamped commands not applied yet.
-    cmds: VecDeque<(Time, f64, f64)>,
-    /// Newest command stamp seen, and the newest `/odom` stamp seen.
-    cmd_stamp: Option<Time>,
-    odom_stamp: Option<Time>,
-    /// After a wait given up on: answer at once until a stamped command comes again.
-    passing: bool,
-    ever_commanded: bool,
-    /// The last `/odom` stamp answered and its answer (stamped with the period it answers,
-    /// so a repeat is known as one: [`MotorCommand::to_msg_answering`]).
-    answered: Option<Time>,
-    last_answer: Option<Float64MultiArray>,
-    told_plain: bool,
-}
-
-impl CmdLockstep {
-    /// An `/odom`; true if it is the period answered last, sent again (the sim's start
-    /// hold, for a node that joined late): then the same answer goes out again.
-    fn on_odom(&mut self, stamp: Time, v: f64, w: f64) -> bool {
-        if self.odom_stamp.is_some_and(|s| stamp <= s) {
-            return self.answered == Some(stamp);
+/// Publishes the answers [`CmdLockstep`] has due and logs what went wrong on the way.
+fn answer_due(
+    lock: &mut CmdLockstep,
+    ctrl: &mut VelocityController,
+    errors: &mut ErrorLog,
+    log: &Logger,
+    motor_cmd: &Pub<Float64MultiArray>,
+) -> Result<(), WireError> {
+    for a in lock.answer_due(ctrl) {
+        for e in &a.refused {
+            log.warn(format!("cmd_vel_stamped: {e}"));
         }
-        self.odom_stamp = Some(stamp);
-        self.odoms.push_back((stamp, v, w, Instant::now()));
-        false
+        errors.outcome(log, a.step_error.as_ref());
+        motor_cmd.publish(a.motor_cmd)?;
     }
-
-    fn on_command(&mut self, t: TwistStamped) {
-        let stamp = t.header.stamp;
-        if self.cmd_stamp.is_some_and(|s| stamp <= s) {
-            return; // sent again: applied already
-        }
-        self.cmd_stamp = Some(stamp);
-        self.cmds
-            .push_back((stamp, t.twist.linear.x, t.twist.angular.z));
-        self.passing = false;
-        self.ever_commanded = true;
-    }
-
-    /// When the oldest waiting `/odom` is given up on (never before the first command ever:
-    /// until the commander is there the sim's start hold or its own timeout decides).
-    fn deadline(&self, wait: Duration) -> Option<Instant> {
-        if !self.ever_commanded || self.passing {
-            return None;
-        }
-        self.odoms.front().map(|o| o.3 + wait)
-    }
-
-    fn give_up(&mut self, log: &Logger, wait: Duration) {
-        if let Some(&(stamp, ..)) = self.odoms.front() {
-            log.warn(format!(
-                "lockstep: no /cmd_vel_stamped for the /odom of {:.3} s within {:.1} s (wall): answering on the last command until one comes",
-                stamp.to_secs_f64(),
-                wait.as_secs_f64()
-            ));
-        }
-        self.passing = true;
-    }
-
-    fn note_plain_cmd_vel(&mut self, log: &Logger, topic: &str) {
-        if !self.told_plain {
-            log.info(format!(
-                "{topic} not used: control_trigger lockstep takes commands on cmd_vel_stamped only"
-            ));
-            self.told_plain = true;
-        }
-    }
-
-    /// Answers every `/odom` whose command has come (all of them while passing).
-    fn answer_due(
-        &mut self,
-        ctrl: &mut VelocityController,
-        errors: &mut ErrorLog,
-        log: &Logger,
-        publish: impl Fn(Float64MultiArray) -> Result<(), WireError>,
-    ) -> Result<(), WireError> {
-        while let Some(&(stamp, v, w, _)) = self.odoms.front() {
-            if !self.passing && self.cmd_stamp.is_none_or(|c| c < stamp) {
-                break;
-            }
-            self.odoms.pop_front();
-            while let Some(&(cs, cv, cw)) = self.cmds.front() {
-                if cs > stamp {
-                    break;
-                }
-                self.cmds.pop_front();
-                if let Err(e) = ctrl.set_command(cv, cw, secs(cs)) {
-                    log.warn(format!("cmd_vel_stamped: {e}"));
-                }
-            }
-            let (m, e) = ctrl.on_odom(v, w, secs(stamp));
-            errors.outcome(log, e.as_ref());
-            let answer = m.to_msg_answering(stamp);
-            publish(answer.clone())?;
-            self.answered = Some(stamp);
-            self.last_answer = Some(answer);
-        }
-        Ok(())
-    }
+    Ok(())
 }
 
 fn secs(t: Time) -> f64 {
