@@ -10,6 +10,11 @@
 
 use std::collections::BTreeMap;
 
+use msgs::{Header, OccupancyGrid, Odometry, PoseStamped, Range, Twist, TwistStamped};
+
+use crate::executor::{Executor, Outputs};
+use crate::sensing::Pose2;
+
 /// Ranges by firing stamp [ns], until a decision takes them.
 #[derive(Debug)]
 pub struct RangeBuffer {
@@ -105,6 +110,155 @@ impl SimTicker {
                 self.next_ns = Some((t_ns.div_euclid(self.period_ns) + 1) * self.period_ns);
                 true
             }
+        }
+    }
+}
+
+/// `/executor/sensed_map` is looked at every this many checks (50 ms ticks).
+pub const SENSED_MAP_TICKS: u64 = 10;
+
+/// Period of the executor's check (`on_timer`) [s sim].
+pub const CHECK_PERIOD_S: f64 = 0.05;
+
+/// What a lockstep `/odom` stamp is to the decider.
+#[derive(Debug, PartialEq)]
+pub enum Period {
+    /// Older than the last decision: decided already, nothing to send.
+    Old,
+    /// The period decided last, sent again (the sim's start hold, for a node that joined
+    /// late): this answer goes out again.
+    Again(TwistStamped),
+    /// A new period: decide on it.
+    New,
+}
+
+/// The executor's lockstep decisions without DDS: the same calls in the same order, for
+/// the node's loop (`lockstep_loop.rs`, which adds the waits) and for the in-process
+/// runner (`pioneer_graph`). One decision per new `/odom` stamp t:
+/// [`Decider::period`], then [`Decider::take_ranges`], every `/bumper` up to t
+/// ([`Decider::on_bumper`]), the goals ([`Decider::on_goal`]), and [`Decider::decide`]
+/// (the 50 ms check on sim time, then `on_odom`, then the answer stamped t on
+/// `/cmd_vel_stamped`).
+#[derive(Debug)]
+pub struct Decider {
+    buffer: RangeBuffer,
+    check: SimTicker,
+    last_t_ns: Option<i64>,
+    last_answer: Option<TwistStamped>,
+    /// The command in force (v [m/s], ω [rad/s]): the last one any output carried.
+    last_cmd: (f64, f64),
+    checks: u64,
+}
+
+/// What [`Decider::decide`] gives: the outputs in the order they happened, whether the
+/// sensed map is due, and the answer for `/cmd_vel_stamped`.
+#[derive(Debug)]
+pub struct Decision {
+    /// The check's outputs (if it was due), then `on_odom`'s.
+    pub outputs: Vec<Outputs>,
+    /// The sensed map, when it is time to look at it again (every [`SENSED_MAP_TICKS`]
+    /// checks, taken right after the check), in `map_frame`, stamped t.
+    pub sensed_map: Option<OccupancyGrid>,
+    /// The command in force, stamped t, in the `/odom`'s child frame.
+    pub answer: TwistStamped,
+}
+
+impl Decider {
+    /// `sonar_count` transducers firing at `sonar_rate_hz` (sim time).
+    pub fn new(sonar_count: usize, sonar_rate_hz: f64) -> Decider {
+        Decider {
+            buffer: RangeBuffer::new(sonar_count, 1.0 / sonar_rate_hz),
+            check: SimTicker::new(CHECK_PERIOD_S),
+            last_t_ns: None,
+            last_answer: None,
+            last_cmd: (0.0, 0.0),
+            checks: 0,
+        }
+    }
+
+    /// Sorts an `/odom` stamped `t_ns` [ns sim]; a new period is taken as decided on.
+    pub fn period(&mut self, t_ns: i64) -> Period {
+        match self.last_t_ns {
+            Some(l) if t_ns < l => Period::Old,
+            Some(l) if t_ns == l => self.last_answer.clone().map_or(Period::Old, Period::Again),
+            _ => {
+                self.last_t_ns = Some(t_ns);
+                Period::New
+            }
+        }
+    }
+
+    /// A `/sonar/range_NN` (index `i`), kept until a decision takes it.
+    pub fn on_range(&mut self, i: usize, m: &Range) {
+        self.buffer
+            .insert(i, m.header.stamp.to_nanos(), f64::from(m.range));
+    }
+
+    /// The ranges waiting.
+    pub fn ranges(&self) -> &RangeBuffer {
+        &self.buffer
+    }
+
+    /// Gives the executor every range stamped ≤ `t_ns`.
+    pub fn take_ranges(&mut self, exec: &mut Executor, t_ns: i64) {
+        for (i, r) in self.buffer.take_up_to(t_ns) {
+            exec.on_range(i, r);
+        }
+    }
+
+    fn note(&mut self, out: Outputs) -> Outputs {
+        if let Some(c) = out.cmd_vel {
+            self.last_cmd = c;
+        }
+        out
+    }
+
+    /// A `/bumper` reading.
+    pub fn on_bumper(&mut self, exec: &mut Executor, pressed: bool) -> Outputs {
+        let out = exec.on_bumper(pressed);
+        self.note(out)
+    }
+
+    /// A `/goal_pose`, taken at the decision of sim time `t_s`.
+    pub fn on_goal(&mut self, exec: &mut Executor, g: &PoseStamped, t_s: f64) -> Outputs {
+        let p = g.pose.position;
+        let out = exec.on_goal(p.x, p.y, &g.header.frame_id, t_s, t_s);
+        self.note(out)
+    }
+
+    /// The decision at the `/odom` `o` (its period taken by [`Decider::period`]); a sensed
+    /// map it gives is in `map_frame`.
+    pub fn decide(&mut self, exec: &mut Executor, o: &Odometry, map_frame: &str) -> Decision {
+        let stamp = o.header.stamp;
+        let (t_ns, t) = (stamp.to_nanos(), stamp.to_secs_f64());
+        let mut outputs = Vec::new();
+        let mut sensed_map = None;
+        if self.check.due(t_ns) {
+            let out = exec.on_timer(t, t);
+            outputs.push(self.note(out));
+            self.checks += 1;
+            if self.checks % SENSED_MAP_TICKS == 1 {
+                sensed_map = Some(exec.sensed_map(stamp, map_frame));
+            }
+        }
+        let q = o.pose.pose;
+        let pose = Pose2 {
+            x_m: q.position.x,
+            y_m: q.position.y,
+            yaw_rad: q.orientation.yaw(),
+        };
+        let out = exec.on_odom(pose, t, t);
+        outputs.push(self.note(out));
+        let (v, w) = self.last_cmd;
+        let answer = TwistStamped {
+            header: Header::new(stamp, o.child_frame_id.clone()),
+            twist: Twist::planar(v, w),
+        };
+        self.last_answer = Some(answer.clone());
+        Decision {
+            outputs,
+            sensed_map,
+            answer,
         }
     }
 }

@@ -27,13 +27,13 @@
 
 use std::time::Duration;
 
-use msgs::{Bool, Header, Odometry, PoseStamped, Range, TwistStamped};
+use msgs::{Bool, Odometry, PoseStamped, Range};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::{NodeRuntime, Pub, Sub, smol};
-use policy_executor::lockstep::{RangeBuffer, SimTicker};
-use policy_executor::{Executor, Params, Pose2, Status};
+use policy_executor::lockstep::{Decider, Period};
+use policy_executor::{Executor, Params, Status};
 
-use crate::{SENSED_MAP_TICKS, Wires};
+use crate::Wires;
 
 /// The subscriptions and the sensed-map publisher `run` uses.
 pub struct Io<'a> {
@@ -46,9 +46,6 @@ pub struct Io<'a> {
 
 /// Period of the pose's debug log [ns sim].
 const POSE_LOG_PERIOD_NS: i64 = 100_000_000;
-
-/// Period of the executor's check (`on_timer`) [s sim].
-const CHECK_PERIOD_S: f64 = 0.05;
 
 /// True when the executor has no goal to drive to.
 fn idle(s: &Status) -> bool {
@@ -66,16 +63,13 @@ pub async fn run(
     let shutdown = node.shutdown().clone();
     let sonar_wait = Duration::from_secs_f64(p.lockstep_sonar_wait_s);
     let goal_wait = Duration::from_secs_f64(p.lockstep_goal_wait_s);
-    let mut buffer = RangeBuffer::new(io.ranges.len(), 1.0 / p.lockstep_sonar_rate_hz);
-    let mut check = SimTicker::new(CHECK_PERIOD_S);
+    let mut decider = Decider::new(io.ranges.len(), p.lockstep_sonar_rate_hz);
     let mut range_stream = stream::select_all(
         io.ranges
             .iter()
             .enumerate()
             .map(|(i, s)| Box::pin(s.stream().map(move |m| (i, m)))),
     );
-    let mut last_t: Option<i64> = None;
-    let mut last_answer: Option<TwistStamped> = None;
     let answer = wires
         .cmd_vel_stamped
         .as_ref()
@@ -87,7 +81,6 @@ pub async fn run(
     let mut bumper_seen = false;
     // The goal wait of this idle streak is used up.
     let mut goal_wait_spent = false;
-    let mut checks: u64 = 0;
     let mut sensed_last: Option<Vec<i8>> = None;
     log.info(format!(
         "lockstep: deciding on each {} stamp, sonar at {} Hz, answers on /cmd_vel_stamped",
@@ -99,7 +92,7 @@ pub async fn run(
             m = io.odom.recv().fuse() => m?,
             r = range_stream.select_next_some() => {
                 if let (i, Ok(m)) = r {
-                    buffer.insert(i, m.header.stamp.to_nanos(), f64::from(m.range));
+                    decider.on_range(i, &m);
                 }
                 continue;
             }
@@ -107,35 +100,33 @@ pub async fn run(
         };
         let stamp = o.header.stamp;
         let t_ns = stamp.to_nanos();
-        if last_t.is_some_and(|l| t_ns < l) {
-            continue; // an old period: decided already
-        }
-        if last_t == Some(t_ns) {
-            // The same period again (the sim's start hold, for a node that joined late):
-            // decided already; the answer goes out again.
-            if let Some(a) = &last_answer {
-                answer.publish(a.clone())?;
+        match decider.period(t_ns) {
+            Period::Old => continue, // an old period: decided already
+            Period::Again(a) => {
+                // The same period again (the sim's start hold, for a node that joined
+                // late): decided already; the answer goes out again.
+                answer.publish(a)?;
+                continue;
             }
-            continue;
+            Period::New => {}
         }
-        last_t = Some(t_ns);
         let t = stamp.to_secs_f64();
 
         // 1. Sonar: every range stamped <= t; wait for the latest firing.
-        if !buffer.complete_for(t_ns) && !sonar_passing {
+        if !decider.ranges().complete_for(t_ns) && !sonar_passing {
             let wait = if sonar_matched { sonar_wait } else { goal_wait };
             let mut timer = FutureExt::fuse(smol::Timer::after(wait));
-            while !buffer.complete_for(t_ns) {
+            while !decider.ranges().complete_for(t_ns) {
                 select! {
                     r = range_stream.select_next_some() => {
                         if let (i, Ok(m)) = r {
-                            buffer.insert(i, m.header.stamp.to_nanos(), f64::from(m.range));
+                            decider.on_range(i, &m);
                         }
                     }
                     _ = timer => {
                         log.warn(format!(
                             "lockstep: the sonar ranges of the firing at {:.3} s did not all come within {:.1} s (wall): deciding without them until a firing is complete",
-                            buffer.firing_at_or_before(t_ns).unwrap_or(0) as f64 * 1e-9,
+                            decider.ranges().firing_at_or_before(t_ns).unwrap_or(0) as f64 * 1e-9,
                             wait.as_secs_f64()
                         ));
                         sonar_passing = true;
@@ -144,22 +135,21 @@ pub async fn run(
                     () = shutdown.wait().fuse() => return Ok(()),
                 }
             }
-        } else if sonar_passing && buffer.complete_for(t_ns) {
+        } else if sonar_passing && decider.ranges().complete_for(t_ns) {
             sonar_passing = false;
         }
-        if buffer.firing_at_or_before(t_ns).is_some() && buffer.complete_for(t_ns) {
+        let ranges = decider.ranges();
+        if ranges.firing_at_or_before(t_ns).is_some() && ranges.complete_for(t_ns) {
             sonar_matched = true;
         }
-        for (i, r) in buffer.take_up_to(t_ns) {
-            exec.on_range(i, r);
-        }
+        decider.take_ranges(exec, t_ns);
 
         // 2. Bumper: every reading up to this period (at the first decision, at least one).
         if !bumper_seen {
             let mut timer = FutureExt::fuse(smol::Timer::after(goal_wait));
             select! {
                 b = io.bumper.recv().fuse() => {
-                    let out = exec.on_bumper(b?.data);
+                    let out = decider.on_bumper(exec, b?.data);
                     wires.publish(out, exec, node)?;
                 }
                 _ = timer => log.warn(format!(
@@ -172,33 +162,28 @@ pub async fn run(
             bumper_seen = true;
         }
         while let Some(b) = io.bumper.try_recv()? {
-            let out = exec.on_bumper(b.data);
+            let out = decider.on_bumper(exec, b.data);
             wires.publish(out, exec, node)?;
         }
 
         // 3. Goals, and the wait for one when there is nothing to drive to.
-        let take_goal = |g: PoseStamped, exec: &mut Executor| -> Result<(), String> {
-            log.info(format!(
-                "goal ({:.3}, {:.3}) m in `{}` at sim time {t:.3} s",
-                g.pose.position.x, g.pose.position.y, g.header.frame_id
-            ));
-            let out = exec.on_goal(
-                g.pose.position.x,
-                g.pose.position.y,
-                &g.header.frame_id,
-                t,
-                t,
-            );
-            wires.publish(out, exec, node)
-        };
+        let take_goal =
+            |g: PoseStamped, exec: &mut Executor, decider: &mut Decider| -> Result<(), String> {
+                log.info(format!(
+                    "goal ({:.3}, {:.3}) m in `{}` at sim time {t:.3} s",
+                    g.pose.position.x, g.pose.position.y, g.header.frame_id
+                ));
+                let out = decider.on_goal(exec, &g, t);
+                wires.publish(out, exec, node)
+            };
         while let Some(g) = io.goal.try_recv()? {
             goal_wait_spent = false;
-            take_goal(g, exec)?;
+            take_goal(g, exec, &mut decider)?;
         }
         while idle(exec.status()) && !goal_wait_spent {
             let mut timer = FutureExt::fuse(smol::Timer::after(goal_wait));
             select! {
-                m = io.goal.recv().fuse() => take_goal(m?, exec)?,
+                m = io.goal.recv().fuse() => take_goal(m?, exec, &mut decider)?,
                 _ = timer => {
                     log.info(format!(
                         "lockstep: no goal within {:.1} s (wall) at sim time {t:.3} s: running on; a goal is taken at the next decision",
@@ -214,26 +199,17 @@ pub async fn run(
         }
 
         // 4. The periodic check on sim time, then the decision at t.
-        if check.due(t_ns) {
-            let out = exec.on_timer(t, t);
+        let d = decider.decide(exec, &o, &wires.frame);
+        for out in d.outputs {
             wires.publish(out, exec, node)?;
-            checks += 1;
-            if checks % SENSED_MAP_TICKS == 1 {
-                let grid = exec.sensed_map(stamp, &wires.frame);
-                if sensed_last.as_ref() != Some(&grid.data) {
-                    sensed_last = Some(grid.data.clone());
-                    io.sensed_map.publish(grid)?;
-                }
-            }
+        }
+        if let Some(grid) = d.sensed_map
+            && sensed_last.as_ref() != Some(&grid.data)
+        {
+            sensed_last = Some(grid.data.clone());
+            io.sensed_map.publish(grid)?;
         }
         let q = o.pose.pose;
-        let pose = Pose2 {
-            x_m: q.position.x,
-            y_m: q.position.y,
-            yaw_rad: q.orientation.yaw(),
-        };
-        let out = exec.on_odom(pose, t, t);
-        wires.publish(out, exec, node)?;
         // Every 0.1 s of sim time, at debug level: the estimate beside odometry (compare
         // with goal_sender's ground truth at the same stamps: `executor_eval --log-level
         // debug`).
@@ -245,17 +221,11 @@ pub async fn run(
                 e.x_m,
                 e.y_m,
                 e.yaw_rad.to_degrees(),
-                pose.x_m,
-                pose.y_m,
-                pose.yaw_rad.to_degrees()
+                q.position.x,
+                q.position.y,
+                q.orientation.yaw().to_degrees()
             ));
         }
-        let (v, w) = wires.last_cmd.get();
-        let a = TwistStamped {
-            header: Header::new(stamp, o.child_frame_id.clone()),
-            twist: msgs::Twist::planar(v, w),
-        };
-        answer.publish(a.clone())?;
-        last_answer = Some(a);
+        answer.publish(d.answer)?;
     }
 }

@@ -14,6 +14,7 @@ use msgs::{
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::{NodeRuntime, Pub, qos, smol};
 use policy_executor::follow::{Follow, FollowWatch};
+use policy_executor::lockstep::SENSED_MAP_TICKS;
 use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
 
 fn main() {
@@ -26,9 +27,6 @@ fn main() {
         std::process::exit(1);
     }
 }
-
-/// `/executor/sensed_map` is looked at every this many 50 ms ticks.
-const SENSED_MAP_TICKS: u64 = 10;
 
 struct Wires {
     cmd_vel: Pub<Twist>,
