@@ -39,6 +39,114 @@ pub struct GoalResult {
     pub recoveries: u32,
 }
 
+/// A goal counts as reached when the executor says `reached` and the ground truth is
+/// within this of the goal [m] (half a 0.5 m cell: issue 12).
+pub const REACHED_WITHIN_M: f64 = 0.25;
+
+/// What `/ground_truth/odom` and `/bumper` told over all goals of a run: where the robot
+/// is, how far it drove, its path for the plot (points 1 cm apart) and its collisions. The
+/// goal client (`goal_sender`) and the in-process runner (`pioneer_graph`) measure with it.
+#[derive(Clone, Debug, Default)]
+pub struct Track {
+    /// Position [m] in `map`.
+    pub cur: (f64, f64),
+    /// Sim time of the newest ground truth [s]: goal times are differences of these, so in
+    /// lockstep (the sim stands still while a goal is handed over) they are exact.
+    pub stamp_s: f64,
+    /// Driven length [m].
+    pub length_m: f64,
+    pub trajectory: Vec<(f64, f64)>,
+    bumper_on: bool,
+    /// Bumper rising edges, and where they happened [m].
+    pub collisions: u32,
+    pub collisions_m: Vec<(f64, f64)>,
+}
+
+/// A goal as it was sent: what [`Track::result`] measures from.
+#[derive(Clone, Debug)]
+pub struct GoalStart {
+    pub index: usize,
+    pub goal: (f64, f64),
+    truth_t0_s: f64,
+    length_before_m: f64,
+    collisions_before: u32,
+    optimal_m: Option<f64>,
+}
+
+impl Track {
+    /// Starts at the first ground truth: at `at` [m], sim time `stamp_s`.
+    pub fn new(at: (f64, f64), stamp_s: f64) -> Track {
+        Track {
+            cur: at,
+            stamp_s,
+            trajectory: vec![at],
+            ..Track::default()
+        }
+    }
+
+    /// A `/ground_truth/odom` stamped `stamp_s` at position `(x, y)` [m].
+    pub fn on_truth(&mut self, stamp_s: f64, x_m: f64, y_m: f64) {
+        self.stamp_s = self.stamp_s.max(stamp_s);
+        self.length_m += (x_m - self.cur.0).hypot(y_m - self.cur.1);
+        self.cur = (x_m, y_m);
+        if self
+            .trajectory
+            .last()
+            .is_none_or(|l| (l.0 - x_m).hypot(l.1 - y_m) > 0.01)
+        {
+            self.trajectory.push(self.cur);
+        }
+    }
+
+    /// A `/bumper` reading.
+    pub fn on_bumper(&mut self, on: bool) {
+        if on && !self.bumper_on {
+            self.collisions += 1;
+            self.collisions_m.push(self.cur);
+        }
+        self.bumper_on = on;
+    }
+
+    /// Goal `index` at `goal` [m] sent now; the grid optimum from here on `map`.
+    pub fn start_goal(&self, index: usize, goal: (f64, f64), map: &GridMap) -> GoalStart {
+        let optimal_m = match (
+            map.cell_at(self.cur.0, self.cur.1),
+            map.cell_at(goal.0, goal.1),
+        ) {
+            (Some(a), Some(b)) => map.shortest_path_8(a, b).map(|(_, m)| m),
+            _ => None,
+        };
+        GoalStart {
+            index,
+            goal,
+            truth_t0_s: self.stamp_s,
+            length_before_m: self.length_m,
+            collisions_before: self.collisions,
+            optimal_m,
+        }
+    }
+
+    /// The goal's outcome, its final status text being `status`: reached is what the
+    /// ground truth says (within [`REACHED_WITHIN_M`]), not only what the executor believes.
+    pub fn result(&self, g: &GoalStart, status: String, recoveries: u32) -> GoalResult {
+        let (gx, gy) = g.goal;
+        let final_error_m = (self.cur.0 - gx).hypot(self.cur.1 - gy);
+        GoalResult {
+            index: g.index,
+            goal_x_m: gx,
+            goal_y_m: gy,
+            reached: status == "reached" && final_error_m <= REACHED_WITHIN_M,
+            status,
+            time_s: self.stamp_s - g.truth_t0_s,
+            path_length_m: self.length_m - g.length_before_m,
+            optimal_m: g.optimal_m,
+            collisions: self.collisions - g.collisions_before,
+            final_error_m,
+            recoveries,
+        }
+    }
+}
+
 impl GoalResult {
     /// One printed line.
     pub fn line(&self) -> String {

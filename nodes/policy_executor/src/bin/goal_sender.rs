@@ -15,12 +15,8 @@ use gridmap::GridMap;
 use msgs::{Bool, Header, Odometry, Point, Pose, PoseStamped, Quaternion, StringMsg};
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{Invalid, Logger, NodeParams, NodeRuntime, qos, smol};
-use policy_executor::report::{GoalResult, LEGEND, plot_trajectory, summarise};
+use policy_executor::report::{GoalResult, LEGEND, Track, plot_trajectory, summarise};
 use serde::{Deserialize, Serialize};
-
-/// A goal counts as reached when the executor says `reached` and the ground truth is
-/// within this of the goal [m] (half a 0.5 m cell: issue 12).
-const REACHED_WITHIN_M: f64 = 0.25;
 
 /// No ROS parameters of its own (everything is on the command line).
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
@@ -114,59 +110,19 @@ enum Phase {
     Driving,
 }
 
-/// What `/ground_truth/odom` and `/bumper` told over all goals: where the robot is, how far
-/// it drove, its path for the plot (points 1 cm apart) and its collisions.
-#[derive(Default)]
-struct Track {
-    /// Position [m] in `map`.
-    cur: (f64, f64),
-    /// Sim time of the newest ground truth [s]: goal times are differences of these, so in
-    /// lockstep (the sim stands still while a goal is handed over) they are exact.
-    stamp_s: f64,
-    /// Driven length [m].
-    length_m: f64,
-    trajectory: Vec<(f64, f64)>,
-    bumper_on: bool,
-    /// Bumper rising edges, and where they happened [m].
-    collisions: u32,
-    collisions_m: Vec<(f64, f64)>,
-}
-
-impl Track {
-    fn on_truth_msg(&mut self, m: &Odometry, log: &Logger) {
-        self.stamp_s = self.stamp_s.max(m.header.stamp.to_secs_f64());
-        self.on_truth(m.pose.pose.position);
-        // Every 0.1 s of sim time, at debug level (beside the executor's estimate).
-        if m.header.stamp.to_nanos() % 100_000_000 == 0 {
-            let q = m.pose.pose;
-            log.debug(format!(
-                "truth at {:.2} s: ({:.3}, {:.3}, {:.1}°)",
-                m.header.stamp.to_secs_f64(),
-                q.position.x,
-                q.position.y,
-                q.orientation.yaw().to_degrees()
-            ));
-        }
-    }
-
-    fn on_truth(&mut self, p: Point) {
-        self.length_m += (p.x - self.cur.0).hypot(p.y - self.cur.1);
-        self.cur = (p.x, p.y);
-        if self
-            .trajectory
-            .last()
-            .is_none_or(|l| (l.0 - p.x).hypot(l.1 - p.y) > 0.01)
-        {
-            self.trajectory.push(self.cur);
-        }
-    }
-
-    fn on_bumper(&mut self, on: bool) {
-        if on && !self.bumper_on {
-            self.collisions += 1;
-            self.collisions_m.push(self.cur);
-        }
-        self.bumper_on = on;
+/// Takes a `/ground_truth/odom`; every 0.1 s of sim time the truth at debug level (beside
+/// the executor's estimate).
+fn on_truth_msg(track: &mut Track, m: &Odometry, log: &Logger) {
+    let q = m.pose.pose;
+    track.on_truth(m.header.stamp.to_secs_f64(), q.position.x, q.position.y);
+    if m.header.stamp.to_nanos() % 100_000_000 == 0 {
+        log.debug(format!(
+            "truth at {:.2} s: ({:.3}, {:.3}, {:.1}°)",
+            m.header.stamp.to_secs_f64(),
+            q.position.x,
+            q.position.y,
+            q.orientation.yaw().to_degrees()
+        ));
     }
 }
 
@@ -242,18 +198,9 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     smol::Timer::after(Duration::from_millis(500)).await;
 
     let mut results = Vec::new();
-    let mut track = Track {
-        cur: pose.unwrap_or_default(),
-        stamp_s,
-        trajectory: pose.into_iter().collect(),
-        ..Track::default()
-    };
+    let mut track = Track::new(pose.unwrap_or_default(), stamp_s);
     for (index, &(gx, gy)) in goals.iter().enumerate() {
-        let start_cell = map.cell_at(track.cur.0, track.cur.1);
-        let optimal_m = match (start_cell, map.cell_at(gx, gy)) {
-            (Some(a), Some(b)) => map.shortest_path_8(a, b).map(|(_, m)| m),
-            _ => None,
-        };
+        let start = track.start_goal(index, (gx, gy), &map);
         let msg = PoseStamped {
             header: Header::new(clock.now(), "map"),
             pose: Pose {
@@ -266,10 +213,9 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
             },
         };
         goal_pub.publish(msg.clone()).map_err(e)?;
-        let (t0, w0, truth_t0) = (now_s(), Instant::now(), track.stamp_s);
+        let (t0, w0) = (now_s(), Instant::now());
         let mut last_send = Instant::now();
         let mut phase = Phase::Sent;
-        let (length_before_m, collisions_before) = (track.length_m, track.collisions);
         let mut recoveries = 0;
         let final_status;
         loop {
@@ -300,7 +246,7 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                         done = Some(s);
                     }
                 }
-                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?, &log),
+                m = truth.recv().fuse() => on_truth_msg(&mut track, &m.map_err(e)?, &log),
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
                 () = shutdown.wait().fuse() => bail!("interrupted"),
@@ -315,28 +261,13 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         while settle.elapsed() < Duration::from_millis(300) {
             let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(50)));
             select! {
-                m = truth.recv().fuse() => track.on_truth_msg(&m.map_err(e)?, &log),
+                m = truth.recv().fuse() => on_truth_msg(&mut track, &m.map_err(e)?, &log),
                 // A bump that ended the goal may arrive after the status.
                 m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
                 _ = timer => {}
             }
         }
-        let final_error_m = (track.cur.0 - gx).hypot(track.cur.1 - gy);
-        let r = GoalResult {
-            index,
-            goal_x_m: gx,
-            goal_y_m: gy,
-            // Reached is what the ground truth says (issue 12: within half a cell), not
-            // only what the executor believes: `status` keeps what it said.
-            reached: final_status == "reached" && final_error_m <= REACHED_WITHIN_M,
-            status: final_status,
-            time_s: track.stamp_s - truth_t0,
-            path_length_m: track.length_m - length_before_m,
-            optimal_m,
-            collisions: track.collisions - collisions_before,
-            final_error_m,
-            recoveries,
-        };
+        let r = track.result(&start, final_status, recoveries);
         println!("{}", r.line());
         results.push(r);
     }
