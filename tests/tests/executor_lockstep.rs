@@ -5,6 +5,8 @@
 //! the other makes busy), and with different nodes joining last (run a: the executor, 1 s
 //! after the others; run b: all at once), must give the same goals, entry for entry, to the
 //! last bit; and every goal is reached without a contact (issue 12's small CI evaluation).
+//! A third run, `--in-process` (issue 11: the same nodes in one process on sim time, no
+//! DDS), must give the same goals again, every field of every goal.
 
 use std::path::Path;
 use std::time::Duration;
@@ -70,7 +72,15 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
         Duration::from_secs(120),
     );
     assert!(t.success(), "q_trainer failed:\n{}", t.stderr);
-    let (a, b) = std::thread::scope(|s| {
+    let (a, b, c) = std::thread::scope(|s| {
+        let c = s.spawn(|| {
+            eval(
+                &policy,
+                &dir.path().join("c"),
+                domains::EXECUTOR_LOCKSTEP_EVAL_A,
+                &["--in-process"],
+            )
+        });
         let a = s.spawn(|| {
             eval(
                 &policy,
@@ -87,7 +97,11 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
                 &[],
             )
         });
-        (a.join().expect("run a"), b.join().expect("run b"))
+        (
+            a.join().expect("run a"),
+            b.join().expect("run b"),
+            c.join().expect("run c"),
+        )
     });
     let (da, db) = (&a.0, &b.0);
     println!("run a:\n{}\nrun b:\n{}", a.1, b.1);
@@ -113,6 +127,20 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
             assert_eq!(x[key], y[key], "`{key}` differs:\nrun a {x}\nrun b {y}");
         }
     }
+    // In process: the same goals, every field (the recoveries too: the in-process client
+    // sees every status, and through DDS none was lost here either).
+    let dc = &c.0;
+    println!("run c (in process):\n{}", c.1);
+    assert_eq!(dc["in_process"], true);
+    assert_eq!(dc["incomplete_runs"], 0, "{}", c.1);
+    let gc = dc["goals"].as_array().cloned().unwrap_or_default();
+    assert_eq!(gc.len(), 9, "3 maps × 3 goals:\n{}", c.1);
+    for (x, z) in ga.iter().zip(&gc) {
+        assert_eq!(
+            x, z,
+            "in process and through DDS differ:\nDDS        {x}\nin process {z}"
+        );
+    }
     // The table is printed, the same both times, with the rate of goals per wall minute.
     let table = |out: &str| -> String {
         out.lines()
@@ -123,6 +151,7 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
     };
     assert!(table(&a.1).lines().count() >= 3, "no table:\n{}", a.1);
     assert_eq!(table(&a.1), table(&b.1));
+    assert_eq!(table(&a.1), table(&c.1));
     assert!(a.1.contains("goals per wall minute"), "{}", a.1);
     assert!(da["goals_per_wall_minute"].as_f64().unwrap_or(0.0) > 0.0);
     // Every goal reached, none with a contact (a deterministic run that reaches nothing

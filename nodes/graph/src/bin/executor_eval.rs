@@ -10,17 +10,24 @@
 //! goal. Every input of every decision is then a function of sim time, so the same seed
 //! prints the same table on a busy or an idle machine, as fast as the loop allows.
 //!
+//! With `--in-process` the same node set runs in this one process on sim time
+//! ([`pioneer_graph::inproc`]): each node's parameters from the command line its process
+//! would get, the node cores called in the lockstep chain's order, and the same table,
+//! goal for goal, many times faster. The node set and its arguments are described once,
+//! in [`pioneer_graph::nav`].
+//!
 //! `executor_eval --policy target/policies/task3_options.policy --maps 50 [--goals 3]
-//!  [--occupancy 0.15] [--seed 1] [--rtf 0] [--out target/eval]`
+//!  [--occupancy 0.15] [--seed 1] [--rtf 0] [--in-process] [--out target/eval]`
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use gridmap::{Cell, GridMap};
-use policy_executor::report::{GoalResult, summarise, table_header, table_row};
+use pioneer_graph::launch::Process;
+use pioneer_graph::nav::{NODES, NavRun};
+use policy_executor::report::{GoalResult, plot_trajectory, summarise, table_header, table_row};
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -91,19 +98,16 @@ struct Args {
     /// Longest wall time per map [s].
     #[arg(long, default_value_t = 240.0)]
     map_timeout_s: f64,
+    /// Run the node set in this process on sim time instead of as DDS processes (lockstep
+    /// only: `--rtf 0`); the same seed gives the same goals as through DDS.
+    #[arg(long)]
+    in_process: bool,
     /// Longest sim time per goal [s]: the executor's `goal_timeout_s`, so a goal times out
     /// at the same sim time on every run of a seed (goal_sender's own wall-clock check is
     /// kept 30 s behind it, as a backstop for a stopped sim).
     #[arg(long, default_value_t = 120.0)]
     goal_timeout_s: f64,
 }
-
-/// The sim's lockstep keys for an evaluation run (see `run_case`).
-const LOCKSTEP_SIM: [&str; 3] = [
-    "lockstep:=true",
-    "lockstep_timeout_s:=50.0",
-    "lockstep_start_timeout_s:=120.0",
-];
 
 /// One random case: the map (start cells free) and the goal sequence (cell centres).
 struct Case {
@@ -158,58 +162,26 @@ fn make_case(args: &Args, index: usize, stop: &node_runtime::Shutdown) -> Option
     }
 }
 
-/// A started node; stopped with SIGINT (then SIGKILL) when dropped.
-struct Node {
-    child: Child,
-}
-
-impl Node {
-    fn spawn(bin: &Path, args: &[String], log: &Path, domain: &str) -> Result<Node> {
-        let file = std::fs::File::create(log).with_context(|| format!("{}", log.display()))?;
-        let child = Command::new(bin)
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain)
-            .stdin(Stdio::null())
-            .stdout(file.try_clone()?)
-            .stderr(file)
-            .spawn()
-            .with_context(|| format!("spawn {}", bin.display()))?;
-        Ok(Node { child })
-    }
-}
-
-impl Node {
-    /// Asks it to stop (SIGINT); `Drop` then waits for it.
-    fn interrupt(&self) {
-        let _ = Command::new("kill")
-            .args(["-INT", &self.child.id().to_string()])
-            .stderr(Stdio::null())
-            .status();
-    }
-}
-
-impl Drop for Node {
-    fn drop(&mut self) {
-        self.interrupt();
-        let end = Instant::now() + Duration::from_secs(5);
-        while Instant::now() < end {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
+impl Args {
+    /// What reaches the nodes of a run.
+    fn nav_run(&self) -> NavRun {
+        NavRun {
+            root: self.root.clone(),
+            policy: self.policy.clone(),
+            grid: self.grid,
+            rtf: self.rtf,
+            lockstep: self.lockstep,
+            slip: self.slip,
+            robot_radius_m: self.robot_radius_m,
+            goal_timeout_s: self.goal_timeout_s,
+            log_level: self.log_level.clone(),
         }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
-fn run_case(
-    args: &Args,
-    bin_dir: &Path,
-    index: usize,
-    case: &Case,
-    stop: &node_runtime::Shutdown,
-) -> Result<Vec<GoalResult>> {
+/// Writes case `index`'s map where the sim's `map_file` reads it; returns its directory
+/// and the file.
+fn write_map(args: &Args, index: usize, case: &Case) -> Result<(PathBuf, PathBuf)> {
     let dir = args.out.join(format!("map_{index:03}"));
     std::fs::create_dir_all(&dir)?;
     let map_file = dir.join("map.txt");
@@ -219,118 +191,78 @@ fn run_case(
         text.push('\n');
     }
     std::fs::write(&map_file, text)?;
+    Ok((dir, map_file))
+}
+
+/// Case `index` in this process ([`pioneer_graph::inproc`]), with goal_sender's outputs
+/// (results.json, trajectory.png) in its directory as through DDS.
+fn run_case_in_process(
+    args: &Args,
+    index: usize,
+    case: &Case,
+    stop: &node_runtime::Shutdown,
+) -> Result<Vec<GoalResult>> {
+    let (dir, map_file) = write_map(args, index, case)?;
+    let run = args.nav_run();
+    let nodes = run.loop_nodes(&map_file);
+    let out = pioneer_graph::inproc::run_case(
+        &nodes,
+        &case.map,
+        &case.goals,
+        run.client_timeout_s(),
+        &mut |_| !stop.is_requested(),
+    )?;
+    plot_trajectory(
+        &dir.join("trajectory.png"),
+        &case.map,
+        &out.track.trajectory,
+        &out.results,
+        &out.track.collisions_m,
+    )?;
+    std::fs::write(
+        dir.join("results.json"),
+        serde_json::to_string(&serde_json::json!({
+            "goals": out.results,
+            "summary": summarise(&out.results),
+            "sim_time_s": out.sim_time_s,
+            "control_periods": out.periods,
+        }))?,
+    )?;
+    Ok(out.results)
+}
+
+/// Case `index` through DDS: the node set as processes ([`Process`]), goal_sender the last.
+fn run_case(
+    args: &Args,
+    bin_dir: &Path,
+    index: usize,
+    case: &Case,
+    stop: &node_runtime::Shutdown,
+) -> Result<Vec<GoalResult>> {
+    let (dir, map_file) = write_map(args, index, case)?;
     let domain = std::env::var("ROS_DOMAIN_ID").unwrap_or_else(|_| "0".into());
-    let params = |node: &str| args.root.join("params").join(format!("{node}.yaml"));
-    let ros = |node: &str, extra: &[String]| -> Vec<String> {
-        let mut v = vec!["--ros-args".to_string()];
-        let p = params(node);
-        if p.exists() {
-            v.push("--params-file".into());
-            v.push(p.display().to_string());
-        }
-        v.extend_from_slice(extra);
-        v
-    };
-    let sim_time = vec!["-p".to_string(), "use_sim_time:=true".into()];
-    let lockstep = args.lockstep || args.rtf == 0.0;
-    let mut nodes = Vec::new();
-    let mut sim_args = vec![
-        "-p".to_string(),
-        format!("map_file:={}", map_file.display()),
-        "-p".into(),
-        format!("real_time_factor:={}", args.rtf),
-    ];
-    if let Some(r) = args.robot_radius_m {
-        sim_args.extend(["-p".into(), format!("robot_radius_m:={r}")]);
-    }
-    if lockstep {
-        // The waits nest: executor (sonar 1 s, goal 30 s) < controller (40 s) < sim (50 s),
-        // so nobody gives up on a node that is only waiting for another. The sim holds sim
-        // time at its first period until the whole chain answers (start-up order).
-        sim_args.extend(
-            LOCKSTEP_SIM
-                .iter()
-                .flat_map(|kv| ["-p".into(), kv.to_string()]),
-        );
-    }
-    if let Some(slip) = args.slip {
-        sim_args.extend(["-p".into(), format!("wheel_slip_std:={slip}")]);
-    }
-    let with = |extra: &[&str]| -> Vec<String> {
-        let mut v = sim_time.clone();
-        if lockstep {
-            v.extend(extra.iter().flat_map(|kv| ["-p".into(), kv.to_string()]));
-        }
-        v
-    };
-    // (binary, arguments) of every process of the run.
-    let mut starts: Vec<(&str, Vec<String>)> = Vec::new();
-    for (n, extra) in [
-        ("sonar", &[][..]),
-        ("odometry", &[][..]),
-        (
-            "velocity_controller",
-            &["control_trigger:=lockstep", "cmd_wait_timeout_s:=40.0"][..],
-        ),
-    ] {
-        starts.push((n, ros(n, &with(extra))));
-    }
-    // A goal can take a while to come at the start (goal_sender's discovery on a busy
-    // machine); later ones come within a second of `reached`.
-    let mut exec_args = with(&["lockstep:=true", "lockstep_goal_wait_s:=30.0"]);
-    exec_args.extend([
-        "-p".to_string(),
-        format!("policy_files:=[{}]", args.policy.display()),
-        "-p".into(),
-        format!("grid_rows:={}", args.grid),
-        "-p".into(),
-        format!("grid_cols:={}", args.grid),
-        "-p".into(),
-        format!("goal_timeout_s:={:?}", args.goal_timeout_s),
-    ]);
-    let log_level: Vec<String> = args
-        .log_level
-        .iter()
-        .flat_map(|l| ["--log-level".to_string(), l.clone()])
-        .collect();
-    exec_args.extend(log_level.iter().cloned());
-    starts.push(("policy_executor", ros("policy_executor", &exec_args)));
-    starts.push(("sim", ros("sim", &sim_args)));
-    let goals: Vec<String> = case.goals.iter().map(|(x, y)| format!("{x},{y}")).collect();
+    let run = args.nav_run();
     let json = dir.join("results.json");
-    let mut client_args = vec![
-        format!("--goals={}", goals.join(";")),
-        "--map".into(),
-        map_file.display().to_string(),
-        "--json".into(),
-        json.display().to_string(),
-        "--plot".into(),
-        dir.join("trajectory.png").display().to_string(),
-        format!("--timeout-s={:?}", args.goal_timeout_s + 30.0),
-    ];
-    client_args.extend([
-        "--ros-args".to_string(),
-        "-p".into(),
-        "use_sim_time:=true".into(),
-    ]);
-    client_args.extend(log_level);
-    starts.push(("goal_sender", client_args));
+    let mut starts = run.loop_nodes(&map_file);
+    starts.push(run.client(&case.goals, &map_file, &json, &dir.join("trajectory.png")));
     // In lockstep every start order gives the same run (the sim holds its first period
     // until the chain has answered it, sent again until then): `--start-last` checks it.
     if let Some(last) = &args.start_last
-        && let Some(i) = starts.iter().position(|(n, _)| n == last)
+        && let Some(i) = starts.iter().position(|n| n.node == last)
     {
         let s = starts.remove(i);
         starts.push(s);
     }
+    let mut nodes = Vec::new();
     let mut client = None;
     let count = starts.len();
-    for (k, (n, a)) in starts.into_iter().enumerate() {
+    for (k, n) in starts.iter().enumerate() {
         if k + 1 == count && args.start_last.is_some() {
             std::thread::sleep(Duration::from_secs_f64(args.start_pause_s));
         }
-        let node = Node::spawn(&bin_dir.join(n), &a, &dir.join(format!("{n}.log")), &domain)?;
-        if n == "goal_sender" {
+        let log = dir.join(format!("{}.log", n.node));
+        let node = Process::spawn(bin_dir, n, &log, &domain)?;
+        if n.node == "goal_sender" {
             client = Some(node);
         } else {
             nodes.push(node);
@@ -339,7 +271,7 @@ fn run_case(
     let mut client = client.context("no goal_sender started")?;
     let end = Instant::now() + Duration::from_secs_f64(args.map_timeout_s);
     let status = loop {
-        if let Some(s) = client.child.try_wait()? {
+        if let Some(s) = client.try_wait()? {
             break Some(s);
         }
         if Instant::now() > end || stop.is_requested() {
@@ -387,14 +319,6 @@ fn main() -> Result<()> {
     {
         refuse(format!("--slip {slip}: expected a fraction in [0, 0.5]"));
     }
-    const NODES: [&str; 6] = [
-        "sim",
-        "sonar",
-        "odometry",
-        "velocity_controller",
-        "policy_executor",
-        "goal_sender",
-    ];
     if let Some(n) = &args.start_last
         && !NODES.contains(&n.as_str())
     {
@@ -402,6 +326,15 @@ fn main() -> Result<()> {
             "--start-last {n}: expected one of {}",
             NODES.join(", ")
         ));
+    }
+    if args.in_process && !(args.rtf == 0.0) {
+        refuse(format!(
+            "--in-process with --rtf {}: the in-process runner runs on sim time only (--rtf 0)",
+            args.rtf
+        ));
+    }
+    if args.in_process && args.start_last.is_some() {
+        refuse("--in-process with --start-last: there are no processes to start".into());
     }
     if !(args.start_pause_s.is_finite() && args.start_pause_s >= 0.0) {
         refuse(format!(
@@ -463,7 +396,12 @@ fn main() -> Result<()> {
         let Some(case) = make_case(&args, i, &stop) else {
             break;
         };
-        match run_case(&args, &bin_dir, i, &case, &stop) {
+        let run = if args.in_process {
+            run_case_in_process(&args, i, &case, &stop)
+        } else {
+            run_case(&args, &bin_dir, i, &case, &stop)
+        };
+        match run {
             Ok(r) => {
                 let s = summarise(&r);
                 println!(
@@ -512,7 +450,9 @@ fn main() -> Result<()> {
     println!(
         "{} goals in {wall_s:.1} s wall: {per_minute:.1} goals per wall minute ({})",
         s.goals,
-        if args.lockstep || args.rtf == 0.0 {
+        if args.in_process {
+            "in process, on sim time".to_string()
+        } else if args.lockstep || args.rtf == 0.0 {
             "lockstep, real_time_factor 0".to_string()
         } else {
             format!("real_time_factor {}", args.rtf)
@@ -535,6 +475,7 @@ fn main() -> Result<()> {
             "wall_s": wall_s,
             "goals_per_wall_minute": per_minute,
             "lockstep": args.lockstep || args.rtf == 0.0,
+            "in_process": args.in_process,
             "interrupted": interrupted,
         }))?,
     )?;

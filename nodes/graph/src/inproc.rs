@@ -1,0 +1,397 @@
+//! The navigation node set in one process, on sim time: the `sim`, `sonar`, `odometry`,
+//! `velocity_controller` and `policy_executor` cores, and goal_sender's measurements, called
+//! in the order the lockstep chain of the DDS processes imposes. Each node's parameters
+//! come from the command line its process would get ([`NodeRun`], read by the runtime's own
+//! [`node_runtime::configure`]), so the two runs start from the same values.
+//!
+//! One control period of the DDS chain, and here (the DDS nodes wait for each other so that
+//! this order holds whatever the machine does):
+//! 1. the sim steps its physics to the period's end t; a sonar firing on the way goes to
+//!    the sonar driver, whose 16 ranges (stamped with the firing time) wait in the
+//!    executor's buffer;
+//! 2. at t the sim sends `/bumper`, `/wheel_states` and `/ground_truth/odom` (goal_sender
+//!    measures on the truth and the bumper); odometry turns the wheel states into `/odom`
+//!    stamped t, which reaches the controller and the executor;
+//! 3. the executor decides at t ([`Decider`]): the ranges stamped ≤ t, the bumper, a goal
+//!    if it is idle and the client has one (goal_sender sends the next goal once a goal has
+//!    ended, and the executor waits for it at this point of its next decision), the 50 ms
+//!    check, `on_odom`; its answer stamped t goes to the controller;
+//! 4. the controller answers `/odom` t on that command ([`CmdLockstep`]), and the sim
+//!    applies the answer due ([`LockstepQueue`]) before it steps on.
+
+use std::time::Instant;
+
+use gridmap::GridMap;
+use msgs::{Float64MultiArray, Header, Odometry, Point, Pose, PoseStamped, Quaternion, Time};
+use node_runtime::{NodeParams, configure};
+use policy_executor::lockstep::{Decider, Period};
+use policy_executor::report::{GoalResult, GoalStart, Track};
+use policy_executor::{Executor, Outputs};
+use sim::{Due, LockstepQueue, World};
+use velocity_controller::lockstep::CmdLockstep;
+use velocity_controller::{ControlTrigger, VelocityController};
+
+use crate::nav::NodeRun;
+
+/// Why an in-process run could not be made or could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum InProcError {
+    #[error("no {0} in the node set")]
+    MissingNode(&'static str),
+    #[error("{node}: {reason}")]
+    Node { node: &'static str, reason: String },
+    #[error("{0}: the in-process runner runs the lockstep chain only (set lockstep)")]
+    NotLockstep(&'static str),
+    #[error("odometry refused the /wheel_states of {time_s:.3} s: {reason}")]
+    Odometry { time_s: f64, reason: String },
+    #[error("no /motor_cmd answers the period of {time_s:.3} s")]
+    NoAnswer { time_s: f64 },
+    #[error("the goals did not end by sim time {sim_s:.0} s")]
+    Stalled { sim_s: f64 },
+    #[error("interrupted")]
+    Interrupted,
+}
+
+/// What a case gave: goal_sender's results, and what it measured over the whole run.
+#[derive(Debug)]
+pub struct CaseRun {
+    pub results: Vec<GoalResult>,
+    /// Ground truth over the run (path for the plot, collisions and where).
+    pub track: Track,
+    /// Sim time at the end [s].
+    pub sim_time_s: f64,
+    /// Control periods run.
+    pub periods: u64,
+    /// `/motor_cmd`s the sim refused (malformed, not finite): each a warning in DDS.
+    pub refused_motor_cmds: u64,
+}
+
+/// The parameters node `node` gets from its command line in `nodes`.
+fn params_of<P: NodeParams>(nodes: &[NodeRun], node: &'static str) -> Result<P, InProcError> {
+    let run = nodes
+        .iter()
+        .find(|n| n.node == node)
+        .ok_or(InProcError::MissingNode(node))?;
+    configure::<P>(node, run.argv.clone())
+        .map(|(_, _, _, _, p)| p)
+        .map_err(|e| node_err(node, e))
+}
+
+fn node_err(node: &'static str, reason: impl std::fmt::Display) -> InProcError {
+    InProcError::Node {
+        node,
+        reason: reason.to_string(),
+    }
+}
+
+/// The goal side of a run, told what goal_sender would see: the ground truth and the
+/// bumper of each period, and the executor's outputs (its statuses); asked for goals where
+/// the executor takes them.
+pub trait Client {
+    /// `/ground_truth/odom` and `/bumper` of the period ending at `t_s` [s sim].
+    fn on_period(&mut self, t_s: f64, truth: &Odometry, bumper: bool);
+    /// One output of the executor, in the order they come.
+    fn on_outputs(&mut self, out: &Outputs);
+    /// At step 3 of a decision at `now_s`: the next goal to send, if any (asked again
+    /// until `None`; an executor that is idle waits here for it).
+    fn next_goal(&mut self, now_s: f64) -> Option<(f64, f64)>;
+    /// True when the run is over (asked after the goals, before the decision).
+    fn finished(&self) -> bool;
+}
+
+/// After [`Chain::period`]: the chain goes on, or the client is finished (the period
+/// was not answered).
+#[derive(Debug, PartialEq, Eq)]
+pub enum Step {
+    Running,
+    Finished,
+}
+
+/// The five loop nodes' cores, joined as the lockstep chain joins their processes.
+pub struct Chain {
+    pub world: World,
+    sonar: sonar::SonarDriver,
+    odom: odometry::OdometryNode,
+    ctrl: VelocityController,
+    cmd_lock: CmdLockstep,
+    queue: LockstepQueue<Float64MultiArray>,
+    pub exec: Executor,
+    decider: Decider,
+    last_fired: Option<Time>,
+    dt_s: f64,
+    map_frame: String,
+    /// Control periods run.
+    pub periods: u64,
+    /// `/motor_cmd`s the sim refused.
+    pub refused_motor_cmds: u64,
+}
+
+impl Chain {
+    /// The chain of the nodes' parameters, the sim on `world` (made from `sim_p`) and the
+    /// executor `exec` (made from `exec_p`). Every node must be in lockstep.
+    pub fn new(
+        world: World,
+        sonar_p: sonar::Params,
+        odom_p: odometry::Params,
+        ctrl_p: velocity_controller::Params,
+        exec_p: &policy_executor::Params,
+        exec: Executor,
+    ) -> Result<Chain, InProcError> {
+        let sim_p = world.params();
+        if !sim_p.lockstep {
+            return Err(InProcError::NotLockstep("sim"));
+        }
+        if ctrl_p.control_trigger != ControlTrigger::Lockstep {
+            return Err(InProcError::NotLockstep("velocity_controller"));
+        }
+        if !exec_p.lockstep {
+            return Err(InProcError::NotLockstep("policy_executor"));
+        }
+        Ok(Chain {
+            dt_s: sim_p.step_dt_s(),
+            queue: LockstepQueue::new(sim_p.lockstep_delay_periods),
+            world,
+            sonar: sonar::SonarDriver::new(sonar_p).map_err(|e| node_err("sonar", e))?,
+            odom: odometry::OdometryNode::new(odom_p).map_err(|e| node_err("odometry", e))?,
+            ctrl: VelocityController::new(ctrl_p)
+                .map_err(|e| node_err("velocity_controller", e))?,
+            cmd_lock: CmdLockstep::default(),
+            exec,
+            decider: Decider::new(sonar::SONAR_COUNT, exec_p.lockstep_sonar_rate_hz),
+            last_fired: None,
+            map_frame: exec_p.map_frame_id.clone(),
+            periods: 0,
+            refused_motor_cmds: 0,
+        })
+    }
+
+    /// The chain of the loop nodes in `nodes` ([`crate::nav::NavRun::loop_nodes`]), each
+    /// with the parameters its command line gives (the sim's map from its `map_file`).
+    pub fn from_nodes(nodes: &[NodeRun]) -> Result<Chain, InProcError> {
+        let sim_p: sim::Params = params_of(nodes, "sim")?;
+        let exec_p: policy_executor::Params = params_of(nodes, "policy_executor")?;
+        let world = World::from_params(sim_p).map_err(|e| node_err("sim", e))?;
+        let loaded = policy_executor::load(&exec_p).map_err(|e| node_err("policy_executor", e))?;
+        let exec = Executor::new(exec_p.clone(), Ok(loaded));
+        Chain::new(
+            world,
+            params_of(nodes, "sonar")?,
+            params_of(nodes, "odometry")?,
+            params_of(nodes, "velocity_controller")?,
+            &exec_p,
+            exec,
+        )
+    }
+
+    /// One control period: the physics to its end t, the messages at t, the executor's
+    /// decision at t (goals from `client`), the controller's answer applied.
+    pub fn period(&mut self, client: &mut dyn Client) -> Result<Step, InProcError> {
+        let now = loop {
+            let events = self.world.step(self.dt_s);
+            let now = Time::from_nanos(self.world.time_ns());
+            if events.sonar_fired {
+                self.sonar_fired(now);
+            }
+            if events.wheel_states_due {
+                break now;
+            }
+        };
+        self.periods += 1;
+        self.queue.publishing();
+        let t_s = now.to_secs_f64();
+        let bumper = sim::bumper_msg(&self.world).data;
+        client.on_period(t_s, &sim::ground_truth_msg(&self.world), bumper);
+        let (o, _tf) = self
+            .odom
+            .on_wheel_states(&sim::wheel_states_msg(&self.world))
+            .map_err(|e| InProcError::Odometry {
+                time_s: t_s,
+                reason: e.to_string(),
+            })?;
+        let tw = o.twist.twist;
+        if let Some(again) =
+            self.cmd_lock
+                .on_odom(o.header.stamp, tw.linear.x, tw.angular.z, Instant::now())
+        {
+            self.queue.receive(again);
+        }
+        let t_ns = o.header.stamp.to_nanos();
+        if self.decider.period(t_ns) == Period::New {
+            let exec = &mut self.exec;
+            self.decider.take_ranges(exec, t_ns);
+            client.on_outputs(&self.decider.on_bumper(exec, bumper));
+            while let Some(goal) = client.next_goal(t_s) {
+                client.on_outputs(&self.decider.on_goal(exec, &goal_msg(goal, now), t_s));
+            }
+            if client.finished() {
+                return Ok(Step::Finished);
+            }
+            let d = self.decider.decide(exec, &o, &self.map_frame);
+            for out in &d.outputs {
+                client.on_outputs(out);
+            }
+            self.cmd_lock.on_command(&d.answer);
+        }
+        for a in self.cmd_lock.answer_due(&mut self.ctrl) {
+            self.queue.receive(a.motor_cmd);
+        }
+        loop {
+            match self.queue.next_due() {
+                Due::Ready => return Ok(Step::Running),
+                Due::Apply(m) => {
+                    let applied = sim::motor_command_from_msg(&m)
+                        .and_then(|(am, ad)| self.world.set_motor_command(am, ad));
+                    if applied.is_err() {
+                        self.refused_motor_cmds += 1;
+                    }
+                }
+                Due::Wait => return Err(InProcError::NoAnswer { time_s: t_s }),
+            }
+        }
+    }
+
+    /// sim → `/sonar/echo` → sonar → `/sonar/range_NN` → the executor's buffer.
+    fn sonar_fired(&mut self, now: Time) {
+        let echo = sim::echo_msg(&self.world);
+        let fired = sonar::echo_stamp(&echo);
+        if fired.is_some() && fired <= self.last_fired {
+            return;
+        }
+        self.last_fired = fired.or(self.last_fired);
+        // A refused echo is a warning of the sonar node, and no ranges.
+        if let Ok(r) = self.sonar.process(&echo.data) {
+            let msgs = self.sonar.range_msgs(&r, fired.unwrap_or(now));
+            for (i, m) in msgs.iter().enumerate() {
+                self.decider.on_range(i, m);
+            }
+        }
+    }
+}
+
+/// goal_sender: sends the goals one after the other and measures each on the ground
+/// truth ([`Track`]).
+pub struct GoalClient<'a> {
+    goals: &'a [(f64, f64)],
+    map: &'a GridMap,
+    next: usize,
+    /// The goal out, the sim time it was sent [s], its `recovering` statuses, and its
+    /// final status once it came.
+    current: Option<(GoalStart, f64, u32, Option<String>)>,
+    timeout_s: f64,
+    pub track: Option<Track>,
+    pub results: Vec<GoalResult>,
+}
+
+impl<'a> GoalClient<'a> {
+    /// `goals` on `map` (for the grid optimum), each given up on after `timeout_s` [s sim].
+    pub fn new(goals: &'a [(f64, f64)], map: &'a GridMap, timeout_s: f64) -> GoalClient<'a> {
+        GoalClient {
+            goals,
+            map,
+            next: 0,
+            current: None,
+            timeout_s,
+            track: None,
+            results: Vec::new(),
+        }
+    }
+}
+
+impl Client for GoalClient<'_> {
+    fn on_period(&mut self, t_s: f64, truth: &Odometry, bumper: bool) {
+        let p = truth.pose.pose.position;
+        match self.track.as_mut() {
+            Some(tr) => {
+                tr.on_truth(t_s, p.x, p.y);
+                tr.on_bumper(bumper);
+            }
+            // goal_sender starts at the first ground truth it sees.
+            None => self.track = Some(Track::new((p.x, p.y), t_s)),
+        }
+    }
+
+    /// An `/executor/status` (goal_sender's rules: a `recovering: …` counts, `reached` or
+    /// `failed: …` ends the goal).
+    fn on_outputs(&mut self, out: &Outputs) {
+        let (Some(s), Some((_, _, recoveries, done))) = (&out.status, self.current.as_mut()) else {
+            return;
+        };
+        if done.is_some() {
+            return;
+        }
+        let text = s.text();
+        if text.starts_with("recovering") {
+            *recoveries += 1;
+        } else if text.starts_with("failed") || text == "reached" {
+            *done = Some(text);
+        }
+    }
+
+    /// An ended goal (or one past the client's own limit) is measured now, the truth up to
+    /// this period being in, and the next goal is sent if there is one.
+    fn next_goal(&mut self, now_s: f64) -> Option<(f64, f64)> {
+        let track = self.track.as_ref()?;
+        if let Some((start, t0, recoveries, done)) = &self.current {
+            let status = match done {
+                Some(s) => s.clone(),
+                None if now_s - t0 > self.timeout_s => "timeout".to_string(),
+                None => return None,
+            };
+            self.results.push(track.result(start, status, *recoveries));
+            self.current = None;
+        }
+        let &goal = self.goals.get(self.next)?;
+        self.current = Some((track.start_goal(self.next, goal, self.map), now_s, 0, None));
+        self.next += 1;
+        Some(goal)
+    }
+
+    fn finished(&self) -> bool {
+        self.current.is_none() && self.next == self.goals.len()
+    }
+}
+
+fn goal_msg((x, y): (f64, f64), stamp: Time) -> PoseStamped {
+    PoseStamped {
+        header: Header::new(stamp, "map"),
+        pose: Pose {
+            position: Point { x, y, z: 0.0 },
+            orientation: Quaternion::from_yaw(0.0),
+        },
+    }
+}
+
+/// Runs the five loop nodes of `nodes` (see [`crate::nav::NavRun::loop_nodes`]) through
+/// the goal sequence `goals` on `map` (the map the sim's `map_file` holds, for the grid
+/// optimum), as goal_sender would with a per-goal limit of `client_timeout_s` [s sim].
+/// `each_period` sees the chain after every period (a trace, a Ctrl-C check: `false` stops
+/// the run).
+pub fn run_case(
+    nodes: &[NodeRun],
+    map: &GridMap,
+    goals: &[(f64, f64)],
+    client_timeout_s: f64,
+    each_period: &mut dyn FnMut(&Chain) -> bool,
+) -> Result<CaseRun, InProcError> {
+    let mut chain = Chain::from_nodes(nodes)?;
+    let mut client = GoalClient::new(goals, map, client_timeout_s);
+    // A backstop: the executor's goal_timeout_s and the client's limit end every goal.
+    let max_periods = (goals.len() as f64 + 1.0) * (client_timeout_s + 60.0) * 100.0;
+    while chain.period(&mut client)? == Step::Running {
+        if !each_period(&chain) {
+            return Err(InProcError::Interrupted);
+        }
+        if chain.periods as f64 > max_periods {
+            return Err(InProcError::Stalled {
+                sim_s: chain.world.time_s(),
+            });
+        }
+    }
+    Ok(CaseRun {
+        results: client.results,
+        track: client.track.unwrap_or_default(),
+        sim_time_s: chain.world.time_s(),
+        periods: chain.periods,
+        refused_motor_cmds: chain.refused_motor_cmds,
+    })
+}
