@@ -24,7 +24,7 @@ policy_executor:
     # --- localisation (our addition: the report relied on negligible wheel slip, §4.6.2) ---
     localiser_gain: 0.1             # [-] in [0, 1], 0 = odometry only. Per ring scan (25 Hz) this fraction of the offset that best
                                     #   fits the 16 ranges to the map is applied. High: sonar noise shakes the pose; off: slip drifts into walls.
-    localiser_max_range_m: 1.2      # [m] longest reading matched, in [0.1, 5]. Long: a wide cone meets corners instead of faces.
+    localiser_max_range_m: 3.0      # [m] longest reading matched, in [0.1, 5]. Short: open floor has nothing to match, slip drifts (1.2: 4-32 cm at 3 %).
     localiser_max_residual_m: 0.08  # [m] readings farther than this from the map's prediction are left out (an obstacle not
                                     #   mapped yet), in [0, 0.25]. Large: unmapped obstacles pull the pose; small: drift is not caught.
     # --- recovery (like Nav2's recovery behaviours) ---

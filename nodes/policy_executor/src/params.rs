@@ -174,8 +174,11 @@ pioneer_params::declare_params! {
         /// (0 = odometry only).
         localiser_gain: f64 = 0.1, "-", (0 <= x <= 1),
             "the pose would overshoot every correction";
-        /// Longest sonar reading the localiser uses.
-        localiser_max_range_m: f64 = 1.2, "m", (0.1 <= x <= 5.0),
+        /// Longest sonar reading the localiser uses. 3 m reaches a wall from most of a
+        /// 5 m arena: at 1.2 m a drive across open floor had nothing to match, and at 3 %
+        /// wheel slip the pose drifted 4–32 cm there (12 sim seeds of the localisation
+        /// test; 2.0 m: ≤ 2.8 cm, 3.0 m: ≤ 1.7 cm).
+        localiser_max_range_m: f64 = 3.0, "m", (0.1 <= x <= 5.0),
             "the localiser would use no reading or wide far cones";
         /// Readings farther than this from the map's prediction are outliers.
         localiser_max_residual_m: f64 = 0.08, "m", (0 <= x <= 0.25),
