@@ -12,3 +12,6 @@
 pub mod inproc;
 pub mod launch;
 pub mod nav;
+
+#[cfg(test)]
+mod tests;

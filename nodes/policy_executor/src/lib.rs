@@ -11,12 +11,10 @@
 //! | `motion` | §3.3.1 outer loop: `turn_to` then `move_to_next` → (v_d, ω_d) |
 //! | `executor` | policy loading and checks, the per-cell decision loop, status, recovery, failures |
 //! | `follow` | does the robot follow `/cmd_vel`? (a dead velocity_controller, issue 15) |
-//! | `closed_loop` | (tests, feature `closed-loop`) sim + sonar + odometry + controller + executor in one process |
+//! | `testing` | (tests, feature `testing`) policies built by hand for the executor's tests and `pioneer_graph`'s |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 
-#[cfg(any(test, feature = "closed-loop"))]
-pub mod closed_loop;
 pub mod executor;
 pub mod follow;
 pub mod localiser;
@@ -26,6 +24,8 @@ pub mod occupancy;
 pub mod params;
 pub mod report;
 pub mod sensing;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
 pub use executor::{Executor, Loaded, Outputs, Status, load};
 pub use params::{ArmGoal, ExpectedTask, Params, ZoneMode};

@@ -1,57 +1,18 @@
 //! Unit tests of the core: zones at their boundaries, the motion controller, the decision
-//! loop and every failure reason, then the closed loop in-process with the `sim`,
-//! `sonar`, `odometry` and `velocity_controller` cores (the same functions their DDS
-//! wrappers call).
+//! loop and every failure reason. The executor in the closed loop with the other nodes'
+//! cores is tested in `pioneer_graph` (its in-process runner).
 
-use grid_policy::encoding::{relative_index, task1_actions, task3_actions};
-use grid_policy::navigator::{N_DECISION_STATES, octile_cells, option_actions};
+use grid_policy::encoding::{relative_index, task3_actions};
 use grid_policy::{GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
 use gridmap::{Cell, GridMap};
 
-use crate::closed_loop::Loop;
-use crate::executor::{Executor, Loaded, Outputs, Status, load};
+use crate::executor::{Executor, Outputs, Status, load};
 use crate::motion::{MotionConfig, MotionController, MotionPhase};
 use crate::params::Params;
 use crate::sensing::{Echo, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
+use crate::testing::{loaded, task1_policy};
 
 // ---------------------------------------------------------------- policies built by hand
-
-/// A task-1 table whose greedy action is optimal: Q(s, a) = −(step length + octile
-/// distance left), −∞ off the relative grid. Independent of the trainer on purpose.
-fn task1_policy(rows: usize, cols: usize) -> Policy {
-    let enc = StateEncoding::RelativeCell { rows, cols };
-    let actions = task1_actions();
-    let mut q = vec![f64::NEG_INFINITY; enc.n_states() * actions.len()];
-    for mr in -(rows as i32 - 1)..rows as i32 {
-        for nr in -(cols as i32 - 1)..cols as i32 {
-            let s = relative_index(rows, cols, mr, nr).expect("in range");
-            for (a, act) in actions.iter().enumerate() {
-                // The robot moves by (dm, dn): the relative offset shrinks by it.
-                let (m2, n2) = (mr - act.dm, nr - act.dn);
-                if relative_index(rows, cols, m2, n2).is_some() {
-                    q[s * actions.len() + a] =
-                        -(octile_cells(act.dm, act.dn) + octile_cells(m2, n2));
-                }
-            }
-        }
-    }
-    Policy::new(
-        Task::Task1,
-        enc,
-        GridInfo {
-            rows,
-            cols,
-            cell_size_m: 0.5,
-        },
-        actions,
-        None,
-        None,
-        0.95,
-        TrainingStats::default(),
-        q,
-    )
-    .expect("consistent table")
-}
 
 /// A task-3 (report state) table: Manhattan distance left, −∞ into a sensed zone.
 fn task3_policy(rows: usize, cols: usize) -> Policy {
@@ -88,35 +49,6 @@ fn task3_policy(rows: usize, cols: usize) -> Policy {
         q,
     )
     .expect("consistent table")
-}
-
-/// An options policy that always follows the wall on the left (all-zero table, ties to
-/// the lowest index).
-fn options_policy(rows: usize, cols: usize) -> Policy {
-    Policy::new(
-        Task::Task3Options,
-        StateEncoding::HitPointExtents,
-        GridInfo {
-            rows,
-            cols,
-            cell_size_m: 0.5,
-        },
-        option_actions(),
-        None,
-        None,
-        0.95,
-        TrainingStats::default(),
-        vec![0.0; N_DECISION_STATES * 2],
-    )
-    .expect("consistent table")
-}
-
-fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, String> {
-    Ok(Loaded {
-        task: policy.header.task,
-        policies: vec![policy],
-        arena,
-    })
 }
 
 fn pose(x_m: f64, y_m: f64, yaw_rad: f64) -> Pose2 {
@@ -693,137 +625,4 @@ fn a_new_goal_replaces_the_old_and_the_same_goal_is_ignored() {
         e.on_goal(-1.25, -1.25, "map", 0.2, 0.2).status,
         Some(Status::Driving)
     );
-}
-
-// ---------------------------------------------------------------- closed loop in-process
-
-#[test]
-fn task1_closed_loop_reaches_the_reports_four_goals_within_half_a_cell() {
-    // Seed 002 §4.6.2 (Figure 4.8): (0,0) → (1250,1250) → (−750,1250) → (−2250,750)
-    // → (250,−250) mm, with the sim's default 1 % wheel slip.
-    let mut l = Loop::new(GridMap::empty(10, 10, 0.5), executor_task1(), 0.01, 11);
-    for &(x, y) in &[(1.25, 1.25), (-0.75, 1.25), (-2.25, 0.75), (0.25, -0.25)] {
-        let s = l.run_goal(x, y, 120.0);
-        let err = l.truth_error_m(x, y);
-        println!(
-            "goal ({x}, {y}): {} at t = {:.1} s, truth error {err:.3} m",
-            s.text(),
-            l.world.time_s()
-        );
-        assert_eq!(s, Status::Reached, "goal ({x}, {y})");
-        assert!(err < 0.25, "{err}");
-    }
-    assert_eq!(l.bumps, 0);
-}
-
-#[test]
-fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
-    let map = GridMap::from_ascii(
-        &[
-            "..........",
-            "..........",
-            "..........",
-            "......#...",
-            "......#...",
-            "......#...",
-            "......#...",
-            "..........",
-            "..........",
-            "..........",
-        ],
-        0.5,
-    )
-    .expect("valid");
-    // The executor knows only the arena size; the wall is for the sim alone.
-    let exec = Executor::new(
-        Params::default(),
-        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
-    );
-    let mut l = Loop::new(map, exec, 0.01, 11);
-    let s = l.run_goal(1.75, 0.25, 300.0);
-    let err = l.truth_error_m(1.75, 0.25);
-    println!(
-        "options around the wall: {} at t = {:.1} s, error {err:.3} m, sensed {:?}",
-        s.text(),
-        l.world.time_s(),
-        l.exec.sensed_obstacles()
-    );
-    assert_eq!(s, Status::Reached);
-    assert!(err < 0.25);
-    assert_eq!(l.bumps, 0);
-}
-
-/// A wall of four cells at column 7 (x 1.0…1.5 m, rows 3…6), the goal behind it.
-fn wall_map() -> GridMap {
-    GridMap::from_ascii(
-        &[
-            "..........",
-            "..........",
-            "..........",
-            ".......#..",
-            ".......#..",
-            ".......#..",
-            ".......#..",
-            "..........",
-            "..........",
-            "..........",
-        ],
-        0.5,
-    )
-    .expect("valid")
-}
-
-#[test]
-fn pushed_into_a_wall_the_robot_backs_off_relocalises_and_reaches_the_goal() {
-    // The robot drives east from (0, 0) to the centre of (4, 6), (0.75, 0.25), where the
-    // wall is 0.25 m ahead. Once past x = 0.55 it is shoved 0.1 m east (beyond the 0.08 m
-    // gate of the drift correction, so driving does not correct it): believing itself
-    // 0.1 m behind, it brakes for the centre into the wall (disc front at 0.85 + 0.2 >
-    // 1.0). It must back off, relocalise standing still, re-plan and still get there.
-    let exec = Executor::new(
-        Params::default(),
-        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
-    );
-    let mut l = Loop::new(wall_map(), exec, 0.01, 11);
-    l.push = Some((0.55, 0.1, 0.0));
-    let s = l.run_goal(2.25, 0.25, 300.0);
-    let texts: Vec<String> = l.statuses.iter().map(Status::text).collect();
-    println!("statuses {texts:?}, contacts {}", l.bumps);
-    assert!(l.push.is_none(), "the push happened");
-    assert!(l.bumps >= 1, "the push caused a contact");
-    assert!(
-        texts
-            .iter()
-            .any(|t| t.starts_with("recovering: contact at")),
-        "{texts:?}"
-    );
-    assert_eq!(s, Status::Reached, "{texts:?}");
-    assert!(l.truth_error_m(2.25, 0.25) < 0.25);
-    // The recovery came before the arrival.
-    let rec = texts.iter().position(|t| t.starts_with("recovering"));
-    assert!(rec < texts.iter().position(|t| t == "reached"));
-}
-
-#[test]
-fn localisation_holds_within_a_few_cm_over_a_map_at_three_percent_slip() {
-    // Three goals around and behind the wall at 3 % wheel slip (three times the
-    // default): the executor's pose stays within 5 cm of the ground truth throughout.
-    let exec = Executor::new(
-        Params::default(),
-        loaded(options_policy(10, 10), GridMap::empty(10, 10, 0.5)),
-    );
-    let mut l = Loop::new(wall_map(), exec, 0.03, 5);
-    let mut worst = 0.0f64;
-    for &(x, y) in &[(2.25, 0.25), (1.75, 2.25), (-2.25, -1.75)] {
-        let s = l.run_goal(x, y, 300.0);
-        worst = worst.max(l.max_pose_error_m);
-        println!(
-            "goal ({x}, {y}): {}, pose error ≤ {:.3} m",
-            s.text(),
-            l.max_pose_error_m
-        );
-        assert_eq!(s, Status::Reached, "goal ({x}, {y})");
-    }
-    assert!(worst < 0.05, "largest pose error {worst:.3} m");
-    assert_eq!(l.bumps, 0);
 }
