@@ -54,7 +54,7 @@ pub struct Localiser {
     /// that axis is what the match found there and did not apply yet. A reading's gate is
     /// `max_residual_m` plus this along the reading's direction (its Jacobian), so that the
     /// error odometry builds up on a long stretch with nothing in range (an empty arena's
-    /// diagonal: 0.136 m over 4.5 m at 1 % slip, `nav_eval --occupancy 0 --first-map 31`)
+    /// diagonal: 0.136 m over 4.5 m at 1 % slip, the former in-process loop, `nav_eval --occupancy 0 --first-map 31`)
     /// does not leave every wall reading outside the gate once a wall is near; and a match
     /// on one wall (which says nothing of the other axis) does not close the gate of the
     /// other (`executor_eval --occupancy 0 --first-map 12`: the south wall matched y, the
@@ -62,7 +62,7 @@ pub struct Localiser {
     excess_m: [f64; 2],
     /// The same for the heading [rad]: grows by [`Self::DRIFT_PER_RAD`] per radian turned
     /// (wheel slip in a turn on the spot) and the gate on a match's heading offset is
-    /// [`Self::MAX_MATCH_RAD`] plus this (`nav_eval --occupancy 0.15 --first-map 32
+    /// [`Self::MAX_MATCH_RAD`] plus this (the former `nav_eval --occupancy 0.15 --first-map 32
     /// --sim-seed 42`: 6° off after a turn, every match refused, a contact on the next leg).
     excess_rad: f64,
 }
@@ -74,7 +74,7 @@ impl Localiser {
     /// included: in clutter (three transducers on one face or corner) such fits proposed
     /// offsets of 0.2–0.4 m and 20°, mostly to one side, and the applied fractions walked
     /// the estimate a cell off while odometry alone stayed within 2 cm (executor_eval seed
-    /// 1, map 32; `nav_eval --first-map 32 --sim-seed 8 --trace`). One spare reading at least.
+    /// 1, map 32; the former `nav_eval --first-map 32 --sim-seed 8 --trace`). One spare reading at least.
     const MIN_READINGS: usize = 4;
     /// Damping: a prior on the offset per scan, (σ_range / σ_prior)² with a range noise of
     /// 2 cm and a prior of 6 cm and 0.06 rad, so that a direction the readings hardly

@@ -288,6 +288,69 @@ mod tests {
         assert_eq!(b.take_up_to(80 * MS), vec![(0, 9.0)]);
     }
 
+    /// An `/odom` stamped `t_ns` at (x, y) facing +x, in `odom` → `base_link`.
+    fn odom(t_ns: i64, x_m: f64, y_m: f64) -> Odometry {
+        let mut o = Odometry {
+            header: Header::new(msgs::Time::from_nanos(t_ns), "odom"),
+            child_frame_id: "base_link".into(),
+            ..Odometry::default()
+        };
+        o.pose.pose.position.x = x_m;
+        o.pose.pose.position.y = y_m;
+        o.pose.pose.orientation = msgs::Quaternion::from_yaw(0.0);
+        o
+    }
+
+    fn goal(x_m: f64, y_m: f64) -> PoseStamped {
+        let mut g = PoseStamped {
+            header: Header::new(msgs::Time::from_nanos(0), "map"),
+            ..PoseStamped::default()
+        };
+        g.pose.position.x = x_m;
+        g.pose.position.y = y_m;
+        g
+    }
+
+    #[test]
+    fn a_period_is_decided_once_its_repeat_gets_the_same_answer_and_an_old_one_none() {
+        use crate::testing::{loaded, task1_policy};
+        let mut exec = Executor::new(
+            crate::Params::default(),
+            loaded(task1_policy(10, 10), gridmap::GridMap::empty(10, 10, 0.5)),
+        );
+        let mut d = Decider::new(16, 25.0);
+        assert_eq!(d.period(10 * MS), Period::New);
+        let first = d.decide(&mut exec, &odom(10 * MS, 0.0, 0.0), "map");
+        assert_eq!(first.answer.header.stamp.to_nanos(), 10 * MS);
+        assert_eq!(first.answer.header.frame_id, "base_link");
+        assert_eq!(
+            (first.answer.twist.linear.x, first.answer.twist.angular.z),
+            (0.0, 0.0),
+            "idle: standing"
+        );
+        assert!(
+            first.sensed_map.is_some(),
+            "the first check looks at the map"
+        );
+        assert_eq!(d.period(10 * MS), Period::Again(first.answer.clone()));
+        assert_eq!(d.period(5 * MS), Period::Old);
+        // A goal: the answer of the next period carries the last command any output gave.
+        assert_eq!(d.period(20 * MS), Period::New);
+        let out = d.on_goal(&mut exec, &goal(1.25, 1.25), 0.02);
+        assert_eq!(out.status, Some(crate::Status::Driving));
+        let next = d.decide(&mut exec, &odom(20 * MS, 0.0, 0.0), "map");
+        let last = std::iter::once(&out)
+            .chain(&next.outputs)
+            .filter_map(|o| o.cmd_vel)
+            .last()
+            .unwrap_or((0.0, 0.0));
+        assert_eq!(
+            (next.answer.twist.linear.x, next.answer.twist.angular.z),
+            last
+        );
+        assert!(next.sensed_map.is_none(), "the check of 20 ms is not due");
+    }
+
     #[test]
     fn the_sim_time_check_runs_once_per_period_whatever_the_decision_instants() {
         let mut t = SimTicker::new(0.05);
