@@ -382,4 +382,16 @@ mod tests {
         assert!(!sim.contains("--params-file"), "{sim}");
         assert!(topics_table().lines().count() == TOPICS.len() + 2);
     }
+
+    #[test]
+    fn readmes_map_of_the_node_set_is_this_table() {
+        let readme =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"))
+                .expect("README.md at the workspace root");
+        assert!(
+            readme.contains(&topics_table()),
+            "README's topic table of the navigation graph is not nav::TOPICS; put this in:\n{}",
+            topics_table()
+        );
+    }
 }
