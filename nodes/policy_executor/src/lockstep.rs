@@ -342,7 +342,7 @@ mod tests {
         let last = std::iter::once(&out)
             .chain(&next.outputs)
             .filter_map(|o| o.cmd_vel)
-            .last()
+            .next_back()
             .unwrap_or((0.0, 0.0));
         assert_eq!(
             (next.answer.twist.linear.x, next.answer.twist.angular.z),
