@@ -222,7 +222,7 @@ fn online_train(
 ) -> Result<()> {
     let task = run.task;
     let budget = run.episodes;
-    let session = q_trainer::online_dds::prepare(node, run).map_err(anyhow::Error::msg)?;
+    let session = q_trainer::online_dds::prepare(node, run)?;
     let progress = node
         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
         .map_err(anyhow::Error::msg)?;
@@ -240,15 +240,13 @@ fn online_train(
         );
         b
     });
-    let (policy, s) = session
-        .run(&mut |ep, ret, ok, eps| {
-            publish(ep, ret, ok, eps);
-            if let Some(b) = &bar {
-                b.set_position(ep + 1);
-                b.set_message(format!("success {:.0}% return {ret:.1}", 100.0 * ok));
-            }
-        })
-        .map_err(anyhow::Error::msg)?;
+    let (policy, s) = session.run(&mut |ep, ret, ok, eps| {
+        publish(ep, ret, ok, eps);
+        if let Some(b) = &bar {
+            b.set_position(ep + 1);
+            b.set_message(format!("success {:.0}% return {ret:.1}", 100.0 * ok));
+        }
+    })?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -17,7 +17,7 @@ use msgs::{
 };
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::ros2_client::{Client, Name, ServiceMapping, ServiceTypeName};
-use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, qos, smol};
+use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, WireError, qos, smol};
 use policy_executor::motion::{MotionConfig, MotionController};
 use policy_executor::sensing::Pose2;
 
@@ -98,9 +98,62 @@ pub struct OnlineWires {
     shutdown: Shutdown,
 }
 
-fn client(node: &mut NodeRuntimeCore, name: &str) -> Result<SetPoseClient, String> {
-    let resolved = node.resolve(name).map_err(|e| e.to_string())?;
-    let ros = Name::parse(&resolved).map_err(|e| format!("service name {resolved}: {e:?}"))?;
+/// Why an online run could not start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum OnlineError {
+    #[error(transparent)]
+    Wire(#[from] WireError),
+    #[error("{0}")]
+    Name(String),
+    #[error("service {what} {name}: {reason}")]
+    Client {
+        what: &'static str,
+        name: String,
+        reason: String,
+    },
+    #[error("no {topic} from the sim within {secs} s: is the sim running on this ROS_DOMAIN_ID?")]
+    NoMap { topic: String, secs: u64 },
+    #[error("{topic} is not a grid of square cells")]
+    NotSquareCells { topic: String },
+    #[error(
+        "the sim's /map ({rows}×{cols}) is not the task's map (--map, {map_rows}×{map_cols}): start the sim with the same map"
+    )]
+    WrongMap {
+        rows: usize,
+        cols: usize,
+        map_rows: usize,
+        map_cols: usize,
+    },
+    #[error("{what} refused ({x_m:.3}, {y_m:.3}) yaw {yaw_rad:.3} (the node's log says why)")]
+    Refused {
+        what: &'static str,
+        x_m: f64,
+        y_m: f64,
+        yaw_rad: f64,
+    },
+    #[error("no reply from {what} after {attempts} calls: are the sim and odometry running?")]
+    NoReply { what: &'static str, attempts: u32 },
+    #[error("no {topic} for {secs} s: did odometry or the sim stop?")]
+    OdomSilent { topic: String, secs: u64 },
+    #[error("the robot's cell {0} is not a state of the grid")]
+    NotAState(Cell),
+    /// The learner refused its configuration or its table.
+    #[error("{0}")]
+    Learner(String),
+    #[error("interrupted")]
+    Interrupted,
+}
+
+fn client(node: &mut NodeRuntimeCore, name: &str) -> Result<SetPoseClient, OnlineError> {
+    let resolved = node
+        .resolve(name)
+        .map_err(|e| OnlineError::Name(e.to_string()))?;
+    let err = |what, e: &dyn std::fmt::Debug| OnlineError::Client {
+        what,
+        name: resolved.clone(),
+        reason: format!("{e:?}"),
+    };
+    let ros = Name::parse(&resolved).map_err(|e| err("name", &e))?;
     node.ros_node()
         .create_client::<Wire<SetMapRequest>, Wire<SetMapResponse>>(
             ServiceMapping::Enhanced,
@@ -109,29 +162,30 @@ fn client(node: &mut NodeRuntimeCore, name: &str) -> Result<SetPoseClient, Strin
             qos::services(),
             qos::services(),
         )
-        .map_err(|e| format!("service client {resolved}: {e:?}"))
+        .map_err(|e| err("client", &e))
 }
 
 /// The sim's arena from its latched `/map`, waiting up to `timeout` [wall].
 pub async fn arena_from_map(
     node: &mut NodeRuntimeCore,
     timeout: Duration,
-) -> Result<gridmap::GridMap, String> {
+) -> Result<gridmap::GridMap, OnlineError> {
     let map = node.subscription::<OccupancyGrid>("map", qos::transient_local(1))?;
     let shutdown = node.shutdown().clone();
     let msg = select! {
         m = map.recv().fuse() => m?,
         _ = FutureExt::fuse(smol::Timer::after(timeout)) => {
-            return Err(format!("no {} from the sim within {} s: is the sim running on this ROS_DOMAIN_ID?", map.topic(), timeout.as_secs()));
+            return Err(OnlineError::NoMap { topic: map.topic().to_owned(), secs: timeout.as_secs() });
         }
-        () = shutdown.wait().fuse() => return Err("interrupted".into()),
+        () = shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
     };
-    gridmap::ros::grid_of(&msg)
-        .ok_or_else(|| format!("{} is not a grid of square cells", map.topic()))
+    gridmap::ros::grid_of(&msg).ok_or_else(|| OnlineError::NotSquareCells {
+        topic: map.topic().to_owned(),
+    })
 }
 
 impl OnlineWires {
-    pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, String> {
+    pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, OnlineError> {
         Ok(OnlineWires {
             odom: node.subscription("odom", qos::reliable(10))?,
             bumper: node.subscription("bumper", qos::reliable(10))?,
@@ -145,17 +199,17 @@ impl OnlineWires {
         })
     }
 
-    fn stop(&self) -> Result<(), String> {
+    fn stop(&self) -> Result<(), OnlineError> {
         Ok(self.cmd_vel.publish(Twist::planar(0.0, 0.0))?)
     }
 
     async fn call(
         &self,
         client: &SetPoseClient,
-        what: &str,
+        what: &'static str,
         frame: &str,
         pose: Pose2,
-    ) -> Result<(), String> {
+    ) -> Result<(), OnlineError> {
         let mut req = SetMapRequest {
             initial_pose: PoseWithCovarianceStamped::default(),
             ..SetMapRequest::default()
@@ -169,36 +223,39 @@ impl OnlineWires {
             let reply = select! {
                 r = client.async_call_service(Wire(req.clone())).fuse() => r.ok(),
                 _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
-                () = self.shutdown.wait().fuse() => return Err("interrupted".into()),
+                () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
             };
             match reply {
                 Some(Wire(SetMapResponse { success: true })) => return Ok(()),
                 Some(_) => {
-                    return Err(format!(
-                        "{what} refused ({:.3}, {:.3}) yaw {:.3} (the node's log says why)",
-                        pose.x_m, pose.y_m, pose.yaw_rad
-                    ));
+                    return Err(OnlineError::Refused {
+                        what,
+                        x_m: pose.x_m,
+                        y_m: pose.y_m,
+                        yaw_rad: pose.yaw_rad,
+                    });
                 }
                 None => {}
             }
         }
-        Err(format!(
-            "no reply from {what} after {CALL_ATTEMPTS} calls: are the sim and odometry running?"
-        ))
+        Err(OnlineError::NoReply {
+            what,
+            attempts: CALL_ATTEMPTS,
+        })
     }
 
-    async fn next_odom(&self) -> Result<(Pose2, f64), String> {
+    async fn next_odom(&self) -> Result<(Pose2, f64), OnlineError> {
         self.next_odom_twist().await.map(|(p, t, _)| (p, t))
     }
 
     /// The next `/odom`: pose, stamp [s] and twist (v [m/s], ω [rad/s]).
-    async fn next_odom_twist(&self) -> Result<(Pose2, f64, (f64, f64)), String> {
+    async fn next_odom_twist(&self) -> Result<(Pose2, f64, (f64, f64)), OnlineError> {
         let m = select! {
             m = self.odom.recv().fuse() => m?,
             _ = FutureExt::fuse(smol::Timer::after(ODOM_SILENT)) => {
-                return Err(format!("no {} for {} s: did odometry or the sim stop?", self.odom.topic(), ODOM_SILENT.as_secs()));
+                return Err(OnlineError::OdomSilent { topic: self.odom.topic().to_owned(), secs: ODOM_SILENT.as_secs() });
             }
-            () = self.shutdown.wait().fuse() => return Err("interrupted".into()),
+            () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
         };
         let p = &m.pose.pose;
         let stamp_s = m.header.stamp.to_nanos() as f64 * 1e-9;
@@ -220,7 +277,7 @@ impl OnlineWires {
     /// braking reference by ~0.2 s); a next leg started at once turned in place while it
     /// rolled on 5–8 cm along the old heading — into the wall beyond a border cell, a graze
     /// of a legal move. At rest, the next leg's turn is a turn in place.
-    async fn come_to_rest(&self, t0: f64) -> Result<(Pose2, bool), String> {
+    async fn come_to_rest(&self, t0: f64) -> Result<(Pose2, bool), OnlineError> {
         loop {
             self.stop()?;
             let (p, t, (v, w)) = self.next_odom_twist().await?;
@@ -234,7 +291,7 @@ impl OnlineWires {
     }
 
     /// True if a `/bumper` sample waiting says "in contact" (all waiting are taken).
-    fn bumped(&self) -> Result<bool, String> {
+    fn bumped(&self) -> Result<bool, OnlineError> {
         let mut any = false;
         while let Some(b) = self.bumper.try_recv()? {
             any |= b.data;
@@ -244,7 +301,7 @@ impl OnlineWires {
 
     /// Robot and estimate at rest at `pose`, the velocity controller at rest too
     /// ([`QUIET_BEFORE_SET_POSE_S`]); returns once `/odom` shows the pose.
-    async fn place(&self, pose: Pose2) -> Result<Pose2, String> {
+    async fn place(&self, pose: Pose2) -> Result<Pose2, OnlineError> {
         self.stop()?;
         let (_, t0) = self.next_odom().await?;
         loop {
@@ -281,7 +338,7 @@ impl OnlineWires {
         motion: &mut MotionController,
         pose: Pose2,
         target_m: (f64, f64),
-    ) -> Result<(Pose2, Leg), String> {
+    ) -> Result<(Pose2, Leg), OnlineError> {
         motion.start_leg(pose, target_m, true);
         let mut start_s = None;
         loop {
@@ -326,7 +383,7 @@ impl OnlineWires {
         motion: &mut MotionController,
         ep: EpisodeStart,
         counts: &mut MoveCounts,
-    ) -> Result<EpisodeResult, String> {
+    ) -> Result<EpisodeResult, OnlineError> {
         let arena = learner.arena().clone();
         let at = |c: Cell, yaw_rad: f64| {
             let (x_m, y_m) = arena.centre_of(c);
@@ -341,9 +398,7 @@ impl OnlineWires {
         };
         while result.moves < learner.step_max() {
             let Some(s) = learner.state(cell, ep.goal) else {
-                return Err(format!(
-                    "the robot's cell {cell} is not a state of the grid"
-                ));
+                return Err(OnlineError::NotAState(cell));
             };
             let a = learner.choose(s);
             let target = learner.target(cell, a);
@@ -457,18 +512,17 @@ pub struct OnlineSession {
 }
 
 /// Reads the sim's arena, checks it against the task and makes the learner and its wires.
-pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSession, String> {
+pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSession, OnlineError> {
     let arena = smol::block_on(arena_from_map(node, Duration::from_secs(60)))?;
     if let Some(m) = &run.expected_map
         && m.identity() != arena.identity()
     {
-        return Err(format!(
-            "the sim's /map ({}×{}) is not the task's map (--map, {}×{}): start the sim with the same map",
-            arena.rows(),
-            arena.cols(),
-            m.rows(),
-            m.cols()
-        ));
+        return Err(OnlineError::WrongMap {
+            rows: arena.rows(),
+            cols: arena.cols(),
+            map_rows: m.rows(),
+            map_cols: m.cols(),
+        });
     }
     let step_max = run
         .step_max
@@ -482,7 +536,7 @@ pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSessi
         seed: run.seed,
         step_size: run.step_size,
     };
-    let learner = OnlineLearner::new(cfg, run.init.as_ref())?;
+    let learner = OnlineLearner::new(cfg, run.init.as_ref()).map_err(OnlineError::Learner)?;
     let wires = OnlineWires::new(node)?;
     Ok(OnlineSession {
         learner,
@@ -498,7 +552,7 @@ impl OnlineSession {
     pub fn run(
         self,
         progress: &mut dyn FnMut(u64, f64, f64, f64),
-    ) -> Result<(grid_policy::Policy, OnlineSummary), String> {
+    ) -> Result<(grid_policy::Policy, OnlineSummary), OnlineError> {
         let OnlineSession {
             mut learner,
             wires,
@@ -579,7 +633,8 @@ impl OnlineSession {
                 converged: summary.not_converged.is_none(),
                 success_rate: summary.success_rate,
             };
-            Ok((learner.policy(stats)?, summary))
+            let policy = learner.policy(stats).map_err(OnlineError::Learner)?;
+            Ok((policy, summary))
         })
     }
 }
