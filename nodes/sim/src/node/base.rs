@@ -11,7 +11,7 @@ use msgs::{
     SetMapResponse, TfMessage, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::{Logger, NodeRuntime, Pub, ServiceServer, Shutdown, Sub, qos, smol};
+use node_runtime::{Logger, NodeRuntime, Pub, ServiceServer, Shutdown, Sub, WireError, qos, smol};
 use sim::{StepEvents, World};
 
 /// The odometry frame the sim pins to `map` (DESIGN.md: without localisation they coincide).
@@ -37,7 +37,7 @@ pub struct BaseIo {
 impl BaseIo {
     /// Creates the endpoints and publishes the static `map → odom` and the arena as `/map`
     /// (transient local, depth 1: a late subscriber gets it once).
-    pub fn new(node: &mut NodeRuntime<sim::Params>, world: &World) -> Result<BaseIo, String> {
+    pub fn new(node: &mut NodeRuntime<sim::Params>, world: &World) -> Result<BaseIo, WireError> {
         let tf_static = node.publisher::<TfMessage>("/tf_static", qos::tf_static())?;
         tf_static.publish(sim::map_to_odom(world, ODOM_FRAME_ID))?;
         let map = node.publisher::<OccupancyGrid>("map", qos::transient_local(1))?;
@@ -62,7 +62,7 @@ impl BaseIo {
     }
 
     /// Takes every `/motor_cmd` waiting, oldest first.
-    pub fn take_motor_commands(&self) -> Result<Vec<Float64MultiArray>, String> {
+    pub fn take_motor_commands(&self) -> Result<Vec<Float64MultiArray>, WireError> {
         let mut out = Vec::new();
         while let Some(m) = self.motor_cmd.try_recv()? {
             out.push(m);
@@ -76,7 +76,7 @@ impl BaseIo {
         &self,
         timeout: Duration,
         shutdown: &Shutdown,
-    ) -> Result<Option<Float64MultiArray>, String> {
+    ) -> Result<Option<Float64MultiArray>, WireError> {
         Ok(select! {
             m = self.motor_cmd.recv().fuse() => Some(m?),
             _ = FutureExt::fuse(smol::Timer::after(timeout)) => None,
@@ -93,7 +93,7 @@ impl BaseIo {
         world: &World,
         events: StepEvents,
         bumper_first: bool,
-    ) -> Result<(), String> {
+    ) -> Result<(), WireError> {
         if events.wheel_states_due && bumper_first {
             self.bumper.publish(sim::bumper_msg(world))?;
         }
@@ -122,7 +122,7 @@ impl BaseIo {
         world: &World,
         events: StepEvents,
         with_bumper: bool,
-    ) -> Result<(), String> {
+    ) -> Result<(), WireError> {
         if with_bumper {
             self.publish_step(world, events, true)
         } else {
@@ -139,7 +139,7 @@ impl BaseIo {
     }
 
     /// Answers waiting `/sim/reset` calls; returns how many (the arm resets on them too).
-    pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<usize, String> {
+    pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<usize, WireError> {
         let served = self.reset.serve_pending(|_req| {
             world.reset();
             let p = world.params();
@@ -164,7 +164,7 @@ impl BaseIo {
     /// Answers waiting `/sim/set_pose` calls: the robot at rest at the pose, or `success:
     /// false` with the reason logged as a warning (also on `/rosout`: SetMap's response has
     /// no message field). Returns how many poses were set.
-    pub fn serve_set_pose(&self, world: &mut World, log: &Logger) -> Result<usize, String> {
+    pub fn serve_set_pose(&self, world: &mut World, log: &Logger) -> Result<usize, WireError> {
         let mut set = 0;
         self.set_pose.serve_pending(|req| {
             let result = odometry::pose_from_set_pose(&req, &self.map_frame)

@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use msgs::Float64MultiArray;
-use node_runtime::{Logger, Shutdown, smol};
+use node_runtime::{Logger, Shutdown, WireError, smol};
 use sim::{Due, LockstepQueue, World};
 
 use crate::base::{BaseIo, apply_motor_command};
@@ -91,7 +91,7 @@ impl Lockstep {
 
     /// Every physics step: takes the commands that arrived; applies them at once without
     /// lockstep, queues them with it.
-    pub fn poll(&mut self, io: &BaseIo, world: &mut World, log: &Logger) -> Result<(), String> {
+    pub fn poll(&mut self, io: &BaseIo, world: &mut World, log: &Logger) -> Result<(), WireError> {
         for m in io.take_motor_commands()? {
             if self.enabled {
                 self.receive(m);
@@ -154,8 +154,8 @@ impl Lockstep {
         world: &mut World,
         shutdown: &Shutdown,
         log: &Logger,
-        resend: impl Fn(&World, bool) -> Result<(), String>,
-    ) -> Result<(), String> {
+        resend: impl Fn(&World, bool) -> Result<(), WireError>,
+    ) -> Result<(), WireError> {
         if !self.enabled {
             return Ok(());
         }
