@@ -161,3 +161,83 @@ fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
         assert_eq!(g["collisions"], 0, "a contact: {g}\n{}", a.1);
     }
 }
+
+#[test]
+fn executor_eval_in_process_refuses_what_it_cannot_run_in_one_line_before_any_figure() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("eval");
+    let out_s = out.display().to_string();
+    // Wall-time pacing is a DDS matter: refused before anything is read.
+    let o = run(
+        &bin("executor_eval"),
+        &[
+            "--policy",
+            "none.policy",
+            "--in-process",
+            "--rtf",
+            "1",
+            "--out",
+            &out_s,
+        ],
+        0,
+        &[],
+        Duration::from_secs(30),
+    );
+    assert_eq!(o.status.and_then(|s| s.code()), Some(2), "{o:?}");
+    assert_eq!(o.stderr.lines().count(), 1, "{o:?}");
+    assert!(o.stderr.contains("--in-process with --rtf 1"), "{o:?}");
+    // A sim with an actuation delay (lockstep_delay_periods 1, from its params file): the
+    // runner models strict lockstep only, so it says so once instead of running each map.
+    let policy = dir.path().join("task1.policy");
+    let policy_s = policy.display().to_string();
+    let t = run(
+        &bin("q_trainer"),
+        &[
+            "train", "--task", "task1", "--grid", "10", "--out", &policy_s,
+        ],
+        0,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert!(t.success(), "q_trainer failed:\n{}", t.stderr);
+    let params = dir.path().join("params");
+    std::fs::create_dir_all(&params).expect("params dir");
+    for entry in std::fs::read_dir(root().join("params")).expect("params/") {
+        let p = entry.expect("entry").path();
+        if p.extension().is_some_and(|e| e == "yaml") {
+            let text = std::fs::read_to_string(&p).expect("yaml");
+            let text = text.replace("lockstep_delay_periods: 0 ", "lockstep_delay_periods: 1 ");
+            std::fs::write(params.join(p.file_name().expect("name")), text).expect("write");
+        }
+    }
+    let root_s = dir.path().display().to_string();
+    let o = run(
+        &bin("executor_eval"),
+        &[
+            "--policy",
+            &policy_s,
+            "--occupancy",
+            "0",
+            "--maps",
+            "3",
+            "--in-process",
+            "--root",
+            &root_s,
+            "--out",
+            &out_s,
+        ],
+        0,
+        &[],
+        Duration::from_secs(60),
+    );
+    assert_eq!(o.status.and_then(|s| s.code()), Some(2), "{o:?}");
+    let lines: Vec<&str> = o.stderr.lines().collect();
+    assert!(
+        lines.len() == 1
+            && lines[0]
+                .starts_with("executor_eval: error: --in-process: sim: lockstep_delay_periods 1:"),
+        "{o:?}"
+    );
+    assert!(!o.stdout.contains('|'), "a table was printed: {o:?}");
+    assert!(!out.join("map_001").exists(), "went on to the next map");
+}

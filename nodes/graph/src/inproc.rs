@@ -42,6 +42,8 @@ pub enum InProcError {
     Node { node: &'static str, reason: String },
     #[error("{0}: the in-process runner runs the lockstep chain only (set lockstep)")]
     NotLockstep(&'static str),
+    #[error("sim: lockstep_delay_periods {0}: the in-process runner runs strict lockstep only (0)")]
+    Delay(u32),
     #[error("odometry refused the /wheel_states of {time_s:.3} s: {reason}")]
     Odometry { time_s: f64, reason: String },
     #[error("no /motor_cmd answers the period of {time_s:.3} s")]
@@ -50,6 +52,20 @@ pub enum InProcError {
     Stalled { sim_s: f64 },
     #[error("interrupted")]
     Interrupted,
+}
+
+impl InProcError {
+    /// True for an error of the set-up (a node's parameters or policy), the same on every
+    /// case; false for one of the run.
+    pub fn is_setup(&self) -> bool {
+        matches!(
+            self,
+            InProcError::MissingNode(_)
+                | InProcError::Node { .. }
+                | InProcError::NotLockstep(_)
+                | InProcError::Delay(_)
+        )
+    }
 }
 
 /// What a case gave: goal_sender's results, and what it measured over the whole run.
@@ -66,15 +82,25 @@ pub struct CaseRun {
     pub refused_motor_cmds: u64,
 }
 
-/// The parameters node `node` gets from its command line in `nodes`.
-fn params_of<P: NodeParams>(nodes: &[NodeRun], node: &'static str) -> Result<P, InProcError> {
+/// The parameters node `node` gets from its command line in `nodes`, and its
+/// `frame_prefix`.
+fn configured<P: NodeParams>(
+    nodes: &[NodeRun],
+    node: &'static str,
+) -> Result<(P, String), InProcError> {
     let run = nodes
         .iter()
         .find(|n| n.node == node)
         .ok_or(InProcError::MissingNode(node))?;
-    configure::<P>(node, run.argv.clone())
-        .map(|(_, _, _, _, p)| p)
-        .map_err(|e| node_err(node, e))
+    let (_, _, _, table, p) =
+        configure::<P>(node, run.argv.clone()).map_err(|e| node_err(node, e))?;
+    let prefix = table.frame_prefix().map_err(|e| node_err(node, e))?;
+    Ok((p, prefix))
+}
+
+/// The parameters node `node` gets from its command line in `nodes`.
+fn params_of<P: NodeParams>(nodes: &[NodeRun], node: &'static str) -> Result<P, InProcError> {
+    configured(nodes, node).map(|(p, _)| p)
 }
 
 fn node_err(node: &'static str, reason: impl std::fmt::Display) -> InProcError {
@@ -141,6 +167,11 @@ impl Chain {
         if !sim_p.lockstep {
             return Err(InProcError::NotLockstep("sim"));
         }
+        if sim_p.lockstep_delay_periods != 0 {
+            // With a delay the DDS sim publishes d more periods before it waits, and
+            // goal_sender measures a goal's end there: not modelled here.
+            return Err(InProcError::Delay(sim_p.lockstep_delay_periods));
+        }
         if ctrl_p.control_trigger != ControlTrigger::Lockstep {
             return Err(InProcError::NotLockstep("velocity_controller"));
         }
@@ -169,10 +200,11 @@ impl Chain {
     /// with the parameters its command line gives (the sim's map from its `map_file`).
     pub fn from_nodes(nodes: &[NodeRun]) -> Result<Chain, InProcError> {
         let sim_p: sim::Params = params_of(nodes, "sim")?;
-        let exec_p: policy_executor::Params = params_of(nodes, "policy_executor")?;
+        let (exec_p, prefix) = configured::<policy_executor::Params>(nodes, "policy_executor")?;
         let world = World::from_params(sim_p).map_err(|e| node_err("sim", e))?;
         let loaded = policy_executor::load(&exec_p).map_err(|e| node_err("policy_executor", e))?;
-        let exec = Executor::new(exec_p.clone(), Ok(loaded));
+        // As the node: goals come in the prefixed map frame (goal_sender sends `map`).
+        let exec = Executor::new(exec_p.clone(), Ok(loaded)).with_frame_prefix(&prefix);
         Chain::new(
             world,
             params_of(nodes, "sonar")?,

@@ -10,7 +10,9 @@ use policy_executor::{Executor, Outputs, Params, Status};
 use crate::inproc::{Chain, Client, Step};
 
 /// One goal, sent at the first decision; every status kept (repeats dropped) and the
-/// bumper's rising edges counted.
+/// bumper's rising edges counted. It never says it is finished: the chain answers every
+/// period, and the next goal of a test starts at the next decision, as goal_sender's does
+/// after a goal that ended at `on_odom`.
 #[derive(Default)]
 struct OneGoal {
     goal: Option<(f64, f64)>,
@@ -42,7 +44,7 @@ impl Client for OneGoal {
     }
 
     fn finished(&self) -> bool {
-        self.done
+        false
     }
 }
 
@@ -99,7 +101,9 @@ impl Run {
         self.max_pose_error_m = 0.0;
         let t0 = self.chain.world.time_s();
         while self.chain.world.time_s() - t0 < max_s {
-            if self.chain.period(&mut client).expect("the chain runs") == Step::Finished {
+            let step = self.chain.period(&mut client).expect("the chain runs");
+            assert_eq!(step, Step::Running);
+            if client.done {
                 return client;
             }
             let truth = self.chain.world.pose();

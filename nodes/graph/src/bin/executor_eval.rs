@@ -418,6 +418,14 @@ fn main() -> Result<()> {
                 all.extend(r);
             }
             Err(_) if stop.is_requested() => break,
+            // A node set that cannot be made in process (a parameter, a policy) is the
+            // same on every map: one line and status 2, before any figure.
+            Err(e)
+                if e.downcast_ref::<pioneer_graph::inproc::InProcError>()
+                    .is_some_and(pioneer_graph::inproc::InProcError::is_setup) =>
+            {
+                refuse(format!("--in-process: {e}"));
+            }
             Err(e) => {
                 errors += 1;
                 println!("map {i:>3}: run failed: {e:#}");
