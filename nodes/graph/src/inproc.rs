@@ -18,6 +18,13 @@
 //!    check, `on_odom`; its answer stamped t goes to the controller;
 //! 4. the controller answers `/odom` t on that command ([`CmdLockstep`]), and the sim
 //!    applies the answer due ([`LockstepQueue`]) before it steps on.
+//!
+//! Not modelled: an actuation delay (`lockstep_delay_periods` > 0, refused: the DDS sim then
+//! publishes d more periods before it waits, and goal_sender measures a goal's end there);
+//! the wall-clock limits of goal_sender and of the nodes' waits (in an `executor_eval` run
+//! the executor's `goal_timeout_s` on sim time always ends a goal first); and goal_sender's
+//! latched status reader keeping only the newest status, which on a stalled machine could
+//! miss a `recovering` that [`GoalClient`] counts.
 
 use std::time::Instant;
 
