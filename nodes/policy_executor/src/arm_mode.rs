@@ -25,7 +25,6 @@ use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::ros2_client::{ServiceMapping, ServiceTypeName};
 use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, WireError, qos, smol};
 use policy_executor::Params;
 
@@ -124,7 +123,7 @@ pub fn main(node: &mut NodeRuntime<Params>) -> i32 {
             0
         }
         Err(e) => {
-            node.logger().error(e.to_string());
+            node.logger().error(e);
             1
         }
     }
@@ -209,21 +208,7 @@ impl ArmOutputs for ArmWires {
 
 impl ArmWires {
     fn new(node: &mut NodeRuntimeCore) -> Result<ArmWires, WireError> {
-        let (resolved, name) = node.ros_name("sim/reset")?;
-        let reset = node
-            .ros_node()
-            .create_client::<Wire<TriggerRequest>, Wire<TriggerResponse>>(
-                ServiceMapping::Enhanced,
-                &name,
-                &ServiceTypeName::new("std_srvs", "Trigger"),
-                qos::services(),
-                qos::services(),
-            )
-            .map_err(|e| WireError::Create {
-                what: "service client",
-                name: resolved,
-                reason: format!("{e:?}"),
-            })?;
+        let reset = node.service_client("sim/reset", "std_srvs", "Trigger")?;
         Ok(ArmWires {
             joint_states: node.subscription("arm/joint_states", qos::reliable(10))?,
             target: node.subscription("arm/target", qos::transient_local(1))?,

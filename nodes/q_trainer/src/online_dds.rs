@@ -16,7 +16,7 @@ use msgs::{
     Bool, OccupancyGrid, Odometry, PoseWithCovarianceStamped, SetMapRequest, SetMapResponse, Twist,
 };
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::ros2_client::{Client, Name, ServiceMapping, ServiceTypeName};
+use node_runtime::ros2_client::Client;
 use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, WireError, qos, smol};
 use policy_executor::motion::{MotionConfig, MotionController};
 use policy_executor::sensing::Pose2;
@@ -103,14 +103,6 @@ pub struct OnlineWires {
 pub enum OnlineError {
     #[error(transparent)]
     Wire(#[from] WireError),
-    #[error("{0}")]
-    Name(String),
-    #[error("service {what} {name}: {reason}")]
-    Client {
-        what: &'static str,
-        name: String,
-        reason: String,
-    },
     #[error("no {topic} from the sim within {secs} s: is the sim running on this ROS_DOMAIN_ID?")]
     NoMap { topic: String, secs: u64 },
     #[error("{topic} is not a grid of square cells")]
@@ -144,27 +136,6 @@ pub enum OnlineError {
     Interrupted,
 }
 
-fn client(node: &mut NodeRuntimeCore, name: &str) -> Result<SetPoseClient, OnlineError> {
-    let resolved = node
-        .resolve(name)
-        .map_err(|e| OnlineError::Name(e.to_string()))?;
-    let err = |what, e: &dyn std::fmt::Debug| OnlineError::Client {
-        what,
-        name: resolved.clone(),
-        reason: format!("{e:?}"),
-    };
-    let ros = Name::parse(&resolved).map_err(|e| err("name", &e))?;
-    node.ros_node()
-        .create_client::<Wire<SetMapRequest>, Wire<SetMapResponse>>(
-            ServiceMapping::Enhanced,
-            &ros,
-            &ServiceTypeName::new("nav_msgs", "SetMap"),
-            qos::services(),
-            qos::services(),
-        )
-        .map_err(|e| err("client", &e))
-}
-
 /// The sim's arena from its latched `/map`, waiting up to `timeout` [wall].
 pub async fn arena_from_map(
     node: &mut NodeRuntimeCore,
@@ -190,8 +161,8 @@ impl OnlineWires {
             odom: node.subscription("odom", qos::reliable(10))?,
             bumper: node.subscription("bumper", qos::reliable(10))?,
             cmd_vel: node.publisher("cmd_vel", qos::reliable(10))?,
-            sim_set_pose: client(node, "sim/set_pose")?,
-            odom_set_pose: client(node, "odometry/set_pose")?,
+            sim_set_pose: node.service_client("sim/set_pose", "nav_msgs", "SetMap")?,
+            odom_set_pose: node.service_client("odometry/set_pose", "nav_msgs", "SetMap")?,
             map_frame: node.frame("map"),
             odom_frame: node.frame("odom"),
             log: node.logger().clone(),

@@ -643,6 +643,26 @@ impl NodeRuntimeCore {
         })
     }
 
+    /// A service client of `name` (resolved) of type `package/srv/type_name`: ros2-client's
+    /// own, whose calls (`async_call_service`, `send_request`) the node makes.
+    pub fn service_client<Req: RosMsg, Resp: RosMsg>(
+        &mut self,
+        name: &str,
+        package: &str,
+        type_name: &str,
+    ) -> Result<ros2_client::Client<Wire<Req>, Wire<Resp>>, WireError> {
+        let (resolved, ros) = self.ros_name(name)?;
+        self.ros_node()
+            .create_client::<Wire<Req>, Wire<Resp>>(
+                ServiceMapping::Enhanced,
+                &ros,
+                &ServiceTypeName::new(package, type_name),
+                qos::services(),
+                qos::services(),
+            )
+            .map_err(|e| create("service client", &resolved, format!("{e:?}")))
+    }
+
     /// The node's clock (sim time when `use_sim_time` is true).
     pub fn clock(&self) -> &Clock {
         &self.clock
