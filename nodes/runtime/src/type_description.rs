@@ -107,10 +107,10 @@ pub(crate) async fn serve(
                 Ok(pending) => {
                     let response = registry.answer(&pending.request);
                     if let Err(e) = server.respond(pending, response) {
-                        logger.warn(e.to_string());
+                        logger.warn(e);
                     }
                 }
-                Err(e) => logger.warn(e.to_string()),
+                Err(e) => logger.warn(e),
             },
             () = shutdown.wait().fuse() => return,
         }

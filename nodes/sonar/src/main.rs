@@ -69,7 +69,7 @@ async fn run(node: &mut NodeRuntime<sonar::Params>) -> Result<(), String> {
                             publisher.publish(msg)?;
                         }
                     }
-                    Err(e) => log.warn(e.to_string()),
+                    Err(e) => log.warn(e),
                 }
             }
             p = updates.recv().fuse() => {

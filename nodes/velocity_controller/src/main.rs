@@ -225,7 +225,7 @@ impl ErrorLog {
 
     fn log(&mut self, log: &Logger, e: &ControllerError) {
         if self.last != Some(discriminant(e)) {
-            log.warn(e.to_string());
+            log.warn(e);
             self.last = Some(discriminant(e));
         }
     }

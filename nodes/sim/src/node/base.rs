@@ -197,6 +197,6 @@ pub fn apply_motor_command(world: &mut World, msg: &Float64MultiArray, log: &Log
     let result =
         sim::motor_command_from_msg(msg).and_then(|(am, ad)| world.set_motor_command(am, ad));
     if let Err(e) = result {
-        log.warn(e.to_string());
+        log.warn(e);
     }
 }
