@@ -32,7 +32,7 @@ use gridmap::GridMap;
 use msgs::{Float64MultiArray, Header, Odometry, Point, Pose, PoseStamped, Quaternion, Time};
 use node_runtime::{NodeParams, configure};
 use policy_executor::lockstep::{Decider, Period};
-use policy_executor::report::{GoalResult, GoalStart, Track};
+use policy_executor::report::{GoalResult, GoalStart, StatusEvent, Track};
 use policy_executor::{Executor, Outputs};
 use sim::{Due, LockstepQueue, World};
 use velocity_controller::lockstep::CmdLockstep;
@@ -85,8 +85,6 @@ pub struct CaseRun {
     pub sim_time_s: f64,
     /// Control periods run.
     pub periods: u64,
-    /// `/motor_cmd`s the sim refused (malformed, not finite): each a warning in DDS.
-    pub refused_motor_cmds: u64,
 }
 
 /// The parameters node `node` gets from its command line in `nodes`, and its
@@ -150,13 +148,10 @@ pub struct Chain {
     queue: LockstepQueue<Float64MultiArray>,
     pub exec: Executor,
     decider: Decider,
-    last_fired: Option<Time>,
     dt_s: f64,
     map_frame: String,
     /// Control periods run.
     pub periods: u64,
-    /// `/motor_cmd`s the sim refused.
-    pub refused_motor_cmds: u64,
 }
 
 impl Chain {
@@ -196,10 +191,8 @@ impl Chain {
             cmd_lock: CmdLockstep::default(),
             exec,
             decider: Decider::new(sonar::SONAR_COUNT, exec_p.lockstep_sonar_rate_hz),
-            last_fired: None,
             map_frame: exec_p.map_frame_id.clone(),
             periods: 0,
-            refused_motor_cmds: 0,
         })
     }
 
@@ -278,11 +271,10 @@ impl Chain {
             match self.queue.next_due() {
                 Due::Ready => return Ok(Step::Running),
                 Due::Apply(m) => {
-                    let applied = sim::motor_command_from_msg(&m)
+                    // As the DDS sim: a command it refuses (malformed, not finite) leaves
+                    // the previous one in force (there it is a warning).
+                    let _ = sim::motor_command_from_msg(&m)
                         .and_then(|(am, ad)| self.world.set_motor_command(am, ad));
-                    if applied.is_err() {
-                        self.refused_motor_cmds += 1;
-                    }
                 }
                 Due::Wait => return Err(InProcError::NoAnswer { time_s: t_s }),
             }
@@ -293,10 +285,6 @@ impl Chain {
     fn sonar_fired(&mut self, now: Time) {
         let echo = sim::echo_msg(&self.world);
         let fired = sonar::echo_stamp(&echo);
-        if fired.is_some() && fired <= self.last_fired {
-            return;
-        }
-        self.last_fired = fired.or(self.last_fired);
         // A refused echo is a warning of the sonar node, and no ranges.
         if let Ok(r) = self.sonar.process(&echo.data) {
             let msgs = self.sonar.range_msgs(&r, fired.unwrap_or(now));
@@ -307,15 +295,22 @@ impl Chain {
     }
 }
 
+/// A goal sent: where it started, its `recovering` statuses, and its final status once it
+/// came.
+struct GoalOut {
+    start: GoalStart,
+    recoveries: u32,
+    ended: Option<String>,
+}
+
 /// goal_sender: sends the goals one after the other and measures each on the ground
 /// truth ([`Track`]).
 pub struct GoalClient<'a> {
     goals: &'a [(f64, f64)],
     map: &'a GridMap,
     next: usize,
-    /// The goal out, the sim time it was sent [s], its `recovering` statuses, and its
-    /// final status once it came.
-    current: Option<(GoalStart, f64, u32, Option<String>)>,
+    /// The goal out, if any.
+    current: Option<GoalOut>,
     timeout_s: f64,
     pub track: Option<Track>,
     pub results: Vec<GoalResult>,
@@ -349,20 +344,19 @@ impl Client for GoalClient<'_> {
         }
     }
 
-    /// An `/executor/status` (goal_sender's rules: a `recovering: …` counts, `reached` or
-    /// `failed: …` ends the goal).
+    /// An `/executor/status`, by goal_sender's rules ([`StatusEvent`]).
     fn on_outputs(&mut self, out: &Outputs) {
-        let (Some(s), Some((_, _, recoveries, done))) = (&out.status, self.current.as_mut()) else {
+        let (Some(s), Some(g)) = (&out.status, self.current.as_mut()) else {
             return;
         };
-        if done.is_some() {
+        if g.ended.is_some() {
             return;
         }
         let text = s.text();
-        if text.starts_with("recovering") {
-            *recoveries += 1;
-        } else if text.starts_with("failed") || text == "reached" {
-            *done = Some(text);
+        match StatusEvent::of(&text) {
+            StatusEvent::Recovering => g.recoveries += 1,
+            StatusEvent::Ended => g.ended = Some(text),
+            StatusEvent::Driving | StatusEvent::Other => {}
         }
     }
 
@@ -370,17 +364,22 @@ impl Client for GoalClient<'_> {
     /// this period being in, and the next goal is sent if there is one.
     fn next_goal(&mut self, now_s: f64) -> Option<(f64, f64)> {
         let track = self.track.as_ref()?;
-        if let Some((start, t0, recoveries, done)) = &self.current {
-            let status = match done {
+        if let Some(g) = &self.current {
+            let status = match &g.ended {
                 Some(s) => s.clone(),
-                None if now_s - t0 > self.timeout_s => "timeout".to_string(),
+                None if now_s - g.start.sent_s() > self.timeout_s => "timeout".to_string(),
                 None => return None,
             };
-            self.results.push(track.result(start, status, *recoveries));
+            self.results
+                .push(track.result(&g.start, status, g.recoveries));
             self.current = None;
         }
         let &goal = self.goals.get(self.next)?;
-        self.current = Some((track.start_goal(self.next, goal, self.map), now_s, 0, None));
+        self.current = Some(GoalOut {
+            start: track.start_goal(self.next, goal, self.map),
+            recoveries: 0,
+            ended: None,
+        });
         self.next += 1;
         Some(goal)
     }
@@ -431,6 +430,5 @@ pub fn run_case(
         track: client.track.unwrap_or_default(),
         sim_time_s: chain.world.time_s(),
         periods: chain.periods,
-        refused_motor_cmds: chain.refused_motor_cmds,
     })
 }

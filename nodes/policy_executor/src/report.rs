@@ -73,6 +73,42 @@ pub struct GoalStart {
     optimal_m: Option<f64>,
 }
 
+/// What an `/executor/status` text says of the goal being driven to (the rules of the
+/// goal clients: goal_sender, `pioneer_graph`'s in-process one).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StatusEvent {
+    /// `driving`.
+    Driving,
+    /// `recovering: …`: one recovery of the goal.
+    Recovering,
+    /// `reached` or `failed: …`: the goal is over.
+    Ended,
+    /// Anything else (`idle`, `waiting: …`).
+    Other,
+}
+
+impl StatusEvent {
+    /// The event of the status `text`.
+    pub fn of(text: &str) -> StatusEvent {
+        if text == "driving" {
+            StatusEvent::Driving
+        } else if text.starts_with("recovering") {
+            StatusEvent::Recovering
+        } else if text.starts_with("failed") || text == "reached" {
+            StatusEvent::Ended
+        } else {
+            StatusEvent::Other
+        }
+    }
+}
+
+impl GoalStart {
+    /// Sim time of the ground truth when the goal was sent [s].
+    pub fn sent_s(&self) -> f64 {
+        self.truth_t0_s
+    }
+}
+
 impl Track {
     /// Starts at the first ground truth: at `at` [m], sim time `stamp_s`.
     pub fn new(at: (f64, f64), stamp_s: f64) -> Track {

@@ -15,7 +15,7 @@ use gridmap::GridMap;
 use msgs::{Bool, Header, Odometry, Point, Pose, PoseStamped, Quaternion, StringMsg};
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{Invalid, Logger, NodeParams, NodeRuntime, qos, smol};
-use policy_executor::report::{GoalResult, LEGEND, Track, plot_trajectory, summarise};
+use policy_executor::report::{GoalResult, LEGEND, StatusEvent, Track, plot_trajectory, summarise};
 use serde::{Deserialize, Serialize};
 
 /// No ROS parameters of its own (everything is on the command line).
@@ -234,16 +234,17 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
                 m = status.recv().fuse() => {
                     let s = m.map_err(e)?.data;
                     log.info(format!("goal {index}: status `{s}`"));
-                    if s == "driving" {
-                        phase = Phase::Driving;
-                    } else if s.starts_with("recovering") {
-                        phase = Phase::Driving;
-                        recoveries += 1;
-                    } else if s.starts_with("failed") || s == "reached" {
+                    match StatusEvent::of(&s) {
+                        StatusEvent::Driving => phase = Phase::Driving,
+                        StatusEvent::Recovering => {
+                            phase = Phase::Driving;
+                            recoveries += 1;
+                        }
                         // Every sample after the send is about this goal (the earlier
                         // ones were read before it); a goal in the robot's own cell
                         // goes straight to `reached`.
-                        done = Some(s);
+                        StatusEvent::Ended => done = Some(s),
+                        StatusEvent::Other => {}
                     }
                 }
                 m = truth.recv().fuse() => on_truth_msg(&mut track, &m.map_err(e)?, &log),
