@@ -8,7 +8,7 @@
 //! A third run, `--in-process` (issue 11: the same nodes in one process on sim time, no
 //! DDS), must give the same goals again, every field of every goal.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use pioneer_tests::{bin, domains, root, run};
@@ -57,21 +57,25 @@ fn eval(policy: &Path, out: &Path, domain: u16, start: &[&str]) -> (serde_json::
     (doc, run_out.stdout)
 }
 
-#[test]
-fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
-    let dir = tempfile::tempdir().expect("tmp");
-    let policy = dir.path().join("task3_options.policy");
+/// A `task` policy for the 10×10 arena, trained into `dir` (`q_trainer train`).
+fn train(dir: &Path, task: &str) -> PathBuf {
+    let policy = dir.join(format!("{task}.policy"));
     let policy_s = policy.display().to_string();
     let t = run(
         &bin("q_trainer"),
-        &[
-            "train", "--task", "task3", "--grid", "10", "--out", &policy_s,
-        ],
+        &["train", "--task", task, "--grid", "10", "--out", &policy_s],
         0,
         &[],
         Duration::from_secs(120),
     );
     assert!(t.success(), "q_trainer failed:\n{}", t.stderr);
+    policy
+}
+
+#[test]
+fn the_same_seed_gives_the_same_goals_bit_for_bit_on_a_busy_machine() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let policy = train(dir.path(), "task3");
     let (a, b, c) = std::thread::scope(|s| {
         let c = s.spawn(|| {
             eval(
@@ -188,18 +192,7 @@ fn executor_eval_in_process_refuses_what_it_cannot_run_in_one_line_before_any_fi
     assert!(o.stderr.contains("--in-process with --rtf 1"), "{o:?}");
     // A sim with an actuation delay (lockstep_delay_periods 1, from its params file): the
     // runner models strict lockstep only, so it says so once instead of running each map.
-    let policy = dir.path().join("task1.policy");
-    let policy_s = policy.display().to_string();
-    let t = run(
-        &bin("q_trainer"),
-        &[
-            "train", "--task", "task1", "--grid", "10", "--out", &policy_s,
-        ],
-        0,
-        &[],
-        Duration::from_secs(120),
-    );
-    assert!(t.success(), "q_trainer failed:\n{}", t.stderr);
+    let policy_s = train(dir.path(), "task1").display().to_string();
     let params = dir.path().join("params");
     std::fs::create_dir_all(&params).expect("params dir");
     for entry in std::fs::read_dir(root().join("params")).expect("params/") {
