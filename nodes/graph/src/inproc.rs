@@ -55,8 +55,6 @@ pub enum InProcError {
     Odometry { time_s: f64, reason: String },
     #[error("no /motor_cmd answers the period of {time_s:.3} s")]
     NoAnswer { time_s: f64 },
-    #[error("the goals did not end by sim time {sim_s:.0} s")]
-    Stalled { sim_s: f64 },
     #[error("interrupted")]
     Interrupted,
 }
@@ -413,16 +411,10 @@ pub fn run_case(
 ) -> Result<CaseRun, InProcError> {
     let mut chain = Chain::from_nodes(nodes)?;
     let mut client = GoalClient::new(goals, map, client_timeout_s);
-    // A backstop: the executor's goal_timeout_s and the client's limit end every goal.
-    let max_periods = (goals.len() as f64 + 1.0) * (client_timeout_s + 60.0) * 100.0;
+    // Every goal ends: the client gives one up after `client_timeout_s` of sim time.
     while chain.period(&mut client)? == Step::Running {
         if !each_period(&chain) {
             return Err(InProcError::Interrupted);
-        }
-        if chain.periods as f64 > max_periods {
-            return Err(InProcError::Stalled {
-                sim_s: chain.world.time_s(),
-            });
         }
     }
     Ok(CaseRun {

@@ -185,7 +185,7 @@ fn write_map(args: &Args, index: usize, case: &Case) -> Result<(PathBuf, PathBuf
     let dir = args.out.join(format!("map_{index:03}"));
     std::fs::create_dir_all(&dir)?;
     let map_file = dir.join("map.txt");
-    let mut text = String::from("cell_size_m: 0.5\n");
+    let mut text = format!("cell_size_m: {}\n", case.map.cell_size_m());
     for row in case.map.to_ascii() {
         text.push_str(&row);
         text.push('\n');
