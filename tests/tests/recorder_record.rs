@@ -231,8 +231,6 @@ fn a_recording_killed_with_sigkill_is_described_and_recovered() {
     assert!(check.contains("\"errors\": []"), "{check}");
 }
 
-/// The recorder is a ROS node like the others: a bad parameter stops it at start with one
-/// line naming the key and the expectation, before any bag is created.
 /// `recorder record -a -o BAG` with `extra`, which must be refused: exit 2, one line on
 /// stderr (returned), and no bag directory made.
 fn refused_record(bag: &std::path::Path, extra: &[&str]) -> String {
@@ -249,6 +247,8 @@ fn refused_record(bag: &std::path::Path, extra: &[&str]) -> String {
     err
 }
 
+/// The recorder is a ROS node like the others: a bad parameter stops it at start with one
+/// line naming the key and the expectation, before any bag is created.
 #[test]
 fn a_bad_recorder_parameter_stops_it_with_one_line() {
     let dir = tempfile::tempdir().unwrap();
