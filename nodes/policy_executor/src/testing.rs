@@ -28,8 +28,43 @@ pub fn task1_policy(rows: usize, cols: usize) -> Policy {
             }
         }
     }
+    table_policy(Task::Task1, enc, rows, cols, actions, q)
+}
+
+/// An options policy that always follows the wall on the left (all-zero table, ties to
+/// the lowest index).
+pub fn options_policy(rows: usize, cols: usize) -> Policy {
+    table_policy(
+        Task::Task3Options,
+        StateEncoding::HitPointExtents,
+        rows,
+        cols,
+        option_actions(),
+        vec![0.0; N_DECISION_STATES * 2],
+    )
+}
+
+/// `policy` as the executor gets it from `load`, on `arena`.
+pub fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, String> {
+    Ok(Loaded {
+        task: policy.header.task,
+        policies: vec![policy],
+        arena,
+    })
+}
+
+/// A policy of `task` with the table `q` over `enc` × `actions`, on a rows × cols grid of
+/// 0.5 m cells (γ 0.95, no training record).
+pub fn table_policy(
+    task: Task,
+    enc: StateEncoding,
+    rows: usize,
+    cols: usize,
+    actions: Vec<grid_policy::encoding::Action>,
+    q: Vec<f64>,
+) -> Policy {
     Policy::new(
-        Task::Task1,
+        task,
         enc,
         GridInfo {
             rows,
@@ -44,34 +79,4 @@ pub fn task1_policy(rows: usize, cols: usize) -> Policy {
         q,
     )
     .expect("consistent table")
-}
-
-/// An options policy that always follows the wall on the left (all-zero table, ties to
-/// the lowest index).
-pub fn options_policy(rows: usize, cols: usize) -> Policy {
-    Policy::new(
-        Task::Task3Options,
-        StateEncoding::HitPointExtents,
-        GridInfo {
-            rows,
-            cols,
-            cell_size_m: 0.5,
-        },
-        option_actions(),
-        None,
-        None,
-        0.95,
-        TrainingStats::default(),
-        vec![0.0; N_DECISION_STATES * 2],
-    )
-    .expect("consistent table")
-}
-
-/// `policy` as the executor gets it from `load`, on `arena`.
-pub fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, String> {
-    Ok(Loaded {
-        task: policy.header.task,
-        policies: vec![policy],
-        arena,
-    })
 }

@@ -3,14 +3,14 @@
 //! cores is tested in `pioneer_graph` (its in-process runner).
 
 use grid_policy::encoding::{relative_index, task3_actions};
-use grid_policy::{GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
+use grid_policy::{Policy, SonarZones, StateEncoding, Task};
 use gridmap::{Cell, GridMap};
 
 use crate::executor::{Executor, Outputs, Status, load};
 use crate::motion::{MotionConfig, MotionController, MotionPhase};
 use crate::params::Params;
 use crate::sensing::{Echo, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
-use crate::testing::{loaded, task1_policy};
+use crate::testing::{loaded, table_policy, task1_policy};
 
 // ---------------------------------------------------------------- policies built by hand
 
@@ -33,22 +33,7 @@ fn task3_policy(rows: usize, cols: usize) -> Policy {
             }
         }
     }
-    Policy::new(
-        Task::Task3,
-        enc,
-        GridInfo {
-            rows,
-            cols,
-            cell_size_m: 0.5,
-        },
-        actions,
-        None,
-        None,
-        0.95,
-        TrainingStats::default(),
-        q,
-    )
-    .expect("consistent table")
+    table_policy(Task::Task3, enc, rows, cols, actions, q)
 }
 
 fn pose(x_m: f64, y_m: f64, yaw_rad: f64) -> Pose2 {
