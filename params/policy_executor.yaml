@@ -27,6 +27,8 @@ policy_executor:
     localiser_max_range_m: 3.0      # [m] longest reading matched, in [0.1, 5]. Short: open floor has nothing to match, slip drifts (1.2: 4-32 cm at 3 %).
     localiser_max_residual_m: 0.08  # [m] readings farther than this from the map's prediction are left out (an obstacle not
                                     #   mapped yet), in [0, 0.25]. Large: unmapped obstacles pull the pose; small: drift is not caught.
+    localiser_range_delay_s: 0.04   # [s] how much older a Range's value is than its stamp (sonar.yaml's median of 3 at 25 Hz: 0.04), in [0, 1].
+                                    #   Each reading is matched at the pose of its stamp less this. Wrong: the pose is pulled along the drive.
     # --- recovery (like Nav2's recovery behaviours) ---
     backoff_distance_m: 0.12        # [m] after a /bumper contact reverse this far, in [0, 0.5], then settle and re-plan.
     backoff_speed_mps: 0.1          # [m/s] reversing speed, in [0.01, 0.5].

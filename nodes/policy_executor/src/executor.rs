@@ -207,8 +207,6 @@ pub struct Executor {
     /// Odometry fused with the sonar ring ([`Localiser`]).
     localiser: Localiser,
     recovery: Option<Recovery>,
-    /// Last commanded forward speed [m/s].
-    last_v_mps: f64,
     /// Sign of the last non-zero forward command (+1 forward, −1 reverse): the way the
     /// robot moves, or last moved, and so the side a contact is on. A stop command does not
     /// change it: a robot still rolling back after a back-off, or standing where reversing
@@ -217,9 +215,13 @@ pub struct Executor {
     last_odom: Option<(f64, f64)>,
     /// Last sim time seen [s].
     now_s: f64,
+    /// The newest `/odom` stamp [s].
+    odom_stamp_s: f64,
     /// Last sim time seen and the wall time it changed at.
     clock_seen: Option<(f64, f64)>,
     readings: [f64; SONAR_COUNT],
+    /// Each reading's stamp [s, the odometry's clock].
+    reading_stamps_s: [f64; SONAR_COUNT],
     /// The sensed map (log-odds, [`OccupancyGrid`]).
     local: OccupancyGrid,
     status: Status,
@@ -259,7 +261,7 @@ impl Executor {
             gain: params.localiser_gain,
             max_range_m: params.localiser_max_range_m,
             max_residual_m: params.localiser_max_residual_m,
-            range_lag_s: Self::RANGE_LAG_S,
+            range_delay_s: params.localiser_range_delay_s,
         });
         Executor {
             motion: {
@@ -269,7 +271,6 @@ impl Executor {
             },
             localiser,
             recovery: None,
-            last_v_mps: 0.0,
             moving_dir: 1.0,
             local: OccupancyGrid::new(&arena, BeamModel::new(params.mapping_range_m)),
             params,
@@ -279,7 +280,9 @@ impl Executor {
             last_odom: None,
             now_s: 0.0,
             clock_seen: None,
+            odom_stamp_s: 0.0,
             readings: [f64::INFINITY; SONAR_COUNT],
+            reading_stamps_s: [f64::NEG_INFINITY; SONAR_COUNT],
             status,
             drive: None,
         }
@@ -708,9 +711,15 @@ impl Executor {
         Some(cells.iter().map(|&c| self.arena.centre_of(c)).collect())
     }
 
-    /// A new odometry pose: one control step while driving.
+    /// A new odometry pose, taken now (sim time `now_s`): one control step while driving.
     pub fn on_odom(&mut self, odom: Pose2, now_s: f64, wall_s: f64) -> Outputs {
-        let out = self.on_odom_inner(odom, now_s, wall_s);
+        self.on_odom_at(odom, now_s, now_s, wall_s)
+    }
+
+    /// A new odometry pose stamped `stamp_s` [s] (the `/odom` header's, the clock the
+    /// ranges' stamps are on), taken at sim time `now_s`: one control step while driving.
+    pub fn on_odom_at(&mut self, odom: Pose2, stamp_s: f64, now_s: f64, wall_s: f64) -> Outputs {
+        let out = self.on_odom_inner(odom, stamp_s, now_s, wall_s);
         if let Some((v, _)) = out.cmd_vel {
             self.note_command(v);
         }
@@ -719,7 +728,6 @@ impl Executor {
 
     /// Keeps the forward command `v_mps` just sent, and the way it moves the robot.
     fn note_command(&mut self, v_mps: f64) {
-        self.last_v_mps = v_mps;
         if v_mps != 0.0 {
             self.moving_dir = v_mps.signum();
         }
@@ -740,8 +748,9 @@ impl Executor {
         &self.local
     }
 
-    fn on_odom_inner(&mut self, odom: Pose2, now_s: f64, wall_s: f64) -> Outputs {
-        let pose = self.localiser.predict(odom);
+    fn on_odom_inner(&mut self, odom: Pose2, stamp_s: f64, now_s: f64, wall_s: f64) -> Outputs {
+        let pose = self.localiser.predict(odom, stamp_s);
+        self.odom_stamp_s = stamp_s;
         self.now_s = now_s;
         self.last_odom = Some((now_s, wall_s));
         self.note_clock(now_s, wall_s);
@@ -912,9 +921,17 @@ impl Executor {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range).
-    /// The last transducer of the ring closes a scan: the localiser matches it.
+    /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range),
+    /// taken at the newest odometry's time.
     pub fn on_range(&mut self, index: usize, range_m: f64) {
+        self.on_range_at(index, range_m, self.odom_stamp_s);
+    }
+
+    /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range)
+    /// stamped `stamp_s` [s, the clock of the `/odom` stamps]: it marks the sensed map
+    /// from, and is matched at, the pose the robot had then. The last transducer of the
+    /// ring closes a scan: the localiser matches it.
+    pub fn on_range_at(&mut self, index: usize, range_m: f64, stamp_s: f64) {
         if index >= SONAR_COUNT {
             return;
         }
@@ -924,7 +941,9 @@ impl Executor {
             range_m
         };
         self.readings[index] = r;
-        let Some(pose) = self.pose() else {
+        self.reading_stamps_s[index] = stamp_s;
+        let delay_s = self.localiser.config.range_delay_s;
+        let Some(pose) = self.localiser.pose_at(stamp_s - delay_s) else {
             return;
         };
         self.local.add(pose, index, r);
@@ -936,7 +955,7 @@ impl Executor {
             // Standing still after a contact the pose may be off by more than drift.
             let relocalise = matches!(self.recovery, Some(Recovery::Settle { .. }));
             self.localiser
-                .correct(&view, &self.readings, self.last_v_mps, relocalise);
+                .correct(&view, &self.readings, &self.reading_stamps_s, relocalise);
         }
     }
 
@@ -1007,9 +1026,6 @@ impl Executor {
     const MIN_WALL_AGE_S: f64 = 0.5;
     /// Longest back-off [s] (a contact behind too: stop backing, settle, re-plan).
     const BACKOFF_MAX_S: f64 = 3.0;
-    /// Age of a `/sonar/range_NN` reading when it arrives [s]: half the 3-sample median
-    /// window at 25 Hz plus transport.
-    const RANGE_LAG_S: f64 = 0.05;
 
     /// Periodic check (call on a wall-clock timer): lost odometry while driving. After
     /// `odom_timeout_s` (sim) or `odom_timeout_wall_s` the robot is stopped and the drive

@@ -14,6 +14,8 @@
 //! scans while drift (slow) is removed. A direction the scan does not constrain (one
 //! straight wall) is held by the damping, not moved.
 
+use std::collections::VecDeque;
+
 use sonar::{P3DX_FIELD_OF_VIEW_RAD, P3DX_RING, SONAR_COUNT};
 
 use crate::sensing::Pose2;
@@ -27,9 +29,9 @@ pub struct LocaliserConfig {
     pub max_range_m: f64,
     /// Readings farther from the map's prediction are outliers [m].
     pub max_residual_m: f64,
-    /// Age of a range when it arrives [s] (median filter + transport): the range is
-    /// brought up to the pose by the motion along the beam since.
-    pub range_lag_s: f64,
+    /// How much older a reading's value is than its stamp [s] (the sonar's median filter
+    /// lags its newest echo): each reading is matched at the estimate of its stamp minus this.
+    pub range_delay_s: f64,
 }
 
 /// What a ring scan is matched against: `occupied(x, y)` of a point [m] in the map frame.
@@ -45,6 +47,11 @@ pub struct Localiser {
     pub config: LocaliserConfig,
     pose: Option<Pose2>,
     odom_prev: Option<Pose2>,
+    /// The estimate at each odometry stamp [s] of the last [`Self::HISTORY_S`], oldest
+    /// first: a reading is matched at the pose the robot had when it was taken, not at the
+    /// pose when it arrived (on a loaded machine a ring scan came 0.3 s late, the robot
+    /// 0.1 m on, and the match pulled the estimate that far back; `faults_dds`'s sonar kill).
+    history: VecDeque<(f64, Pose2)>,
     /// Heading drift added to the odometry heading [rad].
     yaw_correction_rad: f64,
     /// Last matched offset (x, y, θ) and readings used, for logs and tests.
@@ -100,12 +107,15 @@ impl Localiser {
     /// Information Σ J² along an axis that counts as constraining it (about two readings
     /// on a face across that axis).
     const AXIS_INFO: f64 = 1.5;
+    /// Oldest estimate kept [s]: a reading older than its stamp allows is left out.
+    pub const HISTORY_S: f64 = 1.0;
 
     pub fn new(config: LocaliserConfig) -> Localiser {
         Localiser {
             config,
             pose: None,
             odom_prev: None,
+            history: VecDeque::new(),
             yaw_correction_rad: 0.0,
             last_match: None,
             excess_m: [0.0; 2],
@@ -123,8 +133,30 @@ impl Localiser {
         self.last_match
     }
 
-    /// A new odometry pose: the estimate moves by its increment.
-    pub fn predict(&mut self, odom: Pose2) -> Pose2 {
+    /// The estimate at time `t_s` [s, the odometry's clock]: interpolated between the
+    /// estimates of the odometry stamps around it, the newest for a later time, `None`
+    /// for a time before the history kept (or before the first odometry).
+    pub fn pose_at(&self, t_s: f64) -> Option<Pose2> {
+        // The first estimate stamped after t.
+        let after = self.history.partition_point(|(s, _)| *s <= t_s);
+        if after == self.history.len() {
+            return self.history.back().map(|(_, p)| *p);
+        }
+        let (s1, p1) = self.history[after];
+        let (s0, p0) = *self.history.get(after.checked_sub(1)?)?;
+        let f = ((t_s - s0) / (s1 - s0)).clamp(0.0, 1.0);
+        let turn = (p1.yaw_rad - p0.yaw_rad + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        Some(Pose2 {
+            x_m: p0.x_m + f * (p1.x_m - p0.x_m),
+            y_m: p0.y_m + f * (p1.y_m - p0.y_m),
+            yaw_rad: p0.yaw_rad + f * turn,
+        })
+    }
+
+    /// A new odometry pose stamped `stamp_s` [s]: the estimate moves by its increment.
+    pub fn predict(&mut self, odom: Pose2, stamp_s: f64) -> Pose2 {
         let pose = match (self.pose, self.odom_prev) {
             (Some(p), Some(prev)) => {
                 let (s, c) = self.yaw_correction_rad.sin_cos();
@@ -146,14 +178,36 @@ impl Localiser {
         };
         self.odom_prev = Some(odom);
         self.pose = Some(pose);
+        if self.history.back().is_some_and(|(s, _)| *s > stamp_s) {
+            // Time went back (a sim reset, a bag played again): the old poses mean nothing.
+            self.history.clear();
+        }
+        self.history.push_back((stamp_s, pose));
+        while self
+            .history
+            .front()
+            .is_some_and(|(s, _)| *s < stamp_s - Self::HISTORY_S)
+        {
+            self.history.pop_front();
+        }
         pose
     }
 
     /// Moves the estimate by (dx, dy) [m] (e.g. a known contact).
     pub fn shift(&mut self, dx_m: f64, dy_m: f64) {
-        if let Some(p) = &mut self.pose {
-            p.x_m += dx_m;
-            p.y_m += dy_m;
+        self.apply([dx_m, dy_m, 0.0]);
+    }
+
+    /// Moves the estimate, and the history it is matched in, by (dx, dy, dθ) [m, rad].
+    fn apply(&mut self, c: [f64; 3]) {
+        let poses = self
+            .pose
+            .iter_mut()
+            .chain(self.history.iter_mut().map(|(_, p)| p));
+        for p in poses {
+            p.x_m += c[0];
+            p.y_m += c[1];
+            p.yaw_rad += c[2];
         }
     }
 
@@ -176,20 +230,22 @@ impl Localiser {
         nearest
     }
 
-    /// Matches one ring scan (`readings[i]`, from each transducer [m]) against `map`, the
-    /// robot moving forward at `v_mps`; corrects the estimate. `relocalise` (standing
-    /// still after a contact, when the estimate may be off by more than drift): residuals
-    /// up to [`Self::RELOCALISE_RESIDUAL_M`] count and half the offset is applied per scan.
+    /// Matches one ring scan (`readings[i]` [m], from each transducer, stamped
+    /// `stamps_s[i]` [s, the odometry's clock]) against `map`, each reading at the estimate
+    /// of its time ([`Self::pose_at`] of its stamp less `range_delay_s`; a reading older
+    /// than the history is left out); corrects the estimate. `relocalise` (standing still
+    /// after a contact, when the estimate may be off by more than drift): residuals up to
+    /// [`Self::RELOCALISE_RESIDUAL_M`] count and half the offset is applied per scan.
     pub fn correct(
         &mut self,
         map: &dyn RangeMap,
         readings: &[f64; SONAR_COUNT],
-        v_mps: f64,
+        stamps_s: &[f64; SONAR_COUNT],
         relocalise: bool,
     ) {
-        let Some(p0) = self.pose else {
+        if self.pose.is_none() {
             return;
-        };
+        }
         let mut cfg = self.config;
         // The gate grows along each axis by its excess, to the relocalising gate at most.
         let widest = Self::RELOCALISE_RESIDUAL_M.max(cfg.max_residual_m);
@@ -205,25 +261,26 @@ impl Localiser {
         let gate_of = |j: [f64; 3]| {
             cfg.max_residual_m + j[0].abs().min(1.0) * excess[0] + j[1].abs().min(1.0) * excess[1]
         };
-        // Readings brought up to the pose: the robot moved v · lag along its heading.
-        let used: Vec<(usize, f64)> = (0..SONAR_COUNT)
+        // Each reading with the estimate of when it was taken.
+        let used: Vec<(usize, f64, Pose2)> = (0..SONAR_COUNT)
             .filter_map(|i| {
                 let r = readings[i];
                 if !(r.is_finite() && r > 0.0 && r <= cfg.max_range_m) {
                     return None;
                 }
-                Some((i, r - v_mps * P3DX_RING[i].yaw_rad.cos() * cfg.range_lag_s))
+                let then = self.pose_at(stamps_s[i] - cfg.range_delay_s)?;
+                Some((i, r, then))
             })
             .collect();
         let far = cfg.max_range_m + widest;
         let residuals = |d: [f64; 3]| -> Vec<Option<f64>> {
-            let p = Pose2 {
-                x_m: p0.x_m + d[0],
-                y_m: p0.y_m + d[1],
-                yaw_rad: p0.yaw_rad + d[2],
-            };
             used.iter()
-                .map(|&(i, r)| {
+                .map(|&(i, r, then)| {
+                    let p = Pose2 {
+                        x_m: then.x_m + d[0],
+                        y_m: then.y_m + d[1],
+                        yaw_rad: then.yaw_rad + d[2],
+                    };
                     let e = Self::predicted_range_m(map, p, i, far);
                     e.is_finite().then_some(r - e)
                 })
@@ -306,11 +363,7 @@ impl Localiser {
         }
         self.excess_rad = (d[2] - c[2]).abs();
         self.yaw_correction_rad += c[2];
-        if let Some(p) = &mut self.pose {
-            p.x_m += c[0];
-            p.y_m += c[1];
-            p.yaw_rad += c[2];
-        }
+        self.apply(c);
     }
 }
 
@@ -383,12 +436,15 @@ mod tests {
         }
     }
 
+    /// The stamp of every reading of a scan [s]: the time of the tests' one odometry.
+    const NOW: [f64; SONAR_COUNT] = [0.0; SONAR_COUNT];
+
     fn config() -> LocaliserConfig {
         LocaliserConfig {
             gain: 0.5,
             max_range_m: 1.5,
             max_residual_m: 0.15,
-            range_lag_s: 0.0,
+            range_delay_s: 0.0,
         }
     }
 
@@ -434,13 +490,16 @@ mod tests {
         };
         let mut loc = Localiser::new(config());
         // The estimate starts 4 cm and 3 cm off and 0.03 rad turned.
-        loc.predict(Pose2 {
-            x_m: -0.71,
-            y_m: 0.72,
-            yaw_rad: 0.13,
-        });
+        loc.predict(
+            Pose2 {
+                x_m: -0.71,
+                y_m: 0.72,
+                yaw_rad: 0.13,
+            },
+            0.0,
+        );
         for _ in 0..40 {
-            loc.correct(&map, &scan(&map, truth), 0.0, false);
+            loc.correct(&map, &scan(&map, truth), &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         let err = (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m);
@@ -467,20 +526,88 @@ mod tests {
             max_residual_m: 0.08,
             ..config()
         });
-        loc.predict(start);
+        loc.predict(start, 0.0);
         for _ in 0..20 {
-            loc.correct(&map, &scan(&map, truth), 0.0, false);
+            loc.correct(&map, &scan(&map, truth), &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
         for _ in 0..20 {
-            loc.correct(&map, &scan(&map, truth), 0.0, true);
+            loc.correct(&map, &scan(&map, truth), &NOW, true);
         }
         let p = loc.pose().expect("estimate");
         assert!(
             (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 0.005,
             "{p:?}"
         );
+    }
+
+    /// Drives the corner map's (−0.75, −0.25) → +x at 0.5 m/s for 1.2 s with exact
+    /// odometry (every 10 ms); every 40 ms a ring scan of where the robot was `late_s`
+    /// earlier is matched, stamped `stamp_lag_s` before now. Returns how far the estimate
+    /// ends from the truth [m].
+    fn drive_with_late_scans(late_s: f64, stamp_lag_s: f64) -> f64 {
+        let map = corner_map();
+        let at = |t: f64| Pose2 {
+            x_m: -0.75 + 0.5 * t,
+            y_m: -0.25,
+            yaw_rad: 0.0,
+        };
+        let mut loc = Localiser::new(config());
+        for k in 0..=120 {
+            let t = k as f64 * 0.01;
+            loc.predict(at(t), t);
+            if k % 4 == 0 && t >= late_s {
+                let r = scan(&map, at(t - late_s));
+                loc.correct(&map, &r, &[t - stamp_lag_s; SONAR_COUNT], false);
+            }
+        }
+        let (p, truth) = (loc.pose().expect("estimate"), at(1.2));
+        (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m)
+    }
+
+    #[test]
+    fn a_late_scan_is_matched_where_the_robot_was_when_it_was_stamped() {
+        // Scans 0.3 s late (a loaded machine), stamped when taken: the estimate stays on
+        // the truth. Matched where the robot is when they arrive, the same scans pull it
+        // the whole 0.15 m back.
+        let stamped = drive_with_late_scans(0.3, 0.3);
+        assert!(stamped < 1e-3, "{stamped} m off");
+        let unstamped = drive_with_late_scans(0.3, 0.0);
+        assert!(unstamped > 0.1, "{unstamped} m off");
+    }
+
+    #[test]
+    fn the_pose_of_a_time_is_interpolated_and_a_reading_older_than_the_history_is_left_out() {
+        let mut loc = Localiser::new(config());
+        assert_eq!(loc.pose_at(0.0), None, "no odometry yet");
+        let p = |x_m: f64, yaw_rad: f64| Pose2 {
+            x_m,
+            y_m: 0.0,
+            yaw_rad,
+        };
+        loc.predict(p(0.0, 3.1), 10.0);
+        loc.predict(p(1.0, -3.1), 10.1);
+        let mid = loc.pose_at(10.025).expect("inside");
+        assert!((mid.x_m - 0.25).abs() < 1e-9, "{mid:?}");
+        // A quarter of the way across ±π: 3.1 + 0.25 · (2π − 6.2).
+        let turned = 3.1 + 0.25 * (std::f64::consts::TAU - 6.2);
+        assert!((mid.yaw_rad - turned).abs() < 1e-9, "{mid:?}");
+        assert_eq!(loc.pose_at(10.5), loc.pose(), "later: the newest");
+        assert_eq!(loc.pose_at(9.99), None, "before the first odometry");
+        // A second of odometry later the first poses are forgotten.
+        loc.predict(p(2.0, 0.0), 11.05);
+        assert_eq!(loc.pose_at(10.025), None);
+        // A scan stamped before the history corrects nothing, even far off the truth.
+        let before = loc.pose();
+        let map = corner_map();
+        let r = scan(&map, p(-0.5, 0.0));
+        loc.correct(&map, &r, &[10.0; SONAR_COUNT], true);
+        assert_eq!(loc.pose(), before);
+        // Time going back (a sim reset) starts the history again.
+        loc.predict(p(0.0, 0.0), 0.5);
+        assert_eq!(loc.pose_at(0.5), loc.pose());
+        assert_eq!(loc.pose_at(0.4), None);
     }
 
     /// The corner map's (−0.75, 0.75) facing +x, the estimate 12 cm off along x (beyond a
@@ -496,10 +623,13 @@ mod tests {
             ..config()
         });
         for k in 0..=30 {
-            loc.predict(Pose2 {
-                x_m: -3.63 + 0.1 * k as f64,
-                ..truth
-            });
+            loc.predict(
+                Pose2 {
+                    x_m: -3.63 + 0.1 * k as f64,
+                    ..truth
+                },
+                0.0,
+            );
         }
         (corner_map(), truth, loc)
     }
@@ -514,7 +644,7 @@ mod tests {
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - (-0.63)).abs() < 1e-9, "{p:?}");
         for _ in 0..40 {
-            loc.correct(&map, &scan(&map, truth), 0.0, false);
+            loc.correct(&map, &scan(&map, truth), &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!(
@@ -524,7 +654,7 @@ mod tests {
         // Matched, the gate is back at its setting: a new 12 cm jump stays out.
         loc.shift(0.12, 0.0);
         for _ in 0..20 {
-            loc.correct(&map, &scan(&map, truth), 0.0, false);
+            loc.correct(&map, &scan(&map, truth), &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - truth.x_m).abs() > 0.1, "{p:?}");
@@ -556,12 +686,12 @@ mod tests {
             "{y_only:?}"
         );
         for _ in 0..20 {
-            loc.correct(&map, &y_only, 0.0, false);
+            loc.correct(&map, &y_only, &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - (-0.63)).abs() < 0.01, "{p:?}");
         for _ in 0..40 {
-            loc.correct(&map, &full, 0.0, false);
+            loc.correct(&map, &full, &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!(
@@ -592,14 +722,14 @@ mod tests {
             r[i] = full[i];
         }
         let mut loc = Localiser::new(config());
-        loc.predict(start);
+        loc.predict(start, 0.0);
         for _ in 0..20 {
-            loc.correct(&map, &r, 0.0, false);
+            loc.correct(&map, &r, &NOW, false);
         }
         assert_eq!(loc.pose(), Some(start));
         // With all of them it converges.
         for _ in 0..40 {
-            loc.correct(&map, &full, 0.0, false);
+            loc.correct(&map, &full, &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!(
@@ -617,12 +747,12 @@ mod tests {
             yaw_rad: 0.0,
         };
         let mut loc = Localiser::new(config());
-        loc.predict(truth);
+        loc.predict(truth, 0.0);
         let mut r = scan(&map, truth);
         // Transducer 4 sees something 0.3 m away that the map does not have.
         r[4] = 0.3;
         for _ in 0..20 {
-            loc.correct(&map, &r, 0.0, false);
+            loc.correct(&map, &r, &NOW, false);
         }
         let p = loc.pose().expect("estimate");
         assert!((p.x_m - truth.x_m).hypot(p.y_m - truth.y_m) < 1e-3, "{p:?}");
@@ -631,14 +761,17 @@ mod tests {
     #[test]
     fn odometry_increments_are_turned_by_the_heading_correction() {
         let mut loc = Localiser::new(config());
-        loc.predict(Pose2::default());
+        loc.predict(Pose2::default(), 0.0);
         loc.yaw_correction_rad = std::f64::consts::FRAC_PI_2;
         // Odometry moves 1 m along its x: with a quarter turn of correction that is +y.
-        let p = loc.predict(Pose2 {
-            x_m: 1.0,
-            y_m: 0.0,
-            yaw_rad: 0.0,
-        });
+        let p = loc.predict(
+            Pose2 {
+                x_m: 1.0,
+                y_m: 0.0,
+                yaw_rad: 0.0,
+            },
+            0.0,
+        );
         assert!(p.x_m.abs() < 1e-12 && (p.y_m - 1.0).abs() < 1e-12, "{p:?}");
         assert!((p.yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     }

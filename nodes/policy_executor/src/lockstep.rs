@@ -69,17 +69,18 @@ impl RangeBuffer {
         }
     }
 
-    /// Takes every range stamped ≤ `t_ns`, oldest firing first, transducers in order.
-    pub fn take_up_to(&mut self, t_ns: i64) -> Vec<(usize, f64)> {
+    /// Takes every range stamped ≤ `t_ns`, oldest firing first, transducers in order:
+    /// (transducer, stamp [ns], range [m]).
+    pub fn take_up_to(&mut self, t_ns: i64) -> Vec<(usize, i64, f64)> {
         self.taken_up_to_ns = Some(self.taken_up_to_ns.map_or(t_ns, |t| t.max(t_ns)));
         let later = self.firings.split_off(&(t_ns + 1));
         let due = std::mem::replace(&mut self.firings, later);
-        due.into_values()
-            .flat_map(|slots| {
+        due.into_iter()
+            .flat_map(|(stamp_ns, slots)| {
                 slots
                     .into_iter()
                     .enumerate()
-                    .filter_map(|(i, r)| r.map(|r| (i, r)))
+                    .filter_map(move |(i, r)| r.map(|r| (i, stamp_ns, r)))
             })
             .collect()
     }
@@ -201,8 +202,8 @@ impl Decider {
 
     /// Gives the executor every range stamped ≤ `t_ns`.
     pub fn take_ranges(&mut self, exec: &mut Executor, t_ns: i64) {
-        for (i, r) in self.buffer.take_up_to(t_ns) {
-            exec.on_range(i, r);
+        for (i, stamp_ns, r) in self.buffer.take_up_to(t_ns) {
+            exec.on_range_at(i, r, stamp_ns as f64 * 1e-9);
         }
     }
 
@@ -247,7 +248,7 @@ impl Decider {
             y_m: q.position.y,
             yaw_rad: q.orientation.yaw(),
         };
-        let out = exec.on_odom(pose, t, t);
+        let out = exec.on_odom_at(pose, t, t, t);
         outputs.push(self.note(out));
         let (v, w) = self.last_cmd;
         let answer = TwistStamped {
@@ -281,11 +282,14 @@ mod tests {
         b.insert(1, 40 * MS, 2.0);
         b.insert(0, 80 * MS, 9.0); // a later firing, early
         assert!(b.complete_for(50 * MS));
-        assert_eq!(b.take_up_to(50 * MS), vec![(0, 1.0), (1, 2.0), (2, 3.0)]);
+        assert_eq!(
+            b.take_up_to(50 * MS),
+            vec![(0, 40 * MS, 1.0), (1, 40 * MS, 2.0), (2, 40 * MS, 3.0)]
+        );
         assert!(b.complete_for(60 * MS), "firing 40 ms was taken at 50 ms");
         b.insert(1, 40 * MS, 5.0); // late: after a decision that used its firing
         assert!(!b.complete_for(80 * MS));
-        assert_eq!(b.take_up_to(80 * MS), vec![(0, 9.0)]);
+        assert_eq!(b.take_up_to(80 * MS), vec![(0, 80 * MS, 9.0)]);
     }
 
     /// An `/odom` stamped `t_ns` at (x, y) facing +x, in `odom` → `base_link`.

@@ -186,15 +186,16 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                     node.logger().info(format!("{}: good again after {bad_odom}", odom.topic()));
                     bad_odom = 0;
                 }
-                let out = exec.on_odom(pose, now_s(), wall_s());
+                let stamp_s = o.header.stamp.to_secs_f64();
+                let out = exec.on_odom_at(pose, stamp_s, now_s(), wall_s());
                 wires.publish(out, &exec, node)?;
                 let twist = (o.twist.twist.linear.x, o.twist.twist.angular.z);
                 watch_following(&mut follow, &exec, &wires, node, now_s(), twist, pressed)?;
             }
             r = range_stream.select_next_some() => {
                 let (i, m) = r;
-                if let Some(r) = m.ok().and_then(|m| usable_range(m.range)) {
-                    exec.on_range(i, r);
+                if let Some((r, stamp)) = m.ok().and_then(|m| Some((usable_range(m.range)?, m.header.stamp))) {
+                    exec.on_range_at(i, r, stamp.to_secs_f64());
                 }
             }
             m = goal.recv().fuse() => {

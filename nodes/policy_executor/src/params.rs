@@ -180,6 +180,12 @@ pioneer_params::declare_params! {
         /// test; 2.0 m: ≤ 2.8 cm, 3.0 m: ≤ 1.7 cm).
         localiser_max_range_m: f64 = 3.0, "m", (0.1 <= x <= 5.0),
             "the localiser would use no reading or wide far cones";
+        /// How much older a `/sonar/range_NN` value is than its stamp: the sonar's median
+        /// of `median_window` readings lags its newest by (window − 1) / 2 firings (3 at
+        /// 25 Hz: 0.04 s). Each reading is matched, and marks the sensed map, from the pose
+        /// of its stamp less this.
+        localiser_range_delay_s: f64 = 0.04, "s", (0 <= x <= 1),
+            "readings would be placed where the robot was not";
         /// Readings farther than this from the map's prediction are outliers.
         localiser_max_residual_m: f64 = 0.08, "m", (0 <= x <= 0.25),
             "one stray echo could pull the pose a cell off";
