@@ -84,6 +84,23 @@ pub struct Proc {
     _dir: tempfile::TempDir,
 }
 
+/// Starts the navigation loop's five nodes as `run` gives them (`pioneer_graph::nav`, the
+/// one description of the set that executor_eval and its in-process runner use too), the
+/// sim on `map`, on `domain`, in the set's start order. In lockstep the sim starts 2 s after
+/// the others, as in executor_eval's runs: its first period then finds every subscription
+/// matched.
+pub fn start_loop(run: &pioneer_graph::nav::NavRun, map: Option<&Path>, domain: u16) -> Vec<Proc> {
+    let mut set = Vec::new();
+    for n in run.loop_nodes(map) {
+        if n.node == "sim" && run.in_lockstep() {
+            std::thread::sleep(Duration::from_secs(2));
+        }
+        let args: Vec<&str> = n.argv.iter().map(String::as_str).collect();
+        set.push(Proc::node(n.node, &args, domain));
+    }
+    set
+}
+
 impl Proc {
     /// Spawns `program args` with `ROS_DOMAIN_ID=domain` (and `env`), stdout discarded
     /// unless `capture_stdout`, stderr to a temp file.

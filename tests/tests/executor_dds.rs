@@ -12,8 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use pioneer_graph::nav::NavRun;
 use pioneer_tests::{
-    Output, Proc, assert_peer_ok, bag_info_count, bin, domains, params_file, root, run, run_peer,
+    Output, Proc, assert_peer_ok, bag_info_count, bin, domains, root, run, run_peer, start_loop,
 };
 
 static HEAVY: Mutex<()> = Mutex::new(());
@@ -41,85 +42,16 @@ struct NodeSet {
 }
 
 impl NodeSet {
-    /// At `rtf` 0 the set runs in lockstep on sim time, as executor_eval runs it.
+    /// At `rtf` 0 the set runs in lockstep on sim time, as executor_eval runs it; `exec`
+    /// are more arguments of the executor.
     fn start(domain: u16, map: Option<&str>, rtf: f64, exec: &[String]) -> NodeSet {
-        let sim_pf = params_file("sim");
-        let lockstep = rtf == 0.0;
-        let mut sim = vec![
-            "--ros-args".to_string(),
-            "--params-file".into(),
-            sim_pf,
-            "-p".into(),
-            format!("real_time_factor:={rtf}"),
-        ];
-        // The nested waits of executor_eval: executor < controller < sim.
-        let p = |kv: &[&str]| -> Vec<String> {
-            kv.iter()
-                .flat_map(|kv| ["-p".to_string(), (*kv).to_string()])
-                .collect()
-        };
-        if lockstep {
-            sim.extend(p(&[
-                "lockstep:=true",
-                "lockstep_timeout_s:=50.0",
-                "lockstep_start_timeout_s:=120.0",
-            ]));
-        }
-        if let Some(m) = map {
-            sim.extend([
-                "-p".into(),
-                format!("map_file:={}", root().join(m).display()),
-            ]);
-        }
-        let mut nodes = Vec::new();
-        for n in ["sonar", "odometry", "velocity_controller"] {
-            let mut args = vec![
-                "--ros-args".to_string(),
-                "--params-file".into(),
-                params_file(n),
-                "-p".into(),
-                "use_sim_time:=true".into(),
-            ];
-            if lockstep && n == "velocity_controller" {
-                args.extend(p(&[
-                    "control_trigger:=lockstep",
-                    "cmd_wait_timeout_s:=40.0",
-                ]));
-            }
-            nodes.push(Proc::node(
-                n,
-                &args.iter().map(String::as_str).collect::<Vec<_>>(),
-                domain,
-            ));
-        }
-        let pf = params_file("policy_executor");
-        let mut args = vec![
-            "--ros-args".to_string(),
-            "--params-file".into(),
-            pf,
-            "-p".into(),
-            "use_sim_time:=true".into(),
-        ];
-        if lockstep {
-            args.extend(p(&["lockstep:=true", "lockstep_goal_wait_s:=30.0"]));
-        }
-        args.extend_from_slice(exec);
-        nodes.push(Proc::node(
-            "policy_executor",
-            &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        let mut run = NavRun::new(root(), rtf);
+        run.extra.push(("policy_executor", exec.to_vec()));
+        let map = map.map(|m| root().join(m));
+        NodeSet {
+            nodes: start_loop(&run, map.as_deref(), domain),
             domain,
-        ));
-        // In lockstep the sim comes last, as in executor_eval: its first period then finds
-        // every subscription matched.
-        if lockstep {
-            std::thread::sleep(Duration::from_secs(2));
         }
-        nodes.push(Proc::node(
-            "sim",
-            &sim.iter().map(String::as_str).collect::<Vec<_>>(),
-            domain,
-        ));
-        NodeSet { nodes, domain }
     }
 
     fn node(&mut self, name: &str) -> &mut Proc {

@@ -12,6 +12,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use pioneer_graph::nav::NavRun;
 use pioneer_tests::{Proc, bin, domains, params_file, run, stderr_of};
 
 /// One node of the set with its params file, sim time (but the sim) and `extra` params.
@@ -375,19 +376,15 @@ fn task1_policy(dir: &Path) -> String {
 
 /// navigate.sh's node set at real time on `domain` with the task-1 policy of `dir`.
 fn drive_set(domain: u16, dir: &Path) -> Vec<Proc> {
-    let policy = task1_policy(dir);
-    let set = vec![
-        start("sim", domain, &[]),
-        start("sonar", domain, &[]),
-        start("odometry", domain, &[]),
-        start("velocity_controller", domain, &[]),
-        start(
-            "policy_executor",
-            domain,
-            &[format!("policy_files:=[{policy}]"), "task:=task1".into()],
-        ),
-    ];
-    set[4].wait_for_stderr("waiting for goals");
+    let run = NavRun {
+        policy: Some(task1_policy(dir).into()),
+        ..NavRun::new(pioneer_tests::root(), 1.0)
+    }
+    .param("policy_executor", "task:=task1");
+    let set = pioneer_tests::start_loop(&run, None, domain);
+    let exec = set.iter().find(|p| p.label() == "policy_executor");
+    exec.expect("the set has an executor")
+        .wait_for_stderr("waiting for goals");
     set
 }
 

@@ -150,14 +150,16 @@ pub struct NodeRun {
     pub argv: Vec<String>,
 }
 
-/// What a navigation run is made of (the `executor_eval` flags that reach the nodes).
+/// What a navigation run is made of: the flags of `executor_eval` (and of the DDS tests'
+/// node sets) that reach the nodes. [`NavRun::new`] gives the params files' values.
 #[derive(Clone, Debug)]
 pub struct NavRun {
     /// Workspace root (its `params/NODE.yaml` are the nodes' parameters files).
     pub root: PathBuf,
-    pub policy: PathBuf,
-    /// Arena size [cells].
-    pub grid: usize,
+    /// The executor's policy (`policy_files`); `None`: named in [`Self::extra`] or none.
+    pub policy: Option<PathBuf>,
+    /// The executor's arena size [cells] (`grid_rows`, `grid_cols`); `None`: its params file's.
+    pub grid: Option<usize>,
     /// Sim real-time factor (0 = as fast as possible).
     pub rtf: f64,
     /// Lockstep on sim time (always at rtf 0).
@@ -166,10 +168,12 @@ pub struct NavRun {
     pub slip: Option<f64>,
     /// Sim disc radius [m]; `None`: params/sim.yaml's.
     pub robot_radius_m: Option<f64>,
-    /// The executor's `goal_timeout_s` [s sim].
-    pub goal_timeout_s: f64,
+    /// The executor's `goal_timeout_s` [s sim]; `None`: its params file's (no limit).
+    pub goal_timeout_s: Option<f64>,
     /// `--log-level` of policy_executor and goal_sender.
     pub log_level: Option<String>,
+    /// More arguments of a node, after the set's own (so they win): `(node, args)`.
+    pub extra: Vec<(&'static str, Vec<String>)>,
 }
 
 /// The sim's lockstep keys for an evaluation run. The waits nest: executor (sonar 1 s,
@@ -187,20 +191,48 @@ fn p(kv: impl Into<String>) -> [String; 2] {
 }
 
 impl NavRun {
+    /// The set at real-time factor `rtf` (0: lockstep) with the parameters files of
+    /// `root/params` and nothing else set.
+    pub fn new(root: impl Into<PathBuf>, rtf: f64) -> NavRun {
+        NavRun {
+            root: root.into(),
+            policy: None,
+            grid: None,
+            rtf,
+            lockstep: false,
+            slip: None,
+            robot_radius_m: None,
+            goal_timeout_s: None,
+            log_level: None,
+            extra: Vec::new(),
+        }
+    }
+
+    /// Sets parameter `key:=value` (`kv`) of `node`, after the set's own.
+    pub fn param(mut self, node: &'static str, kv: impl Into<String>) -> NavRun {
+        self.extra.push((node, p(kv).to_vec()));
+        self
+    }
+
     /// Lockstep on sim time: at rtf 0 always.
     pub fn in_lockstep(&self) -> bool {
         self.lockstep || self.rtf == 0.0
     }
 
-    /// `--ros-args [--params-file params/NODE.yaml] extra…`.
-    fn ros(&self, node: &str, extra: Vec<String>) -> Vec<String> {
+    /// `--ros-args [--params-file params/NODE.yaml] own… extra…`.
+    fn ros(&self, node: &str, own: Vec<String>) -> Vec<String> {
         let mut v = vec!["--ros-args".to_string()];
         let file = self.root.join("params").join(format!("{node}.yaml"));
         if file.exists() {
             v.push("--params-file".into());
             v.push(file.display().to_string());
         }
-        v.extend(extra);
+        v.extend(own);
+        for (n, args) in &self.extra {
+            if *n == node {
+                v.extend(args.iter().cloned());
+            }
+        }
         v
     }
 
@@ -220,9 +252,10 @@ impl NavRun {
             .collect()
     }
 
-    /// The five nodes of the loop on `map_file`, in [`NODES`] order, each with the command
-    /// line its process gets (and from which [`crate::inproc`] reads its parameters).
-    pub fn loop_nodes(&self, map_file: &Path) -> Vec<NodeRun> {
+    /// The five nodes of the loop, the sim on `map_file` (`None`: its params file's), in
+    /// [`NODES`] order, each with the command line its process gets (and from which
+    /// [`crate::inproc`] reads its parameters).
+    pub fn loop_nodes(&self, map_file: Option<&Path>) -> Vec<NodeRun> {
         let mut out = Vec::new();
         for (node, extra) in [
             ("sonar", &[][..]),
@@ -240,17 +273,25 @@ impl NavRun {
         // A goal can take a while to come at the start (goal_sender's discovery on a busy
         // machine); later ones come within a second of `reached`.
         let mut exec = self.with(&["lockstep:=true", "lockstep_goal_wait_s:=30.0"]);
-        exec.extend(p(format!("policy_files:=[{}]", self.policy.display())));
-        exec.extend(p(format!("grid_rows:={}", self.grid)));
-        exec.extend(p(format!("grid_cols:={}", self.grid)));
-        exec.extend(p(format!("goal_timeout_s:={:?}", self.goal_timeout_s)));
+        if let Some(policy) = &self.policy {
+            exec.extend(p(format!("policy_files:=[{}]", policy.display())));
+        }
+        if let Some(grid) = self.grid {
+            exec.extend(p(format!("grid_rows:={grid}")));
+            exec.extend(p(format!("grid_cols:={grid}")));
+        }
+        if let Some(limit) = self.goal_timeout_s {
+            exec.extend(p(format!("goal_timeout_s:={limit:?}")));
+        }
         exec.extend(self.log_level());
         out.push(NodeRun {
             node: "policy_executor",
             argv: self.ros("policy_executor", exec),
         });
         let mut sim = Vec::new();
-        sim.extend(p(format!("map_file:={}", map_file.display())));
+        if let Some(map) = map_file {
+            sim.extend(p(format!("map_file:={}", map.display())));
+        }
         sim.extend(p(format!("real_time_factor:={}", self.rtf)));
         if let Some(r) = self.robot_radius_m {
             sim.extend(p(format!("robot_radius_m:={r}")));
@@ -285,8 +326,10 @@ impl NavRun {
             json.display().to_string(),
             "--plot".into(),
             plot.display().to_string(),
-            format!("--timeout-s={:?}", self.client_timeout_s()),
         ];
+        if let Some(limit) = self.client_timeout_s() {
+            argv.push(format!("--timeout-s={limit:?}"));
+        }
         argv.extend(["--ros-args".to_string()]);
         argv.extend(p("use_sim_time:=true"));
         argv.extend(self.log_level());
@@ -296,9 +339,10 @@ impl NavRun {
         }
     }
 
-    /// goal_sender's own limit per goal [s sim]: 30 s behind the executor's, a backstop.
-    pub fn client_timeout_s(&self) -> f64 {
-        self.goal_timeout_s + 30.0
+    /// goal_sender's own limit per goal [s sim]: 30 s behind the executor's, a backstop
+    /// (`None` with no executor limit: goal_sender's default).
+    pub fn client_timeout_s(&self) -> Option<f64> {
+        self.goal_timeout_s.map(|t| t + 30.0)
     }
 }
 
@@ -351,17 +395,15 @@ mod tests {
     #[test]
     fn the_lockstep_loop_nodes_get_the_keys_that_make_them_wait_for_each_other() {
         let run = NavRun {
-            root: PathBuf::from("/nonexistent"),
-            policy: PathBuf::from("p.policy"),
-            grid: 10,
-            rtf: 0.0,
-            lockstep: false,
+            policy: Some(PathBuf::from("p.policy")),
+            grid: Some(10),
             slip: Some(0.03),
-            robot_radius_m: None,
-            goal_timeout_s: 120.0,
-            log_level: None,
-        };
-        let nodes = run.loop_nodes(Path::new("m.txt"));
+            goal_timeout_s: Some(120.0),
+            ..NavRun::new("/nonexistent", 0.0)
+        }
+        .param("policy_executor", "task:=task3")
+        .param("sim", "wheel_slip_std:=0.05");
+        let nodes = run.loop_nodes(Some(Path::new("m.txt")));
         let names: Vec<&str> = nodes.iter().map(|n| n.node).collect();
         assert_eq!(names, NODES[..5].to_vec());
         let args = |n: &str| nodes.iter().find(|r| r.node == n).map(|r| r.argv.join(" "));
@@ -378,6 +420,11 @@ mod tests {
             "{sim}"
         );
         assert!(sim.contains("map_file:=m.txt"), "{sim}");
+        // A node's extra arguments come after the set's own: the later value wins.
+        assert!(
+            sim.ends_with("wheel_slip_std:=0.05") && exec.ends_with("task:=task3"),
+            "{sim}\n{exec}"
+        );
         // No params/ under the root: no --params-file.
         assert!(!sim.contains("--params-file"), "{sim}");
         assert!(topics_table().lines().count() == TOPICS.len() + 2);

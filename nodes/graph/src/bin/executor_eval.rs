@@ -166,15 +166,14 @@ impl Args {
     /// What reaches the nodes of a run.
     fn nav_run(&self) -> NavRun {
         NavRun {
-            root: self.root.clone(),
-            policy: self.policy.clone(),
-            grid: self.grid,
-            rtf: self.rtf,
+            policy: Some(self.policy.clone()),
+            grid: Some(self.grid),
             lockstep: self.lockstep,
             slip: self.slip,
             robot_radius_m: self.robot_radius_m,
-            goal_timeout_s: self.goal_timeout_s,
+            goal_timeout_s: Some(self.goal_timeout_s),
             log_level: self.log_level.clone(),
+            ..NavRun::new(&self.root, self.rtf)
         }
     }
 }
@@ -204,14 +203,14 @@ fn run_case_in_process(
 ) -> Result<Vec<GoalResult>> {
     let (dir, map_file) = write_map(args, index, case)?;
     let run = args.nav_run();
-    let nodes = run.loop_nodes(&map_file);
-    let out = pioneer_graph::inproc::run_case(
-        &nodes,
-        &case.map,
-        &case.goals,
-        run.client_timeout_s(),
-        &mut |_| !stop.is_requested(),
-    )?;
+    let nodes = run.loop_nodes(Some(&map_file));
+    let limit_s = run
+        .client_timeout_s()
+        .context("executor_eval always sets the executor's goal_timeout_s")?;
+    let out =
+        pioneer_graph::inproc::run_case(&nodes, &case.map, &case.goals, limit_s, &mut |_| {
+            !stop.is_requested()
+        })?;
     plot_trajectory(
         &dir.join("trajectory.png"),
         &case.map,
@@ -243,7 +242,7 @@ fn run_case(
     let domain = std::env::var("ROS_DOMAIN_ID").unwrap_or_else(|_| "0".into());
     let run = args.nav_run();
     let json = dir.join("results.json");
-    let mut starts = run.loop_nodes(&map_file);
+    let mut starts = run.loop_nodes(Some(&map_file));
     starts.push(run.client(&case.goals, &map_file, &json, &dir.join("trajectory.png")));
     // In lockstep every start order gives the same run (the sim holds its first period
     // until the chain has answered it, sent again until then): `--start-last` checks it.
