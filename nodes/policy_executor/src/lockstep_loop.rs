@@ -91,9 +91,9 @@ pub async fn run(
         let o = select! {
             m = io.odom.recv().fuse() => m?,
             r = range_stream.select_next_some() => {
-                if let (i, Ok(m)) = r {
-                    decider.on_range(i, &m);
-                }
+                // As on `/odom`: an error of the DDS stack ends the node.
+                let (i, m) = r;
+                decider.on_range(i, &m?);
                 continue;
             }
             () = shutdown.wait().fuse() => return Ok(()),
@@ -119,9 +119,8 @@ pub async fn run(
             while !decider.ranges().complete_for(t_ns) {
                 select! {
                     r = range_stream.select_next_some() => {
-                        if let (i, Ok(m)) = r {
-                            decider.on_range(i, &m);
-                        }
+                        let (i, m) = r;
+                        decider.on_range(i, &m?);
                     }
                     _ = timer => {
                         log.warn(format!(

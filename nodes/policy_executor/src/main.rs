@@ -193,9 +193,12 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 watch_following(&mut follow, &exec, &wires, node, now_s(), twist, pressed)?;
             }
             r = range_stream.select_next_some() => {
+                // An error of the DDS stack ends the node, as on every other topic (samples
+                // that do not decode are dropped and counted by the runtime).
                 let (i, m) = r;
-                if let Some((r, stamp)) = m.ok().and_then(|m| Some((usable_range(m.range)?, m.header.stamp))) {
-                    exec.on_range_at(i, r, stamp.to_secs_f64());
+                let m = m?;
+                if let Some(r) = usable_range(m.range) {
+                    exec.on_range_at(i, r, m.header.stamp.to_secs_f64());
                 }
             }
             m = goal.recv().fuse() => {
