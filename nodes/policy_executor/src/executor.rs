@@ -8,6 +8,8 @@
 //! `get_n_m_next_policy` → `get_X_Y_next` (centre of the next cell) → `turn_to` +
 //! `move_to_next` ([`crate::motion`]).
 
+use std::sync::Arc;
+
 use grid_policy::navigator::{FOLLOW_LEFT, NavOutcome, Navigator};
 use grid_policy::{Policy, SonarZones, Task};
 use gridmap::{Cell, GridMap};
@@ -67,41 +69,85 @@ pub struct Loaded {
     pub arena: GridMap,
 }
 
+/// Why the executor cannot drive with its `map_file` and `policy_files` (each message names
+/// the file). Shared (`Arc`) so that an executor refusing every goal can be cloned.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error(transparent)]
+    Map(Arc<gridmap::MapError>),
+    #[error(
+        "map_file {file} is {rows}×{cols} cells of {cell_size_m} m, but grid_rows/grid_cols/cell_size_m say {want_rows}×{want_cols} of {want_cell_size_m} m"
+    )]
+    MapSize {
+        file: String,
+        rows: usize,
+        cols: usize,
+        cell_size_m: f64,
+        want_rows: usize,
+        want_cols: usize,
+        want_cell_size_m: f64,
+    },
+    #[error(transparent)]
+    Policy(Arc<grid_policy::PolicyError>),
+    #[error("{file}: policy is for task {task}, expected {expected}")]
+    WrongTask {
+        file: String,
+        task: &'static str,
+        expected: &'static str,
+    },
+    #[error("{file}: policy is for task {task}, the first policy file for {first}")]
+    MixedTasks {
+        file: String,
+        task: &'static str,
+        first: &'static str,
+    },
+    #[error("no policy file given")]
+    NoPolicy,
+}
+
+impl From<grid_policy::PolicyError> for LoadError {
+    fn from(e: grid_policy::PolicyError) -> LoadError {
+        LoadError::Policy(Arc::new(e))
+    }
+}
+
 /// Loads `params.map_file` (or the empty arena) and every policy file, refusing a policy
 /// whose task, grid, cell size or (task 2) map does not match, with the reason.
-pub fn load(params: &Params) -> Result<Loaded, String> {
+pub fn load(params: &Params) -> Result<Loaded, LoadError> {
     let (rows, cols) = (params.grid_rows as usize, params.grid_cols as usize);
     let arena = if params.map_file.is_empty() {
         GridMap::empty(rows, cols, params.cell_size_m)
     } else {
-        let m = GridMap::load(std::path::Path::new(&params.map_file)).map_err(|e| e.to_string())?;
+        let m = GridMap::load(std::path::Path::new(&params.map_file))
+            .map_err(|e| LoadError::Map(Arc::new(e)))?;
         if (m.rows(), m.cols()) != (rows, cols)
             || (m.cell_size_m() - params.cell_size_m).abs() > 1e-9
         {
-            return Err(format!(
-                "map_file {} is {}×{} cells of {} m, but grid_rows/grid_cols/cell_size_m say {rows}×{cols} of {} m",
-                params.map_file,
-                m.rows(),
-                m.cols(),
-                m.cell_size_m(),
-                params.cell_size_m
-            ));
+            return Err(LoadError::MapSize {
+                file: params.map_file.clone(),
+                rows: m.rows(),
+                cols: m.cols(),
+                cell_size_m: m.cell_size_m(),
+                want_rows: rows,
+                want_cols: cols,
+                want_cell_size_m: params.cell_size_m,
+            });
         }
         m
     };
     let mut policies = Vec::new();
     for file in &params.policy_files {
-        let p = Policy::load(std::path::Path::new(file)).map_err(|e| e.to_string())?;
+        let p = Policy::load(std::path::Path::new(file))?;
         let task = p.header.task;
         if !params.task.accepts(task) {
-            return Err(format!(
-                "{file}: policy is for task {}, expected {}",
-                task.name(),
-                match params.task {
+            return Err(LoadError::WrongTask {
+                file: file.clone(),
+                task: task.name(),
+                expected: match params.task {
                     crate::params::ExpectedTask::Any => "a navigation task",
                     t => t.as_str(),
-                }
-            ));
+                },
+            });
         }
         let expect = grid_policy::Expectation {
             task: None,
@@ -110,22 +156,22 @@ pub fn load(params: &Params) -> Result<Loaded, String> {
             cell_size_m: Some(params.cell_size_m),
             map_identity: (task == Task::Task2).then(|| arena.identity()),
         };
-        p.check(file, &expect).map_err(|e| e.to_string())?;
+        p.check(file, &expect)?;
         if let Some(first) = policies.first().map(|q: &Policy| q.header.task)
             && first != task
         {
-            return Err(format!(
-                "{file}: policy is for task {}, the first policy file for {}",
-                task.name(),
-                first.name()
-            ));
+            return Err(LoadError::MixedTasks {
+                file: file.clone(),
+                task: task.name(),
+                first: first.name(),
+            });
         }
         policies.push(p);
     }
     let task = policies
         .first()
         .map(|p| p.header.task)
-        .ok_or_else(|| "no policy file given".to_string())?;
+        .ok_or(LoadError::NoPolicy)?;
     Ok(Loaded {
         policies,
         task,
@@ -202,7 +248,7 @@ pub struct Executor {
     params: Params,
     /// The node's `frame_prefix` (e.g. `robot1/`): goals come in its prefixed frames.
     frame_prefix: String,
-    loaded: Result<Loaded, String>,
+    loaded: Result<Loaded, LoadError>,
     arena: GridMap,
     /// Odometry fused with the sonar ring ([`Localiser`]).
     localiser: Localiser,
@@ -244,7 +290,7 @@ pub(crate) fn motion_config(p: &Params) -> MotionConfig {
 impl Executor {
     /// An executor with the outcome of [`load`]: with an error it refuses every goal with
     /// that reason (and says so on `/executor/status` from the start).
-    pub fn new(params: Params, loaded: Result<Loaded, String>) -> Executor {
+    pub fn new(params: Params, loaded: Result<Loaded, LoadError>) -> Executor {
         let arena = match &loaded {
             Ok(l) => l.arena.clone(),
             Err(_) => GridMap::empty(

@@ -7,7 +7,7 @@ use grid_policy::navigator::{N_DECISION_STATES, octile_cells, option_actions};
 use grid_policy::{GridInfo, Policy, StateEncoding, Task, TrainingStats};
 use gridmap::GridMap;
 
-use crate::executor::Loaded;
+use crate::executor::{LoadError, Loaded};
 
 /// A task-1 table whose greedy action is optimal: Q(s, a) = −(step length + octile
 /// distance left), −∞ off the relative grid. Independent of the trainer on purpose.
@@ -45,7 +45,7 @@ pub fn options_policy(rows: usize, cols: usize) -> Policy {
 }
 
 /// `policy` as the executor gets it from `load`, on `arena`.
-pub fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, String> {
+pub fn loaded(policy: Policy, arena: GridMap) -> Result<Loaded, LoadError> {
     Ok(Loaded {
         task: policy.header.task,
         policies: vec![policy],

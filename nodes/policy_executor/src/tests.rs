@@ -134,7 +134,7 @@ fn echo_is_taken_about_the_robot_centre() {
 #[test]
 fn sensed_map_message_starts_unknown() {
     // The executor's message: bottom row first, so cell (m, n) is at (9 − m)·10 + n.
-    let exec = Executor::new(Params::default(), Err("no policy".into()));
+    let exec = Executor::new(Params::default(), Err(crate::LoadError::NoPolicy));
     let g = exec.sensed_map(msgs::Time::default(), "map");
     assert_eq!(g.data.len(), 100);
     assert!(g.data.iter().all(|&v| v == -1));
@@ -352,7 +352,9 @@ fn wrong_grid_policy_is_refused_with_the_reason() {
         task: crate::params::ExpectedTask::Task1,
         ..Params::default()
     };
-    let why = load(&params).expect_err("12×12 policy on a 10×10 arena");
+    let why = load(&params)
+        .expect_err("12×12 policy on a 10×10 arena")
+        .to_string();
     assert!(why.contains("grid 12×12, expected 10×10"), "{why}");
     let mut e = Executor::new(params.clone(), load(&params));
     assert!(matches!(e.status(), Status::Failed(w) if w.contains("policy refused")));
@@ -371,7 +373,9 @@ fn wrong_task_policy_is_refused_with_the_reason() {
         task: crate::params::ExpectedTask::Task3,
         ..Params::default()
     };
-    let why = load(&params).expect_err("task-1 policy for task 3");
+    let why = load(&params)
+        .expect_err("task-1 policy for task 3")
+        .to_string();
     assert!(why.contains("task task1, expected task3"), "{why}");
     let ok = Params {
         task: crate::params::ExpectedTask::Task1,
