@@ -310,25 +310,38 @@ impl OdometryNode {
     }
 }
 
-/// nav_msgs/Odometry: pose in `odom_frame_id`, twist in `base_frame_id`, covariances from
+/// Why a set-pose request is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetPoseError {
+    #[error(
+        "the request carries a {width} x {height} map: the arena cannot be changed at run time, send an empty map with the pose"
+    )]
+    Map { width: u32, height: u32 },
+    #[error("initial_pose is in frame '{got}': give it in '{want}'")]
+    Frame { got: String, want: String },
+    #[error("pose ({x_m}, {y_m}) yaw {yaw_rad} is not finite")]
+    NotFinite { x_m: f64, y_m: f64, yaw_rad: f64 },
+}
+
 /// The planar pose a set-pose call (nav_msgs/srv/SetMap: the sim's `/sim/set_pose`, this
 /// node's `~/set_pose`) asks for: `initial_pose` in `frame_id` (an empty frame id is taken
 /// as it), x, y and the yaw of the orientation; the covariance is ignored. A map cannot be
 /// replaced at run time, so `map` must be empty (rclpy's default `SetMap.Request()` is).
 /// NaN or ±inf is refused here; the sim also refuses poses outside or in a wall.
-pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, String> {
+pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, SetPoseError> {
     let m = &req.map;
     if m.info.width != 0 || m.info.height != 0 || !m.data.is_empty() {
-        return Err(format!(
-            "the request carries a {} x {} map: the arena cannot be changed at run time, send an empty map with the pose",
-            m.info.width, m.info.height
-        ));
+        return Err(SetPoseError::Map {
+            width: m.info.width,
+            height: m.info.height,
+        });
     }
     let got = &req.initial_pose.header.frame_id;
     if !got.is_empty() && got != frame_id {
-        return Err(format!(
-            "initial_pose is in frame '{got}': give it in '{frame_id}'"
-        ));
+        return Err(SetPoseError::Frame {
+            got: got.clone(),
+            want: frame_id.to_owned(),
+        });
     }
     let p = &req.initial_pose.pose.pose;
     let pose = Pose2 {
@@ -337,14 +350,16 @@ pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, 
         yaw_rad: p.orientation.yaw(),
     };
     if !(pose.x_m.is_finite() && pose.y_m.is_finite() && pose.yaw_rad.is_finite()) {
-        return Err(format!(
-            "pose ({}, {}) yaw {} is not finite",
-            pose.x_m, pose.y_m, pose.yaw_rad
-        ));
+        return Err(SetPoseError::NotFinite {
+            x_m: pose.x_m,
+            y_m: pose.y_m,
+            yaw_rad: pose.yaw_rad,
+        });
     }
     Ok(pose)
 }
 
+/// nav_msgs/Odometry: pose in `odom_frame_id`, twist in `base_frame_id`, covariances from
 /// params.
 pub fn odometry_msg(odom: &DiffDriveOdometry, params: &Params, stamp: Time) -> Odometry {
     let pose = odom.pose();

@@ -167,7 +167,9 @@ impl BaseIo {
     pub fn serve_set_pose(&self, world: &mut World, log: &Logger) -> Result<usize, WireError> {
         let mut set = 0;
         self.set_pose.serve_pending(|req| {
+            // Only logged: the request's own fault or the world's refusal, as text.
             let result = odometry::pose_from_set_pose(&req, &self.map_frame)
+                .map_err(|e| e.to_string())
                 .and_then(|pose| world.set_pose(pose).map(|()| pose).map_err(|e| e.to_string()));
             match result {
                 Ok(pose) => {
