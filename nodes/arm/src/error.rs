@@ -21,6 +21,9 @@ pub enum ArmError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A joint velocity command the arm does not take.
+    #[error(transparent)]
+    Command(#[from] crate::ticker::CommandRefused),
     /// A training or environment setting is out of range.
     #[error("config `{key}`: expected {expected}, got {got}")]
     Config {

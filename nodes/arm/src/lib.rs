@@ -27,6 +27,7 @@ pub mod nodeloop;
 pub mod params;
 pub mod policy;
 pub mod sim;
+pub mod ticker;
 pub mod tiles;
 
 pub use contact::{Contact, ObjectCylinder};

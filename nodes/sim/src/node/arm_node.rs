@@ -5,19 +5,20 @@
 //!
 //! The arm steps at [`ARM_TICK_NS`] of sim time (100 Hz = the policy's action period over its
 //! substeps, so a run matches training and `q_trainer evaluate` step for step), driven from
-//! the sim's physics loop by [`ArmIo::tick`]. Per arm tick:
+//! the sim's physics loop by [`ArmIo::tick`]. The tick's rules are [`arm::ticker`]'s (the
+//! in-process node loop runs the same): per arm tick
 //! 1. the commands that arrived are put in force (a NaN/inf or a wrong-length command is
 //!    refused with a warning and the previous one stays); with `arm_lockstep` the sim first
 //!    waits (wall clock, `lockstep_timeout_s`) for the command answering the last
 //!    `/arm/joint_states`, so the DDS loop is closed at any `real_time_factor`;
-//! 2. a command older than `arm_command_timeout_s` of sim time stops the arm
-//!    ([`ArmSim::stop`], as diff_drive_controller's `cmd_vel_timeout`);
+//! 2. a command older than `arm_command_timeout_s` of sim time stops the arm;
 //! 3. a `/sim/reset` received since the last tick resets the arm instead of stepping it
 //!    (arm upright, object re-placed, `/arm/target` re-published); otherwise the arm steps;
 //! 4. `/arm/contact`, then `/arm/joint_states`, both stamped with the tick's sim time.
 
 use std::time::Duration;
 
+use arm::ticker::ArmTicker;
 use arm::{ArmParams, ArmSim};
 use msgs::{Float64MultiArray, JointState, PointStamped, StringMsg, Time};
 use node_runtime::futures::{FutureExt, select};
@@ -90,18 +91,14 @@ pub fn start(
 
 /// Publishers, subscription and state of the arm.
 pub struct ArmIo {
-    sim: ArmSim,
+    arm: ArmTicker,
     config: ArmNodeConfig,
     cmd: Sub<Float64MultiArray>,
     joint_states: Pub<JointState>,
     target: Pub<PointStamped>,
     contact: Pub<StringMsg>,
     log: Logger,
-    next_tick_ns: i64,
-    reset_pending: bool,
     answers: LockstepQueue<Float64MultiArray>,
-    /// Sim time of the last command put in force [ns].
-    last_cmd_ns: i64,
     refused_in_a_row: u32,
     missed_in_a_row: u32,
     ever_answered: bool,
@@ -118,29 +115,27 @@ impl ArmIo {
     ) -> Result<ArmIo, String> {
         let seed = params.object_seed;
         let sim = ArmSim::new(params, seed).map_err(|e| format!("arm: {e}"))?;
+        let arm = ArmTicker::new(sim, ARM_TICK_NS, config.command_timeout_s, now.to_nanos());
         let io = ArmIo {
             cmd: node.subscription("arm/joint_velocity_cmd", qos::reliable(10))?,
             joint_states: node.publisher("arm/joint_states", qos::reliable(10))?,
             target: node.publisher("arm/target", qos::transient_local(1))?,
             contact: node.publisher("arm/contact", qos::reliable(10))?,
             log: node.logger().clone(),
-            next_tick_ns: now.to_nanos() + ARM_TICK_NS,
-            reset_pending: false,
             answers: LockstepQueue::new(0),
-            last_cmd_ns: now.to_nanos(),
             refused_in_a_row: 0,
             missed_in_a_row: 0,
             ever_answered: false,
-            sim,
+            arm,
             config,
         };
-        io.target.publish(io.sim.target_msg(now))?;
+        io.target.publish(io.arm.sim().target_msg(now))?;
         Ok(io)
     }
 
     /// One line for the sim's start-up log.
     pub fn describe(&self) -> String {
-        let p = self.sim.params();
+        let p = self.arm.sim().params();
         format!(
             "arm ({}): reach {:.2} m, object {} (seed {}), {} Hz{}, command timeout {} s",
             if self.config.params_file.is_empty() {
@@ -172,39 +167,38 @@ impl ArmIo {
     /// of the old episode carries a stamp of the new one): upright, the object re-placed
     /// (`object_randomise`) or back at its place.
     pub fn request_reset(&mut self) {
-        self.reset_pending = true;
+        self.arm.request_reset();
     }
 
     /// Called after every physics step with the sim time: runs every arm tick now due.
     pub async fn tick(&mut self, now: Time, shutdown: &Shutdown) -> Result<(), String> {
-        while now.to_nanos() >= self.next_tick_ns {
-            let stamp = Time::from_nanos(self.next_tick_ns);
-            self.next_tick_ns += ARM_TICK_NS;
+        while let Some(stamp) = self.arm.due(now.to_nanos()) {
             self.take_commands(stamp)?;
             if self.config.lockstep {
                 self.wait_for_answer(stamp, shutdown).await?;
             }
-            self.stop_if_stale(stamp);
-            if self.reset_pending {
-                self.reset_pending = false;
-                self.sim.reset();
-                self.last_cmd_ns = stamp.to_nanos();
-                self.target.publish(self.sim.target_msg(stamp))?;
-                let o = self.sim.object().centroid_m();
+            let t = self.arm.finish(stamp);
+            if let Some(age_s) = t.stopped_after_s {
+                self.log.warn(format!(
+                    "no /arm/joint_velocity_cmd for {age_s:.3} s (arm_command_timeout_s {}): arm stopped",
+                    self.config.command_timeout_s
+                ));
+            }
+            if let Some(target) = t.target {
+                self.target.publish(target)?;
+                let o = self.arm.sim().object().centroid_m();
                 self.log.info(format!(
                     "arm reset at sim time {:.3} s: object at ({:.3}, {:.3}) m",
                     stamp.to_secs_f64(),
                     o.x,
                     o.y
                 ));
-            } else {
-                self.sim.step(ARM_TICK_NS as f64 * 1e-9);
             }
-            self.contact.publish(self.sim.contact_msg())?;
+            self.contact.publish(t.contact)?;
             if self.config.lockstep {
                 self.answers.publishing();
             }
-            self.joint_states.publish(self.sim.joint_state_msg(stamp))?;
+            self.joint_states.publish(t.joint_states)?;
         }
         Ok(())
     }
@@ -277,40 +271,14 @@ impl ArmIo {
     /// Puts one command in force, or refuses it (non-finite or not 3 values) with one
     /// warning per streak; the previous command then stays.
     fn apply(&mut self, msg: &Float64MultiArray, stamp: Time) {
-        let result = arm::sim::velocities_from_msg(msg)
-            .map_err(|e| e.to_string())
-            .and_then(|v| {
-                if v.iter().all(|x| x.is_finite()) {
-                    Ok(v)
-                } else {
-                    Err(format!(
-                        "/arm/joint_velocity_cmd {v:?} rad/s is not finite: refused, the previous command stays"
-                    ))
-                }
-            });
-        match result {
-            Ok(v) => {
-                self.sim.set_velocity_command(v);
-                self.last_cmd_ns = stamp.to_nanos();
-                self.refused_in_a_row = 0;
-            }
+        match self.arm.apply(msg, stamp) {
+            Ok(()) => self.refused_in_a_row = 0,
             Err(e) => {
                 if self.refused_in_a_row == 0 {
-                    self.log.warn(e);
+                    self.log.warn(e.to_string());
                 }
                 self.refused_in_a_row += 1;
             }
-        }
-    }
-
-    fn stop_if_stale(&mut self, stamp: Time) {
-        let timeout_s = self.config.command_timeout_s;
-        let age_s = (stamp.to_nanos() - self.last_cmd_ns) as f64 * 1e-9;
-        if timeout_s > 0.0 && age_s > timeout_s && self.sim.velocity_command_radps() != [0.0; 3] {
-            self.sim.stop();
-            self.log.warn(format!(
-                "no /arm/joint_velocity_cmd for {age_s:.3} s (arm_command_timeout_s {timeout_s}): arm stopped"
-            ));
         }
     }
 }
