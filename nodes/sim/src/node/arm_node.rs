@@ -22,7 +22,9 @@ use arm::ticker::ArmTicker;
 use arm::{ArmParams, ArmSim};
 use msgs::{Float64MultiArray, JointState, PointStamped, StringMsg, Time};
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Shutdown, Sub, qos, smol};
+use node_runtime::{
+    Logger, NodeRuntime, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, qos, smol,
+};
 use sim::{Due, LockstepQueue};
 
 /// Arm step [ns of sim time]: `action_period_s / substeps` of the arm crate's episode
@@ -47,19 +49,30 @@ pub struct ArmNodeConfig {
     pub command_timeout_s: f64,
 }
 
-/// Loads the arm parameters named by `params_file` (see [`ArmNodeConfig::params_file`]).
-/// The error is one line naming the key or the file, for the node to stop with.
-pub fn load_arm_params(params_file: &str) -> Result<ArmParams, String> {
+/// Why the sim's arm cannot start (one line, naming the key or the file).
+#[derive(Debug, thiserror::Error)]
+pub enum ArmStartError {
+    #[error("parameter 'arm_params_file': {0}")]
+    ParamsFile(arm::ArmError),
+    #[error("arm: {0}")]
+    Arm(arm::ArmError),
+    #[error(transparent)]
+    Wire(#[from] WireError),
+}
+
+/// Loads the arm parameters named by `params_file` (see [`ArmNodeConfig::params_file`]),
+/// for the node to stop with if they are bad.
+pub fn load_arm_params(params_file: &str) -> Result<ArmParams, ArmStartError> {
     let path = std::path::Path::new(params_file);
     if params_file.is_empty() || (params_file == DEFAULT_ARM_PARAMS_FILE && !path.exists()) {
         return Ok(ArmParams::default());
     }
-    ArmParams::from_file(path).map_err(|e| format!("parameter 'arm_params_file': {e}"))
+    ArmParams::from_file(path).map_err(ArmStartError::ParamsFile)
 }
 
 /// The arm parameters when `arm_enabled`, loaded at start so that a bad file stops the
 /// node like any bad parameter (`None` when the arm is off).
-pub fn load(p: &sim::Params) -> Result<Option<ArmParams>, String> {
+pub fn load(p: &sim::Params) -> Result<Option<ArmParams>, ArmStartError> {
     if !p.arm_enabled {
         return Ok(None);
     }
@@ -73,7 +86,7 @@ pub fn start(
     node: &mut NodeRuntime<sim::Params>,
     params: Option<ArmParams>,
     now: Time,
-) -> Result<Option<ArmIo>, String> {
+) -> Result<Option<ArmIo>, ArmStartError> {
     let p = node.params();
     let Some(params) = params else {
         return Ok(None);
@@ -112,9 +125,9 @@ impl ArmIo {
         params: ArmParams,
         config: ArmNodeConfig,
         now: Time,
-    ) -> Result<ArmIo, String> {
+    ) -> Result<ArmIo, ArmStartError> {
         let seed = params.object_seed;
-        let sim = ArmSim::new(params, seed).map_err(|e| format!("arm: {e}"))?;
+        let sim = ArmSim::new(params, seed).map_err(ArmStartError::Arm)?;
         let arm = ArmTicker::new(sim, ARM_TICK_NS, config.command_timeout_s, now.to_nanos());
         let io = ArmIo {
             cmd: node.subscription("arm/joint_velocity_cmd", qos::reliable(10))?,
@@ -171,7 +184,7 @@ impl ArmIo {
     }
 
     /// Called after every physics step with the sim time: runs every arm tick now due.
-    pub async fn tick(&mut self, now: Time, shutdown: &Shutdown) -> Result<(), String> {
+    pub async fn tick(&mut self, now: Time, shutdown: &Shutdown) -> Result<(), WireError> {
         while let Some(stamp) = self.arm.due(now.to_nanos()) {
             self.take_commands(stamp)?;
             if self.config.lockstep {
@@ -204,7 +217,7 @@ impl ArmIo {
     }
 
     /// Takes every waiting command: queued for lockstep, else put in force in order.
-    fn take_commands(&mut self, stamp: Time) -> Result<(), String> {
+    fn take_commands(&mut self, stamp: Time) -> Result<(), WireError> {
         while let Some(m) = self.cmd.try_recv()? {
             if self.config.lockstep {
                 self.answers.receive(m);
@@ -216,7 +229,7 @@ impl ArmIo {
     }
 
     /// Applies the due answers, waiting for each up to the lockstep timeout.
-    async fn wait_for_answer(&mut self, stamp: Time, shutdown: &Shutdown) -> Result<(), String> {
+    async fn wait_for_answer(&mut self, stamp: Time, shutdown: &Shutdown) -> Result<(), WireError> {
         loop {
             match self.answers.next_due() {
                 Due::Ready => return Ok(()),

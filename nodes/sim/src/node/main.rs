@@ -23,18 +23,27 @@ fn main() {
             other => other.to_string(),
         })
     });
-    let arm = arm_node::load(&node.params()).unwrap_or_else(|e| refuse(e));
+    let arm = arm_node::load(&node.params()).unwrap_or_else(|e| refuse(e.to_string()));
     if let Err(e) = smol::block_on(run(&mut node, world, arm)) {
-        node.logger().error(&e);
+        node.logger().error(e.to_string());
         std::process::exit(1);
     }
+}
+
+/// Why the running sim ends: the DDS stack failed, or the arm could not start.
+#[derive(Debug, thiserror::Error)]
+enum RunError {
+    #[error(transparent)]
+    Wire(#[from] node_runtime::WireError),
+    #[error(transparent)]
+    Arm(#[from] arm_node::ArmStartError),
 }
 
 async fn run(
     node: &mut NodeRuntime<sim::Params>,
     mut world: World,
     arm_params: Option<arm::ArmParams>,
-) -> Result<(), String> {
+) -> Result<(), RunError> {
     let p = node.params();
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
