@@ -512,12 +512,32 @@ pub fn context_from_env(
     Ok((new_secured_context(domain_id, range, dir)?, security))
 }
 
+/// How long a node's DDS participant outlives the node at shutdown [s]: dropping the
+/// ros2-client node publishes, reliably, the `ros_discovery_info` without it (how rclpy's
+/// graph learns that the node left), and the participant's dispose after it goes once,
+/// best effort. Dropped at once, a lost packet of the former was never sent again and peers
+/// kept the node for rustdds's 50 s participant lease (`sigint_stops_the_node_cleanly_and_it_
+/// leaves_the_graph`, twice in full runs under load); meanwhile the writer's 0.1 s heartbeats
+/// have the reader ask for what it missed.
+const LEAVE_LINGER_S: f64 = 0.3;
+
+/// The node's context; on drop it waits [`LEAVE_LINGER_S`] before letting it go. The
+/// node's fields drop in order, the ros2-client node (which leaves the graph) before this.
+struct LingeringContext(Context);
+
+impl Drop for LingeringContext {
+    fn drop(&mut self) {
+        std::thread::sleep(std::time::Duration::from_secs_f64(LEAVE_LINGER_S));
+    }
+}
+
 /// The parts of a running node that do not depend on its parameter type.
 pub struct NodeRuntimeCore {
     node: Arc<Mutex<ros2_client::Node>>,
     /// Drops superseded latched writers; started with the first latched publisher.
     retirer: Option<(Retirer, std::thread::JoinHandle<()>)>,
-    context: Context,
+    /// After `node` (fields drop in order).
+    context: LingeringContext,
     name: String,
     namespace: String,
     remaps: Vec<crate::args::Remap>,
@@ -571,7 +591,7 @@ impl NodeRuntimeCore {
             PubInner::Latched(
                 Latched::new(
                     Arc::clone(&self.node),
-                    self.context.clone(),
+                    self.context.0.clone(),
                     topic,
                     qos,
                     retention,
@@ -709,12 +729,12 @@ impl NodeRuntimeCore {
 
     /// DDS domain.
     pub fn domain_id(&self) -> u16 {
-        self.context.domain_id()
+        self.context.0.domain_id()
     }
 
     /// The underlying ros2-client context (for raw DDS use, e.g. the recorder).
     pub fn context(&self) -> &Context {
-        &self.context
+        &self.context.0
     }
 
     /// The underlying ros2-client node (shared with the latched publishers, which make
@@ -892,7 +912,7 @@ impl<P: NodeParams> NodeRuntime<P> {
         let mut core = NodeRuntimeCore {
             node: Arc::new(Mutex::new(node)),
             retirer: None,
-            context,
+            context: LingeringContext(context),
             name,
             namespace,
             remaps: args.remaps.clone(),
