@@ -60,6 +60,21 @@ pub struct Outputs {
     pub path: Option<Vec<(f64, f64)>>,
 }
 
+/// What became of a `/sonar/range_NN` reading ([`Executor::on_range_at`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RangeUse {
+    /// In the sensed map, and in the scan match when its ring closes.
+    Taken,
+    /// Taken before the first odometry: kept for the scan only.
+    NoPose,
+    /// Stamped `age_s` [s] before the newest `/odom`, older than the localiser's history
+    /// ([`Localiser::HISTORY_S`]): left out of the sensed map and the scan match (a driver
+    /// that does not stamp, or stamps on another clock than the odometry's).
+    TooOld { age_s: f64 },
+    /// A transducer index beyond the ring: ignored.
+    NotOfTheRing,
+}
+
 /// The policies the executor drives with, checked against its params.
 #[derive(Clone, Debug)]
 pub struct Loaded {
@@ -969,17 +984,17 @@ impl Executor {
 
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range),
     /// taken at the newest odometry's time.
-    pub fn on_range(&mut self, index: usize, range_m: f64) {
-        self.on_range_at(index, range_m, self.odom_stamp_s);
+    pub fn on_range(&mut self, index: usize, range_m: f64) -> RangeUse {
+        self.on_range_at(index, range_m, self.odom_stamp_s)
     }
 
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range)
     /// stamped `stamp_s` [s, the clock of the `/odom` stamps]: it marks the sensed map
     /// from, and is matched at, the pose the robot had then. The last transducer of the
     /// ring closes a scan: the localiser matches it.
-    pub fn on_range_at(&mut self, index: usize, range_m: f64, stamp_s: f64) {
+    pub fn on_range_at(&mut self, index: usize, range_m: f64, stamp_s: f64) -> RangeUse {
         if index >= SONAR_COUNT {
-            return;
+            return RangeUse::NotOfTheRing;
         }
         let r = if range_m.is_nan() {
             f64::INFINITY
@@ -990,7 +1005,17 @@ impl Executor {
         self.reading_stamps_s[index] = stamp_s;
         let delay_s = self.localiser.config.range_delay_s;
         let Some(pose) = self.localiser.pose_at(stamp_s - delay_s) else {
-            return;
+            // Before the first odometry (at the start the history is shorter than its
+            // second), or beyond the history.
+            let before_history = self.pose().is_some()
+                && stamp_s - delay_s < self.odom_stamp_s - Localiser::HISTORY_S;
+            return if before_history {
+                RangeUse::TooOld {
+                    age_s: self.odom_stamp_s - stamp_s,
+                }
+            } else {
+                RangeUse::NoPose
+            };
         };
         self.local.add(pose, index, r);
         if index == SONAR_COUNT - 1 {
@@ -1003,6 +1028,7 @@ impl Executor {
             self.localiser
                 .correct(&view, &self.readings, &self.reading_stamps_s, relocalise);
         }
+        RangeUse::Taken
     }
 
     /// `/bumper`: a contact while driving starts a recovery (back off, mark the cell hit,

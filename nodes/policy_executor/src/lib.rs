@@ -27,7 +27,7 @@ pub mod sensing;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
-pub use executor::{Executor, LoadError, Loaded, Outputs, Status, load};
+pub use executor::{Executor, LoadError, Loaded, Outputs, RangeUse, Status, load};
 pub use params::{ArmGoal, ExpectedTask, Params, ZoneMode};
 pub use sensing::Pose2;
 

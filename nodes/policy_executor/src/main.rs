@@ -12,10 +12,11 @@ use msgs::{
     TwistStamped,
 };
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{NodeRuntime, Pub, qos, smol};
+use node_runtime::{Logger, NodeRuntime, Pub, qos, smol};
 use policy_executor::follow::{Follow, FollowWatch};
+use policy_executor::localiser::Localiser;
 use policy_executor::lockstep::SENSED_MAP_TICKS;
-use policy_executor::{Executor, Outputs, Params, Pose2, Status, load};
+use policy_executor::{Executor, Outputs, Params, Pose2, RangeUse, Status, load};
 
 fn main() {
     let mut node = NodeRuntime::<Params>::from_env("policy_executor");
@@ -163,6 +164,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let mut follow = FollowWatch::new();
     let mut pressed = false;
     let mut bad_odom: u64 = 0;
+    // Ranges left out for being older than the localiser's history, in the current streak.
+    let mut old_ranges: u64 = 0;
     node.logger().info(format!(
         "waiting for goals on {} (use_sim_time {})",
         goal.topic(),
@@ -198,7 +201,8 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 let (i, m) = r;
                 let m = m?;
                 if let Some(r) = usable_range(m.range) {
-                    exec.on_range_at(i, r, m.header.stamp.to_secs_f64());
+                    let taken = exec.on_range_at(i, r, m.header.stamp.to_secs_f64());
+                    note_range_age(&mut old_ranges, taken, ranges[i].topic(), node.logger());
                 }
             }
             m = goal.recv().fuse() => {
@@ -234,6 +238,27 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
     node.logger().info("shutting down");
     Ok(())
+}
+
+/// Logs the first of a streak of ranges too old to place (their stamps far behind
+/// `/odom`'s: a driver that does not stamp, or stamps on another clock) and its end.
+fn note_range_age(streak: &mut u64, taken: RangeUse, topic: &str, log: &Logger) {
+    match taken {
+        RangeUse::TooOld { age_s } => {
+            if *streak == 0 {
+                log.warn(format!(
+                    "{topic}: a range stamped {age_s:.3} s before the newest /odom, older than the localiser's {} s: left out of localisation and the sensed map (once per streak; does the sonar driver stamp on the odometry's clock?)",
+                    Localiser::HISTORY_S
+                ));
+            }
+            *streak += 1;
+        }
+        _ if *streak > 0 => {
+            log.info(format!("ranges in time again after {streak} left out"));
+            *streak = 0;
+        }
+        _ => {}
+    }
 }
 
 /// Farthest `/odom` position taken [m]: beyond it (1e300, say) the localiser's sums overflow.

@@ -6,7 +6,7 @@ use grid_policy::encoding::{relative_index, task3_actions};
 use grid_policy::{Policy, SonarZones, StateEncoding, Task};
 use gridmap::{Cell, GridMap};
 
-use crate::executor::{Executor, Outputs, Status, load};
+use crate::executor::{Executor, Outputs, RangeUse, Status, load};
 use crate::motion::{MotionConfig, MotionController, MotionPhase};
 use crate::params::Params;
 use crate::sensing::{Echo, Pose2, Zone, echo_of, wrap_deg, zone_of, zones};
@@ -251,6 +251,34 @@ fn the_executor_slows_down_by_its_front_sonars_when_slow_clearance_m_is_set() {
     e.on_range(3, f64::NAN);
     e.on_range(0, 0.1); // the left side: not ahead
     assert!((e.front_clearance_m() - 4.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_range_stamped_before_the_localisers_history_is_left_out_and_said_so() {
+    let mut e = Executor::new(
+        Params::default(),
+        loaded(task1_policy(10, 10), GridMap::empty(10, 10, 0.5)),
+    );
+    let p = Pose2 {
+        x_m: 0.25,
+        y_m: 0.25,
+        yaw_rad: 0.0,
+    };
+    assert_eq!(e.on_range_at(3, 1.0, 9.9), RangeUse::NoPose);
+    e.on_odom_at(p, 9.5, 9.5, 0.0);
+    // Taken before the first odometry, which came later: not a fault.
+    assert_eq!(e.on_range_at(3, 1.0, 9.45), RangeUse::NoPose);
+    e.on_odom_at(p, 10.0, 10.0, 0.0);
+    // Within the last second of odometry (less the filter's 0.04 s): placed.
+    assert_eq!(e.on_range_at(3, 1.0, 9.9), RangeUse::Taken);
+    assert_eq!(
+        e.on_range_at(3, 1.0, 10.2),
+        RangeUse::Taken,
+        "newer: the newest pose"
+    );
+    // An unstamped driver's 0: ten seconds behind, left out.
+    assert_eq!(e.on_range_at(3, 1.0, 0.0), RangeUse::TooOld { age_s: 10.0 });
+    assert_eq!(e.on_range_at(16, 1.0, 10.0), RangeUse::NotOfTheRing);
 }
 
 // ---------------------------------------------------------------- the decision loop
