@@ -276,8 +276,6 @@ pub struct Executor {
     last_odom: Option<(f64, f64)>,
     /// Last sim time seen [s].
     now_s: f64,
-    /// The newest `/odom` stamp [s].
-    odom_stamp_s: f64,
     /// Last sim time seen and the wall time it changed at.
     clock_seen: Option<(f64, f64)>,
     readings: [f64; SONAR_COUNT],
@@ -341,7 +339,6 @@ impl Executor {
             last_odom: None,
             now_s: 0.0,
             clock_seen: None,
-            odom_stamp_s: 0.0,
             readings: [f64::INFINITY; SONAR_COUNT],
             reading_stamps_s: [f64::NEG_INFINITY; SONAR_COUNT],
             status,
@@ -811,7 +808,6 @@ impl Executor {
 
     fn on_odom_inner(&mut self, odom: Pose2, stamp_s: f64, now_s: f64, wall_s: f64) -> Outputs {
         let pose = self.localiser.predict(odom, stamp_s);
-        self.odom_stamp_s = stamp_s;
         self.now_s = now_s;
         self.last_odom = Some((now_s, wall_s));
         self.note_clock(now_s, wall_s);
@@ -985,7 +981,8 @@ impl Executor {
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range),
     /// taken at the newest odometry's time.
     pub fn on_range(&mut self, index: usize, range_m: f64) -> RangeUse {
-        self.on_range_at(index, range_m, self.odom_stamp_s)
+        let now = self.localiser.newest_stamp_s().unwrap_or(0.0);
+        self.on_range_at(index, range_m, now)
     }
 
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range)
@@ -1003,19 +1000,10 @@ impl Executor {
         };
         self.readings[index] = r;
         self.reading_stamps_s[index] = stamp_s;
-        let delay_s = self.localiser.config.range_delay_s;
-        let Some(pose) = self.localiser.pose_at(stamp_s - delay_s) else {
-            // Before the first odometry (at the start the history is shorter than its
-            // second), or beyond the history.
-            let before_history = self.pose().is_some()
-                && stamp_s - delay_s < self.odom_stamp_s - Localiser::HISTORY_S;
-            return if before_history {
-                RangeUse::TooOld {
-                    age_s: self.odom_stamp_s - stamp_s,
-                }
-            } else {
-                RangeUse::NoPose
-            };
+        let pose = match self.localiser.pose_of_reading(stamp_s) {
+            Ok(pose) => pose,
+            Err(Some(age_s)) => return RangeUse::TooOld { age_s },
+            Err(None) => return RangeUse::NoPose,
         };
         self.local.add(pose, index, r);
         if index == SONAR_COUNT - 1 {

@@ -155,6 +155,26 @@ impl Localiser {
         })
     }
 
+    /// The newest odometry stamp [s] (`None` before the first odometry).
+    pub fn newest_stamp_s(&self) -> Option<f64> {
+        self.history.back().map(|(s, _)| *s)
+    }
+
+    /// The estimate a reading stamped `stamp_s` [s] was taken from: [`Self::pose_at`] of its
+    /// stamp less `range_delay_s`. `Err(None)`: no odometry that early yet (before the
+    /// first, or at the start, before the history spans its second); `Err(Some(age_s))`:
+    /// stamped `age_s` before the newest odometry, older than the history kept.
+    pub fn pose_of_reading(&self, stamp_s: f64) -> Result<Pose2, Option<f64>> {
+        let t = stamp_s - self.config.range_delay_s;
+        if let Some(p) = self.pose_at(t) {
+            return Ok(p);
+        }
+        match self.newest_stamp_s() {
+            Some(newest) if t < newest - Self::HISTORY_S => Err(Some(newest - stamp_s)),
+            _ => Err(None),
+        }
+    }
+
     /// A new odometry pose stamped `stamp_s` [s]: the estimate moves by its increment.
     pub fn predict(&mut self, odom: Pose2, stamp_s: f64) -> Pose2 {
         let pose = match (self.pose, self.odom_prev) {
@@ -268,7 +288,7 @@ impl Localiser {
                 if !(r.is_finite() && r > 0.0 && r <= cfg.max_range_m) {
                     return None;
                 }
-                let then = self.pose_at(stamps_s[i] - cfg.range_delay_s)?;
+                let then = self.pose_of_reading(stamps_s[i]).ok()?;
                 Some((i, r, then))
             })
             .collect();
