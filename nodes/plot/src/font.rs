@@ -257,7 +257,7 @@ impl<'a, DB: DrawingBackend + 'a> Default for MapLegend<'a, DB> {
 }
 
 /// Grid line colour of the curve plots.
-const GRID: RGBColor = RGBColor(210, 210, 210);
+pub const GRID: RGBColor = RGBColor(210, 210, 210);
 
 /// Draws the axes of a curve over training episodes: grid lines at the ticks (one per
 /// 80 px along x, at most `y_ticks` along y), whole episode numbers on x, `y_label` on y,
@@ -281,7 +281,7 @@ pub fn draw_curve_axes<DB: DrawingBackend>(
 }
 
 /// Tick label and axis label styles and the axis labels (with units) of a mesh.
-fn axis_text<X: Ranged, Y: Ranged, DB: DrawingBackend>(
+pub fn axis_text<X: Ranged, Y: Ranged, DB: DrawingBackend>(
     mesh: &mut MeshStyle<'_, '_, X, Y, DB>,
     x_desc: &str,
     y_desc: &str,

@@ -6,9 +6,11 @@
 //! | --- | --- |
 //! | [`font`] | the bundled font, text sizes, label areas, axes, legends, map figures |
 //! | [`curves`] | learning curves of win flags (the arm's, the trainer's arm task) |
+//! | [`runs`] | learning runs against wall time: return and success per episode (online beside the model) |
 
 pub mod curves;
 pub mod font;
+pub mod runs;
 
 /// Drawing or writing a PNG failed.
 #[derive(Debug, thiserror::Error)]
