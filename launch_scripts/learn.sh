@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # learn.sh --task task1|task2 [--episodes N] [--seed S] [--init FILE] [--grid N] [--map FILE]
-#          [--rtf X] --out FILE
+#          [--goal-cell M,N]
+#          [--rtf X] [--planning N] [--episode-log CSV] --out FILE
 #
 # Online learning (issue 14): starts sim, sonar, odometry and velocity_controller with the
 # sim in lockstep with the controller at real_time_factor 0 (as fast as the loop runs),
@@ -13,19 +14,26 @@
 # honoured.
 #
 #   --task      task1: empty arena of --grid N cells (default 10); task2: --map (default
-#               params/maps/task2_fixed.txt, goal cell 5,5). task3 and arm are not learnt
+#               params/maps/task2_fixed.txt, goal cell 5,5 or --goal-cell). task3 and arm are not learnt
 #               online yet (see README "Online learning").
 #   --episodes  episodes to run; without it the trainer stops when its greedy policy
 #               reaches the goal from every start
 #   --init      start from this (model-trained) policy and fine-tune it online
 #   --rtf X     sim real_time_factor (default 0)
+#   --planning  Dyna-Q planning updates after each move, on a model of the arena learnt
+#               from the moves (default 0: the report's learning from the moves alone)
+#   --episode-log CSV
+#               a row per episode (episode, wall_s, return, success_last100), for
+#               `q_trainer curves` (a learning curve against wall time)
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0
+task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0 episode_log="" planning="" goal_cell=""
 while (($#)); do
   case $1 in
+    --task|--episodes|--seed|--init|--out|--grid|--map|--goal-cell|--rtf|--planning|--episode-log)
+      (($# >= 2)) || { log "$1 needs a value (see --help)"; exit 2; } ;;&
     --task) task=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
     --seed) seed=$2; shift 2 ;;
@@ -33,8 +41,11 @@ while (($#)); do
     --out) out=$2; shift 2 ;;
     --grid) grid=$2; shift 2 ;;
     --map) map=$2; shift 2 ;;
+    --goal-cell) goal_cell=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    --planning) planning=$2; shift 2 ;;
+    --episode-log) episode_log=$2; shift 2 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -46,6 +57,7 @@ case $task in
 esac
 [[ -z $episodes || $episodes =~ ^[1-9][0-9]*$ ]] || { log "--episodes must be an integer >= 1"; exit 2; }
 [[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
+[[ -z $planning || $planning =~ ^[0-9]+$ ]] || { log "--planning must be an integer >= 0"; exit 2; }
 [[ $grid =~ ^([2-9]|[1-9][0-9]+)$ ]] || { log "--grid must be an integer >= 2"; exit 2; }
 [[ -z $init || -f $init ]] || { log "--init $init: no such file"; exit 2; }
 
@@ -62,10 +74,13 @@ else
   map=${map:-params/maps/task2_fixed.txt}
   sim_args+=(-p map_file:="$map")
   trainer+=(--map "$map")
+  [[ -n $goal_cell ]] && trainer+=(--goal-cell "$goal_cell")
 fi
 [[ -n $episodes ]] && trainer+=(--episodes "$episodes")
 [[ -n $seed ]] && trainer+=(--seed "$seed")
 [[ -n $init ]] && trainer+=(--init "$init")
+[[ -n $episode_log ]] && trainer+=(--episode-log "$episode_log")
+[[ -n $planning ]] && trainer+=(--planning "$planning")
 sim_time=(-p use_sim_time:=true)
 
 launch sim --ros-args "${sim_args[@]}"

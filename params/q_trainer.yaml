@@ -48,3 +48,6 @@ q_trainer:
     # Output policy file and optional learning-curve PNG.
     out: target/policies/task3_options.policy
     plot: ""
+    # CSV of every training episode (episode, wall_s, return, success_last100), for
+    # `q_trainer curves`; "" = none.
+    episode_log: ""

@@ -147,6 +147,8 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
     let dir = tempfile::tempdir().expect("tmp");
     let policy = dir.path().join("task1_online.policy");
     let policy_s = policy.display().to_string();
+    let log = dir.path().join("episodes.csv");
+    let log_s = log.display().to_string();
     // A 3 × 3 arena (25 relative states), the executor's 0.2 m disc, flat out in lockstep.
     let arena = ["arena_rows:=3", "arena_cols:=3", "robot_radius_m:=0.2"];
     {
@@ -162,8 +164,14 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
                 "--online",
                 "--seed",
                 "1",
+                // Dyna-Q on the moves' model (README "Online learning"): 77 moves on a
+                // perfect 3 × 3 grid against 257 driven without it (a CI run of 130 s).
+                "--planning",
+                "200",
                 "--out",
                 &policy_s,
+                "--episode-log",
+                &log_s,
                 "--ros-args",
                 "--params-file",
                 &params_file("q_trainer"),
@@ -191,6 +199,29 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
             "{}",
             o.stderr
         );
+        // The episode log has a row per episode the summary line counts, in order, and the
+        // last-100 success of its last row is the one logged.
+        let rows = q_trainer::episode_log::read_episode_log(&log).expect("episode log");
+        let summary = o
+            .stderr
+            .lines()
+            .find(|l| l.contains("trained task1 online"))
+            .expect("summary line");
+        let episodes: usize = summary
+            .split(" episodes,")
+            .next()
+            .and_then(|h| h.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("episode count in the summary line");
+        assert_eq!(rows.len(), episodes, "{summary}");
+        let last = rows.last().expect("a row");
+        assert!(
+            summary.contains(&format!(
+                "last-100 success {:.0} %",
+                100.0 * last.success_last100
+            )),
+            "{summary} vs {last:?}"
+        );
     }
     // The file says so too.
     let bytes = std::fs::read(&policy).expect("policy written");
@@ -198,8 +229,9 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
     let header: serde_json::Value =
         serde_json::from_slice(&bytes[..header_end]).expect("header is JSON");
     assert_eq!(header["training"]["converged"], true, "{header}");
+    assert_eq!(header["training"]["mode"], "dyna-q-online", "{header}");
     assert_eq!(
-        header["training"]["mode"], "seed-faithful-online",
+        header["training"]["method"], "dyna-q, 200 expected planning updates per move",
         "{header}"
     );
     // The file, unchanged, driven by policy_executor in lockstep at real_time_factor 0,

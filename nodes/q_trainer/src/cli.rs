@@ -211,3 +211,31 @@ pub fn eval_json(r: &EvalResult) -> EvalDoc {
         grid: r.grid,
     }
 }
+
+/// `curves --run LABEL=FILE`: a legend name and an episode log.
+pub fn parse_run(s: &str) -> Result<(String, std::path::PathBuf), String> {
+    match s.split_once('=') {
+        Some((label, file)) if !label.is_empty() && !file.is_empty() => {
+            Ok((label.to_owned(), std::path::PathBuf::from(file)))
+        }
+        _ => Err(format!(
+            "expected LABEL=FILE (a legend name and an episode log), got '{s}'"
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_is_a_label_and_a_file() {
+        assert_eq!(
+            parse_run("online, DDS=a=b.csv"),
+            Ok(("online, DDS".to_owned(), "a=b.csv".into()))
+        );
+        for bad in ["x.csv", "=x.csv", "label="] {
+            assert!(parse_run(bad).unwrap_err().contains(bad), "{bad}");
+        }
+    }
+}

@@ -15,12 +15,14 @@
 //! | `arm_task` | `train --task arm` / `evaluate` of arm policies, via the `arm` crate |
 //! | `node_params` | the node's ROS parameters (`params/q_trainer.yaml`) |
 //! | `convergence` | a task-1/2 greedy policy rolled out on the real arena, every start × goal |
+//! | `episode_log` | `train --episode-log`: a CSV row per episode, read back by `q_trainer curves` |
 //! | `online`, `online_dds` | `train --online`: tasks 1–2 learnt by driving the sim through DDS |
 
 pub mod arm_task;
 pub mod cli;
 pub mod convergence;
 pub mod detmodel;
+pub mod episode_log;
 pub mod evaluate;
 pub mod model;
 pub mod node_params;

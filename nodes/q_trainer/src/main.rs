@@ -1,4 +1,4 @@
-//! `q_trainer` command line: `solve` (the MDP lab), `train`, `evaluate`.
+//! `q_trainer` command line: `solve` (the MDP lab), `train`, `evaluate`, `curves`.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -11,6 +11,7 @@ use msgs::Float64MultiArray;
 use node_runtime::args::RosArgs;
 use node_runtime::{NodeRuntime, Pub, qos};
 use q_trainer::cli::{self, Method, SolveArgs};
+use q_trainer::episode_log::{EpisodeLog, read_episode_log};
 use q_trainer::evaluate::{EvalConfig, EvalResult, evaluate, results_table};
 use q_trainer::node_params::{TrainFlags, TrainState, TrainTask, TrainerParams};
 use q_trainer::tabular::EpsilonSchedule;
@@ -80,6 +81,10 @@ enum Command {
         /// With --online: start from this (model-trained) policy's Q-table.
         #[arg(long, requires = "online")]
         init: Option<PathBuf>,
+        /// With --online: Dyna-Q planning updates after each move, on a model of the arena
+        /// learnt from the moves (0: none, the report's learning; README "Online learning").
+        #[arg(long, requires = "online", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+        planning: u32,
     },
     /// Roll a policy out greedily on fresh seeded cases and print the figures.
     Evaluate {
@@ -101,7 +106,28 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Table)]
         format: Format,
     },
+    /// Draw training runs (episode logs of `train --episode-log`) against wall time as one
+    /// PNG: every episode's return and the success of the last 100, a colour per run.
+    Curves {
+        /// A run as LABEL=FILE: its legend name and episode log. One or more.
+        #[arg(long = "run", required = true, value_parser = cli::parse_run)]
+        runs: Vec<(String, PathBuf)>,
+        /// The plot's title.
+        #[arg(long, default_value = "Learning runs against wall time")]
+        title: String,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
+
+/// The colours of the runs of `curves`, in order (matplotlib's first four).
+const RUN_COLOURS: [plotters::style::RGBColor; 4] = [
+    plotters::style::RGBColor(31, 119, 180),
+    plotters::style::RGBColor(255, 127, 14),
+    plotters::style::RGBColor(44, 160, 44),
+    plotters::style::RGBColor(214, 39, 40),
+];
 
 /// A `/trainer/progress` publisher callback, `[episode, return, success_rate, epsilon]`,
 /// sending at most `rate_hz` messages per second of wall time.
@@ -123,6 +149,19 @@ fn throttled_progress<'a>(
                 node.logger().warn(e);
             }
         }
+    }
+}
+
+/// `progress` with each episode's row appended to the episode log first, if there is one.
+fn logged<'a>(
+    log: &'a mut Option<EpisodeLog>,
+    progress: &'a mut dyn FnMut(u64, f64, f64, f64),
+) -> impl FnMut(u64, f64, f64, f64) + 'a {
+    move |episode, ret, success, eps| {
+        if let Some(l) = log.as_mut() {
+            l.push(episode, ret, success);
+        }
+        progress(episode, ret, success, eps);
     }
 }
 
@@ -219,6 +258,7 @@ fn online_train(
     run: q_trainer::online_dds::OnlineRun,
     out: &std::path::Path,
     progress_rate_hz: f64,
+    mut episode_log: Option<EpisodeLog>,
 ) -> Result<()> {
     let task = run.task;
     let budget = run.episodes;
@@ -227,6 +267,7 @@ fn online_train(
         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
         .map_err(anyhow::Error::msg)?;
     let mut publish = throttled_progress(node, &progress, progress_rate_hz);
+    let mut publish = logged(&mut episode_log, &mut publish);
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = match budget {
             Some(n) => indicatif::ProgressBar::new(n),
@@ -251,6 +292,10 @@ fn online_train(
         b.finish_and_clear();
     }
     policy.save(out)?;
+    drop(publish);
+    if let Some(log) = episode_log {
+        log.finish()?;
+    }
     node.logger().info(format!(
         "trained {} online in {:.1} s: {} episodes, {} moves ({} ended in a contact, {} of them grazes of a legal move; {:.1} moves/s), last-100 success {:.0} %, converged {}; wrote {}",
         task.name(),
@@ -336,6 +381,7 @@ fn run() -> Result<()> {
             flags,
             online,
             init,
+            planning,
         } => {
             // The trainer is a ROS node while it trains: params from --ros-args, progress
             // on /trainer/progress.
@@ -360,6 +406,10 @@ fn run() -> Result<()> {
                 bail!("no output file: give --out FILE (or the `out` parameter)");
             };
             let plot = nonempty(&p.plot).map(PathBuf::from);
+            // Opened before training, so a path that cannot be written stops it first.
+            let mut episode_log = nonempty(&p.episode_log)
+                .map(|f| EpisodeLog::create(std::path::Path::new(&f)))
+                .transpose()?;
             let task = match (p.task, p.state) {
                 (TrainTask::Task1, _) => Task::Task1,
                 (TrainTask::Task2, _) => Task::Task2,
@@ -376,6 +426,7 @@ fn run() -> Result<()> {
                         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                         .map_err(anyhow::Error::msg)?;
                     let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
+                    let mut publish = logged(&mut episode_log, &mut publish);
                     let episodes = episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX));
                     let summary = q_trainer::arm_task::train_arm(
                         &params,
@@ -386,6 +437,10 @@ fn run() -> Result<()> {
                         plot.as_deref(),
                         &mut publish,
                     )?;
+                    drop(publish);
+                    if let Some(log) = episode_log {
+                        log.finish()?;
+                    }
                     node.logger().info(format!(
                         "trained arm ({goal_text}) in {:.2} s: {} episodes, {} steps, last-100 success {:.0} %; wrote {}",
                         summary.wall_time_s,
@@ -444,21 +499,27 @@ fn run() -> Result<()> {
                         q_trainer::online::StepSize::SampleAverage,
                         q_trainer::online::StepSize::Constant,
                     ),
+                    planning,
                     init: init
                         .map(|f| {
                             Policy::load(&f).with_context(|| format!("--init {}", f.display()))
                         })
                         .transpose()?,
                 };
-                return online_train(&mut node, run, &out, p.progress_rate_hz);
+                return online_train(&mut node, run, &out, p.progress_rate_hz, episode_log);
             }
             let progress = node
                 .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                 .map_err(anyhow::Error::msg)?;
             let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
+            let mut publish = logged(&mut episode_log, &mut publish);
             let outcome =
                 cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;
             outcome.policy.save(&out)?;
+            drop(publish);
+            if let Some(log) = episode_log {
+                log.finish()?;
+            }
             node.logger().info(format!(
                 "trained {} ({}) in {:.2} s: {} episodes, {} Q-updates, converged {}; wrote {}",
                 task.name(),
@@ -547,6 +608,44 @@ fn run() -> Result<()> {
                     );
                 }
             }
+        }
+        Command::Curves { runs, title, out } => {
+            if runs.len() > RUN_COLOURS.len() {
+                bail!(
+                    "{} runs: at most {} fit one plot",
+                    runs.len(),
+                    RUN_COLOURS.len()
+                );
+            }
+            let logs = runs
+                .iter()
+                .map(|(_, f)| read_episode_log(f))
+                .collect::<Result<Vec<_>, _>>()?;
+            let points: Vec<Vec<pioneer_plot::runs::RunPoint>> = logs
+                .into_iter()
+                .map(|rows| rows.into_iter().map(Into::into).collect())
+                .collect();
+            let drawn: Vec<pioneer_plot::runs::Run<'_>> = runs
+                .iter()
+                .zip(&points)
+                .zip(RUN_COLOURS)
+                .map(|(((label, _), points), color)| pioneer_plot::runs::Run {
+                    label,
+                    color,
+                    points,
+                })
+                .collect();
+            pioneer_plot::runs::write_runs(&out, &drawn, &title, 1000, 800)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            for ((label, f), p) in runs.iter().zip(&points) {
+                let last = p.last().map_or(0.0, |p| p.wall_s);
+                println!(
+                    "{label}: {} episodes in {last:.3} s ({})",
+                    p.len(),
+                    f.display()
+                );
+            }
+            println!("wrote {}", out.display());
         }
     }
     Ok(())

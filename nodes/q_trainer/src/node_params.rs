@@ -130,6 +130,9 @@ pioneer_params::declare_params! {
         out: String = String::new(), "path", -;
         /// Learning-curve PNG; `""` = none.
         plot: String = String::new(), "path", -;
+        /// CSV of every training episode (episode, wall_s, return, success_last100), for
+        /// `q_trainer curves`; `""` = none.
+        episode_log: String = String::new(), "path", -;
         /// Highest rate at which `/trainer/progress` is published.
         progress_rate_hz: f64 = 10.0, "Hz", (x > 0), "no progress would ever be sent";
     }
@@ -195,6 +198,10 @@ pub struct TrainFlags {
     /// Learning curve PNG; the policy map goes beside it as `<name>_policy.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// CSV of every training episode: episode, wall_s (since training started), return,
+    /// success_last100 (for `q_trainer curves`).
+    #[arg(long)]
+    pub episode_log: Option<PathBuf>,
 }
 
 impl TrainFlags {
@@ -225,6 +232,7 @@ impl TrainFlags {
             map = path,
             out = path,
             plot = path,
+            episode_log = path,
         );
         p.until_converged |= self.until_converged;
         p.expected_obstacles |= self.expected_obstacles;

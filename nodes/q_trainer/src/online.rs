@@ -18,6 +18,9 @@
 //!   ([`StepSize`]): a move that always bumps keeps its penalty, one that bumps from some
 //!   of the positions a relative state stands for (or grazed once) gets the mean of its
 //!   outcomes instead of flipping with the last one.
+//! - with `--planning N` (off by default: the report learns from its moves only) the moves
+//!   also teach a model of the arena, and N planning updates follow each move (Dyna-Q,
+//!   [`Planning`]).
 
 use grid_policy::encoding::{task1_actions, task2_actions};
 use grid_policy::{Action, GridInfo, Policy, SonarZones, StateEncoding, Task, TrainingStats};
@@ -53,6 +56,75 @@ pub struct OnlineConfig {
     pub seed: u64,
     /// The step size of the update ([`StepSize`]).
     pub step_size: StepSize,
+    /// Planning updates after each move; 0 = none, the report's learning.
+    pub planning: u32,
+}
+
+/// Dyna-Q planning (Sutton & Barto §8.2, "Tabular Dyna-Q"), with expected updates (§8.5).
+///
+/// Every move driven is also remembered as what it did from its cell: the cell the robot
+/// reached, or a contact, counted per (cell, action) — a sample model of the arena, built
+/// from the robot's own moves and nothing else (no map is given to it). With planning on,
+/// Q(s, a) is no longer moved towards the one sample just seen, but set to its expected
+/// value under that model, Σ p̂(outcome) [R + γ max Q(s', ·)] (a contact: the robot stays,
+/// R = [`BUMP_REWARD`]), first for the move just made and then for `planning` remembered
+/// (cell, action) pairs drawn at random. Task 1's goal is drawn at random for each planning
+/// update: a move's outcome does not depend on the goal, so one move taken towards one goal
+/// teaches the same move towards every goal (its relative state differs per goal).
+///
+/// Task 1's state, the offset to the goal, stands for every arena position with that
+/// offset, and the same move bumps from some of them (at the edge) and not from others. Its
+/// expected value is therefore the mean over all those positions the model has seen the
+/// action from, each position weighing alike (an episode's start and goal are drawn
+/// uniformly). Updated from the one position at hand, as a first version did, the value
+/// flipped with the last position planned: a straight move towards the goal that grazed
+/// once along a wall lost to a diagonal that leaves the arena from the wall column.
+///
+/// The expectation keeps what α = 1/n gives the samples (a graze among many arrivals
+/// weighs as often as it happened) while the backups are exact, so the values settle in
+/// sweeps of the model rather than in revisits of the arena.
+struct Planning {
+    /// Outcomes per arena cell (index of [`GridMap::index`]) and action.
+    outcomes: Vec<[Outcomes; N_ACTIONS]>,
+    /// Every (cell, action) tried at least once, in the order first tried (drawn from).
+    tried: Vec<(Cell, usize)>,
+    /// The cells each action was tried from, in the order first tried.
+    tried_from: [Vec<Cell>; N_ACTIONS],
+}
+
+impl Planning {
+    fn new(cells: usize) -> Planning {
+        Planning {
+            outcomes: vec![Default::default(); cells],
+            tried: Vec::new(),
+            tried_from: Default::default(),
+        }
+    }
+}
+
+/// What the moves of one (cell, action) did so far.
+#[derive(Clone, Debug, Default)]
+struct Outcomes {
+    /// Moves that ended in a contact.
+    bumps: u32,
+    /// Cells reached, with how often.
+    reached: Vec<(Cell, u32)>,
+}
+
+impl Outcomes {
+    fn total(&self) -> u32 {
+        self.bumps + self.reached.iter().map(|r| r.1).sum::<u32>()
+    }
+
+    fn add(&mut self, reached: Option<Cell>) {
+        match reached {
+            None => self.bumps += 1,
+            Some(c) => match self.reached.iter_mut().find(|r| r.0 == c) {
+                Some(r) => r.1 += 1,
+                None => self.reached.push((c, 1)),
+            },
+        }
+    }
 }
 
 /// α of the lecture's Q-learning update (seed 000, "Q-Learning Algorithm"):
@@ -112,6 +184,8 @@ pub struct OnlineLearner {
     /// Start cells that can reach the goal (task 2), every free cell (task 1).
     starts: Vec<Cell>,
     rng: ChaCha8Rng,
+    /// The arena model of `--planning` (`None` without it).
+    planning: Option<Planning>,
 }
 
 impl OnlineLearner {
@@ -187,9 +261,11 @@ impl OnlineLearner {
         // An --init table counts as one sample per entry: its first online outcome is
         // averaged with it, not written over it.
         let n0 = u32::from(init.is_some());
+        let planning = (cfg.planning > 0).then(|| Planning::new(rows * cols));
         Ok(OnlineLearner {
             n: vec![[n0; N_ACTIONS]; q.len()],
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            planning,
             cfg,
             encoding,
             actions,
@@ -285,14 +361,102 @@ impl OnlineLearner {
             reached.m - from.m,
             reached.n - from.n,
         );
-        let future = match self.state(reached, goal) {
-            Some(nx) if reached != goal => {
+        if self.planning.is_some() {
+            self.remember_and_plan(from, a, Some(reached), goal);
+            return (r, reached == goal);
+        }
+        let future = self.future(reached, goal);
+        self.update(s, a, r + self.cfg.gamma * future);
+        (r, reached == goal)
+    }
+
+    /// max Q(s', ·) of the robot in `cell` with `goal`; 0 at the goal (terminal) or off the
+    /// grid.
+    fn future(&self, cell: Cell, goal: Cell) -> f64 {
+        match self.state(cell, goal) {
+            Some(nx) if cell != goal => {
                 self.q[nx].iter().copied().fold(f64::NEG_INFINITY, f64::max)
             }
             _ => 0.0,
+        }
+    }
+
+    /// `--planning`: the move from `from` with action `a` (reaching `reached`, or `None` for
+    /// a contact) goes into the model; then its expected update for `goal`, and
+    /// `cfg.planning` more for remembered moves drawn at random ([`Planning`]).
+    fn remember_and_plan(&mut self, from: Cell, a: usize, reached: Option<Cell>, goal: Cell) {
+        let Some(i) = self.cfg.arena.index(from) else {
+            return;
         };
-        self.update(s, a, r + self.cfg.gamma * future);
-        (r, reached == goal)
+        let Some(plan) = self.planning.as_mut() else {
+            return;
+        };
+        if plan.outcomes[i][a].total() == 0 {
+            plan.tried.push((from, a));
+            plan.tried_from[a].push(from);
+        }
+        plan.outcomes[i][a].add(reached);
+        self.expected_update(from, a, goal);
+        for _ in 0..self.cfg.planning {
+            let Some(plan) = self.planning.as_ref() else {
+                return;
+            };
+            let (cell, a) = plan.tried[self.rng.random_range(0..plan.tried.len())];
+            let goal = match self.cfg.goal {
+                Some(g) => g,
+                None => {
+                    // Any free cell but this one (task 1 is an empty arena: starts = all).
+                    let last = self.starts.len() - 1;
+                    let g = self.starts[self.rng.random_range(0..last)];
+                    if g == cell { self.starts[last] } else { g }
+                }
+            };
+            self.expected_update(cell, a, goal);
+        }
+    }
+
+    /// Q(s, a) ← the mean, over the arena positions state s stands for that the model has
+    /// seen action `a` from, of Σ p̂(o) [R(o) + γ max Q(s'(o), ·)] over the outcomes there
+    /// (a contact: R = [`BUMP_REWARD`], s' = s). Task 2's state is one position (`cell`);
+    /// task 1's every cell from which the goal lies at the same offset as from `cell`.
+    fn expected_update(&mut self, cell: Cell, a: usize, goal: Cell) {
+        let (Some(s), Some(plan)) = (self.state(cell, goal), self.planning.as_ref()) else {
+            return;
+        };
+        if cell == goal {
+            return;
+        }
+        let stay = self.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (dm, dn) = (goal.m - cell.m, goal.n - cell.n);
+        let one = [cell];
+        let positions: &[Cell] = match self.cfg.task {
+            Task::Task1 => &plan.tried_from[a],
+            _ => &one,
+        };
+        let (mut sum, mut seen) = (0.0, 0u32);
+        for &c in positions {
+            let g = c.offset(dm, dn);
+            let (Some(i), true) = (self.cfg.arena.index(c), self.cfg.arena.contains(g)) else {
+                continue;
+            };
+            let o = &plan.outcomes[i][a];
+            let total = f64::from(o.total());
+            if total == 0.0 {
+                continue;
+            }
+            let mut value = f64::from(o.bumps) / total * (BUMP_REWARD + self.cfg.gamma * stay);
+            for &(to, k) in &o.reached {
+                let r = report_reward(dm, dn, to.m - c.m, to.n - c.n);
+                value += f64::from(k) / total * (r + self.cfg.gamma * self.future(to, g));
+            }
+            sum += value;
+            seen += 1;
+        }
+        if seen == 0 {
+            return;
+        }
+        self.n[s][a] = self.n[s][a].saturating_add(1);
+        self.q[s][a] = sum / f64::from(seen);
     }
 
     /// Q(s,a) ← Q(s,a) + α [target − Q(s,a)] (seed 000's Q-learning update).
@@ -304,9 +468,13 @@ impl OnlineLearner {
         *q += alpha * (target - *q);
     }
 
-    /// A move that ended in a contact (`/bumper`): the robot stays in `s`, so the target
-    /// is [`BUMP_REWARD`] + γ max Q(s, ·). Returns the reward.
-    pub fn learn_bump(&mut self, s: usize, a: usize) -> f64 {
+    /// A move from `from` that ended in a contact (`/bumper`): the robot stays in `s`, so
+    /// the target is [`BUMP_REWARD`] + γ max Q(s, ·). Returns the reward.
+    pub fn learn_bump(&mut self, s: usize, a: usize, from: Cell, goal: Cell) -> f64 {
+        if self.planning.is_some() {
+            self.remember_and_plan(from, a, None, goal);
+            return BUMP_REWARD;
+        }
         let stay = self.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
         self.update(s, a, BUMP_REWARD + self.cfg.gamma * stay);
         BUMP_REWARD
@@ -382,6 +550,7 @@ mod tests {
                 step_max: 20,
                 seed: 3,
                 step_size: StepSize::SampleAverage,
+                planning: 0,
             },
             None,
         )
@@ -405,7 +574,7 @@ mod tests {
         let (r, _) = l.learn_move(s, a, from, Cell::new(1, 1), goal);
         assert_eq!(r, -8.0);
         // A contact: −100 + γ · max Q(s, ·), and max Q(s, ·) is 0 (actions 0–3 untried).
-        assert_eq!(l.learn_bump(s, 0), BUMP_REWARD);
+        assert_eq!(l.learn_bump(s, 0, from, goal), BUMP_REWARD);
         assert_eq!(l.q[s][0], -100.0);
         assert_ne!(l.choose(s), 0);
     }
@@ -424,6 +593,7 @@ mod tests {
             step_max: 12,
             seed: 1,
             step_size,
+            planning: 0,
         };
         let (from, goal) = (Cell::new(0, 0), Cell::new(0, 2));
         let east = 4;
@@ -439,7 +609,7 @@ mod tests {
                 if a == east {
                     l.learn_move(s, a, from, Cell::new(0, 1), goal);
                 } else {
-                    l.learn_bump(s, a);
+                    l.learn_bump(s, a, from, goal);
                 }
             }
             for _ in 0..9 {
@@ -447,7 +617,7 @@ mod tests {
             }
             // Then one graze of the legal move: with α = 1 its Q becomes −100 + γ·(−2)
             // and a bumped action, −100 + γ·0 when it was tried, is the greedy one.
-            l.learn_bump(s, east);
+            l.learn_bump(s, east, from, goal);
             assert_eq!(l.choose(s) == east, straight_wins, "{step:?}: {:?}", l.q[s]);
             if straight_wins {
                 // The mean of ten −2 and one −100 + γ·(−2): −11.08.
@@ -504,11 +674,121 @@ mod tests {
             step_max: 20,
             seed: 1,
             step_size: StepSize::SampleAverage,
+            planning: 0,
         };
         let p = learner(Task::Task1)
             .policy(TrainingStats::default())
             .expect("policy");
         let e = OnlineLearner::new(cfg, Some(&p)).err().expect("refused");
         assert!(e.contains("5×5") && e.contains("4×4"), "{e}");
+    }
+
+    /// Drives `l` on a perfect arena (a move to a cell of the arena arrives, one off it or
+    /// into an obstacle or across an obstacle's corner is a contact) with exploring starts,
+    /// as `online_dds` drives the sim, until the arena check passes; the moves it took.
+    fn moves_to_converge(l: &mut OnlineLearner, budget: u64) -> Option<u64> {
+        let mut moves = 0;
+        let mut failing = l.arena_check().failure.map(|f| f.pair());
+        for _ in 0..budget {
+            let ep = l.draw_episode_at(failing);
+            let mut cell = ep.start;
+            for _ in 0..l.step_max() {
+                let s = l.state(cell, ep.goal).expect("state");
+                let a = l.choose(s);
+                let target = l.target(cell, a);
+                let d = (target.m - cell.m, target.n - cell.n);
+                moves += 1;
+                if l.arena().contains(target) && l.arena().move_allowed(cell, d.0, d.1) {
+                    let (_, done) = l.learn_move(s, a, cell, target, ep.goal);
+                    cell = target;
+                    if done {
+                        break;
+                    }
+                } else {
+                    l.learn_bump(s, a, cell, ep.goal);
+                }
+            }
+            failing = l.arena_check().failure.map(|f| f.pair());
+            if failing.is_none() {
+                return Some(moves);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn planning_on_the_moves_model_converges_in_fewer_moves_than_the_reports_learning() {
+        for task in [Task::Task1, Task::Task2] {
+            let with = |planning| {
+                let mut l = learner(task);
+                l.cfg.planning = planning;
+                l.planning =
+                    (planning > 0).then(|| Planning::new(l.cfg.arena.rows() * l.cfg.arena.cols()));
+                moves_to_converge(&mut l, 5_000)
+            };
+            let plain = with(0).expect("the report's learning converges");
+            let planned = with(200).expect("Dyna-Q converges");
+            eprintln!(
+                "{}: {plain} moves without planning, {planned} with 200 per move",
+                task.name()
+            );
+            assert!(planned * 2 < plain, "{}: {planned} vs {plain}", task.name());
+        }
+    }
+
+    #[test]
+    fn a_planned_value_is_the_mean_over_the_outcomes_seen() {
+        let mut l = learner(Task::Task1);
+        l.cfg.planning = 1;
+        l.planning = Some(Planning::new(25));
+        let (from, goal) = (Cell::new(2, 0), Cell::new(2, 4));
+        let s = l.state(from, goal).expect("state");
+        let east = 4;
+        // Three arrivals at (2, 1) (R = −4, future max Q = 0 untried) and one contact
+        // (−100 + γ · max Q(s, ·) = −100 + 0): the expectation is (3 · −4 − 100) / 4.
+        for _ in 0..3 {
+            l.learn_move(s, east, from, Cell::new(2, 1), goal);
+        }
+        l.learn_bump(s, east, from, goal);
+        let p = l.planning.as_ref().expect("model");
+        let o = &p.outcomes[l.cfg.arena.index(from).expect("cell")][east];
+        assert_eq!(
+            (o.bumps, o.reached.clone()),
+            (1, vec![(Cell::new(2, 1), 3)])
+        );
+        assert_eq!(p.tried, vec![(from, east)]);
+        assert!(
+            (l.q[s][east] - (3.0 * -4.0 - 100.0) / 4.0).abs() < 1e-9,
+            "{}",
+            l.q[s][east]
+        );
+    }
+
+    #[test]
+    fn an_aliased_relative_state_is_planned_from_every_position_it_stands_for() {
+        // Task 1 on 5 × 5, the goal one row up (offset (−1, 0)). Straight north
+        // arrived from (2, 2) and grazed once from (3, 0) along the west wall: both are
+        // positions of the same state, and its value is their mean whichever is planned.
+        let mut l = learner(Task::Task1);
+        l.cfg.planning = 1;
+        l.planning = Some(Planning::new(25));
+        let north = (0..N_ACTIONS)
+            .find(|&a| l.target(Cell::new(2, 2), a) == Cell::new(1, 2))
+            .expect("a move north");
+        let (a, b) = (Cell::new(2, 2), Cell::new(3, 0));
+        let s = l.state(a, Cell::new(1, 2)).expect("state");
+        assert_eq!(l.state(b, Cell::new(2, 0)), Some(s));
+        l.learn_move(s, north, a, Cell::new(1, 2), Cell::new(1, 2));
+        l.learn_bump(s, north, b, Cell::new(2, 0));
+        l.expected_update(a, north, Cell::new(1, 2));
+        let from_a = l.q[s][north];
+        l.expected_update(b, north, Cell::new(2, 0));
+        assert_eq!(l.q[s][north], from_a);
+        // (−1 at the goal from (2, 2); −100 + γ · max Q(s, ·) from (3, 0)) / 2.
+        let stay = l.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            (from_a - (-1.0 + BUMP_REWARD + 0.95 * stay) / 2.0).abs() < 1e-9,
+            "{from_a}"
+        );
     }
 }

@@ -396,7 +396,7 @@ impl OnlineWires {
                         ep.goal, end.x_m, end.y_m, end.yaw_rad, pose.x_m, pose.y_m, pose.yaw_rad
                     ));
                 }
-                result.episode_return += learner.learn_bump(s, a);
+                result.episode_return += learner.learn_bump(s, a, cell, ep.goal);
                 pose = self.place(at(cell, end.yaw_rad)).await?;
                 continue;
             }
@@ -455,6 +455,8 @@ pub struct OnlineRun {
     pub init: Option<grid_policy::Policy>,
     /// The update's step size (`--alpha` a constant, else α = 1/n(s,a)).
     pub step_size: crate::online::StepSize,
+    /// `--planning N`: Dyna-Q planning updates after each move (0: none).
+    pub planning: u32,
 }
 
 /// The episode budget of a run without `--episodes`.
@@ -506,6 +508,7 @@ pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSessi
         step_max,
         seed: run.seed,
         step_size: run.step_size,
+        planning: run.planning,
     };
     let learner = OnlineLearner::new(cfg, run.init.as_ref()).map_err(OnlineError::Learner)?;
     let wires = OnlineWires::new(node)?;
@@ -595,8 +598,17 @@ impl OnlineSession {
             // updates after a first convergence can undo it).
             summary.not_converged = learner.arena_check().failure.map(|f| f.to_string());
             let stats = grid_policy::TrainingStats {
-                method: format!("q-learning {}", run.step_size.describe()),
-                mode: "seed-faithful-online".into(),
+                method: match run.planning {
+                    0 => format!("q-learning {}", run.step_size.describe()),
+                    n => format!("dyna-q, {n} expected planning updates per move"),
+                },
+                // The report's greedy loop and rewards; with planning, learnt through a
+                // model of the moves as well.
+                mode: match run.planning {
+                    0 => "seed-faithful-online",
+                    _ => "dyna-q-online",
+                }
+                .into(),
                 episodes: summary.episodes,
                 q_updates: summary.counts.moves,
                 seed: run.seed,
