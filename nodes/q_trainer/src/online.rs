@@ -41,6 +41,39 @@ pub const N_ACTIONS: usize = 8;
 /// tens), so a move that always bumps is never the greedy one while another exists.
 pub const BUMP_REWARD: f64 = -100.0;
 
+/// Why the online learner refused its configuration, its `--init` table, or could not
+/// make the policy file.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnerError {
+    #[error("task 1 is learnt in an empty arena: the sim's /map has obstacles")]
+    ObstaclesInTask1,
+    #[error("task 2 needs a goal cell")]
+    NoGoal,
+    #[error(transparent)]
+    Task(#[from] tasks::TaskError),
+    #[error("--online learns task1 and task2 (got {0})")]
+    NotOnline(&'static str),
+    #[error(
+        "--init policy is for {task} on a {rows}×{cols} grid; the online run is {run_task} on the sim's {arena_rows}×{arena_cols} arena"
+    )]
+    InitFor {
+        task: &'static str,
+        rows: usize,
+        cols: usize,
+        run_task: &'static str,
+        arena_rows: usize,
+        arena_cols: usize,
+    },
+    #[error("--init policy was trained on another map than the sim's")]
+    InitOtherMap,
+    #[error("no free cell to start an episode in")]
+    NoStart,
+    #[error("--alpha must be in (0, 1] (got {0})")]
+    Alpha(f64),
+    #[error(transparent)]
+    Policy(#[from] grid_policy::PolicyError),
+}
+
 /// What the online learner is set up with.
 #[derive(Clone, Debug)]
 pub struct OnlineConfig {
@@ -191,46 +224,40 @@ pub struct OnlineLearner {
 impl OnlineLearner {
     /// A learner with Q = 0 (the report's start), or `init`'s table (`--init`), which must
     /// be for the same task and grid.
-    pub fn new(cfg: OnlineConfig, init: Option<&Policy>) -> Result<OnlineLearner, String> {
+    pub fn new(cfg: OnlineConfig, init: Option<&Policy>) -> Result<OnlineLearner, LearnerError> {
         let (rows, cols) = (cfg.arena.rows(), cfg.arena.cols());
         // The task models are built only to refuse what they refuse (a grid too small, a
         // goal in an obstacle or unreachable); the learner does not use them.
         let (encoding, actions) = match cfg.task {
             Task::Task1 => {
                 if cfg.arena.free_cells().len() != rows * cols {
-                    return Err(
-                        "task 1 is learnt in an empty arena: the sim's /map has obstacles".into(),
-                    );
+                    return Err(LearnerError::ObstaclesInTask1);
                 }
-                tasks::task1(rows, cols).map_err(|e| e.to_string())?;
+                tasks::task1(rows, cols)?;
                 (StateEncoding::RelativeCell { rows, cols }, task1_actions())
             }
             Task::Task2 => {
-                let goal = cfg.goal.ok_or("task 2 needs a goal cell")?;
-                tasks::task2(&cfg.arena, goal).map_err(|e| e.to_string())?;
+                let goal = cfg.goal.ok_or(LearnerError::NoGoal)?;
+                tasks::task2(&cfg.arena, goal)?;
                 (StateEncoding::AbsoluteCell { rows, cols }, task2_actions())
             }
-            other => {
-                return Err(format!(
-                    "--online learns task1 and task2 (got {})",
-                    other.name()
-                ));
-            }
+            other => return Err(LearnerError::NotOnline(other.name())),
         };
         let mut q = vec![[0.0; N_ACTIONS]; encoding.n_states()];
         if let Some(p) = init {
             let h = &p.header;
             if h.task != cfg.task || h.state_encoding != encoding || h.actions != actions {
-                return Err(format!(
-                    "--init policy is for {} on a {}×{} grid; the online run is {} on the sim's {rows}×{cols} arena",
-                    h.task.name(),
-                    h.grid.rows,
-                    h.grid.cols,
-                    cfg.task.name()
-                ));
+                return Err(LearnerError::InitFor {
+                    task: h.task.name(),
+                    rows: h.grid.rows,
+                    cols: h.grid.cols,
+                    run_task: cfg.task.name(),
+                    arena_rows: rows,
+                    arena_cols: cols,
+                });
             }
             if cfg.task == Task::Task2 && h.map_identity != Some(cfg.arena.identity()) {
-                return Err("--init policy was trained on another map than the sim's".into());
+                return Err(LearnerError::InitOtherMap);
             }
             for (row, src) in q.iter_mut().zip(p.q().chunks(N_ACTIONS)) {
                 row.copy_from_slice(src);
@@ -251,12 +278,12 @@ impl OnlineLearner {
             _ => cfg.arena.free_cells(),
         };
         if starts.is_empty() {
-            return Err("no free cell to start an episode in".into());
+            return Err(LearnerError::NoStart);
         }
         if let StepSize::Constant(a) = cfg.step_size
             && !(a > 0.0 && a <= 1.0)
         {
-            return Err(format!("--alpha must be in (0, 1] (got {a})"));
+            return Err(LearnerError::Alpha(a));
         }
         // An --init table counts as one sample per entry: its first online outcome is
         // averaged with it, not written over it.
@@ -504,7 +531,7 @@ impl OnlineLearner {
     }
 
     /// The policy file, as the offline trainer writes it.
-    pub fn policy(&self, training: TrainingStats) -> Result<Policy, String> {
+    pub fn policy(&self, training: TrainingStats) -> Result<Policy, LearnerError> {
         let grid = GridInfo {
             rows: self.cfg.arena.rows(),
             cols: self.cfg.arena.cols(),
@@ -525,7 +552,7 @@ impl OnlineLearner {
             training,
             self.q.iter().flat_map(|r| r.iter().copied()).collect(),
         )
-        .map_err(|e| e.to_string())
+        .map_err(LearnerError::from)
     }
 }
 
@@ -679,7 +706,10 @@ mod tests {
         let p = learner(Task::Task1)
             .policy(TrainingStats::default())
             .expect("policy");
-        let e = OnlineLearner::new(cfg, Some(&p)).err().expect("refused");
+        let e = OnlineLearner::new(cfg, Some(&p))
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(e.contains("5×5") && e.contains("4×4"), "{e}");
     }
 

@@ -130,8 +130,8 @@ pub enum OnlineError {
     #[error("the robot's cell {0} is not a state of the grid")]
     NotAState(Cell),
     /// The learner refused its configuration or its table.
-    #[error("{0}")]
-    Learner(String),
+    #[error(transparent)]
+    Learner(#[from] crate::online::LearnerError),
     #[error("interrupted")]
     Interrupted,
 }
