@@ -57,7 +57,9 @@ case $task in
 esac
 [[ -z $episodes || $episodes =~ ^[1-9][0-9]*$ ]] || { log "--episodes must be an integer >= 1"; exit 2; }
 [[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
-[[ -z $planning || $planning =~ ^[0-9]+$ ]] || { log "--planning must be an integer >= 0"; exit 2; }
+[[ -z $planning || ( $planning =~ ^[0-9]{1,7}$ && 10#$planning -le 1000000 ) ]] ||
+  { log "--planning must be an integer from 0 to 1000000 (got '$planning')"; exit 2; }
+[[ -z $goal_cell || $task == task2 ]] || { log "--goal-cell is for task2 (task 1 draws a goal per episode)"; exit 2; }
 [[ $grid =~ ^([2-9]|[1-9][0-9]+)$ ]] || { log "--grid must be an integer >= 2"; exit 2; }
 [[ -z $init || -f $init ]] || { log "--init $init: no such file"; exit 2; }
 

@@ -164,8 +164,8 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
                 "--online",
                 "--seed",
                 "1",
-                // Dyna-Q on the moves' model (README "Online learning"): 77 moves on a
-                // perfect 3 × 3 grid against 257 driven without it (a CI run of 130 s).
+                // Dyna-Q on the moves' model (README "Online learning"): 82 moves driven
+                // here, 257 with the report's learning alone (this test took 130 s then).
                 "--planning",
                 "200",
                 "--out",

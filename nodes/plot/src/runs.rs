@@ -223,6 +223,14 @@ fn draw<DB: DrawingBackend>(
             ))?
             .label(r.label)
             .legend(move |p| legend_line(p, style));
+        // A line needs two points: a run of one episode is a dot.
+        if let [p] = r.points {
+            chart.draw_series(std::iter::once(Circle::new(
+                (at(0), p.episode_return),
+                5,
+                r.color.filled(),
+            )))?;
+        }
     }
     legend_entry(&mut chart, "thin: each episode", |p| {
         legend_line(p, RGBColor(150, 150, 150).stroke_width(1))
@@ -253,6 +261,13 @@ fn draw<DB: DrawingBackend>(
             ))?
             .label(r.label)
             .legend(move |p| legend_line(p, style));
+        if let [p] = r.points {
+            chart.draw_series(std::iter::once(Circle::new(
+                (p.wall_s.max(t0), 100.0 * p.success_rate),
+                5,
+                r.color.filled(),
+            )))?;
+        }
     }
     // The model's curve rises at the left edge, the online one right of the middle.
     draw_legend(&mut chart, SeriesLabelPosition::LowerMiddle, with_text)
@@ -325,6 +340,29 @@ mod tests {
                 .contains("episode 2: wall time 0.5 s is before")
         );
         assert_eq!(check_runs(&[]), Err(RunsError::Empty));
+    }
+
+    #[test]
+    fn a_run_of_one_episode_is_drawn_as_a_dot_on_both_panels() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("one.png");
+        let p = run(1, 5.0);
+        let colour = RGBColor(30, 160, 30);
+        let runs = [Run {
+            label: "one",
+            color: colour,
+            points: &p,
+        }];
+        write_runs(&path, &runs, "one episode", 600, 600).unwrap();
+        let pic = image::open(&path).unwrap().to_rgb8();
+        for (y0, y1) in [(0, 300), (300, 600)] {
+            let n = (y0..y1)
+                .flat_map(|y| (0..600).map(move |x| (x, y)))
+                .filter(|&(x, y)| pic.get_pixel(x, y).0 == [30, 160, 30])
+                .count();
+            // The dot (≈ 80 px) besides the legend's line mark (≈ 60 px).
+            assert!(n > 100, "rows {y0}..{y1}: {n} pixels");
+        }
     }
 
     #[test]

@@ -71,7 +71,9 @@ pub enum EpisodeLogError {
 pub struct EpisodeLog {
     path: PathBuf,
     out: csv::Writer<BufWriter<File>>,
-    started: Instant,
+    /// When training started: `None` until [`EpisodeLog::start_clock`] (or the first row),
+    /// and until then the file keeps what it held.
+    started: Option<Instant>,
     /// [s] since `started` of the last flush.
     flushed_s: f64,
     failed: Option<std::io::Error>,
@@ -81,27 +83,49 @@ pub struct EpisodeLog {
 pub const FLUSH_EVERY_S: f64 = 0.2;
 
 impl EpisodeLog {
-    /// Creates (truncates) `path` and starts the clock.
+    /// Opens `path` for writing (created if missing), so a path that cannot be written is
+    /// refused before training. What the file held is kept until training starts
+    /// ([`EpisodeLog::start_clock`]): a run refused in its set-up (a wrong map, no sim)
+    /// leaves an earlier log as it was.
     pub fn create(path: &Path) -> Result<EpisodeLog, EpisodeLogError> {
-        let file = File::create(path).map_err(|error| EpisodeLogError::Io {
-            path: path.to_owned(),
-            error,
-        })?;
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(|error| EpisodeLogError::Io {
+                path: path.to_owned(),
+                error,
+            })?;
         Ok(EpisodeLog {
             path: path.to_owned(),
             out: csv::Writer::from_writer(BufWriter::new(file)),
-            started: Instant::now(),
+            started: None,
             flushed_s: 0.0,
             failed: None,
         })
     }
 
+    /// Training starts now: empties the file and starts the clock (the set-up before, e.g.
+    /// waiting for the sim's `/map`, does not count, as in the run's own wall time).
+    pub fn start_clock(&mut self) {
+        self.started = Some(Instant::now());
+        self.flushed_s = 0.0;
+        // Nothing was written yet: the writer is at offset 0 of the file.
+        if let Err(e) = self.out.get_ref().get_ref().set_len(0) {
+            self.failed = Some(e);
+        }
+    }
+
     /// Appends the row of an episode that ended now.
     pub fn push(&mut self, episode: u64, episode_return: f64, success_last100: f64) {
+        if self.started.is_none() {
+            self.start_clock();
+        }
         if self.failed.is_some() {
             return;
         }
-        let wall_s = self.started.elapsed().as_secs_f64();
+        let wall_s = self.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
         let row = EpisodeRow {
             episode,
             wall_s,
@@ -144,9 +168,27 @@ pub fn read_episode_log(path: &Path) -> Result<Vec<EpisodeRow>, EpisodeLogError>
         path: path.to_owned(),
         error,
     };
-    let mut reader = csv::Reader::from_path(path).map_err(csv_err)?;
+    let text = std::fs::read_to_string(path).map_err(|error| EpisodeLogError::Io {
+        path: path.to_owned(),
+        error,
+    })?;
+    // The writer writes no blank line, and the csv reader skips them without counting them
+    // in its line numbers: refused here, so that every line named below is the file's.
+    if let Some(k) = text.lines().position(str::is_empty) {
+        return Err(EpisodeLogError::Bad {
+            path: path.to_owned(),
+            line: k as u64 + 1,
+            what: "a blank line".into(),
+        });
+    }
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
     let want = ["episode", "wall_s", "return", "success_last100"];
     let header = reader.headers().map_err(csv_err)?.clone();
+    if header.is_empty() {
+        return Err(EpisodeLogError::Empty {
+            path: path.to_owned(),
+        });
+    }
     if header.iter().ne(want) {
         return Err(EpisodeLogError::Bad {
             path: path.to_owned(),
@@ -233,10 +275,27 @@ mod tests {
     }
 
     #[test]
+    fn an_earlier_log_is_kept_until_training_starts_and_then_replaced() {
+        let head = "episode,wall_s,return,success_last100\n";
+        let (_d, p) = write(&format!("{head}0,0.1,-1,0\n1,0.2,-1,0\n2,0.3,-1,0\n"));
+        let log = EpisodeLog::create(&p).unwrap();
+        // Refused in its set-up: dropped before training.
+        drop(log);
+        assert_eq!(read_episode_log(&p).unwrap().len(), 3);
+        let mut log = EpisodeLog::create(&p).unwrap();
+        log.start_clock();
+        log.push(0, -2.0, 0.0);
+        log.finish().unwrap();
+        let rows = read_episode_log(&p).unwrap();
+        assert_eq!((rows.len(), rows[0].episode_return), (1, -2.0));
+    }
+
+    #[test]
     fn rows_of_a_slow_run_are_in_the_file_before_it_ends() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("log.csv");
         let mut log = EpisodeLog::create(&path).unwrap();
+        log.start_clock();
         std::thread::sleep(std::time::Duration::from_secs_f64(FLUSH_EVERY_S));
         log.push(0, -1.0, 0.0);
         // Not finished (as a run stopped by Ctrl-C): the row is there all the same.
@@ -277,13 +336,20 @@ mod tests {
                 .to_string()
                 .contains("success_last100 1.5")
         );
-        let (_d, p) = write(head);
-        assert!(
-            read_episode_log(&p)
-                .unwrap_err()
-                .to_string()
-                .ends_with("no episodes (only a header, or empty)")
-        );
+        for empty in [head, ""] {
+            let (_d, p) = write(empty);
+            assert!(
+                read_episode_log(&p)
+                    .unwrap_err()
+                    .to_string()
+                    .ends_with("no episodes (only a header, or empty)"),
+                "{empty:?}"
+            );
+        }
+        // A blank line is named, not skipped (skipped, it would shift the lines named).
+        let (_d, p) = write(&format!("{head}0,0.1,-1,0\n\n1,0.2,-1,0\n"));
+        let e = read_episode_log(&p).unwrap_err().to_string();
+        assert!(e.ends_with("line 3: a blank line"), "{e}");
         let (_d, p) = write("a,b\n1,2\n");
         assert!(
             read_episode_log(&p)

@@ -83,7 +83,8 @@ enum Command {
         init: Option<PathBuf>,
         /// With --online: Dyna-Q planning updates after each move, on a model of the arena
         /// learnt from the moves (0: none, the report's learning; README "Online learning").
-        #[arg(long, requires = "online", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+        /// The planned values are expectations set outright: --alpha has no part in them.
+        #[arg(long, requires = "online", conflicts_with = "alpha", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
         planning: u32,
     },
     /// Roll a policy out greedily on fresh seeded cases and print the figures.
@@ -267,6 +268,9 @@ fn online_train(
         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
         .map_err(anyhow::Error::msg)?;
     let mut publish = throttled_progress(node, &progress, progress_rate_hz);
+    if let Some(log) = episode_log.as_mut() {
+        log.start_clock();
+    }
     let mut publish = logged(&mut episode_log, &mut publish);
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = match budget {
@@ -512,6 +516,9 @@ fn run() -> Result<()> {
                 .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                 .map_err(anyhow::Error::msg)?;
             let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
+            if let Some(log) = episode_log.as_mut() {
+                log.start_clock();
+            }
             let mut publish = logged(&mut episode_log, &mut publish);
             let outcome =
                 cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;

@@ -471,7 +471,12 @@ impl OnlineLearner {
             if total == 0.0 {
                 continue;
             }
-            let mut value = f64::from(o.bumps) / total * (BUMP_REWARD + self.cfg.gamma * stay);
+            // Only a contact seen weighs (an --init row of −∞ would make 0 · −∞ = NaN).
+            let mut value = if o.bumps > 0 {
+                f64::from(o.bumps) / total * (BUMP_REWARD + self.cfg.gamma * stay)
+            } else {
+                0.0
+            };
             for &(to, k) in &o.reached {
                 let r = report_reward(dm, dn, to.m - c.m, to.n - c.n);
                 value += f64::from(k) / total * (r + self.cfg.gamma * self.future(to, g));
