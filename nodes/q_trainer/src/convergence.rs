@@ -37,6 +37,8 @@ pub enum RolloutFailure {
     NoAction { start: Cell, goal: Cell, at: Cell },
 }
 
+impl std::error::Error for RolloutFailure {}
+
 impl fmt::Display for RolloutFailure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -197,10 +199,37 @@ pub fn check_rollouts(
     }
 }
 
+/// Why the arena check or the agreement of policy files could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyCheckError {
+    #[error("the task-2 policy names no goal cell")]
+    NoGoal,
+    #[error("{what} task1 and task2 policies (got {task})")]
+    Task {
+        what: &'static str,
+        task: &'static str,
+    },
+    #[error(
+        "the policies are not of the same task and grid ({task} {rows}×{cols} against {ref_task} {ref_rows}×{ref_cols})"
+    )]
+    Mismatch {
+        task: &'static str,
+        rows: usize,
+        cols: usize,
+        ref_task: &'static str,
+        ref_rows: usize,
+        ref_cols: usize,
+    },
+    #[error(transparent)]
+    Rollout(#[from] RolloutFailure),
+    #[error("no state for {0}")]
+    NoState(Cell),
+}
+
 /// [`check_rollouts`] for a task-1 or task-2 policy file as `policy_executor` reads it:
 /// task 1 for every free goal cell of `arena`, task 2 for the file's goal. `Err` for
 /// another task, or a task-2 file without a goal.
-pub fn check_on_arena(policy: &Policy, arena: &GridMap) -> Result<ArenaCheck, String> {
+pub fn check_on_arena(policy: &Policy, arena: &GridMap) -> Result<ArenaCheck, PolicyCheckError> {
     let enc = &policy.header.state_encoding;
     let greedy_move = |s: usize| policy.greedy_move(s);
     match policy.header.task {
@@ -211,10 +240,7 @@ pub fn check_on_arena(policy: &Policy, arena: &GridMap) -> Result<ArenaCheck, St
             &greedy_move,
         )),
         Task::Task2 => {
-            let goal = policy
-                .header
-                .goal
-                .ok_or("the task-2 policy names no goal cell")?;
+            let goal = policy.header.goal.ok_or(PolicyCheckError::NoGoal)?;
             Ok(check_rollouts(
                 arena,
                 &[goal],
@@ -222,10 +248,10 @@ pub fn check_on_arena(policy: &Policy, arena: &GridMap) -> Result<ArenaCheck, St
                 &greedy_move,
             ))
         }
-        other => Err(format!(
-            "the arena check is for task1 and task2 policies (got {})",
-            other.name()
-        )),
+        other => Err(PolicyCheckError::Task {
+            what: "the arena check is for",
+            task: other.name(),
+        }),
     }
 }
 
@@ -275,26 +301,25 @@ pub fn agreement(
     arena: &GridMap,
     start: Cell,
     goals: &[Cell],
-) -> Result<Agreement, String> {
+) -> Result<Agreement, PolicyCheckError> {
     let (h, r) = (&policy.header, &reference.header);
     if h.task != r.task || h.state_encoding != r.state_encoding || h.actions != r.actions {
-        return Err(format!(
-            "the policies are not of the same task and grid ({} {}×{} against {} {}×{})",
-            h.task.name(),
-            h.grid.rows,
-            h.grid.cols,
-            r.task.name(),
-            r.grid.rows,
-            r.grid.cols
-        ));
+        return Err(PolicyCheckError::Mismatch {
+            task: h.task.name(),
+            rows: h.grid.rows,
+            cols: h.grid.cols,
+            ref_task: r.task.name(),
+            ref_rows: r.grid.rows,
+            ref_cols: r.grid.cols,
+        });
     }
     let enc = &h.state_encoding;
     let state_of = |c: Cell, g: Cell| enc.state(h.task, c, Some(g), SonarZones::default);
     if !matches!(h.task, Task::Task1 | Task::Task2) {
-        return Err(format!(
-            "agreement is measured for task1 and task2 policies (got {})",
-            h.task.name()
-        ));
+        return Err(PolicyCheckError::Task {
+            what: "agreement is measured for",
+            task: h.task.name(),
+        });
     }
     let mut out = Agreement {
         legs: Vec::new(),
@@ -304,10 +329,9 @@ pub fn agreement(
     };
     let mut at = start;
     for &goal in goals {
-        let path = greedy_rollout(arena, at, goal, &state_of, &|s| policy.greedy_move(s))
-            .map_err(|f| f.to_string())?;
+        let path = greedy_rollout(arena, at, goal, &state_of, &|s| policy.greedy_move(s))?;
         for &c in &path[..path.len() - 1] {
-            let s = state_of(c, goal).ok_or_else(|| format!("no state for {c}"))?;
+            let s = state_of(c, goal).ok_or(PolicyCheckError::NoState(c))?;
             let (mine, theirs) = (policy.greedy_move(s), reference.greedy_move(s));
             out.states += 1;
             if mine == theirs {
@@ -548,7 +572,8 @@ mod tests {
             Cell::new(2, 2),
             &[],
         )
-        .expect_err("refused");
+        .expect_err("refused")
+        .to_string();
         assert!(e.contains("5×5") && e.contains("3×3"), "{e}");
     }
 }

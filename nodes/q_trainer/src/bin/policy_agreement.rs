@@ -87,8 +87,8 @@ fn run(args: &Args) -> Result<bool> {
     if goals.is_empty() {
         bail!("--goals: no goal given");
     }
-    let a = agreement(&policy, &reference, &arena, start, &goals).map_err(anyhow::Error::msg)?;
-    let check = check_on_arena(&policy, &arena).map_err(anyhow::Error::msg)?;
+    let a = agreement(&policy, &reference, &arena, start, &goals)?;
+    let check = check_on_arena(&policy, &arena)?;
     let out = serde_json::json!({
         "states": a.states,
         "agree": a.agree,
