@@ -389,6 +389,13 @@ fn run() -> Result<()> {
         } => {
             // The trainer is a ROS node while it trains: params from --ros-args, progress
             // on /trainer/progress.
+            // A flag is checked before the DDS participant exists (as the recorder does): a
+            // refusal is the one line of the run, with no discovery warning beside it.
+            if let Ok((.., params)) =
+                node_runtime::configure::<TrainerParams>("q_trainer", std::env::args().collect())
+            {
+                flags.over(&params).map_err(anyhow::Error::msg)?;
+            }
             let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
             // Declared after the node, so dropped before it.
             let _training = exit_on_stop(

@@ -128,6 +128,14 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
         .map(regex::Regex::new)
         .transpose()
         .context("--exclude")?;
+    // A flag is checked against the parameters before the DDS participant exists: a refusal
+    // is the one line of the run (a participant started and dropped within the same half
+    // second had rustdds warn "Did not find a local writer GUID" beside it).
+    if let Ok((.., params)) =
+        node_runtime::configure::<RecorderParams>("recorder", std::env::args().collect())
+    {
+        args.flags.over(&params).map_err(FlagRefused)?;
+    }
     let node = start_node();
     let p = args.flags.over(&node.params()).map_err(FlagRefused)?;
     // Every value below passed `validate`: sizes ≥ 0 and periods finite and > 0.
