@@ -186,6 +186,24 @@ fn draw_time_mesh<DB: DrawingBackend>(
     mesh.draw()
 }
 
+/// A run's bold line through `points`, named in the legend; a run of one episode is a dot
+/// (a line needs two points).
+fn draw_run_line<DB: DrawingBackend>(
+    chart: &mut TimeChart<'_, DB>,
+    run: &Run<'_>,
+    points: &[(f64, f64)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let style = run.color.stroke_width(3);
+    chart
+        .draw_series(LineSeries::new(points.iter().copied(), style))?
+        .label(run.label)
+        .legend(move |p| legend_line(p, style));
+    if let [one] = points {
+        chart.draw_series(std::iter::once(Circle::new(*one, 5, run.color.filled())))?;
+    }
+    Ok(())
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     runs: &[Run<'_>],
@@ -215,22 +233,8 @@ fn draw<DB: DrawingBackend>(
             light(r.color).stroke_width(1),
         ))?;
         let mean = running_mean(r.points, RETURN_WINDOW);
-        let style = r.color.stroke_width(3);
-        chart
-            .draw_series(LineSeries::new(
-                mean.iter().enumerate().map(|(i, m)| (at(i), *m)),
-                style,
-            ))?
-            .label(r.label)
-            .legend(move |p| legend_line(p, style));
-        // A line needs two points: a run of one episode is a dot.
-        if let [p] = r.points {
-            chart.draw_series(std::iter::once(Circle::new(
-                (at(0), p.episode_return),
-                5,
-                r.color.filled(),
-            )))?;
-        }
+        let line: Vec<(f64, f64)> = mean.iter().enumerate().map(|(i, m)| (at(i), *m)).collect();
+        draw_run_line(&mut chart, r, &line)?;
     }
     legend_entry(&mut chart, "thin: each episode", |p| {
         legend_line(p, RGBColor(150, 150, 150).stroke_width(1))
@@ -251,23 +255,12 @@ fn draw<DB: DrawingBackend>(
     let mut chart = builder.build_cartesian_2d((t0..t1).log_scale(), 0.0..100.0)?;
     draw_time_mesh(&mut chart, "success, last 100 episodes [%]", 5, with_text)?;
     for r in runs {
-        let style = r.color.stroke_width(3);
-        chart
-            .draw_series(LineSeries::new(
-                r.points
-                    .iter()
-                    .map(|p| (p.wall_s.max(t0), 100.0 * p.success_rate)),
-                style,
-            ))?
-            .label(r.label)
-            .legend(move |p| legend_line(p, style));
-        if let [p] = r.points {
-            chart.draw_series(std::iter::once(Circle::new(
-                (p.wall_s.max(t0), 100.0 * p.success_rate),
-                5,
-                r.color.filled(),
-            )))?;
-        }
+        let line: Vec<(f64, f64)> = r
+            .points
+            .iter()
+            .map(|p| (p.wall_s.max(t0), 100.0 * p.success_rate))
+            .collect();
+        draw_run_line(&mut chart, r, &line)?;
     }
     // The model's curve rises at the left edge, the online one right of the middle.
     draw_legend(&mut chart, SeriesLabelPosition::LowerMiddle, with_text)

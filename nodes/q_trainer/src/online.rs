@@ -487,7 +487,6 @@ impl OnlineLearner {
         if seen == 0 {
             return;
         }
-        self.n[s][a] = self.n[s][a].saturating_add(1);
         self.q[s][a] = sum / f64::from(seen);
     }
 
