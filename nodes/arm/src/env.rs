@@ -301,6 +301,62 @@ pub struct StepResult {
     pub outcome: Outcome,
 }
 
+/// The rewards of one episode (seed 001 §5 listing, or the lecture's reaching example) from
+/// the gripper–object gap after each step: what [`ArmEnv`] scores its steps with, and what
+/// `q_trainer train --task arm --online` scores the sim's arm with through DDS, so both
+/// learn from the same numbers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeScore {
+    reward: RewardConfig,
+    last_goal_distance_m: f64,
+    avg_goal_delta_m: f64,
+}
+
+impl EpisodeScore {
+    /// A new episode whose gripper starts `start_distance_m` from the object.
+    pub fn new(reward: RewardConfig, start_distance_m: f64) -> Self {
+        EpisodeScore {
+            reward,
+            last_goal_distance_m: start_distance_m,
+            avg_goal_delta_m: 0.0,
+        }
+    }
+
+    /// The reward of a step after which the gripper is `distance_m` from the object and the
+    /// episode stands at `outcome` (constant once it has ended).
+    pub fn reward(&mut self, outcome: Outcome, distance_m: f64) -> f64 {
+        let dist_delta_m = self.last_goal_distance_m - distance_m;
+        self.last_goal_distance_m = distance_m;
+        match self.reward {
+            RewardConfig::Draft {
+                smoothing,
+                interim_scale_per_m,
+                win,
+                loss,
+            } => match outcome {
+                Outcome::Running => {
+                    // seed 001 §5 listing: avgGoalDelta = avgGoalDelta·0.5 + distDelta·(1 − 0.5)
+                    self.avg_goal_delta_m =
+                        self.avg_goal_delta_m * smoothing + dist_delta_m * (1.0 - smoothing);
+                    self.avg_goal_delta_m * interim_scale_per_m
+                }
+                Outcome::Win => win,
+                Outcome::Ground | Outcome::LinkTouch | Outcome::Timeout => loss,
+            },
+            RewardConfig::Lecture {
+                goal,
+                progress_scale_per_m,
+                step,
+                loss,
+            } => match outcome {
+                Outcome::Win => goal,
+                Outcome::Running => dist_delta_m * progress_scale_per_m + step,
+                Outcome::Ground | Outcome::LinkTouch | Outcome::Timeout => loss,
+            },
+        }
+    }
+}
+
 /// The episodic environment over [`ArmSim`].
 #[derive(Clone, Debug)]
 pub struct ArmEnv {
@@ -308,8 +364,7 @@ pub struct ArmEnv {
     config: EnvConfig,
     vel_radps: [f64; 3],
     steps: u32,
-    last_goal_distance_m: f64,
-    avg_goal_delta_m: f64,
+    score: EpisodeScore,
 }
 
 impl ArmEnv {
@@ -317,14 +372,13 @@ impl ArmEnv {
     pub fn new(params: ArmParams, config: EnvConfig, seed: u64) -> Result<Self, ArmError> {
         config.validate(&params)?;
         let sim = ArmSim::new(params, seed)?;
-        let last = sim.gripper_object_distance_m();
+        let score = EpisodeScore::new(config.reward, sim.gripper_object_distance_m());
         Ok(ArmEnv {
             sim,
             config,
             vel_radps: [0.0; 3],
             steps: 0,
-            last_goal_distance_m: last,
-            avg_goal_delta_m: 0.0,
+            score,
         })
     }
 
@@ -333,8 +387,7 @@ impl ArmEnv {
         self.sim.reset();
         self.vel_radps = [0.0; 3];
         self.steps = 0;
-        self.last_goal_distance_m = self.sim.gripper_object_distance_m();
-        self.avg_goal_delta_m = 0.0;
+        self.score = EpisodeScore::new(self.config.reward, self.sim.gripper_object_distance_m());
         self.observation()
     }
 
@@ -376,36 +429,9 @@ impl ArmEnv {
         if outcome == Outcome::Running && self.steps >= self.config.max_steps {
             outcome = Outcome::Timeout;
         }
-        let dist_m = self.sim.gripper_object_distance_m();
-        let dist_delta_m = self.last_goal_distance_m - dist_m;
-        self.last_goal_distance_m = dist_m;
-        let reward = match self.config.reward {
-            RewardConfig::Draft {
-                smoothing,
-                interim_scale_per_m,
-                win,
-                loss,
-            } => match outcome {
-                Outcome::Running => {
-                    // seed 001 §5 listing: avgGoalDelta = avgGoalDelta·0.5 + distDelta·(1 − 0.5)
-                    self.avg_goal_delta_m =
-                        self.avg_goal_delta_m * smoothing + dist_delta_m * (1.0 - smoothing);
-                    self.avg_goal_delta_m * interim_scale_per_m
-                }
-                Outcome::Win => win,
-                Outcome::Ground | Outcome::LinkTouch | Outcome::Timeout => loss,
-            },
-            RewardConfig::Lecture {
-                goal,
-                progress_scale_per_m,
-                step,
-                loss,
-            } => match outcome {
-                Outcome::Win => goal,
-                Outcome::Running => dist_delta_m * progress_scale_per_m + step,
-                Outcome::Ground | Outcome::LinkTouch | Outcome::Timeout => loss,
-            },
-        };
+        let reward = self
+            .score
+            .reward(outcome, self.sim.gripper_object_distance_m());
         StepResult {
             obs: self.observation(),
             reward,
@@ -498,5 +524,29 @@ mod tests {
             r = env.step(2);
         }
         assert_eq!(r.outcome, Outcome::Win, "{:?}", env.sim().contact());
+    }
+
+    #[test]
+    fn the_gap_from_the_messages_is_the_models_gap_exactly() {
+        use crate::sim::{gripper_object_gap_m, object_of_target, positions_from_joint_state};
+        let params = ArmParams::default();
+        let mut env = ArmEnv::new(params.clone(), EnvConfig::new(Goal::Any), 3).unwrap();
+        env.reset();
+        let mut score =
+            EpisodeScore::new(env.config().reward, env.sim().gripper_object_distance_m());
+        for action in [2, 2, 4, 0, 3, 2] {
+            let r = env.step(action);
+            let stamp = msgs::Time::default();
+            let q = positions_from_joint_state(&env.sim().joint_state_msg(stamp)).unwrap();
+            let p = env.sim().target_msg(stamp).point;
+            let object = object_of_target(&params, [p.x, p.y, p.z]);
+            let gap = gripper_object_gap_m(&params, &q, &object);
+            assert_eq!(gap, env.sim().gripper_object_distance_m());
+            assert_eq!(
+                score.reward(r.outcome, gap),
+                r.reward,
+                "scored as the model scores"
+            );
+        }
     }
 }

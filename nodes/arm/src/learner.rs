@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{ArmEnv, ArmObservation, EnvConfig, Goal, NUM_ACTIONS, Outcome};
+use crate::env::{ArmEnv, ArmObservation, EnvConfig, Goal, NUM_ACTIONS, Outcome, StepResult};
 use crate::policy::{ArmPolicy, TrainingStats};
 use crate::tiles::TileCoder;
 use crate::{ArmError, ArmParams};
@@ -195,118 +195,306 @@ const TILING_STREAM: u64 = 0x0071_11e5;
 const OBJECT_STREAM: u64 = 0x000b_1ec7;
 const EXPLORATION_STREAM: u64 = 0x00e9_5110;
 
+/// What [`Learner::learn`] gives back.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Learned {
+    /// The episode goes on with this action.
+    Next(usize),
+    /// The episode ended; its figures.
+    Ended(TrainProgress),
+}
+
+/// Tile-coded Q-learning one step at a time, fed by any source of episodes: the arm model
+/// ([`train`]), or the sim's arm through DDS (`q_trainer train --task arm --online`, which
+/// scores its steps with the same [`crate::env::EpisodeScore`]). The same steps give the
+/// same weights, bit for bit, whichever fed them.
+pub struct Learner {
+    params: ArmParams,
+    config: TrainConfig,
+    seed: u64,
+    coder: TileCoder,
+    weights: Vec<f32>,
+    rng: ChaCha8Rng,
+    step_size: f32,
+    tiles: Vec<usize>,
+    next_tiles: Vec<usize>,
+    /// Q(s, ·) of the state the last action was taken in.
+    q: [f64; NUM_ACTIONS],
+    action: usize,
+    /// Episodes ended so far.
+    episode: u32,
+    epsilon: f64,
+    episode_return: f64,
+    steps: u64,
+    wins: Vec<bool>,
+}
+
+impl Learner {
+    /// A learner with zero weights for `params` under `config`; `seed` drives the tiling
+    /// offsets and the exploration (independent streams).
+    pub fn new(params: &ArmParams, config: &TrainConfig, seed: u64) -> Result<Self, ArmError> {
+        config.validate(params)?;
+        let coder = TileCoder::new(
+            config.num_tilings,
+            config.tile_widths.to_vec(),
+            config.memory_bits,
+            seed ^ TILING_STREAM,
+        )?;
+        let n = coder.num_tilings;
+        Ok(Learner {
+            params: params.clone(),
+            config: config.clone(),
+            seed,
+            weights: vec![0.0f32; coder.memory_size() * NUM_ACTIONS],
+            coder,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ EXPLORATION_STREAM),
+            step_size: (config.alpha / n as f64) as f32,
+            tiles: vec![0usize; n],
+            next_tiles: vec![0usize; n],
+            q: [0.0; NUM_ACTIONS],
+            action: 0,
+            episode: 0,
+            epsilon: config.epsilon(0),
+            episode_return: 0.0,
+            steps: 0,
+            wins: Vec::with_capacity(config.episodes as usize),
+        })
+    }
+
+    /// A learner that goes on from `policy`'s tiles and weights (fine-tuning, `--init`):
+    /// refused, naming what differs, if `policy` was trained for another arm, other episode
+    /// settings or another γ than `params` / `config`. `seed` drives the exploration.
+    pub fn from_policy(
+        policy: &ArmPolicy,
+        params: &ArmParams,
+        config: &TrainConfig,
+        seed: u64,
+    ) -> Result<Self, ArmError> {
+        policy.check_matches(params, Some(config.env.goal))?;
+        let (coder, weights, gamma) = policy.q_parts();
+        let differs = |key: &'static str, expected: String, got: String| ArmError::Config {
+            key,
+            expected,
+            got,
+        };
+        if *policy.env_config() != config.env {
+            return Err(differs(
+                "env",
+                format!(
+                    "the --init policy's episode settings {:?}",
+                    policy.env_config()
+                ),
+                format!("{:?}", config.env),
+            ));
+        }
+        if gamma != config.gamma {
+            return Err(differs(
+                "gamma",
+                format!("the --init policy's {gamma}"),
+                config.gamma.to_string(),
+            ));
+        }
+        let mut learner = Learner::new(params, config, seed)?;
+        learner.tiles = vec![0; coder.num_tilings];
+        learner.next_tiles = vec![0; coder.num_tilings];
+        learner.step_size = (config.alpha / coder.num_tilings as f64) as f32;
+        learner.coder = coder.clone();
+        learner.weights = weights.to_vec();
+        Ok(learner)
+    }
+
+    /// Episodes ended so far.
+    pub fn episodes_done(&self) -> u32 {
+        self.episode
+    }
+
+    /// All of `config.episodes` have ended.
+    pub fn done(&self) -> bool {
+        self.episode >= self.config.episodes
+    }
+
+    /// The training settings.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    fn q_fn(&self) -> QFunction<'_> {
+        QFunction {
+            coder: &self.coder,
+            weights: &self.weights,
+        }
+    }
+
+    /// ε-greedy on `self.q` with the episode's ε.
+    fn choose(&mut self) -> usize {
+        self.action = if self.rng.random::<f64>() < self.epsilon {
+            self.rng.random_range(0..NUM_ACTIONS)
+        } else {
+            argmax(&self.q)
+        };
+        self.action
+    }
+
+    /// Starts an episode at its first observation (arm upright, the object placed); returns
+    /// the first action.
+    pub fn begin(&mut self, obs: &ArmObservation) -> usize {
+        self.epsilon = self.config.epsilon(self.episode);
+        self.episode_return = 0.0;
+        let mut tiles = std::mem::take(&mut self.tiles);
+        self.q_fn().tiles(obs, &mut tiles);
+        self.q = self.q_fn().values(&tiles);
+        self.tiles = tiles;
+        self.choose()
+    }
+
+    /// [`Self::step`] or [`Self::end`], as `step.done` says.
+    pub fn learn(&mut self, step: &StepResult) -> Learned {
+        if step.done {
+            Learned::Ended(self.end(step.reward, step.outcome))
+        } else {
+            Learned::Next(self.step(step.reward, &step.obs))
+        }
+    }
+
+    /// The last action gave `reward` and the episode goes on at `obs`: the Q-learning
+    /// update w += (α / n) · δ on the active tiles, δ = r + γ max_a' Q(s', a') − Q(s, a);
+    /// returns the next action.
+    pub fn step(&mut self, reward: f64, obs: &ArmObservation) -> usize {
+        let mut next_tiles = std::mem::take(&mut self.next_tiles);
+        self.q_fn().tiles(obs, &mut next_tiles);
+        let next_q = self.q_fn().values(&next_tiles);
+        self.next_tiles = next_tiles;
+        self.update(reward, reward + self.config.gamma * next_q[argmax(&next_q)]);
+        std::mem::swap(&mut self.tiles, &mut self.next_tiles);
+        // The update may have moved Q(s', ·) if s and s' share tiles: recompute.
+        self.q = if self.tiles.iter().any(|t| self.next_tiles.contains(t)) {
+            self.q_fn().values(&self.tiles)
+        } else {
+            next_q
+        };
+        self.choose()
+    }
+
+    /// The last action gave `reward` and ended the episode with `outcome` (Q(terminal, ·)
+    /// = 0, δ = r − Q(s, a)); returns the episode's figures.
+    pub fn end(&mut self, reward: f64, outcome: Outcome) -> TrainProgress {
+        self.update(reward, reward);
+        self.wins.push(outcome == Outcome::Win);
+        let progress = TrainProgress {
+            episode: self.episode,
+            episodes: self.config.episodes,
+            episode_return: self.episode_return,
+            outcome,
+            success_rate: last_100_rate(&self.wins),
+            epsilon: self.epsilon,
+        };
+        self.episode += 1;
+        progress
+    }
+
+    /// Counts the step and moves Q(s, a) of the last action towards `target`.
+    fn update(&mut self, reward: f64, target: f64) {
+        self.steps += 1;
+        self.episode_return += reward;
+        let action = self.action;
+        let delta = (target - self.q[action]) as f32;
+        if delta.is_finite() {
+            for t in &self.tiles {
+                self.weights[t * NUM_ACTIONS + action] += self.step_size * delta;
+            }
+        }
+    }
+
+    /// The greedy policy of the weights learned so far, with the statistics of the episodes
+    /// that ended.
+    pub fn finish(self) -> TrainResult {
+        let stats = TrainingStats {
+            seed: self.seed,
+            episodes: self.episode,
+            steps: self.steps,
+            final_success_rate: last_100_rate(&self.wins),
+            alpha: self.config.alpha,
+            epsilon_start: self.config.epsilon_start,
+            epsilon_end: self.config.epsilon_end,
+            mode: None,
+        };
+        let policy = ArmPolicy::new(
+            self.params,
+            self.config.env,
+            self.config.gamma,
+            self.coder,
+            self.weights,
+            stats,
+        );
+        TrainResult {
+            policy,
+            wins: self.wins,
+            steps: self.steps,
+        }
+    }
+}
+
+/// Wins / episodes over the last (up to) 100 of `wins`; 0 for none.
+fn last_100_rate(wins: &[bool]) -> f64 {
+    let recent = &wins[wins.len().saturating_sub(100)..];
+    recent.iter().filter(|w| **w).count() as f64 / recent.len().max(1) as f64
+}
+
 /// Trains a tile-coded Q-learning policy for `params` under `config` from `seed`; calls
 /// `progress` after each episode. Same inputs → bit-identical policy.
 pub fn train(
     params: &ArmParams,
     config: &TrainConfig,
     seed: u64,
-    mut progress: impl FnMut(&TrainProgress),
+    progress: impl FnMut(&TrainProgress),
 ) -> Result<TrainResult, ArmError> {
     config.validate(params)?;
-    // Independent streams: tiling offsets, object placements, exploration.
-    let coder = TileCoder::new(
-        config.num_tilings,
-        config.tile_widths.to_vec(),
-        config.memory_bits,
-        seed ^ TILING_STREAM,
-    )?;
-    let mut env = ArmEnv::new(params.clone(), config.env, seed ^ OBJECT_STREAM)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ EXPLORATION_STREAM);
-    let mut weights = vec![0.0f32; coder.memory_size() * NUM_ACTIONS];
-    let n = coder.num_tilings;
-    let step_size = (config.alpha / n as f64) as f32;
-    let mut tiles = vec![0usize; n];
-    let mut next_tiles = vec![0usize; n];
-    let mut wins = Vec::with_capacity(config.episodes as usize);
-    let mut steps: u64 = 0;
-    for episode in 0..config.episodes {
-        let epsilon = config.epsilon(episode);
-        let obs = env.reset();
-        let q_fn = QFunction {
-            coder: &coder,
-            weights: &weights,
-        };
-        q_fn.tiles(&obs, &mut tiles);
-        let mut q = q_fn.values(&tiles);
-        let mut ret = 0.0;
-        let outcome = loop {
-            let action = if rng.random::<f64>() < epsilon {
-                rng.random_range(0..NUM_ACTIONS)
-            } else {
-                argmax(&q)
-            };
-            let step = env.step(action);
-            steps += 1;
-            ret += step.reward;
-            let (target, next_q) = if step.done {
-                (step.reward, [0.0; NUM_ACTIONS])
-            } else {
-                let q_fn = QFunction {
-                    coder: &coder,
-                    weights: &weights,
-                };
-                q_fn.tiles(&step.obs, &mut next_tiles);
-                let nq = q_fn.values(&next_tiles);
-                (step.reward + config.gamma * nq[argmax(&nq)], nq)
-            };
-            let delta = (target - q[action]) as f32;
-            if delta.is_finite() {
-                for t in &tiles {
-                    weights[t * NUM_ACTIONS + action] += step_size * delta;
-                }
-            }
-            if step.done {
-                break step.outcome;
-            }
-            std::mem::swap(&mut tiles, &mut next_tiles);
-            // The update may have moved Q(s', ·) if s and s' share tiles: recompute.
-            q = if tiles.iter().any(|t| next_tiles.contains(t)) {
-                QFunction {
-                    coder: &coder,
-                    weights: &weights,
-                }
-                .values(&tiles)
-            } else {
-                next_q
-            };
-        };
-        wins.push(outcome == Outcome::Win);
-        let recent = &wins[wins.len().saturating_sub(100)..];
-        progress(&TrainProgress {
-            episode,
-            episodes: config.episodes,
-            episode_return: ret,
-            outcome,
-            success_rate: recent.iter().filter(|w| **w).count() as f64 / recent.len() as f64,
-            epsilon,
+    let env = ArmEnv::new(params.clone(), config.env, seed ^ OBJECT_STREAM)?;
+    train_in(env, config, seed, progress)
+}
+
+/// [`train`] on the episodes of `env` (its object placements: an [`ArmEnv`] made with a
+/// sim's `object_seed` places the object as that sim does, episode for episode).
+pub fn train_in(
+    env: ArmEnv,
+    config: &TrainConfig,
+    seed: u64,
+    progress: impl FnMut(&TrainProgress),
+) -> Result<TrainResult, ArmError> {
+    let learner = Learner::new(env.sim().params(), config, seed)?;
+    train_with(env, learner, progress)
+}
+
+/// `learner` (new, or [`Learner::from_policy`]) trained on the episodes of `env` until its
+/// `config.episodes` have ended; `env` must have the learner's episode settings.
+pub fn train_with(
+    mut env: ArmEnv,
+    mut learner: Learner,
+    mut progress: impl FnMut(&TrainProgress),
+) -> Result<TrainResult, ArmError> {
+    if *env.config() != learner.config().env {
+        return Err(ArmError::Config {
+            key: "env",
+            expected: format!(
+                "the training config's episode settings {:?}",
+                learner.config().env
+            ),
+            got: format!("{:?}", env.config()),
         });
     }
-    let stats = TrainingStats {
-        seed,
-        episodes: config.episodes,
-        steps,
-        final_success_rate: {
-            let recent = &wins[wins.len().saturating_sub(100)..];
-            recent.iter().filter(|w| **w).count() as f64 / recent.len().max(1) as f64
-        },
-        alpha: config.alpha,
-        epsilon_start: config.epsilon_start,
-        epsilon_end: config.epsilon_end,
-    };
-    let policy = ArmPolicy::new(
-        params.clone(),
-        config.env,
-        config.gamma,
-        coder,
-        weights,
-        stats,
-    );
-    Ok(TrainResult {
-        policy,
-        wins,
-        steps,
-    })
+    while !learner.done() {
+        let mut action = learner.begin(&env.reset());
+        loop {
+            match learner.learn(&env.step(action)) {
+                Learned::Next(a) => action = a,
+                Learned::Ended(p) => {
+                    progress(&p);
+                    break;
+                }
+            }
+        }
+    }
+    Ok(learner.finish())
 }
 
 #[cfg(test)]
@@ -340,5 +528,53 @@ mod tests {
     fn argmax_breaks_ties_low_and_ignores_nan() {
         assert_eq!(argmax(&[1.0, 3.0, 3.0, 0.0, 0.0, 0.0]), 1);
         assert_eq!(argmax(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]), 1);
+    }
+
+    fn trained(goal: Goal, episodes: u32) -> ArmPolicy {
+        let mut c = TrainConfig::new(goal);
+        c.episodes = episodes;
+        train(&ArmParams::default(), &c, 5, |_| {}).unwrap().policy
+    }
+
+    #[test]
+    fn a_learner_from_a_policy_starts_from_its_weights() {
+        let policy = trained(Goal::Any, 200);
+        let mut c = TrainConfig::new(Goal::Any);
+        c.episodes = 1;
+        let learner = Learner::from_policy(&policy, &ArmParams::default(), &c, 9).unwrap();
+        let resumed = learner.finish().policy;
+        let mut env = ArmEnv::new(ArmParams::default(), c.env, 4).unwrap();
+        for _ in 0..20 {
+            let obs = env.reset();
+            assert_eq!(resumed.act(&obs), policy.act(&obs));
+        }
+        assert_eq!(resumed.training().episodes, 0, "no episode learnt yet");
+    }
+
+    #[test]
+    fn a_policy_for_another_goal_or_discount_is_refused_as_a_start() {
+        let policy = trained(Goal::Any, 5);
+        let params = ArmParams::default();
+        let gripper = TrainConfig::new(Goal::Gripper);
+        let e = Learner::from_policy(&policy, &params, &gripper, 1)
+            .err()
+            .expect("another goal");
+        assert!(e.to_string().contains("goal"), "{e}");
+        let mut other_gamma = TrainConfig::new(Goal::Any);
+        other_gamma.gamma = 0.9;
+        let e = Learner::from_policy(&policy, &params, &other_gamma, 1)
+            .err()
+            .expect("another γ");
+        assert!(e.to_string().contains("gamma"), "{e}");
+    }
+
+    #[test]
+    fn training_with_an_env_of_other_episode_settings_is_refused() {
+        let c = TrainConfig::new(Goal::Any);
+        let mut other = c.env;
+        other.max_steps = 10;
+        let env = ArmEnv::new(ArmParams::default(), other, 1).unwrap();
+        let e = train_in(env, &c, 1, |_| {}).expect_err("refused");
+        assert!(e.to_string().contains("env"), "{e}");
     }
 }

@@ -31,10 +31,14 @@ pub mod ticker;
 pub mod tiles;
 
 pub use contact::{Contact, ObjectCylinder};
-pub use env::{ArmEnv, ArmObservation, EnvConfig, Goal, Outcome, RewardConfig, StepResult};
+pub use env::{
+    ArmEnv, ArmObservation, EnvConfig, EpisodeScore, Goal, Outcome, RewardConfig, StepResult,
+};
 pub use error::ArmError;
 pub use kinematics::{ArmPose, forward_kinematics};
-pub use learner::{TrainConfig, TrainProgress, TrainResult, train};
+pub use learner::{
+    Learned, Learner, TrainConfig, TrainProgress, TrainResult, train, train_in, train_with,
+};
 pub use params::ArmParams;
 pub use policy::{ArmPolicy, EvalReport, PolicyRunner, evaluate};
 pub use sim::ArmSim;

@@ -46,6 +46,10 @@ pub struct TrainingStats {
     pub epsilon_start: f64,
     /// ε at the end.
     pub epsilon_end: f64,
+    /// Where it learned: absent for the arm model in process; `online` for the sim's arm
+    /// through DDS (`q_trainer train --task arm --online`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<String>,
 }
 
 /// A greedy tile-coded Q policy for the arm.
@@ -127,6 +131,17 @@ impl ArmPolicy {
             weights,
             training,
         }
+    }
+
+    /// The tile coder and the weights (for [`crate::Learner::from_policy`]).
+    pub(crate) fn q_parts(&self) -> (&TileCoder, &[f32], f64) {
+        (&self.coder, &self.weights, self.gamma)
+    }
+
+    /// The same policy with its training `mode` set (see [`TrainingStats::mode`]).
+    pub fn with_training_mode(mut self, mode: Option<&str>) -> Self {
+        self.training.mode = mode.map(str::to_owned);
+        self
     }
 
     /// The greedy action for `obs` (ties to the lowest index).
