@@ -5,10 +5,12 @@
 //! `real_time_factor` 0 with `arm_lockstep`, so every `/arm/joint_states` is answered before
 //! the arm steps on, and the DDS loop is the in-process loop (`arm::nodeloop`, which equals
 //! `q_trainer evaluate`) step for step: the same object placements (the sim's
-//! `object_seed` 6 = `evaluate --seed 6`), the same decisions. The one thing DDS can still
-//! change is an episode start: if the first states of an episode reach the executor before
-//! its new `/arm/target`, the episode starts one 10 ms tick late (the executor warns). So
-//! "within noise" here is: at most one of the N episodes ends differently.
+//! `object_seed` 6 = `evaluate --seed 6`), the same decisions. So there is no noise: the
+//! same wins and the same mean number of decisions. (The new `/arm/target`, on a fresh
+//! latched writer, often reaches the executor a few ticks after the reset's first states;
+//! the episode's decision clock starts at its first decision, with the arm still upright.
+//! It used to start at the target's stamp, and the first decisions of a late episode came
+//! one per tick until they had caught up: 198 of 200 won where in process all 200 did.)
 //!
 //! Each test has its own ROS_DOMAIN_ID. Run with `--nocapture` to see the figures.
 
@@ -157,6 +159,12 @@ fn dds_matches_in_process(goal: &str, domain: u16) {
     let dir = tempfile::tempdir().expect("temp dir");
     let policy = train(goal, dir.path(), domain);
     let in_process = evaluate(&policy, EPISODES, OBJECT_SEED, domain);
+    let same_loop = arm::evaluate(
+        &arm::ArmPolicy::load(&policy).expect("the policy file"),
+        EPISODES,
+        OBJECT_SEED,
+    )
+    .expect("arm::evaluate");
 
     let sim = start_sim(domain, true, "0.0");
     let out = run_executor(&policy, goal, EPISODES, domain);
@@ -183,11 +191,22 @@ fn dds_matches_in_process(goal: &str, domain: u16) {
         out.stderr
     );
     let in_process_wins = (in_process * f64::from(EPISODES)).round() as u64;
-    assert!(
-        wins.abs_diff(in_process_wins) <= 1,
-        "DDS won {wins}/{EPISODES}, in-process {in_process_wins}/{EPISODES}: more than one episode apart\n{}\n--- sim stderr\n{}",
+    assert_eq!(
+        wins,
+        in_process_wins,
+        "DDS won {wins}/{EPISODES}, in-process {in_process_wins}/{EPISODES}\n{}\n--- sim stderr\n{}",
         show(&out),
         sim.stderr()
+    );
+    assert_eq!(
+        summary["mean_steps"].as_f64(),
+        Some(same_loop.mean_steps),
+        "the same decisions, episode for episode: {summary}"
+    );
+    assert!(
+        !out.stderr.contains("WARN"),
+        "a lockstep run is quiet: {}",
+        out.stderr
     );
     // And the trained policy is as good as issue 6 asks, here too.
     assert!(dds >= 0.9, "DDS accuracy {dds} for goal {goal}");

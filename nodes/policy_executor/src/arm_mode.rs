@@ -1,18 +1,22 @@
 //! Arm mode of `policy_executor` (seed 001; issue 6, item 3): the learned arm policy runs
-//! against the `sim` node's arm through DDS, episode after episode.
+//! against the `sim` node's arm through DDS, episode after episode. The episodes are
+//! [`drive`]'s, for any [`ArmDecider`]: the greedy policy here, the learner of
+//! `q_trainer train --task arm --online` there, so a learned and an executed action are the
+//! same motion.
 //!
 //! - At start the policy file is loaded and checked against the arm the sim simulates
 //!   (`arm_params_file`) and the requested goal; a mismatch stops the node with the reason.
 //! - Every `/arm/joint_states` is answered with one `/arm/joint_velocity_cmd` (the sim's
 //!   `arm_lockstep` counts on it): on the states stamped at a decision time (the episode's
-//!   start + k · `action_period_s` of sim time) with the policy's next command
-//!   ([`PolicyRunner::decide_msgs`]), on the others with the command in force, between
-//!   episodes with zeros.
+//!   first decision + k · `action_period_s` of sim time) with the decider's next command,
+//!   on the others with the command in force, between episodes with zeros.
 //! - An episode starts with the `/arm/target` the sim publishes when it resets (a newer stamp
-//!   than the last one) and ends on the first `/arm/contact` other than `none` after the
-//!   sim's `none` of the new episode ([`Outcome::of_contact`]), or after `max_steps`
-//!   decisions (timeout). The outcome goes out on `/executor/status` (`reached`,
-//!   `failed: <why>`), then `/sim/reset` (std_srvs/Trigger) starts the next episode.
+//!   than the last one); its first decision is on the first states at or after that stamp
+//!   (the arm upright and still until then). It ends on the first `/arm/contact` other than
+//!   `none` after the sim's `none` of the new episode ([`Outcome::of_contact`]), or after
+//!   `max_steps` decisions (timeout). The outcome goes out on `/executor/status`
+//!   (`reached`, `failed: <why>`), then `/sim/reset` (std_srvs/Trigger) starts the next
+//!   episode.
 //! - After `arm_episodes` episodes the run's counts are returned (the caller prints them).
 //!
 //! The first episode also starts with `/sim/reset`, so episode i uses the sim's placement
@@ -20,13 +24,15 @@
 
 use std::time::{Duration, Instant};
 
-use arm::{ArmError, ArmParams, ArmPolicy, Contact, EvalReport, Goal, Outcome, PolicyRunner};
+use crate::Params;
+use arm::{
+    ArmError, ArmParams, ArmPolicy, Contact, EnvConfig, EvalReport, Goal, Outcome, PolicyRunner,
+};
 use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
 use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, WireError, qos, smol};
-use policy_executor::Params;
 
 /// The `arm_params_file` default; missing, the built-in defaults (the same values) are used.
 pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
@@ -84,6 +90,49 @@ impl From<ArmError> for ArmModeError {
 }
 
 type ResetClient = node_runtime::ros2_client::Client<Wire<TriggerRequest>, Wire<TriggerResponse>>;
+
+/// What chooses the arm's joint velocities, once per `action_period_s`, in the episodes arm
+/// mode runs: the greedy policy (the executor, [`PolicyRunner`]) or a learner
+/// (`q_trainer train --task arm --online`). The episodes, their decision times and their
+/// ends are arm mode's either way, so a learned action and an executed one are the same
+/// motion.
+pub trait ArmDecider {
+    /// A decision on the tick's joint angles [rad] and the object's centroid [m]; `first`
+    /// at an episode's start (the arm upright and still). Returns the joint velocities
+    /// [rad/s] to hold until the next decision.
+    fn decide(
+        &mut self,
+        first: bool,
+        joint_positions_rad: [f64; 3],
+        object_position_m: [f64; 3],
+    ) -> Result<[f64; 3], ArmModeError>;
+
+    /// The episode ended (a touch, a ground contact or the timeout) after `decisions`
+    /// decisions.
+    fn episode_ended(&mut self, outcome: Outcome, decisions: u32) -> Result<(), ArmModeError>;
+}
+
+impl ArmDecider for PolicyRunner {
+    fn decide(
+        &mut self,
+        first: bool,
+        joint_positions_rad: [f64; 3],
+        object_position_m: [f64; 3],
+    ) -> Result<[f64; 3], ArmModeError> {
+        if first {
+            self.reset();
+        }
+        Ok(PolicyRunner::decide(
+            self,
+            joint_positions_rad,
+            object_position_m,
+        ))
+    }
+
+    fn episode_ended(&mut self, _: Outcome, _: u32) -> Result<(), ArmModeError> {
+        Ok(())
+    }
+}
 
 /// What arm mode runs (the executor's `task: arm` parameters).
 #[derive(Clone, Debug, PartialEq)]
@@ -173,7 +222,8 @@ struct ArmWires {
     target: Sub<PointStamped>,
     contact: Sub<StringMsg>,
     cmd: Pub<Float64MultiArray>,
-    status: Pub<StringMsg>,
+    /// `/executor/status` (the executor's role only).
+    status: Option<Pub<StringMsg>>,
     reset: ResetClient,
 }
 
@@ -193,9 +243,12 @@ impl ArmOutputs for ArmWires {
     }
 
     fn status(&self, text: &str) -> Result<(), ArmModeError> {
-        Ok(self.status.publish(StringMsg {
-            data: text.to_owned(),
-        })?)
+        if let Some(status) = &self.status {
+            status.publish(StringMsg {
+                data: text.to_owned(),
+            })?;
+        }
+        Ok(())
     }
 
     fn request_reset(&self) -> Result<(), ArmModeError> {
@@ -207,22 +260,25 @@ impl ArmOutputs for ArmWires {
 }
 
 impl ArmWires {
-    fn new(node: &mut NodeRuntimeCore) -> Result<ArmWires, WireError> {
+    fn new(node: &mut NodeRuntimeCore, role: Role) -> Result<ArmWires, WireError> {
         let reset = node.service_client("sim/reset", "std_srvs", "Trigger")?;
         Ok(ArmWires {
             joint_states: node.subscription("arm/joint_states", qos::reliable(10))?,
             target: node.subscription("arm/target", qos::transient_local(1))?,
             contact: node.subscription("arm/contact", qos::reliable(10))?,
             cmd: node.publisher("arm/joint_velocity_cmd", qos::reliable(10))?,
-            status: node.publisher("executor/status", qos::transient_local(1))?,
+            status: match role {
+                Role::Executor => Some(node.publisher("executor/status", qos::transient_local(1))?),
+                Role::Trainer => None,
+            },
             reset,
         })
     }
 }
 
 /// The run's state between messages.
-struct ArmRun {
-    runner: PolicyRunner,
+struct ArmRun<D> {
+    decider: D,
     goal: Goal,
     period_ns: i64,
     half_tick_ns: i64,
@@ -233,24 +289,26 @@ struct ArmRun {
     sim_now_ns: i64,
     phase: Option<Phase>,
     outcomes: Vec<(Outcome, u32)>,
+    /// A log line per ended episode.
+    episode_lines: bool,
     log: Logger,
 }
 
-impl ArmRun {
-    fn new(policy: ArmPolicy, episodes: u32, log: Logger) -> ArmRun {
-        let env = *policy.env_config();
+impl<D: ArmDecider> ArmRun<D> {
+    fn new(decider: D, env: &EnvConfig, episodes: u32, log: Logger) -> ArmRun<D> {
         let period_ns = (env.action_period_s * 1e9).round() as i64;
         ArmRun {
             goal: env.goal,
             period_ns,
             half_tick_ns: period_ns / i64::from(env.substeps) / 2,
             max_steps: env.max_steps,
-            runner: PolicyRunner::new(policy),
+            decider,
             episodes,
             target: None,
             sim_now_ns: i64::MIN,
             phase: None,
             outcomes: Vec::new(),
+            episode_lines: true,
             log,
         }
     }
@@ -284,7 +342,6 @@ impl ArmRun {
         self.target = Some(t);
         match &self.phase {
             Some(Phase::Resetting { after_ns, .. }) if stamp_ns > *after_ns => {
-                self.runner.reset();
                 self.phase = Some(Phase::Episode(Episode {
                     start_ns: stamp_ns,
                     next_decision_ns: stamp_ns,
@@ -330,6 +387,7 @@ impl ArmRun {
         decisions: u32,
         wires: &impl ArmOutputs,
     ) -> Result<(), ArmModeError> {
+        self.decider.episode_ended(outcome, decisions)?;
         self.outcomes.push((outcome, decisions));
         let n = self.outcomes.len();
         let wins = self
@@ -342,10 +400,12 @@ impl ArmRun {
         } else {
             String::new()
         };
-        self.log.info(format!(
-            "episode {n}{of}: {} after {decisions} decisions (accuracy so far {wins}/{n})",
-            outcome.status()
-        ));
+        if self.episode_lines {
+            self.log.info(format!(
+                "episode {n}{of}: {} after {decisions} decisions (accuracy so far {wins}/{n})",
+                outcome.status()
+            ));
+        }
         wires.status(outcome.status())?;
         if self.done() {
             self.phase = None;
@@ -381,19 +441,23 @@ impl ArmRun {
             self.end_episode(Outcome::Timeout, decisions, wires)?;
             return wires.send([0.0; 3]);
         }
-        if ep.decisions == 0 && stamp_ns != ep.start_ns {
-            self.log.warn(format!(
-                "episode started {:.3} s late: the arm's first states came before its target",
-                (stamp_ns - ep.start_ns) as f64 * 1e-9
-            ));
-        }
         let Some(target) = &self.target else {
             return wires.send([0.0; 3]);
         };
-        let cmd = self.runner.decide_msgs(js, target)?;
+        let first = ep.decisions == 0;
+        if first {
+            // The episode's clock starts at its first decision: the arm has stood upright
+            // and still since the reset (answered with zeros), and the sim's target, on a
+            // fresh latched writer, may come a few ticks after the reset's first states.
+            // Counted from the target's stamp, the decisions after a late start came one
+            // per tick until they had caught up, each held 10 ms instead of 50.
+            ep.next_decision_ns = stamp_ns;
+        }
+        let q = arm::sim::positions_from_joint_state(js)?;
+        let p = target.point;
+        ep.held_radps = self.decider.decide(first, q, [p.x, p.y, p.z])?;
         ep.decisions += 1;
         ep.next_decision_ns += self.period_ns;
-        ep.held_radps = arm::sim::velocities_from_msg(&cmd)?;
         wires.send(ep.held_radps)
     }
 }
@@ -406,7 +470,6 @@ pub async fn run(
 ) -> Result<EvalReport, ArmModeError> {
     let policy = load_policy(config)?;
     let log = node.logger().clone();
-    let shutdown = node.shutdown().clone();
     let t = policy.training();
     log.info(format!(
         "arm mode: policy {} (goal {}, trained {} episodes, seed {}), {} episodes",
@@ -420,9 +483,63 @@ pub async fn run(
             config.episodes.to_string()
         }
     ));
-    let wires = ArmWires::new(node)?;
+    let env = *policy.env_config();
+    let link = ArmLink::connect(node, Role::Executor)?;
+    let (_, outcomes) = drive(&link, PolicyRunner::new(policy), &env, config.episodes).await?;
+    Ok(EvalReport::from_outcomes(&outcomes))
+}
+
+/// Who runs the arm's episodes, and so what [`drive`] says of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// `policy_executor`: a log line per episode, and `/executor/status`.
+    Executor,
+    /// `q_trainer train --online`: neither (the trainer reports its own progress).
+    Trainer,
+}
+
+/// The endpoints arm mode runs the episodes through, made on a node for a [`Role`].
+pub struct ArmLink {
+    wires: ArmWires,
+    role: Role,
+    log: Logger,
+    shutdown: node_runtime::Shutdown,
+}
+
+impl ArmLink {
+    /// Subscribes `/arm/joint_states`, `/arm/target`, `/arm/contact`; publishes
+    /// `/arm/joint_velocity_cmd` (and `/executor/status` as the executor); `/sim/reset`.
+    pub fn connect(node: &mut NodeRuntimeCore, role: Role) -> Result<ArmLink, WireError> {
+        Ok(ArmLink {
+            wires: ArmWires::new(node, role)?,
+            role,
+            log: node.logger().clone(),
+            shutdown: node.shutdown().clone(),
+        })
+    }
+}
+
+/// Runs `episodes` episodes (0: until shutdown) of the sim's arm through DDS, every
+/// decision `decider`'s: each starts with `/sim/reset` and the target the sim publishes for
+/// it, takes a decision every `env.action_period_s` of sim time on the joint states of that
+/// tick, answers every other `/arm/joint_states` with the command in force, and ends on a
+/// contact or after `env.max_steps` decisions. Returns the decider and each episode's
+/// outcome with its number of decisions.
+pub async fn drive<D: ArmDecider>(
+    link: &ArmLink,
+    decider: D,
+    env: &EnvConfig,
+    episodes: u32,
+) -> Result<(D, Vec<(Outcome, u32)>), ArmModeError> {
+    let ArmLink {
+        wires,
+        role,
+        log,
+        shutdown,
+    } = link;
     wires.status("idle")?;
-    let mut run = ArmRun::new(policy, config.episodes, log.clone());
+    let mut run = ArmRun::new(decider, env, episodes, log.clone());
+    run.episode_lines = *role == Role::Executor;
     let mut heard = Instant::now();
     let mut poll = smol::Timer::interval(Duration::from_millis(100));
     log.info(format!(
@@ -437,17 +554,17 @@ pub async fn run(
                 // Target and contact go out before the states of the same tick: take them
                 // first, so a decision sees the tick it answers.
                 while let Some(t) = wires.target.try_recv()? {
-                    run.on_target(t, &wires)?;
+                    run.on_target(t, wires)?;
                 }
                 while let Some(c) = wires.contact.try_recv()? {
-                    run.on_contact(&c, &wires)?;
+                    run.on_contact(&c, wires)?;
                 }
                 if !run.done() {
-                    run.on_joint_states(&js, &wires)?;
+                    run.on_joint_states(&js, wires)?;
                 }
             }
-            m = wires.target.recv().fuse() => run.on_target(m?, &wires)?,
-            m = wires.contact.recv().fuse() => run.on_contact(&m?, &wires)?,
+            m = wires.target.recv().fuse() => run.on_target(m?, wires)?,
+            m = wires.contact.recv().fuse() => run.on_contact(&m?, wires)?,
             _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
                 while let Ok(Some((_, Wire(resp)))) = wires.reset.receive_response() {
                     if !resp.success {
@@ -472,7 +589,7 @@ pub async fn run(
         }
     }
     wires.send([0.0; 3])?;
-    Ok(EvalReport::from_outcomes(&run.outcomes))
+    Ok((run.decider, run.outcomes))
 }
 
 /// The summary line of a run (also what `launch_scripts/arm.sh` shows).
@@ -522,15 +639,17 @@ mod tests {
         }
     }
 
-    fn run_of(episodes: u32) -> ArmRun {
+    fn run_of(episodes: u32) -> ArmRun<PolicyRunner> {
         // A few training episodes: only the loop around the policy is under test.
         let mut config = TrainConfig::new(Goal::Any);
         config.episodes = 5;
         let policy = arm::train(&ArmParams::default(), &config, 1, |_| {})
             .unwrap()
             .policy;
+        let env = *policy.env_config();
         ArmRun::new(
-            policy,
+            PolicyRunner::new(policy),
+            &env,
             episodes,
             Logger::new("test", Level::Error, Clock::wall(), None),
         )
@@ -604,5 +723,34 @@ mod tests {
         assert!(run.done());
         assert_eq!(*out.resets.borrow(), 1, "no reset after the last episode");
         assert_eq!(out.sent.borrow().last(), Some(&[0.0; 3]));
+    }
+
+    #[test]
+    fn a_late_target_starts_the_decision_clock_at_the_first_decision() {
+        let (mut run, out, sim) = (run_of(1), Recorder::default(), sim());
+        run.on_joint_states(&sim.joint_state_msg(ms(0)), &out)
+            .unwrap();
+        // The reset's first states (10, 20, 30 ms) come before its target, stamped 10 ms.
+        for t in [10, 20, 30] {
+            run.on_joint_states(&sim.joint_state_msg(ms(t)), &out)
+                .unwrap();
+        }
+        run.on_target(sim.target_msg(ms(10)), &out).unwrap();
+        run.on_contact(&contact("none"), &out).unwrap();
+        for t in (40..=140).step_by(10) {
+            run.on_joint_states(&sim.joint_state_msg(ms(t)), &out)
+                .unwrap();
+        }
+        let Some(Phase::Episode(ep)) = &run.phase else {
+            panic!("not in an episode")
+        };
+        // Decisions at 40, 90 and 140 ms, one per 50 ms period from the first: not at
+        // 40, 50, 60 (catching up with a clock started at the target's 10 ms).
+        assert_eq!(ep.decisions, 3);
+        assert_eq!(ep.next_decision_ns, 190_000_000);
+        let sent = out.sent.borrow();
+        let held = &sent[sent.len() - 11..];
+        assert_eq!(held[1..5], [held[0]; 4], "held from 40 to 80 ms");
+        assert_eq!(held[6..10], [held[5]; 4], "held from 90 to 130 ms");
     }
 }

@@ -2,7 +2,6 @@
 //! `/cmd_vel`, `/executor/status`, `/executor/path`, `/executor/sensed_map`. All decisions are in the crate's
 //! core ([`policy_executor::Executor`]); this file wires topics to it.
 
-mod arm_mode;
 mod lockstep_loop;
 
 use std::time::{Duration, Instant};
@@ -21,7 +20,7 @@ use policy_executor::{Executor, Outputs, Params, Pose2, RangeUse, Status, load};
 fn main() {
     let mut node = NodeRuntime::<Params>::from_env("policy_executor");
     if node.params().task == policy_executor::ExpectedTask::Arm {
-        std::process::exit(arm_mode::main(&mut node));
+        std::process::exit(policy_executor::arm_mode::main(&mut node));
     }
     if let Err(e) = smol::block_on(run(&mut node)) {
         node.logger().error(&e);
