@@ -2,6 +2,8 @@
 # learn.sh --task task1|task2 [--episodes N] [--seed S] [--init FILE] [--grid N] [--map FILE]
 #          [--goal-cell M,N]
 #          [--rtf X] [--planning N] [--episode-log CSV] --out FILE
+# learn.sh --task arm [--goal any|gripper] [--episodes N] [--seed S] [--init FILE] [--rtf X]
+#          [--episode-log CSV] --out FILE
 #
 # Online learning (issue 14): starts sim, sonar, odometry and velocity_controller with the
 # sim in lockstep with the controller at real_time_factor 0 (as fast as the loop runs),
@@ -11,13 +13,18 @@
 # policy_executor (navigate.sh) runs unchanged. The set stops when the trainer is done;
 # Ctrl-C or the death of any node stops all of them (common.sh); the exit status is
 # non-zero if one failed. Every node gets --params-file params/NODE.yaml; ROS_DOMAIN_ID is
-# honoured.
+# honoured. With --task arm: sim (arm_enabled, arm_lockstep, params/arm.yaml) and
+# `q_trainer train --task arm --online`, which learns through /arm/joint_states,
+# /arm/target, /arm/contact and /arm/joint_velocity_cmd, episode by episode as
+# policy_executor's arm mode (arm.sh) runs them, /sim/reset re-placing the object.
 #
 #   --task      task1: empty arena of --grid N cells (default 10); task2: --map (default
-#               params/maps/task2_fixed.txt, goal cell 5,5 or --goal-cell). task3 and arm are not learnt
-#               online yet (see README "Online learning").
-#   --episodes  episodes to run; without it the trainer stops when its greedy policy
-#               reaches the goal from every start
+#               params/maps/task2_fixed.txt, goal cell 5,5 or --goal-cell); arm: the
+#               3-DOF arm of seed 001. task3 is not learnt online yet (README "Online
+#               learning").
+#   --goal      arm: any (any part touching the object wins, default) or gripper
+#   --episodes  episodes to run; without it tasks 1-2 stop when the greedy policy reaches
+#               the goal from every start, and the arm runs its 30 000
 #   --init      start from this (model-trained) policy and fine-tune it online
 #   --rtf X     sim real_time_factor (default 0)
 #   --planning  Dyna-Q planning updates after each move, on a model of the arena learnt
@@ -29,10 +36,10 @@ set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0 episode_log="" planning="" goal_cell=""
+task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0 episode_log="" planning="" goal_cell="" goal=""
 while (($#)); do
   case $1 in
-    --task|--episodes|--seed|--init|--out|--grid|--map|--goal-cell|--rtf|--planning|--episode-log)
+    --task|--episodes|--seed|--init|--out|--grid|--map|--goal-cell|--goal|--rtf|--planning|--episode-log)
       (($# >= 2)) || { log "$1 needs a value (see --help)"; exit 2; } ;;&
     --task) task=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
@@ -42,19 +49,26 @@ while (($#)); do
     --grid) grid=$2; shift 2 ;;
     --map) map=$2; shift 2 ;;
     --goal-cell) goal_cell=$2; shift 2 ;;
+    --goal) goal=$2; shift 2 ;;
     --rtf) rtf=$2; shift 2 ;;
     --planning) planning=$2; shift 2 ;;
     --episode-log) episode_log=$2; shift 2 ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,36p' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
 [[ -n $out ]] || { log "--out FILE is required"; exit 2; }
 case $task in
-  task1|task2) ;;
-  task3|arm) log "--task $task: online learning is implemented for task1 and task2 only"; exit 2 ;;
-  *) log "--task must be task1 or task2 (got '${task}')"; exit 2 ;;
+  task1|task2|arm) ;;
+  task3) log "--task task3: online learning is implemented for task1, task2 and arm only"; exit 2 ;;
+  *) log "--task must be task1, task2 or arm (got '${task}')"; exit 2 ;;
 esac
+if [[ $task == arm ]]; then
+  case ${goal:-any} in any|gripper) ;; *) log "--goal must be any or gripper (got '$goal')"; exit 2 ;; esac
+  [[ -z $planning ]] || { log "--planning is for task1 and task2 (the arm's state is continuous)"; exit 2; }
+else
+  [[ -z $goal ]] || { log "--goal is for --task arm (task 2 takes --goal-cell)"; exit 2; }
+fi
 [[ -z $episodes || $episodes =~ ^[1-9][0-9]*$ ]] || { log "--episodes must be an integer >= 1"; exit 2; }
 [[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
 [[ -z $planning || ( $planning =~ ^[0-9]{1,7}$ && 10#$planning -le 1000000 ) ]] ||
@@ -64,6 +78,20 @@ esac
 [[ -z $init || -f $init ]] || { log "--init $init: no such file"; exit 2; }
 
 build_nodes
+
+if [[ $task == arm ]]; then
+  trainer=(train --task arm --goal "${goal:-any}" --online --out "$out")
+  [[ -n $episodes ]] && trainer+=(--episodes "$episodes")
+  [[ -n $seed ]] && trainer+=(--seed "$seed")
+  [[ -n $init ]] && trainer+=(--init "$init")
+  [[ -n $episode_log ]] && trainer+=(--episode-log "$episode_log")
+  launch sim --ros-args -p arm_enabled:=true -p arm_params_file:=params/arm.yaml \
+    -p arm_lockstep:=true -p real_time_factor:="$rtf"
+  launch q_trainer "${trainer[@]}" --ros-args
+  log "learning the arm online (real_time_factor $rtf, arm lockstep); the set stops when q_trainer is done"
+  supervise
+  exit
+fi
 
 # The same disc as navigate.sh drives with (0.2 m; the P3-DX is 381 mm wide), so the
 # contacts learnt are the ones the executor meets.

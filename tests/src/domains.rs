@@ -155,6 +155,12 @@ pub const EXECUTOR_LOCKSTEP_EVAL_B: u16 = 111;
 pub const ONLINE_SET_POSE: u16 = 180;
 /// Online learning: a small task-1 run through DDS, its policy then driven by the executor.
 pub const ONLINE_TASK1: u16 = 181;
+/// Online learning: the arm learnt through the sim's `/arm/*` topics, equal to the model's.
+pub const ONLINE_ARM: u16 = 182;
+/// Online learning: an arm policy fine-tuned online from a model-trained one (`--init`).
+pub const ONLINE_ARM_INIT: u16 = 183;
+/// Online learning: `--init` refusals for the arm (another goal), before any DDS traffic.
+pub const ONLINE_ARM_INIT_REFUSED: u16 = 184;
 
 /// A secured domain (issue 15): Enforce without keys refuses, Permissive runs unsecured.
 pub const SECURE_ENFORCE_REFUSED: u16 = 130;
@@ -179,6 +185,9 @@ pub const ALL: &[u16] = &[
     SECURE_NO_PERMISSION,
     ONLINE_SET_POSE,
     ONLINE_TASK1,
+    ONLINE_ARM,
+    ONLINE_ARM_INIT,
+    ONLINE_ARM_INIT_REFUSED,
     PARAM_VERBS_ALL_NODES,
     PARAM_LARGE_REPLY,
     PARAM_AFTER_BIG_REPLY,

@@ -39,6 +39,17 @@ pub fn load_arm_params(path: &Path, is_default: bool) -> Result<ArmParams, arm::
     ArmParams::from_file(path)
 }
 
+/// The arm's training settings for `goal`: the tuned defaults (30 000 episodes, ε falling
+/// over the first 20 000), or `episodes` with ε falling over the first two thirds of them.
+pub fn arm_train_config(goal: Goal, episodes: Option<u32>) -> TrainConfig {
+    let mut config = TrainConfig::new(goal);
+    if let Some(e) = episodes {
+        config.episodes = e;
+        config.epsilon_decay_episodes = u32::try_from(u64::from(e) * 2 / 3).unwrap_or(u32::MAX);
+    }
+    config
+}
+
 /// Trains the arm for `goal` and writes the policy to `out` (and the learning curve, as
 /// accuracy per 10 episodes, to `plot`). `progress(episode, return, success_rate, ε)`.
 pub fn train_arm(
@@ -50,10 +61,7 @@ pub fn train_arm(
     plot: Option<&Path>,
     progress: &mut dyn FnMut(u64, f64, f64, f64),
 ) -> Result<ArmTrainSummary, ArmTaskError> {
-    let mut config = TrainConfig::new(goal);
-    if let Some(e) = episodes {
-        config.episodes = e;
-    }
+    let config = arm_train_config(goal, episodes);
     let start = std::time::Instant::now();
     let mut last_rate = 0.0;
     let result = arm::train(params, &config, seed, |p| {

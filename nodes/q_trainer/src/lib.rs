@@ -17,6 +17,7 @@
 //! | `convergence` | a task-1/2 greedy policy rolled out on the real arena, every start × goal |
 //! | `episode_log` | `train --episode-log`: a CSV row per episode, read back by `q_trainer curves` |
 //! | `online`, `online_dds` | `train --online`: tasks 1–2 learnt by driving the sim through DDS |
+//! | `online_arm` | `train --task arm --online`: the arm learnt through the sim's `/arm/*` topics |
 
 pub mod arm_task;
 pub mod cli;
@@ -27,6 +28,7 @@ pub mod evaluate;
 pub mod model;
 pub mod node_params;
 pub mod online;
+pub mod online_arm;
 pub mod online_dds;
 pub mod options;
 pub mod plot;

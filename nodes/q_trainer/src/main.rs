@@ -74,11 +74,13 @@ enum Command {
     Train {
         #[command(flatten)]
         flags: TrainFlags,
-        /// Learn by driving the running sim through DDS (tasks 1 and 2; learn.sh starts
-        /// the node set). Without --episodes: until the greedy policy converges.
+        /// Learn by driving the running sim through DDS (tasks 1 and 2, and the arm through
+        /// its /arm topics; learn.sh starts the node set). Without --episodes: tasks 1-2
+        /// until the greedy policy converges, the arm its 30 000 episodes.
         #[arg(long)]
         online: bool,
-        /// With --online: start from this (model-trained) policy's Q-table.
+        /// With --online: start from this (model-trained) policy's Q-table (tasks 1-2) or
+        /// tiles and weights (the arm), and fine-tune it.
         #[arg(long, requires = "online")]
         init: Option<PathBuf>,
         /// With --online: Dyna-Q planning updates after each move, on a model of the arena
@@ -153,11 +155,18 @@ fn throttled_progress<'a>(
     }
 }
 
-/// `progress` with each episode's row appended to the episode log first, if there is one.
+/// The progress of a run: each episode's row appended to the episode log, if there is one
+/// (its clock started now), then `/trainer/progress` at most `rate_hz` times a second.
 fn logged<'a>(
     log: &'a mut Option<EpisodeLog>,
-    progress: &'a mut dyn FnMut(u64, f64, f64, f64),
+    node: &'a NodeRuntime<TrainerParams>,
+    publisher: &'a Pub<Float64MultiArray>,
+    rate_hz: f64,
 ) -> impl FnMut(u64, f64, f64, f64) + 'a {
+    if let Some(l) = log.as_mut() {
+        l.start_clock();
+    }
+    let mut progress = throttled_progress(node, publisher, rate_hz);
     move |episode, ret, success, eps| {
         if let Some(l) = log.as_mut() {
             l.push(episode, ret, success);
@@ -253,6 +262,111 @@ fn load_map(map: Option<&PathBuf>, cell_size_m: f64) -> Result<GridMap> {
     }
 }
 
+/// The terminal's progress bar of an online run (none when stderr is not a terminal).
+struct Bar(Option<indicatif::ProgressBar>);
+
+impl Bar {
+    /// Episode `ep` (from 0) ended with `ret`, last-100 success `ok`.
+    fn show(&self, ep: u64, ret: f64, ok: f64) {
+        if let Some(b) = &self.0 {
+            b.set_position(ep + 1);
+            b.set_message(format!("success {:.0}% return {ret:.1}", 100.0 * ok));
+        }
+    }
+
+    fn finish(self) {
+        if let Some(b) = self.0 {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// A bar of `budget` episodes (a spinner without one).
+fn progress_bar(budget: Option<u64>) -> Bar {
+    Bar(std::io::stderr().is_terminal().then(|| {
+        let b = match budget {
+            Some(n) => indicatif::ProgressBar::new(n),
+            None => indicatif::ProgressBar::new_spinner(),
+        };
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} episodes {msg} [{elapsed_precise}]",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    }))
+}
+
+/// `train --task arm --online`: learns through the sim's `/arm/*` topics, writes the
+/// policy, logs the figures.
+fn online_arm_train(
+    node: &mut NodeRuntime<TrainerParams>,
+    run: OnlineArm,
+    out: &std::path::Path,
+    progress_rate_hz: f64,
+    mut episode_log: Option<EpisodeLog>,
+) -> Result<()> {
+    let config = q_trainer::arm_task::arm_train_config(run.goal, run.episodes);
+    node.logger().info(format!(
+        "learning the arm ({}) online: {} episodes through the sim's /arm topics, seed {}{}",
+        run.goal.as_str(),
+        config.episodes,
+        run.seed,
+        run.init_file
+            .as_ref()
+            .map(|f| format!(", from {}", f.display()))
+            .unwrap_or_default()
+    ));
+    // A refused --init stops the run before any traffic with the sim.
+    let learner = q_trainer::online_arm::learner(&run.params, &config, run.seed, run.init.as_ref())
+        .with_context(|| {
+            run.init_file
+                .as_ref()
+                .map(|f| format!("--init {}", f.display()))
+                .unwrap_or_else(|| "arm training settings".to_owned())
+        })?;
+    let link = q_trainer::online_arm::connect(node)?;
+    let progress = node
+        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
+        .map_err(anyhow::Error::msg)?;
+    let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
+    let bar = progress_bar(Some(u64::from(config.episodes)));
+    let (result, s) = q_trainer::online_arm::train_online(&link, learner, &run.params, &mut |p| {
+        let ep = u64::from(p.episode);
+        publish(ep, p.episode_return, p.success_rate, p.epsilon);
+        bar.show(ep, p.episode_return, p.success_rate);
+    })?;
+    bar.finish();
+    result.policy.save(out)?;
+    drop(publish);
+    if let Some(log) = episode_log {
+        log.finish()?;
+    }
+    node.logger().info(format!(
+        "trained arm ({}) online in {:.1} s: {} episodes, {} decisions ({:.0} decisions/s), last-100 success {:.0} %; wrote {}",
+        run.goal.as_str(),
+        s.wall_time_s,
+        s.episodes,
+        s.decisions,
+        s.decisions as f64 / s.wall_time_s.max(1e-9),
+        100.0 * s.success_rate,
+        out.display()
+    ));
+    Ok(())
+}
+
+/// What `train --task arm --online` learns.
+struct OnlineArm {
+    params: arm::ArmParams,
+    goal: arm::Goal,
+    /// `--episodes` (the flag only), else the tuned default.
+    episodes: Option<u32>,
+    seed: u64,
+    init: Option<arm::ArmPolicy>,
+    init_file: Option<PathBuf>,
+}
+
 /// `train --online`: learns through DDS, writes the policy, logs the figures.
 fn online_train(
     node: &mut NodeRuntime<TrainerParams>,
@@ -267,34 +381,13 @@ fn online_train(
     let progress = node
         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
         .map_err(anyhow::Error::msg)?;
-    let mut publish = throttled_progress(node, &progress, progress_rate_hz);
-    if let Some(log) = episode_log.as_mut() {
-        log.start_clock();
-    }
-    let mut publish = logged(&mut episode_log, &mut publish);
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let b = match budget {
-            Some(n) => indicatif::ProgressBar::new(n),
-            None => indicatif::ProgressBar::new_spinner(),
-        };
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} episodes {msg} [{elapsed_precise}]",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    });
+    let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
+    let bar = progress_bar(budget);
     let (policy, s) = session.run(&mut |ep, ret, ok, eps| {
         publish(ep, ret, ok, eps);
-        if let Some(b) = &bar {
-            b.set_position(ep + 1);
-            b.set_message(format!("success {:.0}% return {ret:.1}", 100.0 * ok));
-        }
+        bar.show(ep, ret, ok);
     })?;
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     policy.save(out)?;
     drop(publish);
     if let Some(log) = episode_log {
@@ -433,11 +526,39 @@ fn run() -> Result<()> {
                     let arm_file = PathBuf::from(&p.arm_params);
                     let is_default = p.arm_params == TrainerParams::default().arm_params;
                     let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
+                    if online {
+                        if planning > 0 {
+                            bail!(
+                                "--planning is for tasks 1 and 2 (a model of the grid's moves); the arm's state is continuous"
+                            );
+                        }
+                        let run = OnlineArm {
+                            params,
+                            goal,
+                            episodes: online_episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX)),
+                            seed: p.seed as u64,
+                            init: init
+                                .as_ref()
+                                .map(|f| {
+                                    arm::ArmPolicy::load(f)
+                                        .with_context(|| format!("--init {}", f.display()))
+                                })
+                                .transpose()?,
+                            init_file: init,
+                        };
+                        return online_arm_train(
+                            &mut node,
+                            run,
+                            &out,
+                            p.progress_rate_hz,
+                            episode_log,
+                        );
+                    }
                     let progress = node
                         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                         .map_err(anyhow::Error::msg)?;
-                    let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
-                    let mut publish = logged(&mut episode_log, &mut publish);
+                    let mut publish =
+                        logged(&mut episode_log, &node, &progress, p.progress_rate_hz);
                     let episodes = episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX));
                     let summary = q_trainer::arm_task::train_arm(
                         &params,
@@ -522,11 +643,7 @@ fn run() -> Result<()> {
             let progress = node
                 .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
                 .map_err(anyhow::Error::msg)?;
-            let mut publish = throttled_progress(&node, &progress, p.progress_rate_hz);
-            if let Some(log) = episode_log.as_mut() {
-                log.start_clock();
-            }
-            let mut publish = logged(&mut episode_log, &mut publish);
+            let mut publish = logged(&mut episode_log, &node, &progress, p.progress_rate_hz);
             let outcome =
                 cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;
             outcome.policy.save(&out)?;

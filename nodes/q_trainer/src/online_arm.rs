@@ -1,0 +1,181 @@
+//! `q_trainer train --task arm --online`: the arm (seed 001) learnt through DDS from the
+//! running `sim`'s `/arm/*` topics, in lockstep (`arm_lockstep`, learn.sh starts the set).
+//!
+//! The episodes are `policy_executor`'s arm mode ([`policy_executor::arm_mode::drive`]):
+//! `/sim/reset` re-places the object and starts one, a decision is taken every
+//! `action_period_s` of sim time on the joint states of that tick and held on the ticks
+//! between, and it ends on the first `/arm/contact` other than `none` or after `max_steps`
+//! decisions. Here the decisions are the learner's ε-greedy actions
+//! ([`arm::Learner`], the tile-coded Q-learning the model trains with), applied to the
+//! commanded velocities as the draft's `updateAgent` does ([`arm::env::apply_action`]), and
+//! each is scored from what the next `/arm/joint_states` and `/arm/target` show, by the
+//! model's own rule ([`arm::EpisodeScore`]: the smoothed decrease of the gripper–object gap,
+//! win or loss at the end).
+//!
+//! Since the sim's arm steps as the model does and nothing is lost in lockstep, the file
+//! learnt through DDS equals, weight for weight, the one the model learns from the same
+//! object placements (`arm::train_in` on an `ArmEnv` with the sim's `object_seed`):
+//! `tests/tests/online_arm.rs` checks it.
+
+use std::time::Instant;
+
+use arm::env::apply_action;
+use arm::sim::{gripper_object_gap_m, object_of_target};
+use arm::{
+    ArmObservation, ArmParams, ArmPolicy, EnvConfig, EpisodeScore, Learner, Outcome, TrainConfig,
+    TrainProgress, TrainResult,
+};
+use node_runtime::{NodeRuntimeCore, WireError, smol};
+use policy_executor::arm_mode::{ArmDecider, ArmLink, ArmModeError, Role, drive};
+
+/// The training `mode` of an arm policy learnt here (see [`arm::policy::TrainingStats`]).
+pub const ONLINE_MODE: &str = "online";
+
+/// Why an online arm run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum OnlineArmError {
+    /// The training settings or `--init` policy were refused.
+    #[error(transparent)]
+    Arm(#[from] arm::ArmError),
+    /// The arm's endpoints could not be made.
+    #[error(transparent)]
+    Wire(#[from] WireError),
+    /// The episodes through DDS failed (an endpoint, the sim silent, `/sim/reset` refused).
+    #[error(transparent)]
+    Episodes(#[from] ArmModeError),
+    /// Shutdown came before the last episode: no policy is written.
+    #[error("stopped after {done} of {episodes} episodes")]
+    Stopped {
+        /// Episodes that ended.
+        done: u32,
+        /// Episodes asked for.
+        episodes: u32,
+    },
+}
+
+/// The figures of an online arm run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OnlineArmSummary {
+    /// Episodes run.
+    pub episodes: u32,
+    /// Decisions taken (agent steps).
+    pub decisions: u64,
+    /// Wins over the last 100 episodes (with exploration).
+    pub success_rate: f64,
+    /// Wall time of the episodes [s].
+    pub wall_time_s: f64,
+}
+
+/// The learner as arm mode's decider.
+struct LearningArm<'a> {
+    learner: Learner,
+    params: ArmParams,
+    env: EnvConfig,
+    /// The listing's `vel[]`: the commanded joint velocities [rad/s].
+    vel_radps: [f64; 3],
+    score: EpisodeScore,
+    /// The gripper–object gap at the last decision [m].
+    gap_m: f64,
+    progress: &'a mut dyn FnMut(&TrainProgress),
+}
+
+impl ArmDecider for LearningArm<'_> {
+    fn decide(
+        &mut self,
+        first: bool,
+        joint_positions_rad: [f64; 3],
+        object_position_m: [f64; 3],
+    ) -> Result<[f64; 3], ArmModeError> {
+        let object = object_of_target(&self.params, object_position_m);
+        self.gap_m = gripper_object_gap_m(&self.params, &joint_positions_rad, &object);
+        if first {
+            self.vel_radps = [0.0; 3];
+            self.score = EpisodeScore::new(self.env.reward, self.gap_m);
+        }
+        let obs = ArmObservation {
+            joint_positions_rad,
+            joint_velocities_radps: self.vel_radps,
+            object_position_m,
+        };
+        let action = if first {
+            self.learner.begin(&obs)
+        } else {
+            let reward = self.score.reward(Outcome::Running, self.gap_m);
+            self.learner.step(reward, &obs)
+        };
+        apply_action(&mut self.vel_radps, action, &self.env);
+        Ok(self.vel_radps)
+    }
+
+    fn episode_ended(&mut self, outcome: Outcome, decisions: u32) -> Result<(), ArmModeError> {
+        // An episode that ended before its first decision took no action to learn from.
+        if decisions > 0 {
+            let reward = self.score.reward(outcome, self.gap_m);
+            let progress = self.learner.end(reward, outcome);
+            (self.progress)(&progress);
+        }
+        Ok(())
+    }
+}
+
+/// The trainer's endpoints to the sim's arm ([`ArmLink`] in the trainer's role).
+pub fn connect(node: &mut NodeRuntimeCore) -> Result<ArmLink, OnlineArmError> {
+    Ok(ArmLink::connect(node, Role::Trainer)?)
+}
+
+/// The learner of an online run: zero weights, or `init`'s tiles and weights (refused,
+/// naming what differs, if `init` was trained for another arm, goal or episode settings).
+/// `seed` drives the tiling offsets of a new learner and the exploration.
+pub fn learner(
+    params: &ArmParams,
+    config: &TrainConfig,
+    seed: u64,
+    init: Option<&ArmPolicy>,
+) -> Result<Learner, arm::ArmError> {
+    match init {
+        Some(policy) => Learner::from_policy(policy, params, config, seed),
+        None => Learner::new(params, config, seed),
+    }
+}
+
+/// Trains `learner` on its `config.episodes` episodes of the sim's arm through `link` (the
+/// object placements are the sim's); calls `progress` after each episode.
+pub fn train_online(
+    link: &ArmLink,
+    learner: Learner,
+    params: &ArmParams,
+    progress: &mut dyn FnMut(&TrainProgress),
+) -> Result<(TrainResult, OnlineArmSummary), OnlineArmError> {
+    let config = learner.config().clone();
+    let decider = LearningArm {
+        learner,
+        params: params.clone(),
+        env: config.env,
+        vel_radps: [0.0; 3],
+        score: EpisodeScore::new(config.env.reward, 0.0),
+        gap_m: 0.0,
+        progress,
+    };
+    let started = Instant::now();
+    let (decider, _) = smol::block_on(drive(link, decider, &config.env, config.episodes))?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let done = decider.learner.episodes_done();
+    if done < config.episodes {
+        return Err(OnlineArmError::Stopped {
+            done,
+            episodes: config.episodes,
+        });
+    }
+    let result = decider.learner.finish();
+    let summary = OnlineArmSummary {
+        episodes: done,
+        decisions: result.steps,
+        success_rate: result.policy.training().final_success_rate,
+        wall_time_s,
+    };
+    let result = TrainResult {
+        policy: result.policy.with_training_mode(Some(ONLINE_MODE)),
+        ..result
+    };
+    Ok((result, summary))
+}
