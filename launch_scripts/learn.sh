@@ -36,7 +36,7 @@ set -euo pipefail
 source "$(dirname "$0")/common.sh"
 cd "$PIONEER_ROOT"
 
-task="" episodes="" seed="" init="" out="" grid=10 map="" rtf=0.0 episode_log="" planning="" goal_cell="" goal=""
+task="" episodes="" seed="" init="" out="" grid="" map="" rtf=0.0 episode_log="" planning="" goal_cell="" goal=""
 while (($#)); do
   case $1 in
     --task|--episodes|--seed|--init|--out|--grid|--map|--goal-cell|--goal|--rtf|--planning|--episode-log)
@@ -53,7 +53,7 @@ while (($#)); do
     --rtf) rtf=$2; shift 2 ;;
     --planning) planning=$2; shift 2 ;;
     --episode-log) episode_log=$2; shift 2 ;;
-    -h|--help) sed -n '2,36p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) log "unknown argument $1 (see --help)"; exit 2 ;;
   esac
 done
@@ -65,7 +65,8 @@ case $task in
 esac
 if [[ $task == arm ]]; then
   case ${goal:-any} in any|gripper) ;; *) log "--goal must be any or gripper (got '$goal')"; exit 2 ;; esac
-  [[ -z $planning ]] || { log "--planning is for task1 and task2 (the arm's state is continuous)"; exit 2; }
+  [[ -z $planning || $planning == 0 ]] || { log "--planning is for task1 and task2 (the arm's state is continuous)"; exit 2; }
+  [[ -z $grid && -z $map && -z $goal_cell ]] || { log "--grid, --map and --goal-cell are for task1 and task2"; exit 2; }
 else
   [[ -z $goal ]] || { log "--goal is for --task arm (task 2 takes --goal-cell)"; exit 2; }
 fi
@@ -73,8 +74,9 @@ fi
 [[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
 [[ -z $planning || ( $planning =~ ^[0-9]{1,7}$ && 10#$planning -le 1000000 ) ]] ||
   { log "--planning must be an integer from 0 to 1000000 (got '$planning')"; exit 2; }
-[[ -z $goal_cell || $task == task2 ]] || { log "--goal-cell is for task2 (task 1 draws a goal per episode)"; exit 2; }
-[[ $grid =~ ^([2-9]|[1-9][0-9]+)$ ]] || { log "--grid must be an integer >= 2"; exit 2; }
+[[ -z $goal_cell || $task != task1 ]] || { log "--goal-cell is for task2 (task 1 draws a goal per episode)"; exit 2; }
+[[ -z $grid || $grid =~ ^([2-9]|[1-9][0-9]+)$ ]] || { log "--grid must be an integer >= 2"; exit 2; }
+grid=${grid:-10}
 [[ -z $init || -f $init ]] || { log "--init $init: no such file"; exit 2; }
 
 build_nodes

@@ -275,7 +275,7 @@ fn executor_refuses_a_policy_trained_for_another_goal() {
     );
     assert!(
         out.stderr
-            .contains("trained for goal gripper, executor configured for goal any"),
+            .contains("trained for goal gripper, this run is for goal any"),
         "the refusal does not say why: {}",
         show(&out)
     );

@@ -42,6 +42,10 @@ pub enum ArmError {
         /// Why it was refused.
         reason: String,
     },
+    /// A policy does not fit the run that would use it (the executor's or a fine-tuning
+    /// trainer's arm and goal).
+    #[error("{0}")]
+    Mismatch(String),
     /// Reading or writing a file failed.
     #[error("{path}: {error}")]
     Io {

@@ -240,12 +240,58 @@ impl Learner {
             config.memory_bits,
             seed ^ TILING_STREAM,
         )?;
+        let weights = vec![0.0f32; coder.memory_size() * NUM_ACTIONS];
+        Ok(Learner::with_q(params, config, seed, coder, weights))
+    }
+
+    /// A learner that goes on from `policy`'s tiles and weights (fine-tuning, `--init`):
+    /// refused, naming what differs, if `policy` was trained for another arm, goal, episode
+    /// settings or γ than `params` / `config`. The tiling is the policy's (`config`'s
+    /// tiling settings are not used); `seed` drives the exploration.
+    pub fn from_policy(
+        policy: &ArmPolicy,
+        params: &ArmParams,
+        config: &TrainConfig,
+        seed: u64,
+    ) -> Result<Self, ArmError> {
+        config.validate(params)?;
+        policy.check_matches(params, Some(config.env.goal))?;
+        let (coder, weights, gamma) = policy.q_parts();
+        if *policy.env_config() != config.env {
+            return Err(ArmError::Mismatch(format!(
+                "trained with other episode settings ({:?}) than this run's ({:?})",
+                policy.env_config(),
+                config.env
+            )));
+        }
+        if gamma != config.gamma {
+            return Err(ArmError::Mismatch(format!(
+                "trained with gamma (γ) {gamma}, this run has {}",
+                config.gamma
+            )));
+        }
+        Ok(Learner::with_q(
+            params,
+            config,
+            seed,
+            coder.clone(),
+            weights.to_vec(),
+        ))
+    }
+
+    fn with_q(
+        params: &ArmParams,
+        config: &TrainConfig,
+        seed: u64,
+        coder: TileCoder,
+        weights: Vec<f32>,
+    ) -> Self {
         let n = coder.num_tilings;
-        Ok(Learner {
+        Learner {
             params: params.clone(),
             config: config.clone(),
             seed,
-            weights: vec![0.0f32; coder.memory_size() * NUM_ACTIONS],
+            weights,
             coder,
             rng: ChaCha8Rng::seed_from_u64(seed ^ EXPLORATION_STREAM),
             step_size: (config.alpha / n as f64) as f32,
@@ -257,50 +303,8 @@ impl Learner {
             epsilon: config.epsilon(0),
             episode_return: 0.0,
             steps: 0,
-            wins: Vec::with_capacity(config.episodes as usize),
-        })
-    }
-
-    /// A learner that goes on from `policy`'s tiles and weights (fine-tuning, `--init`):
-    /// refused, naming what differs, if `policy` was trained for another arm, other episode
-    /// settings or another γ than `params` / `config`. `seed` drives the exploration.
-    pub fn from_policy(
-        policy: &ArmPolicy,
-        params: &ArmParams,
-        config: &TrainConfig,
-        seed: u64,
-    ) -> Result<Self, ArmError> {
-        policy.check_matches(params, Some(config.env.goal))?;
-        let (coder, weights, gamma) = policy.q_parts();
-        let differs = |key: &'static str, expected: String, got: String| ArmError::Config {
-            key,
-            expected,
-            got,
-        };
-        if *policy.env_config() != config.env {
-            return Err(differs(
-                "env",
-                format!(
-                    "the --init policy's episode settings {:?}",
-                    policy.env_config()
-                ),
-                format!("{:?}", config.env),
-            ));
+            wins: Vec::with_capacity(config.episodes.min(1_000_000) as usize),
         }
-        if gamma != config.gamma {
-            return Err(differs(
-                "gamma",
-                format!("the --init policy's {gamma}"),
-                config.gamma.to_string(),
-            ));
-        }
-        let mut learner = Learner::new(params, config, seed)?;
-        learner.tiles = vec![0; coder.num_tilings];
-        learner.next_tiles = vec![0; coder.num_tilings];
-        learner.step_size = (config.alpha / coder.num_tilings as f64) as f32;
-        learner.coder = coder.clone();
-        learner.weights = weights.to_vec();
-        Ok(learner)
     }
 
     /// Episodes ended so far.
@@ -472,6 +476,15 @@ pub fn train_with(
     mut learner: Learner,
     mut progress: impl FnMut(&TrainProgress),
 ) -> Result<TrainResult, ArmError> {
+    if *env.sim().params() != learner.params {
+        return Err(ArmError::Mismatch(format!(
+            "the episodes' arm differs from the learner's: {}",
+            match env.sim().params().differing_shape_keys(&learner.params) {
+                keys if keys.is_empty() => "object placement".to_owned(),
+                keys => keys.join(", "),
+            }
+        )));
+    }
     if *env.config() != learner.config().env {
         return Err(ArmError::Config {
             key: "env",
@@ -541,13 +554,20 @@ mod tests {
         let policy = trained(Goal::Any, 200);
         let mut c = TrainConfig::new(Goal::Any);
         c.episodes = 1;
+        // Tiling settings of the config are not the policy's: the policy's tiling is used.
+        c.num_tilings = 4;
         let learner = Learner::from_policy(&policy, &ArmParams::default(), &c, 9).unwrap();
+        assert_eq!(learner.tiles.len(), policy.q_parts().0.num_tilings);
+        assert_eq!(learner.step_size, (c.alpha / 16.0) as f32);
         let resumed = learner.finish().policy;
-        let mut env = ArmEnv::new(ArmParams::default(), c.env, 4).unwrap();
-        for _ in 0..20 {
-            let obs = env.reset();
-            assert_eq!(resumed.act(&obs), policy.act(&obs));
-        }
+        assert!(
+            resumed.q_parts().0 == policy.q_parts().0 && resumed.q_parts().1 == policy.q_parts().1,
+            "the same tiles and weights"
+        );
+        assert!(
+            policy.q_parts().1.iter().any(|w| *w != 0.0),
+            "something was learnt"
+        );
         assert_eq!(resumed.training().episodes, 0, "no episode learnt yet");
     }
 
@@ -576,5 +596,16 @@ mod tests {
         let env = ArmEnv::new(ArmParams::default(), other, 1).unwrap();
         let e = train_in(env, &c, 1, |_| {}).expect_err("refused");
         assert!(e.to_string().contains("env"), "{e}");
+    }
+
+    #[test]
+    fn train_writes_the_file_it_wrote_before_the_step_wise_learner() {
+        // FNV-1a 64 of the file `q_trainer train --task arm --episodes 1000 --seed 1` wrote
+        // at e264685, before `train` drove `Learner`: the same draws, the same bytes.
+        let mut c = TrainConfig::new(Goal::Any);
+        c.episodes = 1000;
+        let policy = train(&ArmParams::default(), &c, 1, |_| {}).unwrap().policy;
+        let hash = crate::params::fnv1a64(policy.to_json().as_bytes());
+        assert_eq!(format!("{hash:016x}"), "0eea013edf50f6cd");
     }
 }

@@ -322,25 +322,21 @@ impl ArmPolicy {
     }
 
     /// Refuses the policy if it was trained for another goal or another arm (geometry,
-    /// limits, object size) than the executor's `params`, naming what differs. Where the
-    /// object is placed may differ.
+    /// limits, object size) than the run's `params` and `goal`, naming what differs. Where
+    /// the object is placed may differ.
     pub fn check_matches(&self, params: &ArmParams, goal: Option<Goal>) -> Result<(), ArmError> {
-        let refuse = |reason: String| ArmError::PolicyFile {
-            path: "<loaded policy>".to_owned(),
-            reason,
-        };
         if let Some(g) = goal
             && g != self.env.goal
         {
-            return Err(refuse(format!(
-                "trained for goal {}, executor configured for goal {}",
+            return Err(ArmError::Mismatch(format!(
+                "trained for goal {}, this run is for goal {}",
                 self.env.goal.as_str(),
                 g.as_str()
             )));
         }
         let diff = self.arm_params.differing_shape_keys(params);
         if !diff.is_empty() {
-            return Err(refuse(format!(
+            return Err(ArmError::Mismatch(format!(
                 "trained on another arm: {}",
                 diff.join(", ")
             )));

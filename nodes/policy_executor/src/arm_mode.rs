@@ -78,6 +78,9 @@ pub enum ArmModeError {
         /// How long it has been silent [s].
         secs: u64,
     },
+    /// An episode ended before its first decision (a learner has nothing to learn from it).
+    #[error("an episode ended ({}) before its first decision: the arm was touching at its reset", .0.status())]
+    NoDecision(Outcome),
     /// The policy could not answer a joint state (a malformed message).
     #[error(transparent)]
     Decide(Box<ArmError>),

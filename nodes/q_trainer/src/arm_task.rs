@@ -45,7 +45,9 @@ pub fn arm_train_config(goal: Goal, episodes: Option<u32>) -> TrainConfig {
     let mut config = TrainConfig::new(goal);
     if let Some(e) = episodes {
         config.episodes = e;
-        config.epsilon_decay_episodes = u32::try_from(u64::from(e) * 2 / 3).unwrap_or(u32::MAX);
+        config.epsilon_decay_episodes = u32::try_from(u64::from(e) * 2 / 3)
+            .unwrap_or(u32::MAX)
+            .max(1);
     }
     config
 }
@@ -76,19 +78,7 @@ pub fn train_arm(
     let wall_time_s = start.elapsed().as_secs_f64();
     result.policy.save(out)?;
     if let Some(path) = plot {
-        let curve = pioneer_plot::curves::Curve {
-            wins: &result.wins,
-            color: plotters::style::RGBColor(30, 90, 200),
-        };
-        let title = format!(
-            "Arm learning curve, goal \"{}\": training accuracy",
-            goal.as_str()
-        );
-        let text = pioneer_plot::curves::CurveText {
-            title: &title,
-            labels: &[],
-        };
-        pioneer_plot::curves::write_labelled_learning_curves(path, &[curve], &text, 10, 1000, 500)?;
+        write_arm_curve(path, &result.wins, goal, "")?;
     }
     Ok(ArmTrainSummary {
         episodes: config.episodes,
@@ -96,6 +86,29 @@ pub fn train_arm(
         final_success_rate: last_rate,
         wall_time_s,
     })
+}
+
+/// The arm's learning curve (training accuracy per 10 episodes) of `wins` to `path`;
+/// `how` goes into the title after the goal (e.g. ", online").
+pub fn write_arm_curve(
+    path: &Path,
+    wins: &[bool],
+    goal: Goal,
+    how: &str,
+) -> Result<(), pioneer_plot::PlotError> {
+    let curve = pioneer_plot::curves::Curve {
+        wins,
+        color: plotters::style::RGBColor(30, 90, 200),
+    };
+    let title = format!(
+        "Arm learning curve, goal \"{}\"{how}: training accuracy",
+        goal.as_str()
+    );
+    let text = pioneer_plot::curves::CurveText {
+        title: &title,
+        labels: &[],
+    };
+    pioneer_plot::curves::write_labelled_learning_curves(path, &[curve], &text, 10, 1000, 500)
 }
 
 /// Whether `path` holds an arm policy (by its format field), without loading it all.

@@ -302,12 +302,12 @@ fn progress_bar(budget: Option<u64>) -> Bar {
 /// policy, logs the figures.
 fn online_arm_train(
     node: &mut NodeRuntime<TrainerParams>,
-    run: OnlineArm,
+    (run, learner): (OnlineArm, arm::Learner),
     out: &std::path::Path,
-    progress_rate_hz: f64,
+    plot: Option<&std::path::Path>,
     mut episode_log: Option<EpisodeLog>,
 ) -> Result<()> {
-    let config = q_trainer::arm_task::arm_train_config(run.goal, run.episodes);
+    let config = learner.config().clone();
     node.logger().info(format!(
         "learning the arm ({}) online: {} episodes through the sim's /arm topics, seed {}{}",
         run.goal.as_str(),
@@ -318,19 +318,11 @@ fn online_arm_train(
             .map(|f| format!(", from {}", f.display()))
             .unwrap_or_default()
     ));
-    // A refused --init stops the run before any traffic with the sim.
-    let learner = q_trainer::online_arm::learner(&run.params, &config, run.seed, run.init.as_ref())
-        .with_context(|| {
-            run.init_file
-                .as_ref()
-                .map(|f| format!("--init {}", f.display()))
-                .unwrap_or_else(|| "arm training settings".to_owned())
-        })?;
     let link = q_trainer::online_arm::connect(node)?;
     let progress = node
         .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
         .map_err(anyhow::Error::msg)?;
-    let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
+    let mut publish = logged(&mut episode_log, node, &progress, run.progress_rate_hz);
     let bar = progress_bar(Some(u64::from(config.episodes)));
     let (result, s) = q_trainer::online_arm::train_online(&link, learner, &run.params, &mut |p| {
         let ep = u64::from(p.episode);
@@ -342,6 +334,15 @@ fn online_arm_train(
     drop(publish);
     if let Some(log) = episode_log {
         log.finish()?;
+    }
+    if let Some(path) = plot {
+        q_trainer::arm_task::write_arm_curve(path, &result.wins, run.goal, ", online")?;
+    }
+    if s.late_contacts > 0 {
+        node.logger().warn(format!(
+            "{} decisions were taken with the arm already touching (its /arm/contact came after the joint states): this run differs from the model's",
+            s.late_contacts
+        ));
     }
     node.logger().info(format!(
         "trained arm ({}) online in {:.1} s: {} episodes, {} decisions ({:.0} decisions/s), last-100 success {:.0} %; wrote {}",
@@ -360,11 +361,52 @@ fn online_arm_train(
 struct OnlineArm {
     params: arm::ArmParams,
     goal: arm::Goal,
-    /// `--episodes` (the flag only), else the tuned default.
-    episodes: Option<u32>,
     seed: u64,
-    init: Option<arm::ArmPolicy>,
     init_file: Option<PathBuf>,
+    progress_rate_hz: f64,
+}
+
+/// `train --task arm --online`'s run and learner from the merged parameters `p`, the
+/// `--episodes` flag (only the flag counts online; 0 = the default), `--planning` and
+/// `--init`: everything that can refuse the run, so that it is refused before the DDS
+/// participant starts.
+fn prepare_online_arm(
+    p: &TrainerParams,
+    episodes_flag: Option<u64>,
+    planning: u32,
+    init: Option<&std::path::Path>,
+) -> Result<(OnlineArm, arm::Learner)> {
+    if planning > 0 {
+        bail!(
+            "--planning is for tasks 1 and 2 (a model of the grid's moves); the arm's state is continuous"
+        );
+    }
+    let goal = arm::Goal::from(p.goal);
+    let arm_file = PathBuf::from(&p.arm_params);
+    let is_default = p.arm_params == TrainerParams::default().arm_params;
+    let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
+    let episodes = episodes_flag
+        .filter(|e| *e > 0)
+        .map(|e| u32::try_from(e).unwrap_or(u32::MAX));
+    let config = q_trainer::arm_task::arm_train_config(goal, episodes);
+    let seed = p.seed as u64;
+    let learner = match init {
+        None => arm::Learner::new(&params, &config, seed)?,
+        Some(f) => {
+            let policy =
+                arm::ArmPolicy::load(f).with_context(|| format!("--init {}", f.display()))?;
+            arm::Learner::from_policy(&policy, &params, &config, seed)
+                .with_context(|| format!("--init {} refused", f.display()))?
+        }
+    };
+    let run = OnlineArm {
+        params,
+        goal,
+        seed,
+        init_file: init.map(std::path::Path::to_path_buf),
+        progress_rate_hz: p.progress_rate_hz,
+    };
+    Ok((run, learner))
 }
 
 /// `train --online`: learns through DDS, writes the policy, logs the figures.
@@ -484,10 +526,19 @@ fn run() -> Result<()> {
             // on /trainer/progress.
             // A flag is checked before the DDS participant exists (as the recorder does): a
             // refusal is the one line of the run, with no discovery warning beside it.
+            let mut online_arm = None;
             if let Ok((.., params)) =
                 node_runtime::configure::<TrainerParams>("q_trainer", std::env::args().collect())
             {
-                flags.over(&params).map_err(anyhow::Error::msg)?;
+                let p = flags.over(&params).map_err(anyhow::Error::msg)?;
+                if online && p.task == TrainTask::Arm {
+                    online_arm = Some(prepare_online_arm(
+                        &p,
+                        flags.episodes.map(|e| e as u64),
+                        planning,
+                        init.as_deref(),
+                    )?);
+                }
             }
             let mut node = NodeRuntime::<TrainerParams>::from_env("q_trainer");
             // Declared after the node, so dropped before it.
@@ -501,7 +552,8 @@ fn run() -> Result<()> {
             let map = nonempty(&p.map).map(PathBuf::from);
             let goal_cell = nonempty(&p.goal_cell);
             // Online, only the flag counts: the params file's budget is the model's (200 000
-            // episodes); without the flag an online run stops when it has converged.
+            // episodes); without the flag an online task-1/2 run stops when it has converged
+            // (the arm runs its default 30 000 episodes).
             let online_episodes = flags.episodes.map(|e| e as u64);
             let episodes = (p.episodes > 0).then_some(p.episodes as u64);
             let step_max = (p.step_max > 0).then_some(p.step_max as u64);
@@ -527,30 +579,17 @@ fn run() -> Result<()> {
                     let is_default = p.arm_params == TrainerParams::default().arm_params;
                     let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
                     if online {
-                        if planning > 0 {
-                            bail!(
-                                "--planning is for tasks 1 and 2 (a model of the grid's moves); the arm's state is continuous"
-                            );
-                        }
-                        let run = OnlineArm {
-                            params,
-                            goal,
-                            episodes: online_episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX)),
-                            seed: p.seed as u64,
-                            init: init
-                                .as_ref()
-                                .map(|f| {
-                                    arm::ArmPolicy::load(f)
-                                        .with_context(|| format!("--init {}", f.display()))
-                                })
-                                .transpose()?,
-                            init_file: init,
+                        let prepared = match online_arm.take() {
+                            Some(prepared) => prepared,
+                            None => {
+                                prepare_online_arm(&p, online_episodes, planning, init.as_deref())?
+                            }
                         };
                         return online_arm_train(
                             &mut node,
-                            run,
+                            prepared,
                             &out,
-                            p.progress_rate_hz,
+                            plot.as_deref(),
                             episode_log,
                         );
                     }

@@ -12,18 +12,24 @@
 //! model's own rule ([`arm::EpisodeScore`]: the smoothed decrease of the gripper–object gap,
 //! win or loss at the end).
 //!
-//! Since the sim's arm steps as the model does and nothing is lost in lockstep, the file
-//! learnt through DDS equals, weight for weight, the one the model learns from the same
-//! object placements (`arm::train_in` on an `ArmEnv` with the sim's `object_seed`):
-//! `tests/tests/online_arm.rs` checks it.
+//! The sim's arm steps as the model does, and in lockstep every `/arm/joint_states` is
+//! answered before the arm steps on, so the file learnt through DDS equals, weight for
+//! weight, the one the model learns from the same object placements (`arm::train_with` on
+//! an `ArmEnv` with the sim's `object_seed`): `tests/tests/online_arm.rs` checks it. Two
+//! things would break that, and are said: the sim stepping on without an answer after its
+//! `lockstep_timeout_s` (the sim warns), and a `/arm/contact` arriving after the joint states
+//! of its tick (never seen on one host: the sim's writers share one socket). The learner
+//! checks each decision's joint states for a contact itself, and a touching arm that no
+//! `/arm/contact` has ended counts as a late contact in the summary (and a warning).
 
 use std::time::Instant;
 
+use arm::contact::classify;
 use arm::env::apply_action;
 use arm::sim::{gripper_object_gap_m, object_of_target};
 use arm::{
-    ArmObservation, ArmParams, ArmPolicy, EnvConfig, EpisodeScore, Learner, Outcome, TrainConfig,
-    TrainProgress, TrainResult,
+    ArmObservation, ArmParams, ArmPolicy, Contact, EnvConfig, EpisodeScore, Learner, Outcome,
+    TrainConfig, TrainProgress, TrainResult, forward_kinematics,
 };
 use node_runtime::{NodeRuntimeCore, WireError, smol};
 use policy_executor::arm_mode::{ArmDecider, ArmLink, ArmModeError, Role, drive};
@@ -64,6 +70,9 @@ pub struct OnlineArmSummary {
     pub success_rate: f64,
     /// Wall time of the episodes [s].
     pub wall_time_s: f64,
+    /// Decisions taken with the arm already touching something by the joint states (its
+    /// `/arm/contact` not yet arrived): 0 when the run equals the model's.
+    pub late_contacts: u64,
 }
 
 /// The learner as arm mode's decider.
@@ -76,6 +85,7 @@ struct LearningArm<'a> {
     score: EpisodeScore,
     /// The gripper–object gap at the last decision [m].
     gap_m: f64,
+    late_contacts: u64,
     progress: &'a mut dyn FnMut(&TrainProgress),
 }
 
@@ -88,6 +98,10 @@ impl ArmDecider for LearningArm<'_> {
     ) -> Result<[f64; 3], ArmModeError> {
         let object = object_of_target(&self.params, object_position_m);
         self.gap_m = gripper_object_gap_m(&self.params, &joint_positions_rad, &object);
+        let pose = forward_kinematics(&self.params, &joint_positions_rad);
+        if classify(&self.params, &pose, &object) != Contact::None {
+            self.late_contacts += 1;
+        }
         if first {
             self.vel_radps = [0.0; 3];
             self.score = EpisodeScore::new(self.env.reward, self.gap_m);
@@ -108,12 +122,14 @@ impl ArmDecider for LearningArm<'_> {
     }
 
     fn episode_ended(&mut self, outcome: Outcome, decisions: u32) -> Result<(), ArmModeError> {
-        // An episode that ended before its first decision took no action to learn from.
-        if decisions > 0 {
-            let reward = self.score.reward(outcome, self.gap_m);
-            let progress = self.learner.end(reward, outcome);
-            (self.progress)(&progress);
+        if decisions == 0 {
+            // The arm is still at rest upright before its first decision: this is no episode
+            // the learner could have taken part in.
+            return Err(ArmModeError::NoDecision(outcome));
         }
+        let reward = self.score.reward(outcome, self.gap_m);
+        let progress = self.learner.end(reward, outcome);
+        (self.progress)(&progress);
         Ok(())
     }
 }
@@ -154,11 +170,13 @@ pub fn train_online(
         vel_radps: [0.0; 3],
         score: EpisodeScore::new(config.env.reward, 0.0),
         gap_m: 0.0,
+        late_contacts: 0,
         progress,
     };
     let started = Instant::now();
     let (decider, _) = smol::block_on(drive(link, decider, &config.env, config.episodes))?;
     let wall_time_s = started.elapsed().as_secs_f64();
+    let late_contacts = decider.late_contacts;
     let done = decider.learner.episodes_done();
     if done < config.episodes {
         return Err(OnlineArmError::Stopped {
@@ -172,6 +190,7 @@ pub fn train_online(
         decisions: result.steps,
         success_rate: result.policy.training().final_success_rate,
         wall_time_s,
+        late_contacts,
     };
     let result = TrainResult {
         policy: result.policy.with_training_mode(Some(ONLINE_MODE)),
