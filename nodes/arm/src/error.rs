@@ -46,6 +46,9 @@ pub enum ArmError {
     /// trainer's arm and goal).
     #[error("{0}")]
     Mismatch(String),
+    /// An episode ended before its first decision (a learner has nothing to learn from it).
+    #[error("an episode ended ({0}) before its first decision: the arm was touching at its reset")]
+    NoDecision(&'static str),
     /// Reading or writing a file failed.
     #[error("{path}: {error}")]
     Io {

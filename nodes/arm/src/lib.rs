@@ -9,9 +9,11 @@
 //! | [`sim`] | joint velocity control, object placement, reset, ROS message builders |
 //! | [`env`] | the draft's episode: `updateAgent` actions, rewards, win/loss, goals |
 //! | [`tiles`] | tile coding (Sherstov & Stone) |
-//! | [`learner`] | tile-coded Q-learning: `train` |
+//! | [`learner`] | tile-coded Q-learning: `Learner`, `train` |
+//! | [`learning`] | the learner as the decider of the executor's episodes (online learning) |
 //! | [`policy`] | the policy file, the greedy executor loop, `evaluate` |
-//! | [`nodeloop`] | the sim ↔ executor message loop in process (optional latency) |
+//! | [`episodes`] | the executor's episodes against the sim's arm: reset, decision clock, ends (one state machine for the executor, the online trainer and `nodeloop`) |
+//! | [`nodeloop`] | the sim ↔ executor message loop in process (optional latency), for any decider |
 //! | [`dqn`] | the draft's DQN (experience replay, fixed Q-targets) for comparison |
 //!
 //! No DDS here: the node wrappers call these per tick.
@@ -20,9 +22,11 @@ mod codec;
 pub mod contact;
 pub mod dqn;
 pub mod env;
+pub mod episodes;
 mod error;
 pub mod kinematics;
 pub mod learner;
+pub mod learning;
 pub mod nodeloop;
 pub mod params;
 pub mod policy;
@@ -39,6 +43,7 @@ pub use kinematics::{ArmPose, forward_kinematics};
 pub use learner::{
     Learned, Learner, TrainConfig, TrainProgress, TrainResult, train, train_in, train_with,
 };
+pub use learning::LearningDecider;
 pub use params::ArmParams;
 pub use policy::{ArmPolicy, EvalReport, PolicyRunner, evaluate};
 pub use sim::ArmSim;

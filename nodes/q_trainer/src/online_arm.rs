@@ -1,16 +1,14 @@
 //! `q_trainer train --task arm --online`: the arm (seed 001) learnt through DDS from the
 //! running `sim`'s `/arm/*` topics, in lockstep (`arm_lockstep`, learn.sh starts the set).
 //!
-//! The episodes are `policy_executor`'s arm mode ([`policy_executor::arm_mode::drive`]):
-//! `/sim/reset` re-places the object and starts one, a decision is taken every
-//! `action_period_s` of sim time on the joint states of that tick and held on the ticks
-//! between, and it ends on the first `/arm/contact` other than `none` or after `max_steps`
-//! decisions. Here the decisions are the learner's ε-greedy actions
-//! ([`arm::Learner`], the tile-coded Q-learning the model trains with), applied to the
-//! commanded velocities as the draft's `updateAgent` does ([`arm::env::apply_action`]), and
-//! each is scored from what the next `/arm/joint_states` and `/arm/target` show, by the
-//! model's own rule ([`arm::EpisodeScore`]: the smoothed decrease of the gripper–object gap,
-//! win or loss at the end).
+//! The episodes are `policy_executor`'s arm mode ([`policy_executor::arm_mode::drive`],
+//! the [`arm::episodes`] state machine): `/sim/reset` re-places the object and starts one,
+//! a decision is taken every `action_period_s` of sim time on the joint states of that tick
+//! and held on the ticks between, and it ends on the first `/arm/contact` other than `none`
+//! or after `max_steps` decisions. The decisions are [`arm::LearningDecider`]'s: the
+//! tile-coded Q-learning the model trains with ([`arm::Learner`]), scored by the model's own
+//! rule ([`arm::EpisodeScore`]) from what the next `/arm/joint_states` and `/arm/target`
+//! show.
 //!
 //! The sim's arm steps as the model does, and in lockstep every `/arm/joint_states` is
 //! answered before the arm steps on, so the file learnt through DDS equals, weight for
@@ -24,15 +22,11 @@
 
 use std::time::Instant;
 
-use arm::contact::classify;
-use arm::env::apply_action;
-use arm::sim::{gripper_object_gap_m, object_of_target};
 use arm::{
-    ArmObservation, ArmParams, ArmPolicy, Contact, EnvConfig, EpisodeScore, Learner, Outcome,
-    TrainConfig, TrainProgress, TrainResult, forward_kinematics,
+    ArmParams, ArmPolicy, Learner, LearningDecider, TrainConfig, TrainProgress, TrainResult,
 };
 use node_runtime::{NodeRuntimeCore, WireError, smol};
-use policy_executor::arm_mode::{ArmDecider, ArmLink, ArmModeError, Role, drive};
+use policy_executor::arm_mode::{ArmLink, ArmModeError, Role, drive};
 
 /// The training `mode` of an arm policy learnt here (see [`arm::policy::TrainingStats`]).
 pub const ONLINE_MODE: &str = "online";
@@ -75,65 +69,6 @@ pub struct OnlineArmSummary {
     pub late_contacts: u64,
 }
 
-/// The learner as arm mode's decider.
-struct LearningArm<'a> {
-    learner: Learner,
-    params: ArmParams,
-    env: EnvConfig,
-    /// The listing's `vel[]`: the commanded joint velocities [rad/s].
-    vel_radps: [f64; 3],
-    score: EpisodeScore,
-    /// The gripper–object gap at the last decision [m].
-    gap_m: f64,
-    late_contacts: u64,
-    progress: &'a mut dyn FnMut(&TrainProgress),
-}
-
-impl ArmDecider for LearningArm<'_> {
-    fn decide(
-        &mut self,
-        first: bool,
-        joint_positions_rad: [f64; 3],
-        object_position_m: [f64; 3],
-    ) -> Result<[f64; 3], ArmModeError> {
-        let object = object_of_target(&self.params, object_position_m);
-        self.gap_m = gripper_object_gap_m(&self.params, &joint_positions_rad, &object);
-        let pose = forward_kinematics(&self.params, &joint_positions_rad);
-        if classify(&self.params, &pose, &object) != Contact::None {
-            self.late_contacts += 1;
-        }
-        if first {
-            self.vel_radps = [0.0; 3];
-            self.score = EpisodeScore::new(self.env.reward, self.gap_m);
-        }
-        let obs = ArmObservation {
-            joint_positions_rad,
-            joint_velocities_radps: self.vel_radps,
-            object_position_m,
-        };
-        let action = if first {
-            self.learner.begin(&obs)
-        } else {
-            let reward = self.score.reward(Outcome::Running, self.gap_m);
-            self.learner.step(reward, &obs)
-        };
-        apply_action(&mut self.vel_radps, action, &self.env);
-        Ok(self.vel_radps)
-    }
-
-    fn episode_ended(&mut self, outcome: Outcome, decisions: u32) -> Result<(), ArmModeError> {
-        if decisions == 0 {
-            // The arm is still at rest upright before its first decision: this is no episode
-            // the learner could have taken part in.
-            return Err(ArmModeError::NoDecision(outcome));
-        }
-        let reward = self.score.reward(outcome, self.gap_m);
-        let progress = self.learner.end(reward, outcome);
-        (self.progress)(&progress);
-        Ok(())
-    }
-}
-
 /// The trainer's endpoints to the sim's arm ([`ArmLink`] in the trainer's role).
 pub fn connect(node: &mut NodeRuntimeCore) -> Result<ArmLink, OnlineArmError> {
     Ok(ArmLink::connect(node, Role::Trainer)?)
@@ -163,28 +98,20 @@ pub fn train_online(
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<(TrainResult, OnlineArmSummary), OnlineArmError> {
     let config = learner.config().clone();
-    let decider = LearningArm {
-        learner,
-        params: params.clone(),
-        env: config.env,
-        vel_radps: [0.0; 3],
-        score: EpisodeScore::new(config.env.reward, 0.0),
-        gap_m: 0.0,
-        late_contacts: 0,
-        progress,
-    };
+    let decider = LearningDecider::new(learner, params.clone(), progress);
     let started = Instant::now();
     let (decider, _) = smol::block_on(drive(link, decider, &config.env, config.episodes))?;
     let wall_time_s = started.elapsed().as_secs_f64();
-    let late_contacts = decider.late_contacts;
-    let done = decider.learner.episodes_done();
+    let late_contacts = decider.late_contacts();
+    let learner = decider.into_learner();
+    let done = learner.episodes_done();
     if done < config.episodes {
         return Err(OnlineArmError::Stopped {
             done,
             episodes: config.episodes,
         });
     }
-    let result = decider.learner.finish();
+    let result = learner.finish();
     let summary = OnlineArmSummary {
         episodes: done,
         decisions: result.steps,
