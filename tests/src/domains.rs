@@ -145,6 +145,8 @@ pub const CTRL_C_EVAL: u16 = 219;
 pub const CORRUPT_POLICY_EVAL: u16 = 220;
 /// Faults: NaN/inf/1e300 in every float field, wrong array lengths.
 pub const HOSTILE_VALUES: u16 = 221;
+/// Faults: a burst of 100 000 `/cmd_vel` from rclpy into a running node set.
+pub const CMD_VEL_BURST: u16 = 222;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -247,6 +249,7 @@ pub const ALL: &[u16] = &[
     CTRL_C_EVAL,
     CORRUPT_POLICY_EVAL,
     HOSTILE_VALUES,
+    CMD_VEL_BURST,
     SOAK,
 ];
 

@@ -866,32 +866,64 @@ fn nan_inf_1e300_and_wrong_lengths_in_every_float_field_end_no_node_and_poison_n
             s.stderr()
         );
     }
+    survived_bounded_and_drives(d, &mut set, &rss_before, "the hostile values");
+}
+
+/// After a flood: every node of `set` still runs, none grew by 32 MB from `rss_before`
+/// (every queue is keep-last, so a burst leaves nothing behind), and the set drives to a
+/// goal within 0.25 m (a sim, odometry or executor pose that took a NaN stays NaN, and no
+/// goal is reached from it).
+fn survived_bounded_and_drives(d: u16, set: &mut [Proc], rss_before: &[u64], after: &str) {
     for n in set.iter_mut() {
         assert!(
             n.is_running(),
-            "{} died after the hostile values:\n{}",
+            "{} died after {after}:\n{}",
             n.label(),
             n.stderr()
         );
     }
-    // Memory bounded: every queue is keep-last, so a burst leaves nothing behind.
     for (p, before) in set.iter().zip(rss_before) {
-        let after = rss_kb(p.pid());
-        println!("{}: RSS {before} kB before, {after} kB after", p.label());
+        let now = rss_kb(p.pid());
+        println!("{}: RSS {before} kB before, {now} kB after", p.label());
         assert!(
-            after < before + 32 * 1024,
-            "{} grew from {before} to {after} kB:\n{}",
+            now < before + 32 * 1024,
+            "{} grew from {before} to {now} kB:\n{}",
             p.label(),
             p.stderr()
         );
     }
-    // No NaN reached a state: a sim, odometry or executor pose that took one stays NaN,
-    // and no goal is reached from it. This one is, within a few centimetres.
-    let (goals, report) = drive_to_one_goal(d, &set);
+    let (goals, report) = drive_to_one_goal(d, set);
     assert!(
         goals.len() == 1
             && goals[0]["reached"].as_bool() == Some(true)
             && goals[0]["final_error_m"].as_f64().is_some_and(|e| e < 0.25),
         "{report}"
     );
+}
+
+#[test]
+fn a_burst_of_100_000_cmd_vel_from_rclpy_ends_no_node_and_leaves_memory_bounded() {
+    let d = domains::CMD_VEL_BURST;
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut set = drive_set(d, dir.path());
+    let rss_before: Vec<u64> = set.iter().map(|p| rss_kb(p.pid())).collect();
+    let o = pioneer_tests::run_peer("cmd_vel_burst.py", &["100000"], d, Duration::from_secs(240));
+    pioneer_tests::assert_peer_ok(&o, None);
+    let report = o.json();
+    println!("cmd_vel burst: {report}");
+    assert_eq!(report["published"].as_u64(), Some(100_000), "{report}");
+    let ctrl = set
+        .iter()
+        .find(|p| p.label() == "velocity_controller")
+        .expect("the set has a controller");
+    let log = ctrl.stderr();
+    let warnings = log.matches("WARN").count();
+    println!("velocity_controller: {warnings} WARN lines");
+    // The NaN commands were refused, and said so, once per streak: not one line each
+    // (13 000 lines in 3 s before).
+    assert!(
+        log.contains("is not finite") && warnings <= 5,
+        "{warnings} WARN lines for the refused commands:\n{log}"
+    );
+    survived_bounded_and_drives(d, &mut set, &rss_before, "the burst");
 }

@@ -12,9 +12,10 @@ use std::time::{Duration, Instant};
 
 use crate::log::Logger;
 
-/// A counter of one kind of fault on one topic, logging once per streak.
+/// A counter of one kind of fault on one topic, logging once per streak (also for a node's
+/// own refusals of bad inputs: a flood of them is a few lines, not one per sample).
 #[derive(Debug)]
-pub(crate) struct Streak {
+pub struct Streak {
     /// What is counted, for the log line (`publish on /odom: send window full`).
     what: String,
     /// Faults since the last success (0: no streak).
@@ -31,7 +32,8 @@ pub(crate) struct Streak {
 pub(crate) const QUIET: Duration = Duration::from_secs(10);
 
 impl Streak {
-    pub(crate) fn new(what: String) -> Streak {
+    /// A counter of `what` (the log lines start with it, e.g. `/cmd_vel`).
+    pub fn new(what: String) -> Streak {
         Streak {
             what,
             current: AtomicU64::new(0),
@@ -44,7 +46,7 @@ impl Streak {
     /// Counts one fault; logs `detail` (and that the node goes on) on the first of a
     /// streak only, and not within [`QUIET`] of the last one logged. Returns whether this
     /// was the first of a streak.
-    pub(crate) fn fault(&self, log: Option<&Logger>, detail: impl FnOnce() -> String) -> bool {
+    pub fn fault(&self, log: Option<&Logger>, detail: impl FnOnce() -> String) -> bool {
         self.total.fetch_add(1, Ordering::Relaxed);
         let first = self.current.fetch_add(1, Ordering::Relaxed) == 0;
         if first && let Some(log) = log {
@@ -69,7 +71,7 @@ impl Streak {
     }
 
     /// A success: ends a streak, logging how long it was.
-    pub(crate) fn ok(&self, log: Option<&Logger>) {
+    pub fn ok(&self, log: Option<&Logger>) {
         // Cheap when there is no streak (the normal case): one load.
         if self.current.load(Ordering::Relaxed) == 0 {
             return;
@@ -89,12 +91,12 @@ impl Streak {
     }
 
     /// Whether the last attempt failed.
-    pub(crate) fn in_streak(&self) -> bool {
+    pub fn in_streak(&self) -> bool {
         self.current.load(Ordering::Relaxed) > 0
     }
 
     /// Faults since the start.
-    pub(crate) fn total(&self) -> u64 {
+    pub fn total(&self) -> u64 {
         self.total.load(Ordering::Relaxed)
     }
 }

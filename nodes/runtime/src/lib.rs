@@ -23,6 +23,7 @@ pub mod shutdown;
 mod type_description;
 
 pub use clock::Clock;
+pub use faults::Streak;
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,

@@ -38,6 +38,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     );
     let updates = node.param_updates();
     let mut errors = ErrorLog::default();
+    let refused_cmd = node_runtime::Streak::new(cmd_vel.topic().to_owned());
     let mut next_tick = clock.now();
     let mut lock = CmdLockstep::default();
     let mut told_plain = false;
@@ -102,9 +103,14 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                     }
                     continue;
                 }
-                if let Err(e) = ctrl.set_command(t.linear.x, t.angular.z, secs(clock.now())) {
-                    // Every refused command is its own bad input: one line each.
-                    log.warn(format!("{}: {e}", cmd_vel.topic()));
+                match ctrl.set_command(t.linear.x, t.angular.z, secs(clock.now())) {
+                    // A refused command is logged once per streak (at most once per 10 s,
+                    // with the count when good commands come again): a flood of bad ones
+                    // (100 000 from rclpy in 3 s, 1 in 7 NaN) was 13 000 WARN lines.
+                    Err(e) => {
+                        refused_cmd.fault(Some(&log), || e.to_string());
+                    }
+                    Ok(()) => refused_cmd.ok(Some(&log)),
                 }
             }
             m = odom.recv().fuse() => {
