@@ -14,7 +14,7 @@
 //! | `testing` | (tests, feature `testing`) policies built by hand for the executor's tests and `pioneer_graph`'s |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
-//! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::ArmDecider`]) |
+//! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`], the `arm::episodes` state machine) |
 
 pub mod arm_mode;
 pub mod executor;
