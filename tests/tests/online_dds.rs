@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use pioneer_tests::{Proc, assert_peer_ok, bin, domains, params_file, run, run_peer, stderr_of};
+use pioneer_tests::{Proc, bin, domains, params_file, run, run_peer, stderr_of};
 
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
@@ -62,7 +62,16 @@ fn set_pose_puts_the_robot_at_rest_where_asked_and_odometry_follows_bad_poses_re
         domains::ONLINE_SET_POSE,
         PEER_TIMEOUT,
     );
-    assert_peer_ok(&out, nodes.first());
+    // On a failure, every node's log (a CI run once saw no /odom reach the peer, and the
+    // loop stall at sim time 82 s, with only the sim's log to go on).
+    assert!(
+        out.success(),
+        "peer script failed ({:?})\n--- stdout\n{}\n--- stderr\n{}\n{}",
+        out.status,
+        out.stdout,
+        out.stderr,
+        stderr_of(&nodes)
+    );
     let j = out.json();
     println!("set_pose: {j}");
     assert_eq!(j["sim_success"], true, "{j}");
