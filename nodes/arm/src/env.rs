@@ -540,7 +540,8 @@ mod tests {
             let q = positions_from_joint_state(&env.sim().joint_state_msg(stamp)).unwrap();
             let p = env.sim().target_msg(stamp).point;
             let object = object_of_target(&params, [p.x, p.y, p.z]);
-            let gap = gripper_object_gap_m(&params, &q, &object);
+            let pose = crate::forward_kinematics(&params, &q);
+            let gap = gripper_object_gap_m(&params, &pose, &object);
             assert_eq!(gap, env.sim().gripper_object_distance_m());
             assert_eq!(
                 score.reward(r.outcome, gap),

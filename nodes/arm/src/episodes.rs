@@ -143,11 +143,6 @@ impl<D: Decider> EpisodeRunner<D> {
         &self.outcomes
     }
 
-    /// The decider.
-    pub fn decider(&self) -> &D {
-        &self.decider
-    }
-
     /// The run's end: the decider and every outcome.
     pub fn into_parts(self) -> (D, Vec<(Outcome, u32)>) {
         (self.decider, self.outcomes)

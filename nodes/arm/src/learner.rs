@@ -317,6 +317,11 @@ impl Learner {
         self.episode >= self.config.episodes
     }
 
+    /// The arm it learns for.
+    pub fn params(&self) -> &ArmParams {
+        &self.params
+    }
+
     /// The training settings.
     pub fn config(&self) -> &TrainConfig {
         &self.config

@@ -13,13 +13,11 @@ use crate::env::{ArmObservation, EpisodeScore, Outcome, apply_action};
 use crate::episodes::Decider;
 use crate::kinematics::forward_kinematics;
 use crate::learner::{Learner, TrainProgress};
-use crate::params::ArmParams;
 use crate::sim::{gripper_object_gap_m, object_of_target};
 
 /// The learner deciding the episodes; `progress` gets each ended episode's figures.
 pub struct LearningDecider<F> {
     learner: Learner,
-    params: ArmParams,
     /// The listing's `vel[]`: the commanded joint velocities [rad/s].
     vel_radps: [f64; 3],
     score: EpisodeScore,
@@ -30,23 +28,17 @@ pub struct LearningDecider<F> {
 }
 
 impl<F: FnMut(&TrainProgress)> LearningDecider<F> {
-    /// `learner` on the arm of `params` (for the gap and the contact check).
-    pub fn new(learner: Learner, params: ArmParams, progress: F) -> Self {
+    /// `learner` deciding (its arm gives the gap and the contact check).
+    pub fn new(learner: Learner, progress: F) -> Self {
         let reward = learner.config().env.reward;
         LearningDecider {
             learner,
-            params,
             vel_radps: [0.0; 3],
             score: EpisodeScore::new(reward, 0.0),
             gap_m: 0.0,
             late_contacts: 0,
             progress,
         }
-    }
-
-    /// The learner.
-    pub fn learner(&self) -> &Learner {
-        &self.learner
     }
 
     /// The learner, at the run's end.
@@ -68,10 +60,11 @@ impl<F: FnMut(&TrainProgress)> Decider for LearningDecider<F> {
         joint_positions_rad: [f64; 3],
         object_position_m: [f64; 3],
     ) -> Result<[f64; 3], ArmError> {
-        let object = object_of_target(&self.params, object_position_m);
-        self.gap_m = gripper_object_gap_m(&self.params, &joint_positions_rad, &object);
-        let pose = forward_kinematics(&self.params, &joint_positions_rad);
-        if classify(&self.params, &pose, &object) != Contact::None {
+        let params = self.learner.params();
+        let object = object_of_target(params, object_position_m);
+        let pose = forward_kinematics(params, &joint_positions_rad);
+        self.gap_m = gripper_object_gap_m(params, &pose, &object);
+        if classify(params, &pose, &object) != Contact::None {
             self.late_contacts += 1;
         }
         let env = self.learner.config().env;
@@ -111,7 +104,7 @@ impl<F: FnMut(&TrainProgress)> Decider for LearningDecider<F> {
 mod tests {
     use super::*;
     use crate::nodeloop::run_decider_loop;
-    use crate::{ArmEnv, Goal, TrainConfig, train_with};
+    use crate::{ArmEnv, ArmParams, Goal, TrainConfig, train_with};
 
     fn config(goal: Goal, episodes: u32) -> TrainConfig {
         let mut c = TrainConfig::new(goal);
@@ -128,7 +121,6 @@ mod tests {
         let mut ended = Vec::new();
         let decider = LearningDecider::new(
             Learner::new(&params, &c, seed).unwrap(),
-            params.clone(),
             |p: &TrainProgress| ended.push(p.episode),
         );
         let (decider, outcomes) =
@@ -155,7 +147,6 @@ mod tests {
         let c = config(Goal::Any, 5);
         let mut d = LearningDecider::new(
             Learner::new(&params, &c, 1).unwrap(),
-            params,
             |_: &TrainProgress| {},
         );
         let e = d.episode_ended(Outcome::Ground, 0).expect_err("refused");

@@ -167,7 +167,7 @@ impl ArmSim {
     /// Gap between the gripper box and the object [m] (the draft's
     /// `BoxDistance(gripBBox, propBBox)`; ≤ 0 when touching).
     pub fn gripper_object_distance_m(&self) -> f64 {
-        gripper_object_gap_m(&self.params, &self.joint_positions_rad, &self.object)
+        gripper_object_gap_m(&self.params, &self.pose(), &self.object)
     }
 
     /// `/arm/joint_states` at `stamp`.
@@ -202,15 +202,11 @@ impl ArmSim {
     }
 }
 
-/// [`ArmSim::gripper_object_distance_m`] from what a node sees: the joint angles of
-/// `/arm/joint_states` [rad] and `object` (see [`object_of_target`]) [m], ≥ 0.
-pub fn gripper_object_gap_m(
-    params: &ArmParams,
-    joint_positions_rad: &[f64; 3],
-    object: &ObjectCylinder,
-) -> f64 {
-    let pose = forward_kinematics(params, joint_positions_rad);
-    link_object_gap_m(params, &pose, Link::Gripper, object).max(0.0)
+/// [`ArmSim::gripper_object_distance_m`] from what a node sees: the arm's `pose` (the
+/// forward kinematics of `/arm/joint_states`) and `object` (see [`object_of_target`]) [m],
+/// ≥ 0.
+pub fn gripper_object_gap_m(params: &ArmParams, pose: &ArmPose, object: &ObjectCylinder) -> f64 {
+    link_object_gap_m(params, pose, Link::Gripper, object).max(0.0)
 }
 
 /// The object whose centroid `/arm/target` carries [m], with the size of `params`.

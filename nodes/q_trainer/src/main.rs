@@ -262,6 +262,22 @@ fn load_map(map: Option<&PathBuf>, cell_size_m: f64) -> Result<GridMap> {
     }
 }
 
+/// `/trainer/progress` (`[episode, return, success_rate, epsilon]`, reliable, depth 10).
+fn progress_publisher(node: &mut NodeRuntime<TrainerParams>) -> Result<Pub<Float64MultiArray>> {
+    node.publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
+        .map_err(anyhow::Error::msg)
+}
+
+/// The arm parameters `--arm-params` names (the built-in defaults if it is the default
+/// file and missing).
+fn arm_params(p: &TrainerParams) -> Result<arm::ArmParams> {
+    let is_default = p.arm_params == TrainerParams::default().arm_params;
+    Ok(q_trainer::arm_task::load_arm_params(
+        &PathBuf::from(&p.arm_params),
+        is_default,
+    )?)
+}
+
 /// The terminal's progress bar of an online run (none when stderr is not a terminal).
 struct Bar(Option<indicatif::ProgressBar>);
 
@@ -319,12 +335,10 @@ fn online_arm_train(
             .unwrap_or_default()
     ));
     let link = q_trainer::online_arm::connect(node)?;
-    let progress = node
-        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
-        .map_err(anyhow::Error::msg)?;
+    let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, run.progress_rate_hz);
     let bar = progress_bar(Some(u64::from(config.episodes)));
-    let (result, s) = q_trainer::online_arm::train_online(&link, learner, &run.params, &mut |p| {
+    let (result, s) = q_trainer::online_arm::train_online(&link, learner, &mut |p| {
         let ep = u64::from(p.episode);
         publish(ep, p.episode_return, p.success_rate, p.epsilon);
         bar.show(ep, p.episode_return, p.success_rate);
@@ -359,7 +373,6 @@ fn online_arm_train(
 
 /// What `train --task arm --online` learns.
 struct OnlineArm {
-    params: arm::ArmParams,
     goal: arm::Goal,
     seed: u64,
     init_file: Option<PathBuf>,
@@ -382,9 +395,7 @@ fn prepare_online_arm(
         );
     }
     let goal = arm::Goal::from(p.goal);
-    let arm_file = PathBuf::from(&p.arm_params);
-    let is_default = p.arm_params == TrainerParams::default().arm_params;
-    let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
+    let params = arm_params(p)?;
     let episodes = episodes_flag
         .filter(|e| *e > 0)
         .map(|e| u32::try_from(e).unwrap_or(u32::MAX));
@@ -400,7 +411,6 @@ fn prepare_online_arm(
         }
     };
     let run = OnlineArm {
-        params,
         goal,
         seed,
         init_file: init.map(std::path::Path::to_path_buf),
@@ -420,9 +430,7 @@ fn online_train(
     let task = run.task;
     let budget = run.episodes;
     let session = q_trainer::online_dds::prepare(node, run)?;
-    let progress = node
-        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
-        .map_err(anyhow::Error::msg)?;
+    let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
     let bar = progress_bar(budget);
     let (policy, s) = session.run(&mut |ep, ret, ok, eps| {
@@ -575,9 +583,6 @@ fn run() -> Result<()> {
                     // The arm (seed 001): tile-coded Q-learning from the `arm` crate.
                     let goal_text = format!("{:?}", p.goal).to_lowercase();
                     let goal = arm::Goal::from(p.goal);
-                    let arm_file = PathBuf::from(&p.arm_params);
-                    let is_default = p.arm_params == TrainerParams::default().arm_params;
-                    let params = q_trainer::arm_task::load_arm_params(&arm_file, is_default)?;
                     if online {
                         let prepared = match online_arm.take() {
                             Some(prepared) => prepared,
@@ -593,9 +598,8 @@ fn run() -> Result<()> {
                             episode_log,
                         );
                     }
-                    let progress = node
-                        .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
-                        .map_err(anyhow::Error::msg)?;
+                    let params = arm_params(&p)?;
+                    let progress = progress_publisher(&mut node)?;
                     let mut publish =
                         logged(&mut episode_log, &node, &progress, p.progress_rate_hz);
                     let episodes = episodes.map(|e| u32::try_from(e).unwrap_or(u32::MAX));
@@ -679,9 +683,7 @@ fn run() -> Result<()> {
                 };
                 return online_train(&mut node, run, &out, p.progress_rate_hz, episode_log);
             }
-            let progress = node
-                .publisher::<Float64MultiArray>("trainer/progress", qos::reliable(10))
-                .map_err(anyhow::Error::msg)?;
+            let progress = progress_publisher(&mut node)?;
             let mut publish = logged(&mut episode_log, &node, &progress, p.progress_rate_hz);
             let outcome =
                 cli::train_with_progress(&cfg, std::io::stderr().is_terminal(), &mut publish)?;

@@ -22,9 +22,7 @@
 
 use std::time::Instant;
 
-use arm::{
-    ArmParams, ArmPolicy, Learner, LearningDecider, TrainConfig, TrainProgress, TrainResult,
-};
+use arm::{Learner, LearningDecider, TrainProgress, TrainResult};
 use node_runtime::{NodeRuntimeCore, WireError, smol};
 use policy_executor::arm_mode::{ArmLink, ArmModeError, Role, drive};
 
@@ -34,9 +32,6 @@ pub const ONLINE_MODE: &str = "online";
 /// Why an online arm run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum OnlineArmError {
-    /// The training settings or `--init` policy were refused.
-    #[error(transparent)]
-    Arm(#[from] arm::ArmError),
     /// The arm's endpoints could not be made.
     #[error(transparent)]
     Wire(#[from] WireError),
@@ -74,31 +69,15 @@ pub fn connect(node: &mut NodeRuntimeCore) -> Result<ArmLink, OnlineArmError> {
     Ok(ArmLink::connect(node, Role::Trainer)?)
 }
 
-/// The learner of an online run: zero weights, or `init`'s tiles and weights (refused,
-/// naming what differs, if `init` was trained for another arm, goal or episode settings).
-/// `seed` drives the tiling offsets of a new learner and the exploration.
-pub fn learner(
-    params: &ArmParams,
-    config: &TrainConfig,
-    seed: u64,
-    init: Option<&ArmPolicy>,
-) -> Result<Learner, arm::ArmError> {
-    match init {
-        Some(policy) => Learner::from_policy(policy, params, config, seed),
-        None => Learner::new(params, config, seed),
-    }
-}
-
 /// Trains `learner` on its `config.episodes` episodes of the sim's arm through `link` (the
 /// object placements are the sim's); calls `progress` after each episode.
 pub fn train_online(
     link: &ArmLink,
     learner: Learner,
-    params: &ArmParams,
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<(TrainResult, OnlineArmSummary), OnlineArmError> {
     let config = learner.config().clone();
-    let decider = LearningDecider::new(learner, params.clone(), progress);
+    let decider = LearningDecider::new(learner, progress);
     let started = Instant::now();
     let (decider, _) = smol::block_on(drive(link, decider, &config.env, config.episodes))?;
     let wall_time_s = started.elapsed().as_secs_f64();
