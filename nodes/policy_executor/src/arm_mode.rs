@@ -192,9 +192,7 @@ impl ArmWires {
             .map(|_| ())
             .map_err(|e| ArmModeError::ResetRequest(format!("{e:?}")))
     }
-}
 
-impl ArmWires {
     fn new(node: &mut NodeRuntimeCore, role: Role) -> Result<ArmWires, WireError> {
         let reset = node.service_client("sim/reset", "std_srvs", "Trigger")?;
         Ok(ArmWires {
@@ -293,8 +291,6 @@ pub async fn drive<D: Decider>(
         log,
         episode_lines: *role == Role::Executor,
         episodes,
-        wins: 0,
-        ended: 0,
         reset_sent: Instant::now(),
     };
     let mut heard: Option<Instant> = None;
@@ -311,18 +307,25 @@ pub async fn drive<D: Decider>(
                 // Target and contact go out before the states of the same tick: take them
                 // first, so a decision sees the tick it answers.
                 while let Some(t) = wires.target.try_recv()? {
-                    out.apply(on_target(&mut run, &t))?;
+                    out.apply(on_target(&mut run, &t), run.outcomes())?;
                 }
                 while let Some(c) = wires.contact.try_recv()? {
-                    out.apply(on_contact(&mut run, &c, log)?)?;
+                    out.apply(on_contact(&mut run, &c, log)?, run.outcomes())?;
                 }
                 if !run.done() {
                     let q = arm::sim::positions_from_joint_state(&js)?;
-                    out.apply(run.on_joint_states(js.header.stamp.to_nanos(), q)?)?;
+                    let reply = run.on_joint_states(js.header.stamp.to_nanos(), q)?;
+                    out.apply(reply, run.outcomes())?;
                 }
             }
-            m = wires.target.recv().fuse() => out.apply(on_target(&mut run, &m?))?,
-            m = wires.contact.recv().fuse() => out.apply(on_contact(&mut run, &m?, log)?)?,
+            m = wires.target.recv().fuse() => {
+                let reply = on_target(&mut run, &m?);
+                out.apply(reply, run.outcomes())?;
+            }
+            m = wires.contact.recv().fuse() => {
+                let reply = on_contact(&mut run, &m?, log)?;
+                out.apply(reply, run.outcomes())?;
+            }
             _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
                 while let Ok(Some((_, Wire(resp)))) = wires.reset.receive_response() {
                     if !resp.success {
@@ -375,32 +378,29 @@ struct Replies<'a> {
     log: &'a Logger,
     episode_lines: bool,
     episodes: u32,
-    wins: u32,
-    ended: u32,
     /// When `/sim/reset` was last called [wall].
     reset_sent: Instant,
 }
 
 impl Replies<'_> {
-    /// In the order the executor always did it: the episode's end, then the reset call,
-    /// then the command answering the joint states.
-    fn apply(&mut self, reply: Reply) -> Result<(), ArmModeError> {
-        if let Some((outcome, decisions)) = reply.ended {
-            self.ended += 1;
-            self.wins += u32::from(outcome == Outcome::Win);
-            if self.episode_lines {
-                let of = if self.episodes > 0 {
-                    format!("/{}", self.episodes)
-                } else {
-                    String::new()
-                };
-                self.log.info(format!(
-                    "episode {n}{of}: {} after {decisions} decisions (accuracy so far {}/{n})",
-                    outcome.status(),
-                    self.wins,
-                    n = self.ended,
-                ));
-            }
+    /// In the order the executor always did it: the episode's end (`outcomes`: every one
+    /// so far, this one last), then the reset call, then the command answering the joint
+    /// states.
+    fn apply(&mut self, reply: Reply, outcomes: &[(Outcome, u32)]) -> Result<(), ArmModeError> {
+        if let Some((outcome, decisions)) = reply.ended
+            && self.episode_lines
+        {
+            let wins = outcomes.iter().filter(|(o, _)| *o == Outcome::Win).count();
+            let of = if self.episodes > 0 {
+                format!("/{}", self.episodes)
+            } else {
+                String::new()
+            };
+            self.log.info(format!(
+                "episode {n}{of}: {} after {decisions} decisions (accuracy so far {wins}/{n})",
+                outcome.status(),
+                n = outcomes.len(),
+            ));
         }
         if let Some(status) = reply.status {
             self.wires.status(status)?;
