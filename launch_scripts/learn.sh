@@ -81,15 +81,16 @@ grid=${grid:-10}
 
 build_nodes
 
+trainer=(train --task "$task" --online --out "$out")
+[[ -n $episodes ]] && trainer+=(--episodes "$episodes")
+[[ -n $seed ]] && trainer+=(--seed "$seed")
+[[ -n $init ]] && trainer+=(--init "$init")
+[[ -n $episode_log ]] && trainer+=(--episode-log "$episode_log")
+
 if [[ $task == arm ]]; then
-  trainer=(train --task arm --goal "${goal:-any}" --online --out "$out")
-  [[ -n $episodes ]] && trainer+=(--episodes "$episodes")
-  [[ -n $seed ]] && trainer+=(--seed "$seed")
-  [[ -n $init ]] && trainer+=(--init "$init")
-  [[ -n $episode_log ]] && trainer+=(--episode-log "$episode_log")
   launch sim --ros-args -p arm_enabled:=true -p arm_params_file:=params/arm.yaml \
     -p arm_lockstep:=true -p real_time_factor:="$rtf"
-  launch q_trainer "${trainer[@]}" --ros-args
+  launch q_trainer "${trainer[@]}" --goal "${goal:-any}" --ros-args
   log "learning the arm online (real_time_factor $rtf, arm lockstep); the set stops when q_trainer is done"
   supervise
   exit
@@ -98,7 +99,6 @@ fi
 # The same disc as navigate.sh drives with (0.2 m; the P3-DX is 381 mm wide), so the
 # contacts learnt are the ones the executor meets.
 sim_args=(-p robot_radius_m:=0.2 -p real_time_factor:="$rtf" -p lockstep:=true)
-trainer=(train --task "$task" --online --out "$out")
 if [[ $task == task1 ]]; then
   sim_args+=(-p arena_rows:="$grid" -p arena_cols:="$grid")
   trainer+=(--grid "$grid")
@@ -108,10 +108,6 @@ else
   trainer+=(--map "$map")
   [[ -n $goal_cell ]] && trainer+=(--goal-cell "$goal_cell")
 fi
-[[ -n $episodes ]] && trainer+=(--episodes "$episodes")
-[[ -n $seed ]] && trainer+=(--seed "$seed")
-[[ -n $init ]] && trainer+=(--init "$init")
-[[ -n $episode_log ]] && trainer+=(--episode-log "$episode_log")
 [[ -n $planning ]] && trainer+=(--planning "$planning")
 sim_time=(-p use_sim_time:=true)
 
