@@ -70,6 +70,69 @@ pub fn params_file(node: &str) -> String {
         .to_string()
 }
 
+/// The sim with its arm (`params/arm.yaml`), in `arm_lockstep` or not, at real-time factor
+/// `rtf`.
+pub fn arm_sim(domain: u16, lockstep: bool, rtf: &str) -> Proc {
+    let arm_file = format!("arm_params_file:={}", params_file("arm"));
+    let lockstep = format!("arm_lockstep:={lockstep}");
+    let rtf = format!("real_time_factor:={rtf}");
+    let sim_params = params_file("sim");
+    Proc::node(
+        "sim",
+        &[
+            "--ros-args",
+            "--params-file",
+            &sim_params,
+            "-p",
+            "arm_enabled:=true",
+            "-p",
+            &arm_file,
+            "-p",
+            &lockstep,
+            "-p",
+            &rtf,
+        ],
+        domain,
+    )
+}
+
+/// Runs `policy_executor` in arm mode for `episodes` episodes of `policy` with `goal`, to
+/// completion or `timeout`; returns its output.
+pub fn arm_executor(
+    policy: &Path,
+    goal: &str,
+    episodes: u32,
+    domain: u16,
+    timeout: Duration,
+) -> Output {
+    let exec_params = params_file("policy_executor");
+    let policy_files = format!("policy_files:=[{}]", policy.display());
+    let goal = format!("arm_goal:={goal}");
+    let episodes = format!("arm_episodes:={episodes}");
+    let arm_file = format!("arm_params_file:={}", params_file("arm"));
+    run(
+        &bin("policy_executor"),
+        &[
+            "--ros-args",
+            "--params-file",
+            &exec_params,
+            "-p",
+            "task:=arm",
+            "-p",
+            &policy_files,
+            "-p",
+            &goal,
+            "-p",
+            &episodes,
+            "-p",
+            &arm_file,
+        ],
+        domain,
+        &[],
+        timeout,
+    )
+}
+
 /// A peer script under `tests/peer/`.
 pub fn peer_script(name: &str) -> PathBuf {
     root().join("tests/peer").join(name)

@@ -17,7 +17,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, root, run, run_peer};
+use pioneer_tests::{Output, assert_peer_ok, bin, domains, root, run, run_peer};
 
 /// Episodes through DDS per test (about 2 s each way at real_time_factor 0).
 const EPISODES: u32 = 10;
@@ -100,61 +100,6 @@ fn evaluate(policy: &Path, episodes: u32, seed: u64, domain: u16) -> f64 {
         .expect("success_rate in evaluate's JSON")
 }
 
-/// The sim with its arm, in lockstep with the executor, as fast as it can run.
-fn start_sim(domain: u16, lockstep: bool, rtf: &str) -> Proc {
-    let arm_file = format!("arm_params_file:={}", params("arm"));
-    let lockstep = format!("arm_lockstep:={lockstep}");
-    let rtf = format!("real_time_factor:={rtf}");
-    let sim_params = params("sim");
-    Proc::node(
-        "sim",
-        &[
-            "--ros-args",
-            "--params-file",
-            &sim_params,
-            "-p",
-            "arm_enabled:=true",
-            "-p",
-            &arm_file,
-            "-p",
-            &lockstep,
-            "-p",
-            &rtf,
-        ],
-        domain,
-    )
-}
-
-/// Runs the executor in arm mode to completion; returns its output.
-fn run_executor(policy: &Path, goal: &str, episodes: u32, domain: u16) -> Output {
-    let exec_params = params("policy_executor");
-    let policy_files = format!("policy_files:=[{}]", policy.display());
-    let goal = format!("arm_goal:={goal}");
-    let episodes = format!("arm_episodes:={episodes}");
-    let arm_file = format!("arm_params_file:={}", params("arm"));
-    run(
-        &bin("policy_executor"),
-        &[
-            "--ros-args",
-            "--params-file",
-            &exec_params,
-            "-p",
-            "task:=arm",
-            "-p",
-            &policy_files,
-            "-p",
-            &goal,
-            "-p",
-            &episodes,
-            "-p",
-            &arm_file,
-        ],
-        domain,
-        &[],
-        TIMEOUT,
-    )
-}
-
 fn dds_matches_in_process(goal: &str, domain: u16) {
     let dir = tempfile::tempdir().expect("temp dir");
     let policy = train(goal, dir.path(), domain);
@@ -166,8 +111,8 @@ fn dds_matches_in_process(goal: &str, domain: u16) {
     )
     .expect("arm::evaluate");
 
-    let sim = start_sim(domain, true, "0.0");
-    let out = run_executor(&policy, goal, EPISODES, domain);
+    let sim = pioneer_tests::arm_sim(domain, true, "0.0");
+    let out = pioneer_tests::arm_executor(&policy, goal, EPISODES, domain, TIMEOUT);
     assert!(
         out.success(),
         "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
@@ -226,7 +171,7 @@ fn gripper_policy_through_dds_wins_as_often_as_in_process() {
 fn rclpy_decodes_the_arm_topics_drives_and_resets_the_arm() {
     let domain = domains::ARM_RCLPY_DECODE;
     // Real time, no lockstep: the peer is the only commander.
-    let sim = start_sim(domain, false, "1.0");
+    let sim = pioneer_tests::arm_sim(domain, false, "1.0");
     let out = run_peer("arm_peer.py", &[], domain, TIMEOUT);
     assert_peer_ok(&out, Some(&sim));
     let r = out.json();
@@ -267,7 +212,7 @@ fn executor_refuses_a_policy_trained_for_another_goal() {
         TIMEOUT,
     );
     assert!(out.success(), "training failed: {}", show(&out));
-    let out = run_executor(&policy, "any", 1, domain);
+    let out = pioneer_tests::arm_executor(&policy, "any", 1, domain, TIMEOUT);
     assert!(
         !out.success(),
         "a gripper policy ran for goal any: {}",

@@ -15,7 +15,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use arm::{ArmEnv, ArmParams, ArmPolicy, Goal, Learner};
-use pioneer_tests::{Output, Proc, bin, domains, params_file, run};
+use pioneer_tests::{Output, bin, domains, params_file, run};
 use q_trainer::arm_task::arm_train_config;
 
 /// Generous: the nodes of parallel tests share 2 cores.
@@ -30,28 +30,6 @@ fn show(out: &Output) -> String {
 
 fn arm_params() -> ArmParams {
     ArmParams::from_file(Path::new(&params_file("arm"))).expect("params/arm.yaml")
-}
-
-/// The sim with its arm in lockstep with whoever answers `/arm/joint_states`, flat out.
-fn start_sim(domain: u16) -> Proc {
-    let arm_file = format!("arm_params_file:={}", params_file("arm"));
-    Proc::node(
-        "sim",
-        &[
-            "--ros-args",
-            "--params-file",
-            &params_file("sim"),
-            "-p",
-            "arm_enabled:=true",
-            "-p",
-            &arm_file,
-            "-p",
-            "arm_lockstep:=true",
-            "-p",
-            "real_time_factor:=0.0",
-        ],
-        domain,
-    )
 }
 
 /// `q_trainer train --task arm --online` with `extra` flags, to completion.
@@ -122,7 +100,7 @@ fn the_arm_learnt_through_dds_is_the_arm_learnt_in_the_model_weight_for_weight()
     let log = dir.path().join("arm_online.csv");
     let log_text = log.to_string_lossy().into_owned();
     let (episodes, seed) = (120, 3);
-    let sim = start_sim(domains::ONLINE_ARM);
+    let sim = pioneer_tests::arm_sim(domains::ONLINE_ARM, true, "0.0");
     let trained = train_online(
         "any",
         episodes,
@@ -166,7 +144,7 @@ fn an_arm_policy_fine_tuned_online_with_init_is_the_models_fine_tuning_and_the_e
     start.policy.save(&init).expect("write the --init policy");
     let (episodes, seed) = (60, 4);
     let domain = domains::ONLINE_ARM_INIT;
-    let sim = start_sim(domain);
+    let sim = pioneer_tests::arm_sim(domain, true, "0.0");
     let init_text = init.to_string_lossy().into_owned();
     let trained = train_online("any", episodes, seed, &out, &["--init", &init_text], domain);
     assert!(
@@ -195,30 +173,8 @@ fn an_arm_policy_fine_tuned_online_with_init_is_the_models_fine_tuning_and_the_e
     );
 
     // policy_executor runs the file unchanged, winning as the same policy does in process.
-    let sim = start_sim(domain);
-    let policy_files = format!("policy_files:=[{}]", out.display());
-    let arm_file = format!("arm_params_file:={}", params_file("arm"));
-    let executed = run(
-        &bin("policy_executor"),
-        &[
-            "--ros-args",
-            "--params-file",
-            &params_file("policy_executor"),
-            "-p",
-            "task:=arm",
-            "-p",
-            &policy_files,
-            "-p",
-            "arm_goal:=any",
-            "-p",
-            "arm_episodes:=10",
-            "-p",
-            &arm_file,
-        ],
-        domain,
-        &[],
-        TIMEOUT,
-    );
+    let sim = pioneer_tests::arm_sim(domain, true, "0.0");
+    let executed = pioneer_tests::arm_executor(&out, "any", 10, domain, TIMEOUT);
     assert!(
         executed.success(),
         "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
