@@ -3,14 +3,16 @@ sonar, odometry, velocity_controller) runs as separate processes; this script st
 episode where a learner would, with /sim/set_pose and /odometry/set_pose (both
 nav_msgs/srv/SetMap: an empty map and the pose in initial_pose, in map resp. odom), and reports where the
 robot and its estimate are. Then it sends bad requests (a pose in the arena wall, outside
-the arena, NaN, a non-empty map) and reports the replies and the reasons the sim gave on
-/rosout (SetMap's response is one bool).
+the arena, NaN, a map without a cell size) and reports the replies and the reasons the sim
+gave on /rosout (SetMap's response is one bool). Last, a new arena with the pose, as SetMap
+means it: the sim's arena with one obstacle more, which /map then shows.
 
 usage: set_pose_peer.py
 """
 import math
 
 import rclpy
+from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import SetMap
 from rcl_interfaces.msg import Log
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
@@ -74,6 +76,29 @@ def body(node):
     t_bad = r.sim_now()
     r.wait_until(t_bad + 0.3)
     out["after_bad_x"], out["after_bad_y"] = r.gt[-1][1], r.gt[-1][2]
+    # A new 10 x 10 arena of 0.5 m cells (the sim's size, centred on the origin) with an
+    # obstacle in the cell east of the robot (x 1.5 .. 2.0 m, y -1.0 .. -0.5 m: column 8 of
+    # row 3 counted from the bottom, as OccupancyGrid's data runs).
+    maps = []
+    node.create_subscription(
+        OccupancyGrid, "/map", maps.append,
+        QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                   durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+    spin_until(node, lambda: maps, TIMEOUT_S)
+    new_map = request(*GOOD)
+    g = new_map.map
+    g.header.frame_id = "map"
+    g.info.width, g.info.height, g.info.resolution = 10, 10, 0.5
+    g.info.origin.position.x, g.info.origin.position.y = -2.5, -2.5
+    g.info.origin.orientation.w = 1.0
+    data = [0] * 100
+    data[3 * 10 + 8] = 100
+    g.data = data
+    out["new_map_success"] = call(node, sim, new_map)
+    spin_until(node, lambda: len(maps) >= 2, TIMEOUT_S)
+    out["map_before_obstacle"] = int(maps[0].data[38])
+    out["map_after_obstacle"] = int(maps[-1].data[38])
+    out["map_after_occupied"] = sum(1 for v in maps[-1].data if v >= 50)
     want = 5  # four sim refusals and one odometry refusal
     spin_until(node, lambda: sum("refused" in m for _, _, m in log) >= want, TIMEOUT_S)
     out["refusals"] = [f"{n}: {m}" for n, _, m in log if "refused" in m]

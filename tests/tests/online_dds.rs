@@ -107,7 +107,12 @@ fn set_pose_puts_the_robot_at_rest_where_asked_and_odometry_follows_bad_poses_re
     assert!(said("sim", "into an obstacle or wall"), "{reasons:?}");
     assert!(said("sim", "outside the arena"), "{reasons:?}");
     assert!(said("sim", "is not finite"), "{reasons:?}");
-    assert!(said("sim", "the arena cannot be changed"), "{reasons:?}");
+    assert!(said("sim", "is not a positive cell size"), "{reasons:?}");
+    // SetMap with a map: the new arena, with its one obstacle more, is the sim's `/map`.
+    assert_eq!(j["new_map_success"], true, "{j}");
+    assert_eq!(j["map_before_obstacle"], 0, "{j}");
+    assert_eq!(j["map_after_obstacle"], 100, "{j}");
+    assert_eq!(j["map_after_occupied"], 1, "{j}");
     assert!(said("odometry", "is not finite"), "{reasons:?}");
 }
 

@@ -314,7 +314,7 @@ impl OdometryNode {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SetPoseError {
     #[error(
-        "the request carries a {width} x {height} map: the arena cannot be changed at run time, send an empty map with the pose"
+        "the request carries a {width} x {height} map: odometry has no map, send an empty one with the pose"
     )]
     Map { width: u32, height: u32 },
     #[error("initial_pose is in frame '{got}': give it in '{want}'")]
@@ -325,9 +325,10 @@ pub enum SetPoseError {
 
 /// The planar pose a set-pose call (nav_msgs/srv/SetMap: the sim's `/sim/set_pose`, this
 /// node's `~/set_pose`) asks for: `initial_pose` in `frame_id` (an empty frame id is taken
-/// as it), x, y and the yaw of the orientation; the covariance is ignored. A map cannot be
-/// replaced at run time, so `map` must be empty (rclpy's default `SetMap.Request()` is).
-/// NaN or ±inf is refused here; the sim also refuses poses outside or in a wall.
+/// as it), x, y and the yaw of the orientation; the covariance is ignored. Odometry has no
+/// map, so here `map` must be empty (rclpy's default `SetMap.Request()` is); the sim takes
+/// a map ([`pose_of_set_pose`] is the pose part alone). NaN or ±inf is refused here; the
+/// sim also refuses poses outside or in a wall.
 pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, SetPoseError> {
     let m = &req.map;
     if m.info.width != 0 || m.info.height != 0 || !m.data.is_empty() {
@@ -336,6 +337,11 @@ pub fn pose_from_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, 
             height: m.info.height,
         });
     }
+    pose_of_set_pose(req, frame_id)
+}
+
+/// The pose of a set-pose request, whatever its `map` (see [`pose_from_set_pose`]).
+pub fn pose_of_set_pose(req: &SetMapRequest, frame_id: &str) -> Result<Pose2, SetPoseError> {
     let got = &req.initial_pose.header.frame_id;
     if !got.is_empty() && got != frame_id {
         return Err(SetPoseError::Frame {

@@ -69,6 +69,16 @@ pub enum SimError {
         /// Robot radius [m].
         radius_m: f64,
     },
+    /// A `/sim/set_pose` map whose cells are not the sim's `cell_size_m`.
+    #[error(
+        "the map's resolution is {got_m} m per cell, the sim's cell_size_m is {want_m} m: send a map of {want_m} m cells"
+    )]
+    MapCellSize {
+        /// The map's resolution [m].
+        got_m: f64,
+        /// `cell_size_m` [m].
+        want_m: f64,
+    },
     /// A `/sim/set_pose` with NaN or ±inf in x, y or yaw.
     #[error("pose ({x_m}, {y_m}) yaw {yaw_rad} is not finite")]
     NonFinitePose {
@@ -156,6 +166,46 @@ impl Ticker {
 
 fn stamp(world: &World) -> Time {
     Time::from_nanos(world.time_ns())
+}
+
+/// The arena a `/sim/set_pose` request carries in its `map` (nav_msgs/OccupancyGrid, as the
+/// sim publishes `/map`: a cell is occupied at 50 or more, unknown counts as free): `None`
+/// for an empty map (the pose alone, rclpy's default request). Refused, with the reason,
+/// for a map in another frame than `map_frame` (an empty frame id is taken as it), whose
+/// data does not fill `width × height`, whose resolution is not positive, or with a side
+/// longer than [`MAX_ARENA_CELLS`] cells (as `arena_rows` / `arena_cols`).
+pub fn map_of_set_pose(
+    map: &msgs::OccupancyGrid,
+    map_frame: &str,
+) -> Result<Option<gridmap::GridMap>, String> {
+    let (w, h) = (map.info.width, map.info.height);
+    if w == 0 && h == 0 && map.data.is_empty() {
+        return Ok(None);
+    }
+    let frame = &map.header.frame_id;
+    if !frame.is_empty() && frame != map_frame {
+        return Err(format!(
+            "the map is in frame '{frame}': give it in '{map_frame}'"
+        ));
+    }
+    if w > MAX_ARENA_CELLS || h > MAX_ARENA_CELLS {
+        return Err(format!(
+            "the map is {w} x {h} cells, a side longer than the sim's {MAX_ARENA_CELLS}"
+        ));
+    }
+    let cells = u64::from(w) * u64::from(h);
+    if map.data.len() as u64 != cells {
+        return Err(format!(
+            "the map's data has {} values for {w} x {h} cells",
+            map.data.len()
+        ));
+    }
+    gridmap::ros::grid_of(map).map(Some).ok_or_else(|| {
+        format!(
+            "the map's resolution {} m is not a positive cell size",
+            map.info.resolution
+        )
+    })
 }
 
 /// `[e_am, e_ad]` out of a `/motor_cmd` message.

@@ -397,3 +397,94 @@ fn an_arena_of_100000_cells_a_side_is_refused_before_it_is_built() {
     };
     assert!(p.validate().is_ok());
 }
+
+#[test]
+fn a_new_map_with_a_pose_changes_the_arena_the_sonar_and_the_start() {
+    // 10 × 10 arena of 0.5 m (x, y in −2.5 .. 2.5 m). The new map puts an obstacle at
+    // row 4, column 7 (x 1.0 .. 1.5 m, y 0 .. 0.5 m); the robot at (0.25, 0.25) facing +x.
+    let mut w = world_in_empty_arena(quiet(), 10);
+    let mut rows = vec![".........."; 10];
+    rows[4] = ".......#..";
+    let map = GridMap::from_ascii(&rows, 0.5).unwrap();
+    let pose = Pose2 {
+        x_m: 0.25,
+        y_m: 0.25,
+        yaw_rad: 0.0,
+    };
+    assert!(!w.collides_at(1.25, 0.25));
+    w.set_map_and_pose(map.clone(), pose).unwrap();
+    assert_eq!(w.map(), &map);
+    assert!(w.collides_at(1.25, 0.25));
+    // Ahead the obstacle's face at x = 1.0: 0.75 m from the centre, the wall was 2.25 m.
+    assert!((w.ray_distance_m(0.25, 0.25, 0.0, 5.0) - 0.75).abs() < 1e-9);
+    // /sim/reset comes back to the pose of the map, not the old start (0, 0).
+    run(&mut w, 0.1);
+    w.reset();
+    assert_eq!((w.pose().x_m, w.pose().y_m), (0.25, 0.25));
+}
+
+#[test]
+fn a_new_map_is_refused_whole_for_another_cell_size_or_a_pose_in_its_obstacles() {
+    let mut w = world_in_empty_arena(quiet(), 10);
+    let before = w.map().clone();
+    let coarse = GridMap::empty(5, 5, 1.0);
+    let e = w
+        .set_map_and_pose(coarse, Pose2::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("resolution is 1 m") && e.contains("cell_size_m is 0.5 m"),
+        "{e}"
+    );
+    let mut rows = vec![".........."; 10];
+    rows[4] = ".....#....";
+    let blocked = GridMap::from_ascii(&rows, 0.5).unwrap();
+    // (0.25, 0.25) is the centre of row 4, column 5: in the obstacle.
+    let at = Pose2 {
+        x_m: 0.25,
+        y_m: 0.25,
+        yaw_rad: 0.0,
+    };
+    let e = w.set_map_and_pose(blocked, at).unwrap_err().to_string();
+    assert!(e.contains("into an obstacle or wall"), "{e}");
+    assert_eq!(w.map(), &before);
+    assert_eq!((w.pose().x_m, w.pose().y_m), (0.0, 0.0));
+}
+
+#[test]
+fn a_set_pose_map_is_read_as_the_sim_publishes_its_map_and_bad_ones_are_refused() {
+    let mut rows = vec!["......"; 4];
+    rows[1] = "..#...";
+    let map = GridMap::from_ascii(&rows, 0.5).unwrap();
+    let msg = gridmap::ros::arena_grid(&map, msgs::Time::default(), "map");
+    assert_eq!(map_of_set_pose(&msg, "map").unwrap(), Some(map));
+    assert_eq!(
+        map_of_set_pose(&msgs::OccupancyGrid::default(), "map").unwrap(),
+        None
+    );
+    let mut other = msg.clone();
+    other.header.frame_id = "odom".into();
+    assert!(
+        map_of_set_pose(&other, "map")
+            .unwrap_err()
+            .contains("frame 'odom'")
+    );
+    let mut short = msg.clone();
+    short.data.pop();
+    let e = map_of_set_pose(&short, "map").unwrap_err();
+    assert!(e.contains("23 values for 6 x 4 cells"), "{e}");
+    let mut flat = msg.clone();
+    flat.info.resolution = 0.0;
+    assert!(
+        map_of_set_pose(&flat, "map")
+            .unwrap_err()
+            .contains("resolution 0")
+    );
+    let mut huge = msg;
+    huge.info.width = 100_000;
+    assert!(
+        map_of_set_pose(&huge, "map")
+            .unwrap_err()
+            .contains("longer than")
+    );
+}

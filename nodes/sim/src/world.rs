@@ -426,11 +426,47 @@ impl World {
     /// reason, for a non-finite pose, one outside the arena or one whose disc overlaps an
     /// obstacle or wall; the world is then unchanged.
     pub fn set_pose(&mut self, pose: Pose2) -> Result<(), SimError> {
+        self.check_pose(&self.map, &self.occupancy, pose)?;
+        self.place_at_rest(pose)
+    }
+
+    /// `/sim/set_pose` with a map (nav_msgs/srv/SetMap's "a new map together with an
+    /// initial pose"): the arena becomes `map` and the robot is at rest at `pose` in it, as
+    /// [`World::set_pose`]; `pose` is also the new start (`/sim/reset` comes back to it, the
+    /// old start may be in an obstacle of the new map). Sim time, the encoders and the noise
+    /// streams go on. Refused, the world unchanged, for a map of another cell size than
+    /// `cell_size_m` (the sonar and the controller's geometry are set for it) and for a pose
+    /// [`World::set_pose`] would refuse in the new map.
+    pub fn set_map_and_pose(&mut self, map: GridMap, pose: Pose2) -> Result<(), SimError> {
+        let want_m = self.params.cell_size_m;
+        if (map.cell_size_m() - want_m).abs() > 1e-6 {
+            return Err(SimError::MapCellSize {
+                got_m: map.cell_size_m(),
+                want_m,
+            });
+        }
+        let occupancy = Occupancy::from_map(&map);
+        self.check_pose(&map, &occupancy, pose)?;
+        self.map = map;
+        self.occupancy = occupancy;
+        self.start = Pose2 {
+            yaw_rad: odometry::wrap_angle(pose.yaw_rad),
+            ..pose
+        };
+        self.place_at_rest(pose)
+    }
+
+    fn check_pose(
+        &self,
+        map: &GridMap,
+        occupancy: &Occupancy,
+        pose: Pose2,
+    ) -> Result<(), SimError> {
         let Pose2 { x_m, y_m, yaw_rad } = pose;
         if !(x_m.is_finite() && y_m.is_finite() && yaw_rad.is_finite()) {
             return Err(SimError::NonFinitePose { x_m, y_m, yaw_rad });
         }
-        let (x_min_m, x_max_m, y_min_m, y_max_m) = self.map.bounds_m();
+        let (x_min_m, x_max_m, y_min_m, y_max_m) = map.bounds_m();
         if !(x_min_m..=x_max_m).contains(&x_m) || !(y_min_m..=y_max_m).contains(&y_m) {
             return Err(SimError::PoseOutsideArena {
                 x_m,
@@ -442,9 +478,13 @@ impl World {
             });
         }
         let radius_m = self.params.robot_radius_m;
-        if self.occupancy.disc_collides(x_m, y_m, radius_m) {
+        if occupancy.disc_collides(x_m, y_m, radius_m) {
             return Err(SimError::PoseInObstacle { x_m, y_m, radius_m });
         }
+        Ok(())
+    }
+
+    fn place_at_rest(&mut self, pose: Pose2) -> Result<(), SimError> {
         self.teleport(pose)?;
         self.motor_v = (0.0, 0.0);
         self.motor_cmd_ns = None;

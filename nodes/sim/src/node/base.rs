@@ -31,7 +31,8 @@ pub struct BaseIo {
     /// are given in it.
     map_frame: String,
     _tf_static: Pub<TfMessage>,
-    _map: Pub<OccupancyGrid>,
+    /// `/map`, published again when `/sim/set_pose` brings a new one.
+    map: Pub<OccupancyGrid>,
 }
 
 impl BaseIo {
@@ -57,7 +58,7 @@ impl BaseIo {
             set_pose: node.service_server("sim/set_pose", "nav_msgs", "SetMap")?,
             map_frame: node.frame(&world.params().map_frame_id),
             _tf_static: tf_static,
-            _map: map,
+            map,
         })
     }
 
@@ -161,25 +162,46 @@ impl BaseIo {
 }
 
 impl BaseIo {
-    /// Answers waiting `/sim/set_pose` calls: the robot at rest at the pose, or `success:
-    /// false` with the reason logged as a warning (also on `/rosout`: SetMap's response has
-    /// no message field). Returns how many poses were set.
+    /// Answers waiting `/sim/set_pose` calls: the robot at rest at the pose (in a new arena
+    /// if the request carries a map, which then goes out on `/map`), or `success: false`
+    /// with the reason logged as a warning (also on `/rosout`: SetMap's response has no
+    /// message field). Returns how many poses were set.
     pub fn serve_set_pose(&self, world: &mut World, log: &Logger) -> Result<usize, WireError> {
         let mut set = 0;
+        let mut new_map = false;
         self.set_pose.serve_pending(|req| {
             // Only logged: the request's own fault or the world's refusal, as text.
-            let result = odometry::pose_from_set_pose(&req, &self.map_frame)
+            let result = odometry::pose_of_set_pose(&req, &self.map_frame)
                 .map_err(|e| e.to_string())
-                .and_then(|pose| world.set_pose(pose).map(|()| pose).map_err(|e| e.to_string()));
+                .and_then(|pose| {
+                    match sim::map_of_set_pose(&req.map, &self.map_frame)? {
+                        None => world.set_pose(pose),
+                        Some(map) => world.set_map_and_pose(map, pose),
+                    }
+                    .map(|()| pose)
+                    .map_err(|e| e.to_string())
+                });
             match result {
                 Ok(pose) => {
                     set += 1;
+                    let with_map = !req.map.data.is_empty();
+                    new_map |= with_map;
                     log.info(format!(
-                        "/sim/set_pose: robot at rest at ({:.3}, {:.3}) yaw {:.3} at sim time {:.3} s; encoders keep their counts",
+                        "/sim/set_pose: robot at rest at ({:.3}, {:.3}) yaw {:.3} at sim time {:.3} s{}; encoders keep their counts",
                         pose.x_m,
                         pose.y_m,
                         pose.yaw_rad,
-                        world.time_s()
+                        world.time_s(),
+                        if with_map {
+                            format!(
+                                ", in a new {}×{} arena ({} free cells)",
+                                world.map().rows(),
+                                world.map().cols(),
+                                world.map().free_cells().len()
+                            )
+                        } else {
+                            String::new()
+                        }
                     ));
                     SetMapResponse { success: true }
                 }
@@ -189,6 +211,13 @@ impl BaseIo {
                 }
             }
         })?;
+        if new_map {
+            self.map.publish(gridmap::ros::arena_grid(
+                world.map(),
+                msgs::Time::from_nanos(world.time_ns()),
+                &world.params().map_frame_id,
+            ))?;
+        }
         Ok(set)
     }
 }

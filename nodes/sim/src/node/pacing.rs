@@ -62,6 +62,8 @@ pub struct Lockstep {
     /// Start hold (`lockstep_start_timeout_s`): its length, and when it began.
     start_hold: Duration,
     hold_began: Option<Instant>,
+    /// The hold was logged (once).
+    hold_logged: bool,
 }
 
 /// While the sim waits for an answer, the period's topics go out again this often: a node
@@ -69,6 +71,10 @@ pub struct Lockstep {
 /// a busy machine, gets them. Every node downstream knows a period it has seen by its stamp
 /// and answers it again instead of twice (odometry, sonar ranges, executor, controller).
 const RESEND: Duration = Duration::from_millis(200);
+/// While the sim waits for an answer, `/sim/set_pose` calls are served this often [wall]:
+/// the pose is set at the period waited on (the sim serves calls once per period otherwise,
+/// and a lockstep wait can last until the caller answers).
+const SERVE_POLL: Duration = Duration::from_millis(10);
 
 impl Lockstep {
     /// From the `lockstep`, `lockstep_timeout_s` and `lockstep_delay_periods` parameters.
@@ -86,6 +92,7 @@ impl Lockstep {
                 0.0
             }),
             hold_began: None,
+            hold_logged: false,
         }
     }
 
@@ -143,7 +150,8 @@ impl Lockstep {
     }
 
     /// After a `/wheel_states`: applies the answers now due, waiting up to the timeout
-    /// (wall) for each and calling `resend(world, false)` every 0.2 s (wall) meanwhile. A
+    /// (wall) for each, calling `resend(world, false)` every 0.2 s (wall) and serving
+    /// `/sim/set_pose` every 10 ms meanwhile (in the start hold too). A
     /// missing answer is given up on with one warning per streak (before the first answer
     /// ever, one note that the sim waits for a controller). Before the first answer ever the
     /// start hold (if set) keeps sim time where it is and calls `resend(world, true)` (with
@@ -160,6 +168,7 @@ impl Lockstep {
             return Ok(());
         }
         let began = Instant::now();
+        let mut last_resend = began;
         loop {
             match self.queue.next_due() {
                 Due::Ready => return Ok(()),
@@ -180,22 +189,32 @@ impl Lockstep {
                     }
                 }
                 Due::Wait if self.holding() => {
-                    if self.hold_began.is_some_and(|b| b.elapsed() < RESEND) {
+                    if !self.hold_logged {
+                        self.hold_logged = true;
                         log.info(format!(
                             "lockstep: holding sim time at {:.3} s until the loop answers (up to {:.1} s wall)",
                             world.time_s(),
                             self.start_hold.as_secs_f64()
                         ));
                     }
-                    match io.next_motor_command(RESEND, shutdown).await? {
+                    match io.next_motor_command(SERVE_POLL, shutdown).await? {
                         Some(m) => self.receive(m),
                         None if shutdown.is_requested() => return Ok(()),
-                        None => resend(world, true)?,
+                        None => {
+                            io.serve_set_pose(world, log)?;
+                            if last_resend.elapsed() >= RESEND {
+                                resend(world, true)?;
+                                last_resend = Instant::now();
+                            }
+                        }
                     }
                 }
                 Due::Wait => {
                     let left = self.timeout.saturating_sub(began.elapsed());
-                    match io.next_motor_command(left.min(RESEND), shutdown).await? {
+                    match io
+                        .next_motor_command(left.min(SERVE_POLL), shutdown)
+                        .await?
+                    {
                         Some(m) => self.receive(m),
                         None if shutdown.is_requested() => return Ok(()),
                         None if began.elapsed() >= self.timeout => {
@@ -203,10 +222,19 @@ impl Lockstep {
                             self.missed(world.time_s(), log);
                             return Ok(());
                         }
-                        // Not `/bumper` after the start: it is reliable, matched by then (the
-                        // executor waits for the held period's), and an executor would take
-                        // a contact reading sent again as a new contact.
-                        None => resend(world, false)?,
+                        None => {
+                            // A node that answers only once the robot is where it asked
+                            // (an online learner starting an episode) gets its pose at this
+                            // period's sim time, whatever the machine's speed.
+                            io.serve_set_pose(world, log)?;
+                            // Not `/bumper` after the start: it is reliable, matched by then
+                            // (the executor waits for the held period's), and an executor
+                            // would take a contact reading sent again as a new contact.
+                            if last_resend.elapsed() >= RESEND {
+                                resend(world, false)?;
+                                last_resend = Instant::now();
+                            }
+                        }
                     }
                 }
             }
