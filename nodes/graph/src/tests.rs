@@ -5,7 +5,7 @@
 use gridmap::GridMap;
 use msgs::Odometry;
 use policy_executor::testing::{loaded, options_policy, task1_policy};
-use policy_executor::{Executor, Outputs, Params, Status};
+use policy_executor::{Executor, Explore, OptionDecision, Outputs, Params, Status};
 
 use crate::inproc::{Chain, Client, Step};
 
@@ -189,6 +189,51 @@ fn wall_map(col: usize) -> GridMap {
         .collect();
     let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
     GridMap::from_ascii(&rows, 0.5).expect("valid")
+}
+
+/// Around [`wall_map`]'s wall to (1.75, 0.25) with `exec`: the status, the decisions and the
+/// committed path [m].
+fn options_decisions(exec: fn(&Params) -> Executor) -> (Status, Vec<OptionDecision>, f64) {
+    let mut r = Run::new(wall_map(6), exec, 0.01, 11);
+    let g = r.goal(1.75, 0.25, 300.0);
+    let e = &r.chain.exec;
+    (g.status(), e.option_decisions().to_vec(), e.option_path_m())
+}
+
+fn exploring_options_executor(p: &Params) -> Executor {
+    options_executor(p).with_exploration(Explore::new(1.0, 7))
+}
+
+#[test]
+fn the_executor_records_each_hit_point_choice_as_the_online_learner_needs_it() {
+    // Greedy (the node's way): every recorded option is the policy's greedy one.
+    let (status, greedy, path_m) = options_decisions(options_executor);
+    println!("greedy: {status:?}, {greedy:?}, path {path_m:.3} m");
+    assert_eq!(status, Status::Reached);
+    assert!(
+        !greedy.is_empty(),
+        "the wall between start and goal is a hit point"
+    );
+    let policy = options_policy(10, 10);
+    for d in &greedy {
+        assert_eq!(Some(d.option), policy.greedy_action(d.state), "{d:?}");
+        assert!(d.length_m >= 0.5 && d.to_goal_m > 0.0, "{d:?}");
+    }
+    // The decisions' legs are the path from the first decision on (here the start cell,
+    // beside the wall, is the hit point: the whole path), at least the 1.75 m straight line.
+    let legs_m: f64 = greedy.iter().map(|d| d.length_m).sum();
+    assert!(
+        legs_m <= path_m + 1e-9 && path_m >= 1.75,
+        "{legs_m} {path_m}"
+    );
+    // ε = 1: the sides are the explorer's draws, the same for the same seed, and the goal
+    // is reached either way (both sides go round a wall in an open arena).
+    let (s1, explored, _) = options_decisions(exploring_options_executor);
+    let (s2, again, _) = options_decisions(exploring_options_executor);
+    println!("explored: {s1:?}, {explored:?}");
+    assert_eq!((s1, s2), (Status::Reached, Status::Reached));
+    assert!(!explored.is_empty());
+    assert_eq!(explored, again);
 }
 
 #[test]

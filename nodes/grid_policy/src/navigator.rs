@@ -21,6 +21,8 @@ use crate::encoding::Action;
 pub const FOLLOW_LEFT: usize = 0;
 /// Option index: follow the wall with the obstacle on the right hand.
 pub const FOLLOW_RIGHT: usize = 1;
+/// Number of options chosen between (follow left / follow right).
+pub const N_OPTIONS: usize = 2;
 
 /// The options the policy chooses between at a hit point.
 pub fn option_actions() -> Vec<Action> {

@@ -10,9 +10,11 @@
 
 use std::sync::Arc;
 
-use grid_policy::navigator::{FOLLOW_LEFT, NavOutcome, Navigator};
+use grid_policy::navigator::{FOLLOW_LEFT, N_OPTIONS, NavOutcome, Navigator, octile_cells};
 use grid_policy::{Policy, SonarZones, Task};
 use gridmap::{Cell, GridMap};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use sonar::SONAR_COUNT;
 
 use crate::localiser::{Localiser, LocaliserConfig, RangeMap};
@@ -240,6 +242,50 @@ enum Recovery {
     Look { until_s: f64 },
 }
 
+/// One option chosen by the options navigator at a hit point (task 3, seed 002 §5.2.2), as
+/// the SMDP learner needs it (`q_trainer`'s `options::learn_episode`): the decision state,
+/// the side chosen, the path driven from it to the next decision or the end, and the
+/// octile distance to the goal at the decision.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OptionDecision {
+    pub state: usize,
+    pub option: usize,
+    /// Cell moves committed after this decision [m]: √2 × cell size for a diagonal, the
+    /// cell size otherwise (the model's measure, `options::drive_options`).
+    pub length_m: f64,
+    /// Octile distance from the decision's cell to the goal [m].
+    pub to_goal_m: f64,
+}
+
+/// ε-greedy choice of the options at hit points, for an online learner that drives with
+/// the executor (`q_trainer train --task task3 --online`); an executor node never explores.
+#[derive(Clone, Debug)]
+pub struct Explore {
+    /// Probability of a uniformly drawn option instead of the greedy one.
+    pub epsilon: f64,
+    rng: ChaCha8Rng,
+}
+
+impl Explore {
+    /// ε-greedy with its own seeded stream.
+    pub fn new(epsilon: f64, seed: u64) -> Explore {
+        Explore {
+            epsilon,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// The option to take where the greedy one is `greedy` (as `q_trainer`'s tabular
+    /// `epsilon_greedy`: one draw, and a second for the option when exploring).
+    fn choose(&mut self, greedy: usize) -> usize {
+        if self.epsilon > 0.0 && self.rng.random::<f64>() < self.epsilon {
+            self.rng.random_range(0..N_OPTIONS)
+        } else {
+            greedy
+        }
+    }
+}
+
 /// The sensed map and the known arena as the localiser's map.
 struct MapView<'a> {
     arena: &'a GridMap,
@@ -286,6 +332,13 @@ pub struct Executor {
     status: Status,
     drive: Option<Drive>,
     motion: MotionController,
+    /// Options task: exploration at hit points (none: greedy, the node's way).
+    explore: Option<Explore>,
+    /// Options task: the decisions of the current (or last) goal.
+    option_decisions: Vec<OptionDecision>,
+    /// Options task: the cell moves committed for the current goal [m] (as
+    /// [`OptionDecision::length_m`], from the start, before any decision too).
+    option_path_m: f64,
 }
 
 /// The motion controller's settings among the executor's parameters.
@@ -343,7 +396,28 @@ impl Executor {
             reading_stamps_s: [f64::NEG_INFINITY; SONAR_COUNT],
             status,
             drive: None,
+            explore: None,
+            option_decisions: Vec::new(),
+            option_path_m: 0.0,
         }
+    }
+
+    /// Chooses the options at hit points ε-greedily with `explore` (an online learner's
+    /// executor; the node never does).
+    pub fn with_exploration(mut self, explore: Explore) -> Executor {
+        self.explore = Some(explore);
+        self
+    }
+
+    /// Options task: the decisions of the current goal, or of the last one once it was
+    /// reached or failed (empty for the other tasks).
+    pub fn option_decisions(&self) -> &[OptionDecision] {
+        &self.option_decisions
+    }
+
+    /// Options task: the cell moves committed for the current (or last) goal [m].
+    pub fn option_path_m(&self) -> f64 {
+        self.option_path_m
     }
 
     /// Takes goals in `prefix` + the map frame (or + `odom`) instead of the bare names, for
@@ -478,12 +552,16 @@ impl Executor {
             d.recoveries = 0;
             d.goal_relooked = false;
             d.looked_at = None;
+            self.option_decisions.clear();
+            self.option_path_m = 0.0;
             self.status = Status::Driving;
             return Outputs {
                 status: Some(Status::Driving),
                 ..Outputs::default()
             };
         }
+        self.option_decisions.clear();
+        self.option_path_m = 0.0;
         self.drive = Some(Drive {
             goal,
             policy,
@@ -722,7 +800,12 @@ impl Executor {
                     let near = strict && dm.abs() <= 1 && dn.abs() <= 1;
                     c != cell && c != goal && (local.occupied(c) || (near && !local.known_free(c)))
                 };
-                let mut choose = |s: usize| policy.greedy_action(s).unwrap_or(FOLLOW_LEFT);
+                // A look-ahead is greedy: only the committed step draws from the explorer.
+                let mut explore = if commit { self.explore.as_mut() } else { None };
+                let mut choose = |s: usize| {
+                    let greedy = policy.greedy_action(s).unwrap_or(FOLLOW_LEFT);
+                    explore.as_mut().map_or(greedy, |e| e.choose(greedy))
+                };
                 let mut scratch = d.navigator;
                 let nav = if commit {
                     &mut d.navigator
@@ -730,7 +813,29 @@ impl Executor {
                     &mut scratch
                 };
                 match nav.step(cell, goal, &sensor, &mut choose) {
-                    NavOutcome::Move { dm, dn, .. } => Ok(Some(cell.offset(dm, dn))),
+                    NavOutcome::Move { dm, dn, decision } => {
+                        if commit {
+                            let cs = self.arena.cell_size_m();
+                            if let Some((state, option)) = decision {
+                                self.option_decisions.push(OptionDecision {
+                                    state,
+                                    option,
+                                    length_m: 0.0,
+                                    to_goal_m: octile_cells(goal.m - cell.m, goal.n - cell.n) * cs,
+                                });
+                            }
+                            let move_m = if dm != 0 && dn != 0 {
+                                std::f64::consts::SQRT_2 * cs
+                            } else {
+                                cs
+                            };
+                            self.option_path_m += move_m;
+                            if let Some(last) = self.option_decisions.last_mut() {
+                                last.length_m += move_m;
+                            }
+                        }
+                        Ok(Some(cell.offset(dm, dn)))
+                    }
                     NavOutcome::Reached => Ok(None),
                     NavOutcome::Stuck(why) => Err(format!("stuck at cell {cell}: {why}")),
                 }

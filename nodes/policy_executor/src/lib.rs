@@ -13,6 +13,7 @@
 //! | `follow` | does the robot follow `/cmd_vel`? (a dead velocity_controller, issue 15) |
 //! | `testing` | (tests, feature `testing`) policies built by hand for the executor's tests and `pioneer_graph`'s |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
+//! | `lockstep_run` | the lockstep loop through DDS, its publishers, and where its goals come from (`/goal_pose`, or an online learner's episodes) |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 //! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`], the `arm::episodes` state machine) |
 
@@ -21,6 +22,7 @@ pub mod executor;
 pub mod follow;
 pub mod localiser;
 pub mod lockstep;
+pub mod lockstep_run;
 pub mod motion;
 pub mod occupancy;
 pub mod params;
@@ -29,7 +31,9 @@ pub mod sensing;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
-pub use executor::{Executor, LoadError, Loaded, Outputs, RangeUse, Status, load};
+pub use executor::{
+    Executor, Explore, LoadError, Loaded, OptionDecision, Outputs, RangeUse, Status, load,
+};
 pub use params::{ArmGoal, ExpectedTask, Params, ZoneMode};
 pub use sensing::Pose2;
 

@@ -227,6 +227,18 @@ impl Decider {
         self.note(out)
     }
 
+    /// No decision at the `/odom` `o` (its period taken by [`Decider::period`]): the answer
+    /// is a stop, stamped t, and it is the command in force from here.
+    pub fn hold(&mut self, o: &Odometry) -> TwistStamped {
+        self.last_cmd = (0.0, 0.0);
+        let answer = TwistStamped {
+            header: Header::new(o.header.stamp, o.child_frame_id.clone()),
+            twist: Twist::planar(0.0, 0.0),
+        };
+        self.last_answer = Some(answer.clone());
+        answer
+    }
+
     /// The decision at the `/odom` `o` (its period taken by [`Decider::period`]); a sensed
     /// map it gives is in `map_frame`.
     pub fn decide(&mut self, exec: &mut Executor, o: &Odometry, map_frame: &str) -> Decision {

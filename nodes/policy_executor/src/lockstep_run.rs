@@ -14,10 +14,11 @@
 //!    first decision waits (up to `lockstep_goal_wait_s`) for its period's `/bumper`, which
 //!    the sim's start hold sends again until the loop answers: once it came, the bumper's
 //!    path is matched for the rest of the run;
-//! 3. the goals received; with no goal to drive to (idle, reached, failed) the executor
-//!    waits up to `lockstep_goal_wait_s` (wall) for the next one, once per idle streak:
-//!    the sim stands still at t meanwhile, so a goal sent on `reached` starts at a fixed
-//!    sim time;
+//! 3. the goals, from a [`Goals`] source: the node's is [`GoalTopic`] (the goals received
+//!    on `/goal_pose`; with no goal to drive to (idle, reached, failed) it waits up to
+//!    `lockstep_goal_wait_s` (wall) for the next one, once per idle streak: the sim stands
+//!    still at t meanwhile, so a goal sent on `reached` starts at a fixed sim time); an
+//!    online learner's sets its episodes up here (`q_trainer train --task task3 --online`);
 //! 4. the periodic check on sim time (every 50 ms, [`SimTicker`]); then `on_odom` at t.
 //!
 //! Every decision is answered on `/cmd_vel_stamped` stamped t with the command in force,
@@ -25,40 +26,206 @@
 //! follows t. Wall time is never an input: the executor's own wall-clock limits get sim
 //! time (a stalled sim stops the loop, it does not age it).
 
+use std::future::Future;
 use std::time::Duration;
 
-use msgs::{Bool, Odometry, PoseStamped, Range};
+use msgs::{Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg};
+use msgs::{Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{NodeRuntime, Pub, Sub, smol};
-use policy_executor::lockstep::{Decider, Period};
-use policy_executor::{Executor, Params, Status};
+use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, smol};
 
-use crate::Wires;
+use crate::executor::{Executor, Outputs, Status};
+use crate::lockstep::{Decider, Period};
+use crate::params::Params;
+
+/// The executor's publishers.
+pub struct Wires {
+    pub cmd_vel: Pub<Twist>,
+    /// Lockstep: `/cmd_vel_stamped`, one per `/odom` decided on.
+    pub cmd_vel_stamped: Option<Pub<TwistStamped>>,
+    /// The command in force (v [m/s], ω [rad/s]): the last one published.
+    pub last_cmd: std::cell::Cell<(f64, f64)>,
+    pub status: Pub<StringMsg>,
+    pub path: Pub<Path>,
+    /// The map frame the path is in.
+    pub frame: String,
+}
+
+impl Wires {
+    /// Publishes what the executor gave (a command, a path, a status; a failure is logged
+    /// with the sonar map).
+    pub fn publish(
+        &self,
+        out: Outputs,
+        exec: &Executor,
+        node: &NodeRuntimeCore,
+    ) -> Result<(), String> {
+        if let Some((v, w)) = out.cmd_vel {
+            self.cmd_vel.publish(Twist::planar(v, w))?;
+            self.last_cmd.set((v, w));
+        }
+        if let Some(path) = out.path {
+            let header = Header::new(node.clock().now(), self.frame.clone());
+            let poses = path
+                .into_iter()
+                .map(|(x, y)| PoseStamped {
+                    header: header.clone(),
+                    pose: Pose {
+                        position: Point { x, y, z: 0.0 },
+                        orientation: Quaternion::from_yaw(0.0),
+                    },
+                })
+                .collect();
+            self.path.publish(Path { header, poses })?;
+        }
+        if let Some(s) = out.status {
+            match &s {
+                Status::Failed(why) => {
+                    node.logger().warn(format!("failed: {why}"));
+                    if let Some(p) = exec.pose() {
+                        node.logger().info(format!(
+                            "at ({:.3}, {:.3}) m, {:.1}°; sonar map (# = obstacle, R = robot):\n{}",
+                            p.x_m,
+                            p.y_m,
+                            p.yaw_rad.to_degrees(),
+                            exec.belief_ascii().join("\n")
+                        ));
+                    }
+                }
+                other => node.logger().info(other.text()),
+            }
+            self.status.publish(StringMsg { data: s.text() })?;
+        }
+        Ok(())
+    }
+}
 
 /// The subscriptions and the sensed-map publisher `run` uses.
 pub struct Io<'a> {
     pub odom: &'a Sub<Odometry>,
-    pub goal: &'a Sub<PoseStamped>,
     pub bumper: &'a Sub<Bool>,
     pub ranges: &'a [Sub<Range>],
     pub sensed_map: &'a Pub<msgs::OccupancyGrid>,
 }
 
-/// Period of the pose's debug log [ns sim].
-const POSE_LOG_PERIOD_NS: i64 = 100_000_000;
+/// What a [`Goals`] source says at a decision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    /// Decide at t as usual.
+    Decide,
+    /// No decision at t: the period is answered with a stop (the world was changed under
+    /// the executor at t, e.g. an episode set up; its `/odom` of t is the old one).
+    Hold,
+    /// The run is over: the loop returns.
+    Stop,
+}
+
+/// What a goal source may touch at a decision.
+pub struct At<'a> {
+    pub exec: &'a mut Executor,
+    pub decider: &'a mut Decider,
+    pub wires: &'a Wires,
+    pub node: &'a NodeRuntimeCore,
+    /// The decision's sim time [s].
+    pub t_s: f64,
+}
+
+impl At<'_> {
+    /// Gives the executor a goal at the decision's sim time and publishes what it says.
+    pub fn goal(&mut self, g: &PoseStamped) -> Result<(), String> {
+        let out = self.decider.on_goal(self.exec, g, self.t_s);
+        self.wires.publish(out, self.exec, self.node)
+    }
+}
+
+/// Where the goals come from: step 3 of every decision.
+pub trait Goals {
+    /// Called at each decision before the executor decides; may give goals, replace the
+    /// executor, wait (the sim holds sim time until the period is answered).
+    fn at_decision(&mut self, at: At<'_>) -> impl Future<Output = Result<Step, String>>;
+}
 
 /// True when the executor has no goal to drive to.
-fn idle(s: &Status) -> bool {
+pub fn idle(s: &Status) -> bool {
     matches!(s, Status::Idle | Status::Reached | Status::Failed(_))
 }
 
+/// The node's goals: `/goal_pose`, and the wait for one when there is nothing to drive to.
+pub struct GoalTopic<'a> {
+    pub goal: &'a Sub<PoseStamped>,
+    /// `lockstep_goal_wait_s` [wall].
+    pub wait: Duration,
+    pub shutdown: Shutdown,
+    pub log: Logger,
+    /// The goal wait of this idle streak is used up.
+    spent: bool,
+}
+
+impl<'a> GoalTopic<'a> {
+    pub fn new(
+        goal: &'a Sub<PoseStamped>,
+        wait: Duration,
+        shutdown: Shutdown,
+        log: Logger,
+    ) -> Self {
+        GoalTopic {
+            goal,
+            wait,
+            shutdown,
+            log,
+            spent: false,
+        }
+    }
+
+    fn take(&self, g: &PoseStamped, at: &mut At<'_>) -> Result<(), String> {
+        self.log.info(format!(
+            "goal ({:.3}, {:.3}) m in `{}` at sim time {:.3} s",
+            g.pose.position.x, g.pose.position.y, g.header.frame_id, at.t_s
+        ));
+        at.goal(g)
+    }
+}
+
+impl Goals for GoalTopic<'_> {
+    async fn at_decision(&mut self, mut at: At<'_>) -> Result<Step, String> {
+        while let Some(g) = self.goal.try_recv()? {
+            self.spent = false;
+            self.take(&g, &mut at)?;
+        }
+        while idle(at.exec.status()) && !self.spent {
+            let mut timer = FutureExt::fuse(smol::Timer::after(self.wait));
+            select! {
+                m = self.goal.recv().fuse() => self.take(&m?, &mut at)?,
+                _ = timer => {
+                    self.log.info(format!(
+                        "lockstep: no goal within {:.1} s (wall) at sim time {:.3} s: running on; a goal is taken at the next decision",
+                        self.wait.as_secs_f64(), at.t_s
+                    ));
+                    self.spent = true;
+                }
+                () = self.shutdown.wait().fuse() => return Ok(Step::Stop),
+            }
+        }
+        if !idle(at.exec.status()) {
+            self.spent = false;
+        }
+        Ok(Step::Decide)
+    }
+}
+
+/// Period of the pose's debug log [ns sim].
+const POSE_LOG_PERIOD_NS: i64 = 100_000_000;
+
+/// The executor's lockstep loop (module doc) with `p`'s waits, on `exec`, until shutdown
+/// or until `goals` says [`Step::Stop`].
 pub async fn run(
-    node: &NodeRuntime<Params>,
+    node: &NodeRuntimeCore,
+    p: &Params,
     exec: &mut Executor,
     wires: &Wires,
     io: Io<'_>,
+    goals: &mut impl Goals,
 ) -> Result<(), String> {
-    let p = node.params();
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
     let sonar_wait = Duration::from_secs_f64(p.lockstep_sonar_wait_s);
@@ -79,8 +246,6 @@ pub async fn run(
     // A firing was complete once (the sonar path is matched), and a `/bumper` came.
     let mut sonar_matched = false;
     let mut bumper_seen = false;
-    // The goal wait of this idle streak is used up.
-    let mut goal_wait_spent = false;
     let mut sensed_last: Option<Vec<i8>> = None;
     log.info(format!(
         "lockstep: deciding on each {} stamp, sonar at {} Hz, answers on /cmd_vel_stamped",
@@ -165,36 +330,21 @@ pub async fn run(
             wires.publish(out, exec, node)?;
         }
 
-        // 3. Goals, and the wait for one when there is nothing to drive to.
-        let take_goal =
-            |g: PoseStamped, exec: &mut Executor, decider: &mut Decider| -> Result<(), String> {
-                log.info(format!(
-                    "goal ({:.3}, {:.3}) m in `{}` at sim time {t:.3} s",
-                    g.pose.position.x, g.pose.position.y, g.header.frame_id
-                ));
-                let out = decider.on_goal(exec, &g, t);
-                wires.publish(out, exec, node)
-            };
-        while let Some(g) = io.goal.try_recv()? {
-            goal_wait_spent = false;
-            take_goal(g, exec, &mut decider)?;
-        }
-        while idle(exec.status()) && !goal_wait_spent {
-            let mut timer = FutureExt::fuse(smol::Timer::after(goal_wait));
-            select! {
-                m = io.goal.recv().fuse() => take_goal(m?, exec, &mut decider)?,
-                _ = timer => {
-                    log.info(format!(
-                        "lockstep: no goal within {:.1} s (wall) at sim time {t:.3} s: running on; a goal is taken at the next decision",
-                        goal_wait.as_secs_f64()
-                    ));
-                    goal_wait_spent = true;
-                }
-                () = shutdown.wait().fuse() => return Ok(()),
+        // 3. Goals.
+        let at = At {
+            exec: &mut *exec,
+            decider: &mut decider,
+            wires,
+            node,
+            t_s: t,
+        };
+        match goals.at_decision(at).await? {
+            Step::Decide => {}
+            Step::Hold => {
+                answer.publish(decider.hold(&o))?;
+                continue;
             }
-        }
-        if !idle(exec.status()) {
-            goal_wait_spent = false;
+            Step::Stop => return Ok(()),
         }
 
         // 4. The periodic check on sim time, then the decision at t.

@@ -2,20 +2,16 @@
 //! `/cmd_vel`, `/executor/status`, `/executor/path`, `/executor/sensed_map`. All decisions are in the crate's
 //! core ([`policy_executor::Executor`]); this file wires topics to it.
 
-mod lockstep_loop;
-
 use std::time::{Duration, Instant};
 
-use msgs::{
-    Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg, Twist,
-    TwistStamped,
-};
+use msgs::{Bool, Odometry, Path, PoseStamped, Range, StringMsg, Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{Logger, NodeRuntime, Pub, qos, smol};
+use node_runtime::{Logger, NodeRuntime, qos, smol};
 use policy_executor::follow::{Follow, FollowWatch};
 use policy_executor::localiser::Localiser;
 use policy_executor::lockstep::SENSED_MAP_TICKS;
-use policy_executor::{Executor, Outputs, Params, Pose2, RangeUse, Status, load};
+use policy_executor::lockstep_run::{self, GoalTopic, Io, Wires};
+use policy_executor::{Executor, Params, Pose2, RangeUse, Status, load};
 
 fn main() {
     let mut node = NodeRuntime::<Params>::from_env("policy_executor");
@@ -25,64 +21,6 @@ fn main() {
     if let Err(e) = smol::block_on(run(&mut node)) {
         node.logger().error(&e);
         std::process::exit(1);
-    }
-}
-
-struct Wires {
-    cmd_vel: Pub<Twist>,
-    /// Lockstep: `/cmd_vel_stamped`, one per `/odom` decided on.
-    cmd_vel_stamped: Option<Pub<TwistStamped>>,
-    /// The command in force (v [m/s], ω [rad/s]): the last one published.
-    last_cmd: std::cell::Cell<(f64, f64)>,
-    status: Pub<StringMsg>,
-    path: Pub<Path>,
-    frame: String,
-}
-
-impl Wires {
-    fn publish(
-        &self,
-        out: Outputs,
-        exec: &Executor,
-        node: &NodeRuntime<Params>,
-    ) -> Result<(), String> {
-        if let Some((v, w)) = out.cmd_vel {
-            self.cmd_vel.publish(Twist::planar(v, w))?;
-            self.last_cmd.set((v, w));
-        }
-        if let Some(path) = out.path {
-            let header = Header::new(node.clock().now(), self.frame.clone());
-            let poses = path
-                .into_iter()
-                .map(|(x, y)| PoseStamped {
-                    header: header.clone(),
-                    pose: Pose {
-                        position: Point { x, y, z: 0.0 },
-                        orientation: Quaternion::from_yaw(0.0),
-                    },
-                })
-                .collect();
-            self.path.publish(Path { header, poses })?;
-        }
-        if let Some(s) = out.status {
-            match &s {
-                Status::Failed(why) => {
-                    node.logger().warn(format!("failed: {why}"));
-                    if let Some(p) = exec.pose() {
-                        node.logger().info(format!(
-                            "at ({:.3}, {:.3}) m, {:.1}°; sonar map (# = obstacle, R = robot):\n{}",
-                            p.x_m,
-                            p.y_m,
-                            p.yaw_rad.to_degrees(),
-                            exec.belief_ascii().join("\n")
-                        ));
-                    }
-                }
-                other => node.logger().info(other.text()),
-            }
-            self.status.publish(StringMsg { data: s.text() })?;
-        }
-        Ok(())
     }
 }
 
@@ -137,14 +75,19 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
         data: exec.status().text(),
     })?;
     if params.lockstep {
-        let io = lockstep_loop::Io {
+        let io = Io {
             odom: &odom,
-            goal: &goal,
             bumper: &bumper,
             ranges: &ranges,
             sensed_map: &sensed_map,
         };
-        lockstep_loop::run(node, &mut exec, &wires, io).await?;
+        let mut goals = GoalTopic::new(
+            &goal,
+            Duration::from_secs_f64(params.lockstep_goal_wait_s),
+            node.shutdown().clone(),
+            node.logger().clone(),
+        );
+        lockstep_run::run(node, &params, &mut exec, &wires, io, &mut goals).await?;
         wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
         node.logger().info("shutting down");
         return Ok(());
