@@ -4,6 +4,8 @@
 #          [--rtf X] [--planning N] [--episode-log CSV] --out FILE
 # learn.sh --task arm [--goal any|gripper] [--episodes N] [--seed S] [--init FILE] [--rtf X]
 #          [--episode-log CSV] --out FILE
+# learn.sh --task task3 [--episodes N] [--seed S] [--init FILE] [--rtf X] [--episode-log CSV]
+#          --out FILE
 #
 # Online learning (issue 14): starts sim, sonar, odometry and velocity_controller with the
 # sim in lockstep with the controller at real_time_factor 0 (as fast as the loop runs),
@@ -16,15 +18,19 @@
 # honoured. With --task arm: sim (arm_enabled, arm_lockstep, params/arm.yaml) and
 # `q_trainer train --task arm --online`, which learns through /arm/joint_states,
 # /arm/target, /arm/contact and /arm/joint_velocity_cmd, episode by episode as
-# policy_executor's arm mode (arm.sh) runs them, /sim/reset re-placing the object.
+# policy_executor's arm mode (arm.sh) runs them, /sim/reset re-placing the object. With
+# --task task3: sim, sonar, odometry and velocity_controller in lockstep as navigate.sh runs
+# them, and `q_trainer train --task task3 --online`, which drives policy_executor's own
+# lockstep loop with the options policy it learns (ε-greedy sides at hit points), each
+# episode on a random 10x10 map (20 % occupied) that /sim/set_pose puts into the sim.
 #
 #   --task      task1: empty arena of --grid N cells (default 10); task2: --map (default
 #               params/maps/task2_fixed.txt, goal cell 5,5 or --goal-cell); arm: the
-#               3-DOF arm of seed 001. task3 is not learnt online yet (README "Online
-#               learning").
+#               3-DOF arm of seed 001; task3: the options policy (seed 002 §5.2.2) on
+#               random maps.
 #   --goal      arm: any (any part touching the object wins, default) or gripper
 #   --episodes  episodes to run; without it tasks 1-2 stop when the greedy policy reaches
-#               the goal from every start, and the arm runs its 30 000
+#               the goal from every start, the arm runs its 30 000 and task3 100
 #   --init      start from this (model-trained) policy and fine-tune it online
 #   --rtf X     sim real_time_factor (default 0)
 #   --planning  Dyna-Q planning updates after each move, on a model of the arena learnt
@@ -59,9 +65,8 @@ while (($#)); do
 done
 [[ -n $out ]] || { log "--out FILE is required"; exit 2; }
 case $task in
-  task1|task2|arm) ;;
-  task3) log "--task task3: online learning is implemented for task1, task2 and arm only"; exit 2 ;;
-  *) log "--task must be task1, task2 or arm (got '${task}')"; exit 2 ;;
+  task1|task2|task3|arm) ;;
+  *) log "--task must be task1, task2, task3 or arm (got '${task}')"; exit 2 ;;
 esac
 if [[ $task == arm ]]; then
   case ${goal:-any} in any|gripper) ;; *) log "--goal must be any or gripper (got '$goal')"; exit 2 ;; esac
@@ -69,6 +74,10 @@ if [[ $task == arm ]]; then
   [[ -z $grid && -z $map && -z $goal_cell ]] || { log "--grid, --map and --goal-cell are for task1 and task2"; exit 2; }
 else
   [[ -z $goal ]] || { log "--goal is for --task arm (task 2 takes --goal-cell)"; exit 2; }
+fi
+if [[ $task == task3 ]]; then
+  [[ -z $planning || $planning == 0 ]] || { log "--planning is for task1 and task2"; exit 2; }
+  [[ -z $grid && -z $map && -z $goal_cell ]] || { log "--grid, --map and --goal-cell are for task1 and task2 (task3 draws its maps)"; exit 2; }
 fi
 [[ -z $episodes || $episodes =~ ^[1-9][0-9]*$ ]] || { log "--episodes must be an integer >= 1"; exit 2; }
 [[ -z $seed || $seed =~ ^[0-9]+$ ]] || { log "--seed must be an integer >= 0"; exit 2; }
@@ -92,6 +101,21 @@ if [[ $task == arm ]]; then
     -p arm_lockstep:=true -p real_time_factor:="$rtf"
   launch q_trainer "${trainer[@]}" --goal "${goal:-any}" --ros-args
   log "learning the arm online (real_time_factor $rtf, arm lockstep); the set stops when q_trainer is done"
+  supervise
+  exit
+fi
+
+if [[ $task == task3 ]]; then
+  mapfile -t ls_sim < <(lockstep_args sim)
+  mapfile -t ls_ctrl < <(lockstep_args velocity_controller)
+  sim_time=(-p use_sim_time:=true)
+  # The sim starts in an empty arena of the maps' size; each episode sends its own map.
+  launch sim --ros-args -p arena_rows:=10 -p arena_cols:=10 -p real_time_factor:="$rtf" "${ls_sim[@]}"
+  launch sonar --ros-args "${sim_time[@]}"
+  launch odometry --ros-args "${sim_time[@]}"
+  launch velocity_controller --ros-args "${sim_time[@]}" "${ls_ctrl[@]}"
+  launch q_trainer "${trainer[@]}" --state options --grid 10 --ros-args "${sim_time[@]}"
+  log "learning task3 (options) online (real_time_factor $rtf, lockstep); the set stops when q_trainer is done"
   supervise
   exit
 fi

@@ -163,6 +163,14 @@ pub const ONLINE_ARM: u16 = 182;
 pub const ONLINE_ARM_INIT: u16 = 183;
 /// Online learning: `--init` refusals for the arm (another goal), before any DDS traffic.
 pub const ONLINE_ARM_INIT_REFUSED: u16 = 184;
+/// Online learning: task 3 fine-tuned online on random maps, first run.
+pub const ONLINE_TASK3_A: u16 = 185;
+/// Online learning: the same task-3 run again (same seed, same file).
+pub const ONLINE_TASK3_B: u16 = 186;
+/// Online learning: the task-3 file run by policy_executor (executor_eval through DDS).
+pub const ONLINE_TASK3_EXECUTOR: u16 = 187;
+/// Online learning: a task-3 `--init` of another task refused before any DDS traffic.
+pub const ONLINE_TASK3_REFUSED: u16 = 188;
 
 /// A secured domain (issue 15): Enforce without keys refuses, Permissive runs unsecured.
 pub const SECURE_ENFORCE_REFUSED: u16 = 130;
@@ -190,6 +198,10 @@ pub const ALL: &[u16] = &[
     ONLINE_ARM,
     ONLINE_ARM_INIT,
     ONLINE_ARM_INIT_REFUSED,
+    ONLINE_TASK3_A,
+    ONLINE_TASK3_B,
+    ONLINE_TASK3_EXECUTOR,
+    ONLINE_TASK3_REFUSED,
     PARAM_VERBS_ALL_NODES,
     PARAM_LARGE_REPLY,
     PARAM_AFTER_BIG_REPLY,

@@ -18,6 +18,7 @@
 //! | `episode_log` | `train --episode-log`: a CSV row per episode, read back by `q_trainer curves` |
 //! | `online`, `online_dds` | `train --online`: tasks 1–2 learnt by driving the sim through DDS |
 //! | `online_arm` | `train --task arm --online`: the arm learnt through the sim's `/arm/*` topics |
+//! | `online_task3` | `train --task task3 --online`: the options learnt by driving the executor's loop on random maps put into the sim |
 
 pub mod arm_task;
 pub mod cli;
@@ -30,6 +31,7 @@ pub mod node_params;
 pub mod online;
 pub mod online_arm;
 pub mod online_dds;
+pub mod online_task3;
 pub mod options;
 pub mod plot;
 pub mod report;

@@ -419,6 +419,150 @@ fn prepare_online_arm(
     Ok((run, learner))
 }
 
+/// What `train --task task3 --online` learns with.
+struct OnlineTask3 {
+    learner: q_trainer::online_task3::Task3Learner,
+    executor: policy_executor::Params,
+    init_file: Option<PathBuf>,
+}
+
+/// Episodes of `train --task task3 --online` without `--episodes`.
+const TASK3_ONLINE_EPISODES: u64 = 100;
+/// The executor's file the online task-3 run drives with (learn.sh runs from the root).
+const EXECUTOR_PARAMS_FILE: &str = "params/policy_executor.yaml";
+/// A goal not reached in this much sim time ends its episode as a failure [s] (as
+/// `executor_eval`'s default `--goal-timeout-s`).
+const TASK3_GOAL_TIMEOUT_S: f64 = 120.0;
+/// Occupied share of the training maps: the model's (`train --task task3`).
+const TASK3_OCCUPIED_FRACTION: f64 = 0.2;
+
+/// `train --task task3 --online`'s learner and executor parameters from the merged
+/// parameters `p`, `--episodes` (default [`TASK3_ONLINE_EPISODES`]), `--planning` and
+/// `--init`: everything that can refuse the run, before the DDS participant starts. ε is
+/// the `epsilon` schedule if given; otherwise, from `--init`, the model's last ε (0.05:
+/// fine-tuning goes on where its schedule ended), from zero the model's schedule.
+fn prepare_online_task3(
+    p: &TrainerParams,
+    episodes_flag: Option<u64>,
+    planning: u32,
+    init: Option<&std::path::Path>,
+) -> Result<OnlineTask3> {
+    if planning > 0 {
+        bail!(
+            "--planning is for tasks 1 and 2 (a model of the grid's moves), not task 3's options"
+        );
+    }
+    let episodes = episodes_flag
+        .filter(|e| *e > 0)
+        .unwrap_or(TASK3_ONLINE_EPISODES);
+    let init_policy = init
+        .map(|f| Policy::load(f).with_context(|| format!("--init {}", f.display())))
+        .transpose()?;
+    let epsilon = if !p.epsilon.is_empty() {
+        EpsilonSchedule::parse(&p.epsilon).map_err(anyhow::Error::msg)?
+    } else if init_policy.is_some() {
+        EpsilonSchedule::Constant(0.05)
+    } else {
+        EpsilonSchedule::Linear {
+            start: 1.0,
+            end: 0.05,
+            episodes: episodes / 2,
+        }
+    };
+    let size = p.grid as usize;
+    let cfg = q_trainer::online_task3::Task3Config {
+        episodes,
+        size,
+        cell_size_m: p.cell_size_m,
+        occupied_fraction: TASK3_OCCUPIED_FRACTION,
+        epsilon,
+        seed: p.seed as u64,
+    };
+    let learner = q_trainer::online_task3::Task3Learner::new(cfg, init_policy.as_ref())
+        .with_context(|| match init {
+            Some(f) => format!("--init {} refused", f.display()),
+            None => "task 3 online".to_string(),
+        })?;
+    let executor = q_trainer::online_task3::executor_params(
+        std::path::Path::new(EXECUTOR_PARAMS_FILE),
+        size,
+        TASK3_GOAL_TIMEOUT_S,
+    )
+    .map_err(anyhow::Error::msg)?;
+    if (executor.cell_size_m - p.cell_size_m).abs() > 1e-9 {
+        bail!(
+            "{EXECUTOR_PARAMS_FILE} has cell_size_m {} m, the run {} m: give --cell-size-m {}",
+            executor.cell_size_m,
+            p.cell_size_m,
+            executor.cell_size_m
+        );
+    }
+    Ok(OnlineTask3 {
+        learner,
+        executor,
+        init_file: init.map(std::path::Path::to_path_buf),
+    })
+}
+
+/// `train --task task3 --online`: learns by driving the executor's loop on random maps put
+/// into the sim, writes the policy, logs the figures.
+fn online_task3_train(
+    node: &mut NodeRuntime<TrainerParams>,
+    run: OnlineTask3,
+    out: &std::path::Path,
+    progress_rate_hz: f64,
+    mut episode_log: Option<EpisodeLog>,
+) -> Result<()> {
+    let c = run.learner.config().clone();
+    node.logger().info(format!(
+        "learning task 3 (options) online: {} episodes on random {}×{} maps ({:.0} % occupied) put into the sim, seed {}{}; the executor with {EXECUTOR_PARAMS_FILE}",
+        c.episodes,
+        c.size,
+        c.size,
+        100.0 * c.occupied_fraction,
+        c.seed,
+        run.init_file
+            .as_ref()
+            .map(|f| format!(", from {}", f.display()))
+            .unwrap_or_default()
+    ));
+    let wires = q_trainer::online_task3::Task3Wires::new(node, &run.executor.map_frame_id)
+        .map_err(anyhow::Error::msg)?;
+    let progress = progress_publisher(node)?;
+    let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
+    let bar = progress_bar(Some(c.episodes));
+    let (policy, s) = q_trainer::online_task3::train_online(
+        node,
+        &wires,
+        run.learner,
+        run.executor,
+        &mut |p, learner| {
+            let ok = learner.success_rate();
+            publish(p.episode, p.episode_return, ok, p.epsilon);
+            bar.show(p.episode, p.episode_return, ok);
+        },
+    )
+    .map_err(anyhow::Error::msg)?;
+    bar.finish();
+    policy.save(out)?;
+    drop(publish);
+    if let Some(log) = episode_log {
+        log.finish()?;
+    }
+    let reached = s.outcomes.iter().filter(|(r, _)| *r).count();
+    node.logger().info(format!(
+        "trained task 3 (options) online in {:.1} s ({:.1} s of sim time): {} episodes, {} reached, {} option decisions, last-100 success {:.0} %; wrote {}",
+        s.wall_time_s,
+        s.sim_time_s,
+        s.episodes,
+        reached,
+        s.decisions,
+        100.0 * s.success_rate,
+        out.display()
+    ));
+    Ok(())
+}
+
 /// `train --online`: learns through DDS, writes the policy, logs the figures.
 fn online_train(
     node: &mut NodeRuntime<TrainerParams>,
@@ -535,12 +679,21 @@ fn run() -> Result<()> {
             // A flag is checked before the DDS participant exists (as the recorder does): a
             // refusal is the one line of the run, with no discovery warning beside it.
             let mut online_arm = None;
+            let mut online_task3 = None;
             if let Ok((.., params)) =
                 node_runtime::configure::<TrainerParams>("q_trainer", std::env::args().collect())
             {
                 let p = flags.over(&params).map_err(anyhow::Error::msg)?;
                 if online && p.task == TrainTask::Arm {
                     online_arm = Some(prepare_online_arm(
+                        &p,
+                        flags.episodes.map(|e| e as u64),
+                        planning,
+                        init.as_deref(),
+                    )?);
+                }
+                if online && p.task == TrainTask::Task3 && p.state == TrainState::Options {
+                    online_task3 = Some(prepare_online_task3(
                         &p,
                         flags.episodes.map(|e| e as u64),
                         planning,
@@ -657,6 +810,19 @@ fn run() -> Result<()> {
                 cfg.cell_size_m = m.cell_size_m();
                 cfg.map = Some(m);
                 cfg.goal = goal_cell.as_deref().map(parse_cell).transpose()?;
+            }
+            if online && task == Task::Task3Options {
+                let prepared = match online_task3.take() {
+                    Some(prepared) => prepared,
+                    None => prepare_online_task3(&p, online_episodes, planning, init.as_deref())?,
+                };
+                return online_task3_train(
+                    &mut node,
+                    prepared,
+                    &out,
+                    p.progress_rate_hz,
+                    episode_log,
+                );
             }
             if online {
                 let run = q_trainer::online_dds::OnlineRun {

@@ -61,7 +61,8 @@ enum Leg {
     Contact,
 }
 
-type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
+/// A `/sim/set_pose` or `/odometry/set_pose` client (nav_msgs/srv/SetMap).
+pub type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
 
 /// Counters of an online run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -155,6 +156,54 @@ pub async fn arena_from_map(
     })
 }
 
+/// A set-pose request for `pose` in `frame`, with an empty map.
+pub fn set_pose_request(frame: &str, pose: Pose2) -> SetMapRequest {
+    let mut req = SetMapRequest {
+        initial_pose: PoseWithCovarianceStamped::default(),
+        ..SetMapRequest::default()
+    };
+    req.initial_pose.header.frame_id = frame.to_owned();
+    let p = &mut req.initial_pose.pose.pose;
+    p.position.x = pose.x_m;
+    p.position.y = pose.y_m;
+    p.orientation = msgs::Quaternion::from_yaw(pose.yaw_rad);
+    req
+}
+
+/// Calls `what` with `req` (for `pose`), asking again every [`CALL_RETRY`] (a request can
+/// be lost while the service is still being discovered), up to [`CALL_ATTEMPTS`] times.
+pub async fn call_set_pose(
+    client: &SetPoseClient,
+    what: &'static str,
+    req: SetMapRequest,
+    pose: Pose2,
+    shutdown: &Shutdown,
+) -> Result<(), OnlineError> {
+    for _ in 0..CALL_ATTEMPTS {
+        let reply = select! {
+            r = client.async_call_service(Wire(req.clone())).fuse() => r.ok(),
+            _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
+            () = shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
+        };
+        match reply {
+            Some(Wire(SetMapResponse { success: true })) => return Ok(()),
+            Some(_) => {
+                return Err(OnlineError::Refused {
+                    what,
+                    x_m: pose.x_m,
+                    y_m: pose.y_m,
+                    yaw_rad: pose.yaw_rad,
+                });
+            }
+            None => {}
+        }
+    }
+    Err(OnlineError::NoReply {
+        what,
+        attempts: CALL_ATTEMPTS,
+    })
+}
+
 impl OnlineWires {
     pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, OnlineError> {
         Ok(OnlineWires {
@@ -181,38 +230,8 @@ impl OnlineWires {
         frame: &str,
         pose: Pose2,
     ) -> Result<(), OnlineError> {
-        let mut req = SetMapRequest {
-            initial_pose: PoseWithCovarianceStamped::default(),
-            ..SetMapRequest::default()
-        };
-        req.initial_pose.header.frame_id = frame.to_owned();
-        let p = &mut req.initial_pose.pose.pose;
-        p.position.x = pose.x_m;
-        p.position.y = pose.y_m;
-        p.orientation = msgs::Quaternion::from_yaw(pose.yaw_rad);
-        for _ in 0..CALL_ATTEMPTS {
-            let reply = select! {
-                r = client.async_call_service(Wire(req.clone())).fuse() => r.ok(),
-                _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
-                () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
-            };
-            match reply {
-                Some(Wire(SetMapResponse { success: true })) => return Ok(()),
-                Some(_) => {
-                    return Err(OnlineError::Refused {
-                        what,
-                        x_m: pose.x_m,
-                        y_m: pose.y_m,
-                        yaw_rad: pose.yaw_rad,
-                    });
-                }
-                None => {}
-            }
-        }
-        Err(OnlineError::NoReply {
-            what,
-            attempts: CALL_ATTEMPTS,
-        })
+        let req = set_pose_request(frame, pose);
+        call_set_pose(client, what, req, pose, &self.shutdown).await
     }
 
     async fn next_odom(&self) -> Result<(Pose2, f64), OnlineError> {

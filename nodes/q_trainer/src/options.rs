@@ -10,8 +10,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::tabular::{EpsilonSchedule, QTable, epsilon_greedy, max_among};
 
-/// Number of options chosen between (follow left / follow right).
-pub const N_OPTIONS: usize = 2;
+pub use grid_policy::navigator::N_OPTIONS;
 
 /// A random test or training case: a map with `occupied_fraction` of its cells occupied
 /// and a start and goal drawn uniformly among free cells connected by a path.
