@@ -51,7 +51,9 @@ pub enum LearnerError {
     NoGoal,
     #[error(transparent)]
     Task(#[from] tasks::TaskError),
-    #[error("--online learns task1, task2 and the arm (got {0})")]
+    #[error(
+        "--online learns task1, task2, task3 over options (--state options) and the arm (got {0})"
+    )]
     NotOnline(&'static str),
     #[error(
         "--init policy is for {task} on a {rows}×{cols} grid; the online run is {run_task} on the sim's {arena_rows}×{arena_cols} arena"
