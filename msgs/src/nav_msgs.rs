@@ -99,7 +99,8 @@ impl OccupancyGrid {
 }
 
 /// nav_msgs/srv/SetMap request: "set a new map together with an initial pose". The sim's
-/// `/sim/set_pose` and the odometry's `~/set_pose` use it for the pose alone (an empty `map`).
+/// `/sim/set_pose` takes both (or the pose alone, with an empty `map`); the odometry's
+/// `~/set_pose` the pose alone.
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct SetMapRequest {
     /// The map to set (empty: keep the current one).

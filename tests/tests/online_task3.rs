@@ -137,11 +137,35 @@ fn task3_fine_tuned_online_on_random_maps_is_the_same_for_the_same_seed_and_driv
         "{changed} entries moved for {decisions} decisions"
     );
 
-    // Same seed, same file (but for the wall time), whatever else the machine runs.
+    // Same seed, same run: the same values, the same episodes (each one's return, i.e.
+    // path length, and its end), whatever else the machine runs.
     let run_b = learn(&model, &b, &log_b, domains::ONLINE_TASK3_B);
     assert!(run_b.success(), "{}", show(&run_b));
     let again = Policy::load(&b).expect("the second run's policy");
     assert_eq!(again.q(), online.q(), "same seed, same values");
+    let returns = |csv: &Path| -> Vec<String> {
+        std::fs::read_to_string(csv)
+            .expect("episode log")
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap_or_default().to_owned())
+            .collect()
+    };
+    assert_eq!(returns(&log_a), returns(&log_b));
+    let ends = |log: &str| -> Vec<String> {
+        log.lines()
+            .filter(|l| {
+                l.starts_with("[q_trainer]") && (l.ends_with("reached") || l.contains("failed:"))
+            })
+            .map(|l| l.rsplit("]: ").next().unwrap_or_default().to_owned())
+            .collect()
+    };
+    assert_eq!(ends(err).len(), EPISODES, "{err}");
+    assert_eq!(ends(err), ends(&run_b.stderr));
+    // No sonar firing given up on: every decision had its ranges.
+    for log in [err, &run_b.stderr] {
+        assert!(!log.contains("did not all come"), "{log}");
+    }
 
     // policy_executor runs the file unchanged, through DDS, on a map it was not trained on.
     let eval = dir.path().join("eval");

@@ -201,7 +201,7 @@ fn options_decisions(exec: fn(&Params) -> Executor) -> (Status, Vec<OptionDecisi
 }
 
 fn exploring_options_executor(p: &Params) -> Executor {
-    options_executor(p).with_exploration(Explore::new(1.0, 7))
+    options_executor(p).with_exploration(Explore::new(1.0, 9))
 }
 
 #[test]
@@ -234,6 +234,13 @@ fn the_executor_records_each_hit_point_choice_as_the_online_learner_needs_it() {
     assert_eq!((s1, s2), (Status::Reached, Status::Reached));
     assert!(!explored.is_empty());
     assert_eq!(explored, again);
+    // Seed 9's first draw takes the side the greedy policy does not (seeds 7 and 8 draw the
+    // greedy one): exploration reaches the choice.
+    assert_ne!(
+        Some(explored[0].option),
+        policy.greedy_action(explored[0].state),
+        "{explored:?}"
+    );
 }
 
 #[test]

@@ -339,6 +339,9 @@ pub struct Executor {
     /// Options task: the cell moves committed for the current goal [m] (as
     /// [`OptionDecision::length_m`], from the start, before any decision too).
     option_path_m: f64,
+    /// Options task: the last look-ahead step chose a side (with exploration the committed
+    /// step there may take the other one).
+    lookahead_chose: bool,
 }
 
 /// The motion controller's settings among the executor's parameters.
@@ -399,6 +402,7 @@ impl Executor {
             explore: None,
             option_decisions: Vec::new(),
             option_path_m: 0.0,
+            lookahead_chose: false,
         }
     }
 
@@ -713,7 +717,9 @@ impl Executor {
         let sonar_task = matches!(self.task(), Some(Task::Task3 | Task::Task3Options));
         let straight_on = matches!(self.decide(next, pose, false, true), Ok(Some(after))
             if (after.m - next.m, after.n - next.n) == mv
-                && (!sonar_task || (self.local.known_free(after) && !self.needs_look(next))));
+                && (!sonar_task || (self.local.known_free(after) && !self.needs_look(next))))
+            // Exploring, a side chosen at `next` may be the other one: brake there.
+            && !(self.explore.is_some() && self.lookahead_chose);
         if let Some(d) = &mut self.drive {
             d.steps += 1;
             d.target = Some(next);
@@ -814,6 +820,9 @@ impl Executor {
                 };
                 match nav.step(cell, goal, &sensor, &mut choose) {
                     NavOutcome::Move { dm, dn, decision } => {
+                        if !commit {
+                            self.lookahead_chose = decision.is_some();
+                        }
                         if commit {
                             let cs = self.arena.cell_size_m();
                             if let Some((state, option)) = decision {

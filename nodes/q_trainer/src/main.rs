@@ -437,13 +437,15 @@ const TASK3_GOAL_TIMEOUT_S: f64 = 120.0;
 const TASK3_OCCUPIED_FRACTION: f64 = 0.2;
 
 /// `train --task task3 --online`'s learner and executor parameters from the merged
-/// parameters `p`, `--episodes` (default [`TASK3_ONLINE_EPISODES`]), `--planning` and
-/// `--init`: everything that can refuse the run, before the DDS participant starts. ε is
-/// the `epsilon` schedule if given; otherwise, from `--init`, the model's last ε (0.05:
-/// fine-tuning goes on where its schedule ended), from zero the model's schedule.
+/// parameters `p`, `--episodes` (default [`TASK3_ONLINE_EPISODES`]), `--epsilon`,
+/// `--planning` and `--init`: everything that can refuse the run, before the DDS
+/// participant starts. ε is the `--epsilon` schedule if given (only the flag: the params
+/// file's is the model's); otherwise, from `--init`, the model's last ε (0.05: fine-tuning
+/// goes on where its schedule ended), from zero 1 → 0.05 over half the episodes.
 fn prepare_online_task3(
     p: &TrainerParams,
     episodes_flag: Option<u64>,
+    epsilon_flag: Option<&str>,
     planning: u32,
     init: Option<&std::path::Path>,
 ) -> Result<OnlineTask3> {
@@ -458,8 +460,9 @@ fn prepare_online_task3(
     let init_policy = init
         .map(|f| Policy::load(f).with_context(|| format!("--init {}", f.display())))
         .transpose()?;
-    let epsilon = if !p.epsilon.is_empty() {
-        EpsilonSchedule::parse(&p.epsilon).map_err(anyhow::Error::msg)?
+    // Online, only the flag counts (the params file's schedule is the model's).
+    let epsilon = if let Some(e) = epsilon_flag {
+        EpsilonSchedule::parse(e).map_err(anyhow::Error::msg)?
     } else if init_policy.is_some() {
         EpsilonSchedule::Constant(0.05)
     } else {
@@ -487,8 +490,7 @@ fn prepare_online_task3(
         std::path::Path::new(EXECUTOR_PARAMS_FILE),
         size,
         TASK3_GOAL_TIMEOUT_S,
-    )
-    .map_err(anyhow::Error::msg)?;
+    )?;
     if (executor.cell_size_m - p.cell_size_m).abs() > 1e-9 {
         bail!(
             "{EXECUTOR_PARAMS_FILE} has cell_size_m {} m, the run {} m: give --cell-size-m {}",
@@ -526,8 +528,7 @@ fn online_task3_train(
             .map(|f| format!(", from {}", f.display()))
             .unwrap_or_default()
     ));
-    let wires = q_trainer::online_task3::Task3Wires::new(node, &run.executor.map_frame_id)
-        .map_err(anyhow::Error::msg)?;
+    let wires = q_trainer::online_task3::Task3Wires::new(node, &run.executor.map_frame_id)?;
     let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
     let bar = progress_bar(Some(c.episodes));
@@ -541,8 +542,7 @@ fn online_task3_train(
             publish(p.episode, p.episode_return, ok, p.epsilon);
             bar.show(p.episode, p.episode_return, ok);
         },
-    )
-    .map_err(anyhow::Error::msg)?;
+    )?;
     bar.finish();
     policy.save(out)?;
     drop(publish);
@@ -696,6 +696,7 @@ fn run() -> Result<()> {
                     online_task3 = Some(prepare_online_task3(
                         &p,
                         flags.episodes.map(|e| e as u64),
+                        flags.epsilon.as_deref(),
                         planning,
                         init.as_deref(),
                     )?);
@@ -814,7 +815,13 @@ fn run() -> Result<()> {
             if online && task == Task::Task3Options {
                 let prepared = match online_task3.take() {
                     Some(prepared) => prepared,
-                    None => prepare_online_task3(&p, online_episodes, planning, init.as_deref())?,
+                    None => prepare_online_task3(
+                        &p,
+                        online_episodes,
+                        flags.epsilon.as_deref(),
+                        planning,
+                        init.as_deref(),
+                    )?,
                 };
                 return online_task3_train(
                     &mut node,

@@ -62,6 +62,12 @@ pub const INIT_VISITS: u32 = 10;
 /// `online_dds`'s quiet time before a set-pose).
 pub const QUIET_S: f64 = 1.0;
 
+/// Sim time [s] the robot stands still at its new pose before the episode's executor
+/// starts: the sonar node's median filter (`median_window` 3 at 25 Hz, params/sonar.yaml:
+/// 0.12 s; up to 15 readings, 0.6 s) still holds readings of the last map for its first
+/// firings at the new pose, which a fresh executor would map as obstacles.
+pub const SETTLE_S: f64 = 0.8;
+
 /// The stream of the case draws (the model's `train_options` streams are 0.. per thread;
 /// `executor_eval` seeds its own per map): the training maps are not the evaluation's.
 const CASE_STREAM: u64 = 0x7a5c_3001;
@@ -93,6 +99,24 @@ pub enum Task3Error {
     Occupancy(f64),
     #[error(transparent)]
     Policy(#[from] grid_policy::PolicyError),
+    #[error("executor parameters from {file}: {reason}")]
+    ExecutorParams { file: String, reason: String },
+}
+
+/// Why an online task-3 run stopped without a policy.
+#[derive(Debug, thiserror::Error)]
+pub enum Task3RunError {
+    #[error(transparent)]
+    Wire(#[from] node_runtime::WireError),
+    /// The executor's loop ended on an error (a topic, a set-pose call refused or
+    /// unanswered).
+    #[error("{0}")]
+    Loop(String),
+    #[error(transparent)]
+    Learner(#[from] Task3Error),
+    /// Shutdown came before the last episode.
+    #[error("stopped after {done} of {episodes} episodes, no policy written")]
+    Stopped { done: u64, episodes: u64 },
 }
 
 /// What an online task-3 run learns on.
@@ -288,9 +312,9 @@ impl Task3Learner {
 enum Phase {
     /// The next case is to be put into the sim.
     SetUp,
-    /// The case is in the sim; the goal goes to the executor at the next decision (the
-    /// `/odom` of this one was from before the set-pose).
-    Starting(EpisodePlan),
+    /// The case is in the sim; the robot stands still until this sim time [s] (the
+    /// periods answered with a stop, no decision), then a fresh executor gets the goal.
+    Settling(EpisodePlan, f64),
     Driving(EpisodePlan),
     /// The robot stands still until this sim time [s].
     Quiet(f64),
@@ -305,6 +329,8 @@ pub struct Episodes<'a> {
     odom_set_pose: &'a SetPoseClient,
     map_frame: String,
     odom_frame: String,
+    /// The node's frame prefix, the executor's too (goals come in the prefixed map frame).
+    frame_prefix: String,
     phase: Phase,
     progress: &'a mut dyn FnMut(&OptionsProgress, &Task3Learner),
     started: Instant,
@@ -318,6 +344,7 @@ pub struct SetUp<'a> {
     pub odom_set_pose: &'a SetPoseClient,
     pub map_frame: String,
     pub odom_frame: String,
+    pub frame_prefix: String,
 }
 
 impl<'a> Episodes<'a> {
@@ -335,6 +362,7 @@ impl<'a> Episodes<'a> {
             odom_set_pose: setup.odom_set_pose,
             map_frame: setup.map_frame,
             odom_frame: setup.odom_frame,
+            frame_prefix: setup.frame_prefix,
             phase: Phase::SetUp,
             progress,
             started: Instant::now(),
@@ -355,7 +383,8 @@ impl<'a> Episodes<'a> {
             task: Task::Task3Options,
             arena: GridMap::empty(c.size, c.size, c.cell_size_m),
         };
-        Ok(Executor::new(self.executor_params.clone(), Ok(loaded)))
+        Ok(Executor::new(self.executor_params.clone(), Ok(loaded))
+            .with_frame_prefix(&self.frame_prefix))
     }
 
     /// A fresh executor for `plan`, with the current values and its exploration.
@@ -368,6 +397,7 @@ impl<'a> Episodes<'a> {
             arena: GridMap::empty(c.size, c.size, c.cell_size_m),
         };
         Ok(Executor::new(self.executor_params.clone(), Ok(loaded))
+            .with_frame_prefix(&self.frame_prefix)
             .with_exploration(Explore::new(plan.epsilon, plan.explore_seed)))
     }
 
@@ -446,11 +476,17 @@ impl Goals for Episodes<'_> {
                     self.place(&plan, &shutdown)
                         .await
                         .map_err(|e| e.to_string())?;
-                    *at.exec = self.executor(&plan).map_err(|e| e.to_string())?;
-                    self.phase = Phase::Starting(plan);
+                    self.phase = Phase::Settling(plan, at.t_s + SETTLE_S);
                     return Ok(Step::Hold);
                 }
-                Phase::Starting(plan) => {
+                Phase::Settling(plan, until_s) => {
+                    if at.t_s < until_s {
+                        self.phase = Phase::Settling(plan, until_s);
+                        return Ok(Step::Hold);
+                    }
+                    // Every range from here on was measured at the new pose, every filter
+                    // window refilled there: the executor starts with nothing sensed.
+                    *at.exec = self.executor(&plan).map_err(|e| e.to_string())?;
                     let (x, y) = plan.case.map.centre_of(plan.case.goal);
                     let mut g = PoseStamped::default();
                     g.header.frame_id = self.map_frame.clone();
@@ -467,20 +503,33 @@ impl Goals for Episodes<'_> {
 }
 
 /// The executor's parameters for the online run: `file` (params/policy_executor.yaml) with
-/// lockstep on and the grid of `size` cells; a goal not reached in `goal_timeout_s` of sim
-/// time ends its episode as a failure.
+/// what launchers give policy_executor in lockstep (`lockstep`, `lockstep_goal_wait_s` 30 s,
+/// common.sh's `lockstep_args`), the grid of `size` cells, and `goal_timeout_s`: a goal not
+/// reached in that much sim time ends its episode as a failure.
 pub fn executor_params(
     file: &std::path::Path,
     size: usize,
     goal_timeout_s: f64,
-) -> Result<policy_executor::Params, String> {
-    let mut argv = vec!["policy_executor".to_string(), "--ros-args".to_string()];
-    if file.exists() {
-        argv.extend(["--params-file".to_string(), file.display().to_string()]);
+) -> Result<policy_executor::Params, Task3Error> {
+    let refused = |reason: String| Task3Error::ExecutorParams {
+        file: file.display().to_string(),
+        reason,
+    };
+    if !file.is_file() {
+        return Err(refused(
+            "no such file (run from the repository root, as learn.sh does)".into(),
+        ));
     }
+    let mut argv = vec![
+        "policy_executor".to_string(),
+        "--ros-args".to_string(),
+        "--params-file".to_string(),
+        file.display().to_string(),
+    ];
     for kv in [
         "use_sim_time:=true".to_string(),
         "lockstep:=true".to_string(),
+        "lockstep_goal_wait_s:=30.0".to_string(),
         format!("grid_rows:={size}"),
         format!("grid_cols:={size}"),
         format!("goal_timeout_s:={goal_timeout_s:?}"),
@@ -489,7 +538,7 @@ pub fn executor_params(
     }
     node_runtime::configure::<policy_executor::Params>("policy_executor", argv)
         .map(|(.., p)| p)
-        .map_err(|e| format!("executor parameters from {}: {e}", file.display()))
+        .map_err(|e| refused(e.to_string()))
 }
 
 /// The figures of an online task-3 run.
@@ -520,7 +569,10 @@ pub struct Task3Wires {
 impl Task3Wires {
     /// The executor's subscriptions and publishers (as policy_executor's, lockstep), and
     /// clients of `/sim/set_pose` and `/odometry/set_pose`; paths in `map_frame_id`.
-    pub fn new(node: &mut NodeRuntimeCore, map_frame_id: &str) -> Result<Task3Wires, String> {
+    pub fn new(
+        node: &mut NodeRuntimeCore,
+        map_frame_id: &str,
+    ) -> Result<Task3Wires, node_runtime::WireError> {
         Ok(Task3Wires {
             odom: node.subscription::<Odometry>("odom", qos::reliable(10))?,
             bumper: node.subscription::<Bool>("bumper", qos::reliable(10))?,
@@ -559,7 +611,7 @@ pub fn train_online(
     learner: Task3Learner,
     executor_params: policy_executor::Params,
     progress: &mut dyn FnMut(&OptionsProgress, &Task3Learner),
-) -> Result<(Policy, Task3Summary), String> {
+) -> Result<(Policy, Task3Summary), Task3RunError> {
     let wires = &w.wires;
     let (sim_set_pose, odom_set_pose) = (&w.sim_set_pose, &w.odom_set_pose);
     let started = Instant::now();
@@ -569,12 +621,13 @@ pub fn train_online(
         SetUp {
             sim_set_pose,
             odom_set_pose,
-            map_frame: node.frame("map"),
+            map_frame: node.frame(&executor_params.map_frame_id),
             odom_frame: node.frame("odom"),
+            frame_prefix: node.frame_prefix().to_owned(),
         },
         progress,
     );
-    let mut exec = episodes.idle_executor().map_err(|e| e.to_string())?;
+    let mut exec = episodes.idle_executor()?;
     let io = Io {
         odom: &w.odom,
         bumper: &w.bumper,
@@ -588,19 +641,19 @@ pub fn train_online(
         wires,
         io,
         &mut episodes,
-    ))?;
+    ))
+    .map_err(Task3RunError::Loop)?;
     wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
     let outcomes = std::mem::take(&mut episodes.outcomes);
     let learner = episodes.into_learner();
     let wall_time_s = started.elapsed().as_secs_f64();
     if learner.episodes_done() < learner.config().episodes {
-        return Err(format!(
-            "stopped after {} of {} episodes, no policy written",
-            learner.episodes_done(),
-            learner.config().episodes
-        ));
+        return Err(Task3RunError::Stopped {
+            done: learner.episodes_done(),
+            episodes: learner.config().episodes,
+        });
     }
-    let policy = learner.policy(wall_time_s).map_err(|e| e.to_string())?;
+    let policy = learner.policy(wall_time_s)?;
     let summary = Task3Summary {
         episodes: learner.episodes_done(),
         decisions: learner.decisions(),

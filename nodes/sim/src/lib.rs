@@ -171,9 +171,10 @@ fn stamp(world: &World) -> Time {
 /// The arena a `/sim/set_pose` request carries in its `map` (nav_msgs/OccupancyGrid, as the
 /// sim publishes `/map`: a cell is occupied at 50 or more, unknown counts as free): `None`
 /// for an empty map (the pose alone, rclpy's default request). Refused, with the reason,
-/// for a map in another frame than `map_frame` (an empty frame id is taken as it), whose
-/// data does not fill `width × height`, whose resolution is not positive, or with a side
-/// longer than [`MAX_ARENA_CELLS`] cells (as `arena_rows` / `arena_cols`).
+/// for a map in another frame than `map_frame` (an empty frame id is taken as it), with a
+/// side longer than [`MAX_ARENA_CELLS`] cells (as `arena_rows` / `arena_cols`), an origin
+/// that is not finite or is rotated, data that does not fill `width × height`, or a
+/// resolution that is not positive.
 pub fn map_of_set_pose(
     map: &msgs::OccupancyGrid,
     map_frame: &str,
@@ -191,6 +192,19 @@ pub fn map_of_set_pose(
     if w > MAX_ARENA_CELLS || h > MAX_ARENA_CELLS {
         return Err(format!(
             "the map is {w} x {h} cells, a side longer than the sim's {MAX_ARENA_CELLS}"
+        ));
+    }
+    let o = &map.info.origin;
+    if !(o.position.x.is_finite() && o.position.y.is_finite()) {
+        return Err(format!(
+            "the map's origin ({}, {}) is not finite",
+            o.position.x, o.position.y
+        ));
+    }
+    let yaw = o.orientation.yaw();
+    if !(yaw.is_finite() && yaw.abs() < 1e-9) {
+        return Err(format!(
+            "the map's origin is rotated by {yaw} rad: the sim's arena is axis-aligned"
         ));
     }
     let cells = u64::from(w) * u64::from(h);

@@ -480,6 +480,20 @@ fn a_set_pose_map_is_read_as_the_sim_publishes_its_map_and_bad_ones_are_refused(
             .unwrap_err()
             .contains("resolution 0")
     );
+    let mut nan = msg.clone();
+    nan.info.origin.position.x = f64::NAN;
+    assert!(
+        map_of_set_pose(&nan, "map")
+            .unwrap_err()
+            .contains("not finite")
+    );
+    let mut turned = msg.clone();
+    turned.info.origin.orientation = msgs::Quaternion::from_yaw(0.5);
+    assert!(
+        map_of_set_pose(&turned, "map")
+            .unwrap_err()
+            .contains("rotated by 0.5")
+    );
     let mut huge = msg;
     huge.info.width = 100_000;
     assert!(

@@ -33,6 +33,10 @@ pub struct BaseIo {
     _tf_static: Pub<TfMessage>,
     /// `/map`, published again when `/sim/set_pose` brings a new one.
     map: Pub<OccupancyGrid>,
+    /// The last `/sim/set_pose` applied and its sim time [ns]: the same request again at
+    /// the same sim time (a caller's retry after a lost reply) is answered, not applied
+    /// twice (each placement fires the sonar, whose noise draws the run depends on).
+    last_set_pose: std::cell::RefCell<Option<(i64, SetMapRequest)>>,
 }
 
 impl BaseIo {
@@ -59,6 +63,7 @@ impl BaseIo {
             map_frame: node.frame(&world.params().map_frame_id),
             _tf_static: tf_static,
             map,
+            last_set_pose: std::cell::RefCell::new(None),
         })
     }
 
@@ -143,12 +148,13 @@ impl BaseIo {
     pub fn serve_reset(&self, world: &mut World, log: &Logger) -> Result<usize, WireError> {
         let served = self.reset.serve_pending(|_req| {
             world.reset();
-            let p = world.params();
+            // The start of the parameters, or of the last `/sim/set_pose` with a map.
+            let p = world.pose();
             let message = format!(
                 "robot back at ({}, {}) yaw {} at sim time {:.3} s; encoders keep their counts",
-                p.start_x_m,
-                p.start_y_m,
-                p.start_yaw_rad,
+                p.x_m,
+                p.y_m,
+                p.yaw_rad,
                 world.time_s()
             );
             log.info(format!("/sim/reset: {message}"));
@@ -170,6 +176,19 @@ impl BaseIo {
         let mut set = 0;
         let mut new_map = false;
         self.set_pose.serve_pending(|req| {
+            let now_ns = world.time_ns();
+            if self
+                .last_set_pose
+                .borrow()
+                .as_ref()
+                .is_some_and(|(t, last)| *t == now_ns && *last == req)
+            {
+                log.info(format!(
+                    "/sim/set_pose: the same request again at sim time {:.3} s: answered, already applied",
+                    world.time_s()
+                ));
+                return SetMapResponse { success: true };
+            }
             // Only logged: the request's own fault or the world's refusal, as text.
             let result = odometry::pose_of_set_pose(&req, &self.map_frame)
                 .map_err(|e| e.to_string())
@@ -184,6 +203,7 @@ impl BaseIo {
             match result {
                 Ok(pose) => {
                     set += 1;
+                    *self.last_set_pose.borrow_mut() = Some((now_ns, req.clone()));
                     let with_map = !req.map.data.is_empty();
                     new_map |= with_map;
                     log.info(format!(
