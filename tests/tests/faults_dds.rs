@@ -388,9 +388,9 @@ fn drive_set(domain: u16, dir: &Path) -> Vec<Proc> {
     set
 }
 
-/// Kills `victim` of the set 1 s into a drive to the far corner (the rclpy peer sends the
-/// goal and does the kill); returns the peer's report. Every other node must be running
-/// afterwards and stop cleanly on SIGINT.
+/// Kills `victim` of the set 1 s into a drive to (-1.75, 1.75), 2.5 m away (the rclpy peer
+/// sends the goal and does the kill); returns the peer's report. Every other node must be
+/// running afterwards and stop cleanly on SIGINT.
 fn kill_mid_drive(domain: u16, victim: &str, expect: &str) -> serde_json::Value {
     let dir = tempfile::tempdir().expect("tmp");
     let mut set = drive_set(domain, dir.path());
@@ -401,7 +401,11 @@ fn kill_mid_drive(domain: u16, victim: &str, expect: &str) -> serde_json::Value 
     let pid = set[at].pid().to_string();
     let o = pioneer_tests::run_peer(
         "node_death.py",
-        &["-2.25", "2.25", &pid, expect, "60"],
+        // Not a corner cell: there the disc has 5 cm to either wall, and after the sonar's
+        // kill the executor drives on odometry alone, whose drift under the sim's 1 % wheel
+        // slip grazed the north wall four times and failed the goal once in CI (the
+        // online learner's grazes have this cause too, README "Online learning").
+        &["-1.75", "1.75", &pid, expect, "60"],
         domain,
         Duration::from_secs(150),
     );

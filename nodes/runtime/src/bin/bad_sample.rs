@@ -121,16 +121,20 @@ fn run(a: &Args) -> Result<(), String> {
             when_full: node_runtime::ros2_client::qos::WhenFull::Wait(Duration::from_secs(1)),
         })
         .history(History::KeepAll);
+    // From here a refusal ends the process with the participant alive: dropped on the
+    // way out of a refused create_topic, rustdds's discovery thread once panicked joining
+    // itself ("failed to join thread: Resource deadlock avoided"), four more lines after
+    // the one that says why (a CI run of tests/security.rs).
     let topic = node
         .create_topic(
             &Name::parse(&a.topic).map_err(|e| format!("--topic {}: {e:?}", a.topic))?,
             MessageTypeName::new(package, name),
             &qos,
         )
-        .map_err(|e| format!("{e:?}"))?;
+        .unwrap_or_else(|e| die(&format!("{e:?}")));
     let publisher = node
         .create_publisher::<Raw>(&topic, Some(qos))
-        .map_err(|e| format!("publisher {}: {e:?}", a.topic))?;
+        .unwrap_or_else(|e| die(&format!("publisher {}: {e:?}", a.topic)));
     // ros2-client counts matched readers only on a spinning node; wait for discovery
     // (SPDP and SEDP on one host take well under a second) instead.
     std::thread::sleep(a.wait);
@@ -153,10 +157,15 @@ fn run(a: &Args) -> Result<(), String> {
     Ok(())
 }
 
+/// Says why in one line and ends the process at once, without dropping anything.
+fn die(why: &str) -> ! {
+    eprintln!("bad_sample: error: {why}");
+    std::process::exit(1);
+}
+
 fn main() {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     if let Err(e) = parse(&argv).and_then(|a| run(&a)) {
-        eprintln!("bad_sample: error: {e}");
-        std::process::exit(1);
+        die(&e);
     }
 }
