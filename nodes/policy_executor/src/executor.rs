@@ -301,6 +301,10 @@ impl RangeMap for MapView<'_> {
     fn cell_size_m(&self) -> f64 {
         self.arena.cell_size_m()
     }
+    fn uniform_box(&self, x_m: f64, y_m: f64) -> Option<[f64; 4]> {
+        // The sensed map's cells are the arena's.
+        crate::localiser::cell_box(self.arena, x_m, y_m)
+    }
 }
 
 /// The executor.
@@ -372,12 +376,7 @@ impl Executor {
             Ok(_) => Status::Idle,
             Err(e) => Status::Failed(format!("policy refused: {e}")),
         };
-        let localiser = Localiser::new(LocaliserConfig {
-            gain: params.localiser_gain,
-            max_range_m: params.localiser_max_range_m,
-            max_residual_m: params.localiser_max_residual_m,
-            range_delay_s: params.localiser_range_delay_s,
-        });
+        let localiser = Localiser::new(LocaliserConfig::of(&params));
         Executor {
             motion: {
                 let mut m = MotionController::new(motion_config(&params));

@@ -39,6 +39,119 @@ pub trait RangeMap {
     fn occupied_at(&self, x_m: f64, y_m: f64) -> bool;
     /// Cell size [m] (ray steps are a fraction of it).
     fn cell_size_m(&self) -> f64;
+    /// A box `[x_min, x_max, y_min, y_max]` [m] around the free point (x, y) inside which
+    /// `occupied_at` is everywhere what it is at (x, y) (`None`: not known, every point is
+    /// asked). A ray's march asks again only once it leaves the box: the same samples with
+    /// the same answers, a cell's worth of them per question.
+    fn uniform_box(&self, _x_m: f64, _y_m: f64) -> Option<[f64; 4]> {
+        None
+    }
+}
+
+/// The cell of `map` around (x, y) as a [`RangeMap::uniform_box`], shrunk by 1 nm on every
+/// side, so that each point strictly inside it is in that cell by `GridMap::cell_at`'s
+/// rounding too (its error is ~1e-15 m at these magnitudes); `None` off the map.
+pub fn cell_box(map: &gridmap::GridMap, x_m: f64, y_m: f64) -> Option<[f64; 4]> {
+    const MARGIN_M: f64 = 1e-9;
+    let c = map.cell_at(x_m, y_m)?;
+    let (cx, cy) = map.centre_of(c);
+    let h = 0.5 * map.cell_size_m() - MARGIN_M;
+    Some([cx - h, cx + h, cy - h, cy + h])
+}
+
+impl LocaliserConfig {
+    /// The executor's settings (its `localiser_*` parameters).
+    pub fn of(params: &crate::Params) -> LocaliserConfig {
+        LocaliserConfig {
+            gain: params.localiser_gain,
+            max_range_m: params.localiser_max_range_m,
+            max_residual_m: params.localiser_max_residual_m,
+            range_delay_s: params.localiser_range_delay_s,
+        }
+    }
+}
+
+/// A known map alone: occupied off the arena and in its occupied cells.
+impl RangeMap for gridmap::GridMap {
+    fn occupied_at(&self, x_m: f64, y_m: f64) -> bool {
+        self.cell_at(x_m, y_m).is_none_or(|c| self.is_occupied(c))
+    }
+    fn cell_size_m(&self) -> f64 {
+        gridmap::GridMap::cell_size_m(self)
+    }
+    fn uniform_box(&self, x_m: f64, y_m: f64) -> Option<[f64; 4]> {
+        cell_box(self, x_m, y_m)
+    }
+}
+
+/// Odometry fused with the ring on a map known whole (no sensed obstacles): the executor's
+/// localisation ([`crate::Executor::on_range_at`], [`crate::Executor::on_odom_at`]) for a
+/// driver of its own, fed as the executor's lockstep loop feeds it: the readings stamped up
+/// to an `/odom`'s stamp, then that `/odom` (q_trainer's online tasks 1 and 2 drive on it;
+/// on odometry alone the sim's 1 % wheel slip drifted the robot 5–14 cm within a long
+/// episode, and legal moves along the walls touched them).
+#[derive(Clone, Debug)]
+pub struct RingFusion {
+    localiser: Localiser,
+    readings: [f64; SONAR_COUNT],
+    /// Each reading's stamp [s, the odometry's clock].
+    stamps_s: [f64; SONAR_COUNT],
+}
+
+impl RingFusion {
+    pub fn new(config: LocaliserConfig) -> RingFusion {
+        RingFusion {
+            localiser: Localiser::new(config),
+            readings: [f64::INFINITY; SONAR_COUNT],
+            stamps_s: [f64::NEG_INFINITY; SONAR_COUNT],
+        }
+    }
+
+    /// The robot and its odometry were put elsewhere (a set-pose): estimate, history and
+    /// readings forgotten; the next odometry is the estimate.
+    pub fn restart(&mut self) {
+        *self = RingFusion::new(self.localiser.config);
+    }
+
+    /// A reading [m] of transducer `index` (±inf: nothing in range, NaN: none) stamped
+    /// `stamp_s` [s], as the executor takes it; the ring's last transducer closes a scan,
+    /// matched against `map`. False if it could not be placed (not of the ring, or no
+    /// estimate of its time).
+    pub fn on_range_at(
+        &mut self,
+        map: &dyn RangeMap,
+        index: usize,
+        range_m: f64,
+        stamp_s: f64,
+    ) -> bool {
+        if index >= SONAR_COUNT {
+            return false;
+        }
+        self.readings[index] = if range_m.is_nan() {
+            f64::INFINITY
+        } else {
+            range_m
+        };
+        self.stamps_s[index] = stamp_s;
+        if self.localiser.pose_of_reading(stamp_s).is_err() {
+            return false;
+        }
+        if index == SONAR_COUNT - 1 {
+            self.localiser
+                .correct(map, &self.readings, &self.stamps_s, false);
+        }
+        true
+    }
+
+    /// An odometry pose stamped `stamp_s` [s]: the estimate.
+    pub fn predict(&mut self, odom: Pose2, stamp_s: f64) -> Pose2 {
+        self.localiser.predict(odom, stamp_s)
+    }
+
+    /// The estimate (`None` before the first odometry since the last restart).
+    pub fn pose(&self) -> Option<Pose2> {
+        self.localiser.pose()
+    }
 }
 
 /// The estimate and its odometry reference.
@@ -389,7 +502,8 @@ impl Localiser {
 
 /// Distance along the ray from (x, y) at angle `a` to the first occupied point, marching
 /// in steps of a twentieth of a cell then bisecting the crossing (+inf: none within
-/// `max_m`).
+/// `max_m`). A sample inside the [`RangeMap::uniform_box`] of the last free sample asked
+/// is free without asking (the ring's casts were 40 % of the online learner's time).
 fn cast(map: &dyn RangeMap, x_m: f64, y_m: f64, a: f64, max_m: f64) -> f64 {
     let (dx, dy) = (a.cos(), a.sin());
     let step = map.cell_size_m() / 20.0;
@@ -397,9 +511,16 @@ fn cast(map: &dyn RangeMap, x_m: f64, y_m: f64, a: f64, max_m: f64) -> f64 {
     if map.occupied_at(x_m, y_m) {
         return 0.0;
     }
+    let mut free_box = map.uniform_box(x_m, y_m);
     while d < max_m {
         let next = d + step;
-        if map.occupied_at(x_m + dx * next, y_m + dy * next) {
+        let (px, py) = (x_m + dx * next, y_m + dy * next);
+        if free_box.is_some_and(|b| b[0] < px && px < b[1] && b[2] < py && py < b[3]) {
+            d = next;
+            continue;
+        }
+        free_box = map.uniform_box(px, py);
+        if map.occupied_at(px, py) {
             let (mut lo, mut hi) = (d, next);
             for _ in 0..8 {
                 let mid = 0.5 * (lo + hi);
@@ -466,6 +587,74 @@ mod tests {
             max_residual_m: 0.15,
             range_delay_s: 0.0,
         }
+    }
+
+    #[test]
+    fn a_cast_that_skips_whole_cells_gives_the_same_ranges_as_asking_every_sample() {
+        // `Known` has no uniform box (every sample asked, the march as it was); the
+        // `GridMap` skips the samples within a free cell: the same range, bit for bit, for
+        // every transducer from poses all over a cluttered map.
+        let ascii = ["....#.", ".#....", "...##.", "#.....", "..#..#", "......"];
+        let map = GridMap::from_ascii(&ascii, 0.5).expect("valid");
+        let slow = Known(map.clone());
+        let mut checked = 0;
+        for k in 0..400 {
+            let f = f64::from(k);
+            let p = Pose2 {
+                x_m: -1.45 + (f * 0.6180339887).fract() * 2.9,
+                y_m: -1.45 + (f * 0.4142135623).fract() * 2.9,
+                yaw_rad: f * 0.7,
+            };
+            if map.occupied_at(p.x_m, p.y_m) {
+                continue;
+            }
+            for i in 0..SONAR_COUNT {
+                let fast = Localiser::predicted_range_m(&map, p, i, 3.2);
+                let asked = Localiser::predicted_range_m(&slow, p, i, 3.2);
+                assert_eq!(fast.to_bits(), asked.to_bits(), "pose {p:?} transducer {i}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 3000, "{checked}");
+    }
+
+    #[test]
+    fn ring_fusion_pulls_a_drifted_odometry_back_onto_a_border_cells_centre_line() {
+        // The robot stands in border cell (m 0, n 5) of a 10 × 10 arena, 0.25 m from the
+        // north wall, facing it, while odometry says 5 cm south of that: the ring's echoes
+        // move the estimate onto the truth (the executor's gain 0.1 per scan).
+        let arena = GridMap::from_ascii(&[".........."; 10], 0.5).expect("valid");
+        let truth = Pose2 {
+            x_m: 0.25,
+            y_m: 2.25,
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+        };
+        let odom = Pose2 { y_m: 2.20, ..truth };
+        let mut f = RingFusion::new(LocaliserConfig::of(&crate::Params::default()));
+        for k in 0..100 {
+            let t = 0.04 * k as f64;
+            for i in 0..SONAR_COUNT {
+                let r = Localiser::predicted_range_m(&arena, truth, i, 5.0);
+                // Closer than the sonar's 0.1 m: no reading (REP 117's −inf).
+                let r = if r < 0.1 { f64::NEG_INFINITY } else { r };
+                f.on_range_at(&arena, i, r, t);
+            }
+            f.predict(odom, t);
+        }
+        let p = f.pose().expect("estimate");
+        assert!((p.y_m - truth.y_m).abs() < 0.005, "{p:?}");
+        assert!((p.x_m - truth.x_m).abs() < 0.005, "{p:?}");
+        f.restart();
+        assert_eq!(f.pose(), None);
+        assert_eq!(
+            f.predict(odom, 5.0),
+            odom,
+            "after a restart odometry is the estimate"
+        );
+        assert!(
+            !f.on_range_at(&arena, SONAR_COUNT, 1.0, 5.0),
+            "not of the ring"
+        );
     }
 
     fn corner_map() -> Known {
