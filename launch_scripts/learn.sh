@@ -122,7 +122,9 @@ fi
 
 # The same disc as navigate.sh drives with (0.2 m; the P3-DX is 381 mm wide), so the
 # contacts learnt are the ones the executor meets.
-sim_args=(-p robot_radius_m:=0.2 -p real_time_factor:="$rtf" -p lockstep:=true)
+mapfile -t ls_sim < <(lockstep_args sim)
+mapfile -t ls_ctrl < <(lockstep_args velocity_controller)
+sim_args=(-p robot_radius_m:=0.2 -p real_time_factor:="$rtf" "${ls_sim[@]}")
 if [[ $task == task1 ]]; then
   sim_args+=(-p arena_rows:="$grid" -p arena_cols:="$grid")
   trainer+=(--grid "$grid")
@@ -138,7 +140,7 @@ sim_time=(-p use_sim_time:=true)
 launch sim --ros-args "${sim_args[@]}"
 launch sonar --ros-args "${sim_time[@]}"
 launch odometry --ros-args "${sim_time[@]}"
-launch velocity_controller --ros-args "${sim_time[@]}" -p control_trigger:=odom
+launch velocity_controller --ros-args "${sim_time[@]}" "${ls_ctrl[@]}"
 launch q_trainer "${trainer[@]}" --ros-args "${sim_time[@]}"
 log "learning $task online (real_time_factor $rtf, lockstep); the set stops when q_trainer is done"
 supervise

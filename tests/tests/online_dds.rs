@@ -12,19 +12,36 @@ use pioneer_tests::{Proc, bin, domains, params_file, run, run_peer, stderr_of};
 /// Generous: four nodes and a peer on a shared 2-core machine.
 const PEER_TIMEOUT: Duration = Duration::from_secs(240);
 
-/// sim (lockstep, `real_time_factor`), sonar, odometry and velocity_controller (triggered by
-/// `/odom`, as in lockstep) on sim time; `sim_extra` are more `-p` overrides of the sim.
-fn physical_loop(domain: u16, real_time_factor: &str, sim_extra: &[&str]) -> Vec<Proc> {
+/// sim (lockstep, `real_time_factor`), sonar, odometry and velocity_controller on sim time;
+/// `sim_extra` are more `-p` overrides of the sim. With `commander`, a commander on
+/// `/cmd_vel_stamped` is in the chain as learn.sh runs it (common.sh's `lockstep_args`:
+/// the controller answers a period once its command came); without, the controller answers
+/// each `/odom` at once on the last `/cmd_vel` (nothing drives: set-poses only).
+fn physical_loop(
+    domain: u16,
+    real_time_factor: &str,
+    sim_extra: &[&str],
+    commander: bool,
+) -> Vec<Proc> {
     let mut sim = vec![
         format!("real_time_factor:={real_time_factor}"),
         "lockstep:=true".to_owned(),
     ];
+    let mut ctrl = vec!["use_sim_time:=true".to_owned()];
+    if commander {
+        sim.extend(
+            [
+                "lockstep_timeout_s:=50.0",
+                "lockstep_start_timeout_s:=120.0",
+            ]
+            .map(String::from),
+        );
+        ctrl.extend(["control_trigger:=lockstep", "cmd_wait_timeout_s:=40.0"].map(String::from));
+    } else {
+        ctrl.push("control_trigger:=odom".to_owned());
+    }
     sim.extend(sim_extra.iter().map(|s| (*s).to_owned()));
     let sim_time = ["use_sim_time:=true".to_owned()];
-    let ctrl = [
-        "use_sim_time:=true".to_owned(),
-        "control_trigger:=odom".to_owned(),
-    ];
     vec![
         spawn_node(domain, "sim", &sim),
         spawn_node(domain, "sonar", &sim_time),
@@ -55,7 +72,7 @@ fn f(j: &serde_json::Value, key: &str) -> f64 {
 
 #[test]
 fn set_pose_puts_the_robot_at_rest_where_asked_and_odometry_follows_bad_poses_refused() {
-    let nodes = physical_loop(domains::ONLINE_SET_POSE, "10.0", &[]);
+    let nodes = physical_loop(domains::ONLINE_SET_POSE, "10.0", &[], false);
     let out = run_peer(
         "set_pose_peer.py",
         &[],
@@ -166,7 +183,7 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
     // A 3 × 3 arena (25 relative states), the executor's 0.2 m disc, flat out in lockstep.
     let arena = ["arena_rows:=3", "arena_cols:=3", "robot_radius_m:=0.2"];
     {
-        let nodes = physical_loop(domains::ONLINE_TASK1, "0.0", &arena);
+        let nodes = physical_loop(domains::ONLINE_TASK1, "0.0", &arena, true);
         let o = run(
             &bin("q_trainer"),
             &[

@@ -32,7 +32,7 @@ use std::time::Duration;
 use msgs::{Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg};
 use msgs::{Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, smol};
+use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, smol};
 
 use crate::executor::{Executor, Outputs, Status};
 use crate::lockstep::{Decider, Period};
@@ -98,6 +98,19 @@ impl Wires {
         }
         Ok(())
     }
+}
+
+/// The ring's 16 `/sonar/range_NN` subscriptions (sensor-data QoS, as the sonar node
+/// publishes them), transducer by transducer.
+pub fn ring_subscriptions(node: &mut NodeRuntimeCore) -> Result<Vec<Sub<Range>>, WireError> {
+    (0..sonar::SONAR_COUNT)
+        .map(|i| {
+            node.subscription::<Range>(
+                sonar::range_topic(i).trim_start_matches('/'),
+                node_runtime::qos::sensor_data(),
+            )
+        })
+        .collect()
 }
 
 /// The subscriptions and the sensed-map publisher `run` uses.

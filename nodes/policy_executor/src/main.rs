@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use msgs::{Bool, Odometry, Path, PoseStamped, Range, StringMsg, Twist, TwistStamped};
+use msgs::{Bool, Odometry, Path, PoseStamped, StringMsg, Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::{Logger, NodeRuntime, qos, smol};
 use policy_executor::follow::{Follow, FollowWatch};
@@ -47,14 +47,7 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
     let odom = node.subscription::<Odometry>("odom", qos::reliable(10))?;
     let goal = node.subscription::<PoseStamped>("goal_pose", qos::reliable(10))?;
     let bumper = node.subscription::<Bool>("bumper", qos::reliable(10))?;
-    let ranges = (0..sonar::SONAR_COUNT)
-        .map(|i| {
-            node.subscription::<Range>(
-                sonar::range_topic(i).trim_start_matches('/'),
-                qos::sensor_data(),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let ranges = policy_executor::lockstep_run::ring_subscriptions(node)?;
     let wires = Wires {
         cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
         cmd_vel_stamped: if params.lockstep {

@@ -1,23 +1,39 @@
 //! The DDS side of `q_trainer train --online` (tasks 1 and 2): drives the running sim with
 //! the executor's own motion layer and feeds what happened to [`OnlineLearner`].
 //!
-//! One move: the state from the cell `/odom` puts the robot in; the action chosen by Q; the
-//! leg to that cell's centre driven by `policy_executor::motion::MotionController` (the
-//! executor's §3.3.1 `turn_to` + `move_to_next`, one `/cmd_vel` per `/odom`, braking at
-//! the centre) until it arrives or `/bumper` reports a contact. An episode starts with
-//! `/sim/set_pose` (robot at rest at a random free cell's centre) and
+//! One move: the state from the cell the robot is in; the action chosen by Q; the leg to
+//! that cell's centre driven by `policy_executor::motion::MotionController` (the executor's
+//! §3.3.1 `turn_to` + `move_to_next`, one command per `/odom`, braking at the centre) until
+//! it arrives or `/bumper` reports a contact. The pose it drives on (and the cell a move
+//! reached) is the executor's: `/odom` fused with the `/sonar/range_NN` ring by the
+//! executor's scan match against the known arena (`policy_executor::localiser::RingFusion`),
+//! fed in the executor's lockstep order. An episode starts with `/sim/set_pose` (robot at rest at a random free cell's centre) and
 //! `/odometry/set_pose` (the estimate there too, so `/odom` is in the map frame as the
-//! executor assumes). Run the sim in lockstep at `real_time_factor 0` (learn.sh does).
+//! executor assumes).
+//!
+//! **Lockstep** (learn.sh: the sim `lockstep`, velocity_controller `control_trigger:
+//! lockstep`, `real_time_factor 0`): every `/odom` stamped t read is answered once on
+//! `/cmd_vel_stamped` stamped t (the controller applies it to the period after t, and the
+//! sim holds at t until then), so what the learner sees and does is a function of sim time
+//! only, as the executor's lockstep loop (`policy_executor::lockstep_run`). A set-pose is
+//! called while the period it is read at is not answered yet, so the sim applies it at that
+//! period. (The first version let the controller answer each `/odom` at once on the last
+//! plain `/cmd_vel`: the learner's commands then reached the robot as late as the learner
+//! ran behind the sim, braking late into border cells: grazes that depended on the load.)
 
+use std::cell::{Cell as Slot, RefCell};
 use std::time::{Duration, Instant};
 
 use gridmap::Cell;
 use msgs::{
-    Bool, OccupancyGrid, Odometry, PoseWithCovarianceStamped, SetMapRequest, SetMapResponse, Twist,
+    Bool, Header, OccupancyGrid, Odometry, PoseWithCovarianceStamped, Range, SetMapRequest,
+    SetMapResponse, Time, Twist, TwistStamped,
 };
-use node_runtime::futures::{FutureExt, select};
+use node_runtime::futures::{FutureExt, StreamExt, select, stream};
 use node_runtime::ros2_client::Client;
 use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, WireError, qos, smol};
+use policy_executor::localiser::{LocaliserConfig, RingFusion};
+use policy_executor::lockstep::RangeBuffer;
 use policy_executor::motion::{MotionConfig, MotionController};
 use policy_executor::sensing::Pose2;
 
@@ -36,15 +52,24 @@ const LEG_TIMEOUT_S: f64 = 30.0;
 const LOG_EVERY: u64 = 25;
 /// After a set-pose, `/odom` must show the pose to within this [m] (and 10× this in rad).
 const SETTLED_M: f64 = 0.01;
-/// Sim time [s] without a `/cmd_vel` before a set-pose: longer than velocity_controller's
+/// Sim time [s] without a fresh command before a set-pose: longer than velocity_controller's
 /// `cmd_vel_timeout_s` (0.5 s, params/velocity_controller.yaml) plus its reference ramp
 /// from top speed (0.35 m/s at 1.5 m/s², 0.23 s), so the controller has found the command
 /// stale, braked its reference to zero and emptied its integrators (0 V on the motors).
+/// In lockstep the learner says so with one zero command stamped this far ahead: the
+/// controller answers the periods up to that stamp at once, on the command in force, which
+/// ages past its timeout ([`OnlineWires::quiet`]).
 /// Without it the PI state of the leg before — wound up while the bumper held the robot
 /// against a wall — drove the robot, put back at rest at a cell centre, 5–7 cm along its
 /// heading in the next half second: into the wall it had just touched, a graze of the next
 /// (legal) move (18 of the first 237 moves on 3 × 3, seed 1; README "Online learning").
 const QUIET_BEFORE_SET_POSE_S: f64 = 1.0;
+/// Longest wait [wall] for the ring's readings of a period (the sim holds meanwhile); past
+/// it the period is decided on what came, with one warning.
+const SONAR_WAIT: Duration = Duration::from_secs(20);
+/// Sim time [s] after a set-pose before ring readings are matched again: the sonar's median
+/// of 3 still holds echoes from the old pose for its next two firings (40 ms apart).
+const RANGES_AFTER_SET_POSE_S: f64 = 0.12;
 /// At rest: `/odom`'s twist below this [m/s] (and 5× this in rad/s).
 const AT_REST_MPS: f64 = 0.005;
 /// Longest wait for the robot to come to rest after an arrival [s sim].
@@ -89,12 +114,34 @@ pub struct OnlineWires {
     odom: Sub<Odometry>,
     bumper: Sub<Bool>,
     cmd_vel: Pub<Twist>,
+    /// Lockstep: one per `/odom` read, stamped with it.
+    cmd_vel_stamped: Pub<TwistStamped>,
+    /// The stamp of the last `/odom` read and not answered yet.
+    unanswered: Slot<Option<Time>>,
+    /// The newest stamp a command was sent for (a later `/odom` only is answered).
+    answered_to: Slot<Option<Time>>,
+    /// The command in force (v [m/s], ω [rad/s]): the last one sent.
+    last_cmd: Slot<(f64, f64)>,
+    /// `/sonar/range_NN`, transducer by transducer, and the firings not taken yet.
+    ranges: Vec<Sub<Range>>,
+    range_buffer: RefCell<RangeBuffer>,
+    /// The pose driven on: `/odom` fused with the ring on the known `arena`, as the
+    /// executor localises.
+    fusion: RefCell<RingFusion>,
+    arena: gridmap::GridMap,
+    /// Readings stamped before this [ns] are not matched (the last set-pose's).
+    ranges_from_ns: Slot<i64>,
+    /// The last `/odom` as odometry gave it.
+    last_odom: Slot<Pose2>,
+    sonar_late_told: Slot<bool>,
     sim_set_pose: SetPoseClient,
     odom_set_pose: SetPoseClient,
     /// Frames the set-pose calls give their pose in (`map` for the sim, `odom` for
     /// odometry; the two coincide, DESIGN.md).
     map_frame: String,
     odom_frame: String,
+    /// The frame of `/cmd_vel_stamped` (the executor's: `base_link`).
+    base_frame: String,
     log: Logger,
     shutdown: Shutdown,
 }
@@ -205,22 +252,98 @@ pub async fn call_set_pose(
 }
 
 impl OnlineWires {
-    pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, OnlineError> {
+    /// The learner's wires; its pose is matched against `arena` (the sim's `/map`).
+    pub fn new(
+        node: &mut NodeRuntimeCore,
+        arena: gridmap::GridMap,
+    ) -> Result<OnlineWires, OnlineError> {
+        let ranges = policy_executor::lockstep_run::ring_subscriptions(node)?;
+        let exec = policy_executor::Params::default();
         Ok(OnlineWires {
+            ranges,
+            range_buffer: RefCell::new(RangeBuffer::new(
+                sonar::SONAR_COUNT,
+                1.0 / exec.lockstep_sonar_rate_hz,
+            )),
+            fusion: RefCell::new(RingFusion::new(LocaliserConfig::of(&exec))),
+            arena,
+            ranges_from_ns: Slot::new(i64::MIN),
+            last_odom: Slot::new(Pose2 {
+                x_m: 0.0,
+                y_m: 0.0,
+                yaw_rad: 0.0,
+            }),
+            sonar_late_told: Slot::new(false),
             odom: node.subscription("odom", qos::reliable(10))?,
             bumper: node.subscription("bumper", qos::reliable(10))?,
             cmd_vel: node.publisher("cmd_vel", qos::reliable(10))?,
+            cmd_vel_stamped: node.publisher("cmd_vel_stamped", qos::reliable(10))?,
+            unanswered: Slot::new(None),
+            answered_to: Slot::new(None),
+            last_cmd: Slot::new((0.0, 0.0)),
             sim_set_pose: node.service_client("sim/set_pose", "nav_msgs", "SetMap")?,
             odom_set_pose: node.service_client("odometry/set_pose", "nav_msgs", "SetMap")?,
             map_frame: node.frame("map"),
             odom_frame: node.frame("odom"),
+            base_frame: node.frame("base_link"),
             log: node.logger().clone(),
             shutdown: node.shutdown().clone(),
         })
     }
 
     fn stop(&self) -> Result<(), OnlineError> {
-        Ok(self.cmd_vel.publish(Twist::planar(0.0, 0.0))?)
+        self.command(0.0, 0.0)
+    }
+
+    /// Sends (v [m/s], ω [rad/s]) on `/cmd_vel` (for whoever watches) and, stamped with the
+    /// `/odom` read last if it is not answered yet, on `/cmd_vel_stamped`.
+    fn command(&self, v_mps: f64, w_radps: f64) -> Result<(), OnlineError> {
+        self.cmd_vel.publish(Twist::planar(v_mps, w_radps))?;
+        self.last_cmd.set((v_mps, w_radps));
+        if let Some(t) = self.unanswered.take() {
+            self.answer(t, v_mps, w_radps)?;
+        }
+        Ok(())
+    }
+
+    /// `/cmd_vel_stamped` stamped `t` (nothing for a period already answered: the sim's
+    /// start hold sends its first period again until it is answered).
+    fn answer(&self, t: Time, v_mps: f64, w_radps: f64) -> Result<(), OnlineError> {
+        if self.answered_to.get().is_some_and(|a| t <= a) {
+            return Ok(());
+        }
+        self.answered_to.set(Some(t));
+        let header = Header::new(t, self.base_frame.clone());
+        Ok(self.cmd_vel_stamped.publish(TwistStamped {
+            header,
+            twist: Twist::planar(v_mps, w_radps),
+        })?)
+    }
+
+    /// Zero volts with empty integrators from the `/odom` read last on, for
+    /// [`QUIET_BEFORE_SET_POSE_S`] of sim time: one zero command stamped that far ahead
+    /// (the controller answers every period up to it on the zero in force, which goes
+    /// stale). Returns once an `/odom` past it is read (not answered yet).
+    async fn quiet(&self) -> Result<(), OnlineError> {
+        self.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
+        self.last_cmd.set((0.0, 0.0));
+        if self.unanswered.get().is_none() {
+            self.next_odom().await?;
+        }
+        let Some(from) = self.unanswered.take() else {
+            unreachable!("an /odom was just read")
+        };
+        let until =
+            Time::from_nanos(from.to_nanos() + (QUIET_BEFORE_SET_POSE_S * 1e9).round() as i64);
+        self.answer(until, 0.0, 0.0)?;
+        loop {
+            self.next_odom().await?;
+            match self.unanswered.get() {
+                Some(t) if t > until => return Ok(()),
+                // Answered by the controller on the command stamped `until`.
+                _ => self.unanswered.set(None),
+            }
+        }
     }
 
     async fn call(
@@ -240,6 +363,11 @@ impl OnlineWires {
 
     /// The next `/odom`: pose, stamp [s] and twist (v [m/s], ω [rad/s]).
     async fn next_odom_twist(&self) -> Result<(Pose2, f64, (f64, f64)), OnlineError> {
+        // A period read and not answered (a loop that only waited) gets the command in force.
+        if let Some(t) = self.unanswered.take() {
+            let (v, w) = self.last_cmd.get();
+            self.answer(t, v, w)?;
+        }
         let m = select! {
             m = self.odom.recv().fuse() => m?,
             _ = FutureExt::fuse(smol::Timer::after(ODOM_SILENT)) => {
@@ -249,16 +377,71 @@ impl OnlineWires {
         };
         let p = &m.pose.pose;
         let stamp_s = m.header.stamp.to_nanos() as f64 * 1e-9;
+        self.unanswered.set(Some(m.header.stamp));
         let tw = &m.twist.twist;
-        Ok((
-            Pose2 {
-                x_m: p.position.x,
-                y_m: p.position.y,
-                yaw_rad: p.orientation.yaw(),
-            },
-            stamp_s,
-            (tw.linear.x, tw.angular.z),
-        ))
+        let odom = Pose2 {
+            x_m: p.position.x,
+            y_m: p.position.y,
+            yaw_rad: p.orientation.yaw(),
+        };
+        self.last_odom.set(odom);
+        let pose = self.fuse(odom, m.header.stamp).await?;
+        Ok((pose, stamp_s, (tw.linear.x, tw.angular.z)))
+    }
+
+    /// The executor's lockstep order at the `/odom` stamped `t`: every ring reading stamped
+    /// up to t (waiting for the whole latest firing at or before t, which the sim published
+    /// before this period), oldest firing first, then the odometry; the fused pose.
+    async fn fuse(&self, odom: Pose2, t: Time) -> Result<Pose2, OnlineError> {
+        let t_ns = t.to_nanos();
+        let waited = Instant::now();
+        loop {
+            {
+                let mut buffer = self.range_buffer.borrow_mut();
+                for (i, sub) in self.ranges.iter().enumerate() {
+                    while let Some(r) = sub.try_recv()? {
+                        buffer.insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
+                    }
+                }
+                if buffer.complete_for(t_ns) {
+                    break;
+                }
+            }
+            let Some(left) = SONAR_WAIT.checked_sub(waited.elapsed()) else {
+                if !self.sonar_late_told.replace(true) {
+                    self.log.warn(format!(
+                        "the sonar ring's readings for sim time {:.3} s did not all come within {} s: going on without them (told once)",
+                        t.to_secs_f64(),
+                        SONAR_WAIT.as_secs()
+                    ));
+                }
+                break;
+            };
+            // The next reading of any transducer (none is taken by the streams not chosen).
+            let mut any = stream::select_all(
+                self.ranges
+                    .iter()
+                    .enumerate()
+                    .map(|(i, sub)| Box::pin(sub.stream().map(move |m| (i, m)))),
+            );
+            select! {
+                r = any.select_next_some() => {
+                    let (i, m) = r;
+                    let r = m?;
+                    self.range_buffer.borrow_mut().insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
+                }
+                _ = FutureExt::fuse(smol::Timer::after(left)) => {}
+                () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
+            }
+        }
+        let taken = self.range_buffer.borrow_mut().take_up_to(t_ns);
+        let mut fusion = self.fusion.borrow_mut();
+        for (i, stamp_ns, r) in taken {
+            if stamp_ns >= self.ranges_from_ns.get() {
+                fusion.on_range_at(&self.arena, i, r, stamp_ns as f64 * 1e-9);
+            }
+        }
+        Ok(fusion.predict(odom, t.to_secs_f64()))
     }
 
     /// After an arrival: zero commands until `/odom` shows the robot at rest, and the pose
@@ -293,13 +476,9 @@ impl OnlineWires {
     /// ([`QUIET_BEFORE_SET_POSE_S`]); returns once `/odom` shows the pose.
     async fn place(&self, pose: Pose2) -> Result<Pose2, OnlineError> {
         self.stop()?;
-        let (_, t0) = self.next_odom().await?;
-        loop {
-            let (_, t) = self.next_odom().await?;
-            if t - t0 >= QUIET_BEFORE_SET_POSE_S {
-                break;
-            }
-        }
+        // The `/odom` after the quiet is left unanswered: the sim holds at its period and
+        // applies the set-pose there.
+        self.quiet().await?;
         self.call(&self.sim_set_pose, "/sim/set_pose", &self.map_frame, pose)
             .await?;
         self.call(
@@ -309,8 +488,15 @@ impl OnlineWires {
             pose,
         )
         .await?;
+        // The estimate starts again at odometry's new pose; the old pose's echoes left out.
+        let at = self.unanswered.get().map_or(0, Time::to_nanos);
+        self.ranges_from_ns
+            .set(at + (RANGES_AFTER_SET_POSE_S * 1e9).round() as i64);
+        self.fusion.borrow_mut().restart();
+        self.stop()?;
         loop {
-            let (p, _) = self.next_odom().await?;
+            self.next_odom().await?;
+            let p = self.last_odom.get();
             let yaw_err = policy_executor::sensing::wrap_rad(p.yaw_rad - pose.yaw_rad);
             if (p.x_m - pose.x_m).hypot(p.y_m - pose.y_m) < SETTLED_M
                 && yaw_err.abs() < 10.0 * SETTLED_M
@@ -358,8 +544,7 @@ impl OnlineWires {
                 ));
                 return Ok((p, Leg::Contact));
             }
-            self.cmd_vel
-                .publish(Twist::planar(step.v_mps, step.w_radps))?;
+            self.command(step.v_mps, step.w_radps)?;
         }
     }
 
@@ -530,7 +715,7 @@ pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSessi
         planning: run.planning,
     };
     let learner = OnlineLearner::new(cfg, run.init.as_ref()).map_err(OnlineError::Learner)?;
-    let wires = OnlineWires::new(node)?;
+    let wires = OnlineWires::new(node, learner.arena().clone())?;
     Ok(OnlineSession {
         learner,
         wires,

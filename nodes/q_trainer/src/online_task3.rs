@@ -576,14 +576,7 @@ impl Task3Wires {
         Ok(Task3Wires {
             odom: node.subscription::<Odometry>("odom", qos::reliable(10))?,
             bumper: node.subscription::<Bool>("bumper", qos::reliable(10))?,
-            ranges: (0..sonar::SONAR_COUNT)
-                .map(|i| {
-                    node.subscription::<Range>(
-                        sonar::range_topic(i).trim_start_matches('/'),
-                        qos::sensor_data(),
-                    )
-                })
-                .collect::<Result<Vec<_>, _>>()?,
+            ranges: lockstep_run::ring_subscriptions(node)?,
             wires: Wires {
                 cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
                 cmd_vel_stamped: Some(
