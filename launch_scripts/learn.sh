@@ -7,10 +7,11 @@
 # learn.sh --task task3 [--episodes N] [--seed S] [--init FILE] [--rtf X] [--episode-log CSV]
 #          --out FILE
 #
-# Online learning (issue 14): starts sim, sonar, odometry and velocity_controller with the
-# sim in lockstep with the controller at real_time_factor 0 (as fast as the loop runs),
-# then `q_trainer train --online`, which learns by driving the simulated P3-DX through DDS
-# with the executor's motion layer (episodes start with /sim/set_pose + /odometry/set_pose
+# Online learning (issue 14): starts sim, sonar, odometry and velocity_controller in
+# lockstep at real_time_factor 0 (as fast as the loop runs; the trainer answers each period
+# on /cmd_vel_stamped, as policy_executor does), then `q_trainer train --online`, which
+# learns by driving the simulated P3-DX through DDS with the executor's motion layer on the
+# executor's fused pose (episodes start with /sim/set_pose + /odometry/set_pose
 # in a random free cell) and writes the same policy file as the offline trainer, which
 # policy_executor (navigate.sh) runs unchanged. The set stops when the trainer is done;
 # Ctrl-C or the death of any node stops all of them (common.sh); the exit status is
