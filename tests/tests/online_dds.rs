@@ -253,6 +253,14 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
             )),
             "{summary} vs {last:?}"
         );
+        // In lockstep a run is a function of its seed (README "Online learning": these
+        // figures on a busy machine and an idle one), and on the executor's fused pose no
+        // legal move touches a wall.
+        assert!(summary.contains("13 episodes, 82 moves"), "{summary}");
+        assert!(
+            summary.contains("0 of them grazes of a legal move"),
+            "{summary}"
+        );
     }
     // The file says so too.
     let bytes = std::fs::read(&policy).expect("policy written");
