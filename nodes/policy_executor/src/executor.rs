@@ -17,7 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sonar::SONAR_COUNT;
 
-use crate::localiser::{Localiser, LocaliserConfig, RangeMap};
+use crate::localiser::{Localiser, LocaliserConfig, RangeMap, RingFusion};
 use crate::motion::{MotionConfig, MotionController};
 use crate::occupancy::{BeamModel, OccupancyGrid};
 use crate::params::Params;
@@ -316,7 +316,7 @@ pub struct Executor {
     loaded: Result<Loaded, LoadError>,
     arena: GridMap,
     /// Odometry fused with the sonar ring ([`Localiser`]).
-    localiser: Localiser,
+    localiser: RingFusion,
     recovery: Option<Recovery>,
     /// Sign of the last non-zero forward command (+1 forward, −1 reverse): the way the
     /// robot moves, or last moved, and so the side a contact is on. A stop command does not
@@ -328,9 +328,6 @@ pub struct Executor {
     now_s: f64,
     /// Last sim time seen and the wall time it changed at.
     clock_seen: Option<(f64, f64)>,
-    readings: [f64; SONAR_COUNT],
-    /// Each reading's stamp [s, the odometry's clock].
-    reading_stamps_s: [f64; SONAR_COUNT],
     /// The sensed map (log-odds, [`OccupancyGrid`]).
     local: OccupancyGrid,
     status: Status,
@@ -376,7 +373,7 @@ impl Executor {
             Ok(_) => Status::Idle,
             Err(e) => Status::Failed(format!("policy refused: {e}")),
         };
-        let localiser = Localiser::new(LocaliserConfig::of(&params));
+        let localiser = RingFusion::new(LocaliserConfig::of(&params));
         Executor {
             motion: {
                 let mut m = MotionController::new(motion_config(&params));
@@ -394,8 +391,6 @@ impl Executor {
             last_odom: None,
             now_s: 0.0,
             clock_seen: None,
-            readings: [f64::INFINITY; SONAR_COUNT],
-            reading_stamps_s: [f64::NEG_INFINITY; SONAR_COUNT],
             status,
             drive: None,
             explore: None,
@@ -779,7 +774,7 @@ impl Executor {
                 // Task 3: §4.8.2 get_mat_pol, the zones from range and angle + heading.
                 let sonar_zones = || {
                     let echoes: Vec<_> = (0..SONAR_COUNT)
-                        .map(|i| echo_of(i, self.readings[i]))
+                        .map(|i| echo_of(i, self.localiser.readings()[i]))
                         .collect();
                     zones(
                         &echoes,
@@ -911,7 +906,7 @@ impl Executor {
 
     /// The localiser (for its last match in logs and tests).
     pub fn localiser(&self) -> &Localiser {
-        &self.localiser
+        self.localiser.localiser()
     }
 
     /// The sensed map.
@@ -1085,7 +1080,7 @@ impl Executor {
     /// Free space ahead [m]: the nearest latest reading of the four front transducers
     /// (±10°, ±30°; `inf` if none sees anything). The motion controller slows down by it.
     pub(crate) fn front_clearance_m(&self) -> f64 {
-        self.readings[2..=5]
+        self.localiser.readings()[2..=5]
             .iter()
             .copied()
             .fold(f64::INFINITY, f64::min)
@@ -1094,7 +1089,7 @@ impl Executor {
     /// A `/sonar/range_NN` reading [m] from transducer `index` (±inf: nothing in range),
     /// taken at the newest odometry's time.
     pub fn on_range(&mut self, index: usize, range_m: f64) -> RangeUse {
-        let now = self.localiser.newest_stamp_s().unwrap_or(0.0);
+        let now = self.localiser.localiser().newest_stamp_s().unwrap_or(0.0);
         self.on_range_at(index, range_m, now)
     }
 
@@ -1106,19 +1101,13 @@ impl Executor {
         if index >= SONAR_COUNT {
             return RangeUse::NotOfTheRing;
         }
-        let r = if range_m.is_nan() {
-            f64::INFINITY
-        } else {
-            range_m
-        };
-        self.readings[index] = r;
-        self.reading_stamps_s[index] = stamp_s;
-        let pose = match self.localiser.pose_of_reading(stamp_s) {
+        let pose = match self.localiser.place(index, range_m, stamp_s) {
             Ok(pose) => pose,
             Err(Some(age_s)) => return RangeUse::TooOld { age_s },
             Err(None) => return RangeUse::NoPose,
         };
-        self.local.add(pose, index, r);
+        self.local
+            .add(pose, index, self.localiser.readings()[index]);
         if index == SONAR_COUNT - 1 {
             let view = MapView {
                 arena: &self.arena,
@@ -1126,8 +1115,7 @@ impl Executor {
             };
             // Standing still after a contact the pose may be off by more than drift.
             let relocalise = matches!(self.recovery, Some(Recovery::Settle { .. }));
-            self.localiser
-                .correct(&view, &self.readings, &self.reading_stamps_s, relocalise);
+            self.localiser.close_scan(&view, relocalise);
         }
         RangeUse::Taken
     }

@@ -84,12 +84,13 @@ impl RangeMap for gridmap::GridMap {
     }
 }
 
-/// Odometry fused with the ring on a map known whole (no sensed obstacles): the executor's
-/// localisation ([`crate::Executor::on_range_at`], [`crate::Executor::on_odom_at`]) for a
-/// driver of its own, fed as the executor's lockstep loop feeds it: the readings stamped up
-/// to an `/odom`'s stamp, then that `/odom` (q_trainer's online tasks 1 and 2 drive on it;
-/// on odometry alone the sim's 1 % wheel slip drifted the robot 5–14 cm within a long
-/// episode, and legal moves along the walls touched them).
+/// Odometry fused with the ring: the localiser with the ring's latest readings and their
+/// stamps. The executor localises with it (its map: the arena and what it sensed,
+/// [`crate::Executor::on_range_at`]); a driver of its own can too, on a known map, fed as
+/// the executor's lockstep loop feeds it: the readings stamped up to an `/odom`'s stamp,
+/// then that `/odom` (q_trainer's online tasks 1 and 2 drive on it; on odometry alone the
+/// sim's 1 % wheel slip drifted the robot 5–14 cm within a long episode, and legal moves
+/// along the walls touched them).
 #[derive(Clone, Debug)]
 pub struct RingFusion {
     localiser: Localiser,
@@ -113,10 +114,32 @@ impl RingFusion {
         *self = RingFusion::new(self.localiser.config);
     }
 
-    /// A reading [m] of transducer `index` (±inf: nothing in range, NaN: none) stamped
-    /// `stamp_s` [s], as the executor takes it; the ring's last transducer closes a scan,
-    /// matched against `map`. False if it could not be placed (not of the ring, or no
-    /// estimate of its time).
+    /// Keeps a reading [m] of transducer `index` < [`SONAR_COUNT`] (±inf: nothing in range,
+    /// NaN: none) stamped `stamp_s` [s]; the estimate it was taken from
+    /// ([`Localiser::pose_of_reading`]'s error if there is none).
+    pub fn place(
+        &mut self,
+        index: usize,
+        range_m: f64,
+        stamp_s: f64,
+    ) -> Result<Pose2, Option<f64>> {
+        self.readings[index] = if range_m.is_nan() {
+            f64::INFINITY
+        } else {
+            range_m
+        };
+        self.stamps_s[index] = stamp_s;
+        self.localiser.pose_of_reading(stamp_s)
+    }
+
+    /// Matches the readings kept against `map` ([`Localiser::correct`]).
+    pub fn close_scan(&mut self, map: &dyn RangeMap, relocalise: bool) {
+        self.localiser
+            .correct(map, &self.readings, &self.stamps_s, relocalise);
+    }
+
+    /// [`Self::place`], and the ring's last transducer closes a scan, matched against
+    /// `map`. False if it could not be placed (not of the ring, or no estimate of its time).
     pub fn on_range_at(
         &mut self,
         map: &dyn RangeMap,
@@ -124,23 +147,22 @@ impl RingFusion {
         range_m: f64,
         stamp_s: f64,
     ) -> bool {
-        if index >= SONAR_COUNT {
-            return false;
-        }
-        self.readings[index] = if range_m.is_nan() {
-            f64::INFINITY
-        } else {
-            range_m
-        };
-        self.stamps_s[index] = stamp_s;
-        if self.localiser.pose_of_reading(stamp_s).is_err() {
+        if index >= SONAR_COUNT || self.place(index, range_m, stamp_s).is_err() {
             return false;
         }
         if index == SONAR_COUNT - 1 {
-            self.localiser
-                .correct(map, &self.readings, &self.stamps_s, false);
+            self.close_scan(map, false);
         }
         true
+    }
+
+    /// The latest reading of each transducer [m] (+inf: none, or nothing in range).
+    pub fn readings(&self) -> &[f64; SONAR_COUNT] {
+        &self.readings
+    }
+
+    pub fn localiser(&self) -> &Localiser {
+        &self.localiser
     }
 
     /// An odometry pose stamped `stamp_s` [s]: the estimate.
