@@ -109,11 +109,19 @@ pub struct OnlineConfig {
 ///
 /// Task 1's state, the offset to the goal, stands for every arena position with that
 /// offset, and the same move bumps from some of them (at the edge) and not from others. Its
-/// expected value is therefore the mean over all those positions the model has seen the
-/// action from, each position weighing alike (an episode's start and goal are drawn
-/// uniformly). Updated from the one position at hand, as a first version did, the value
-/// flipped with the last position planned: a straight move towards the goal that grazed
-/// once along a wall lost to a diagonal that leaves the arena from the wall column.
+/// model is therefore every sample of the action from all those positions, pooled: the
+/// expectation at each position weighs as often as the action was tried there, as α = 1/n
+/// weighs the samples of Q-learning without planning. Two earlier rules failed:
+/// - updated from the one position at hand, the value flipped with the last position
+///   planned (a straight move towards the goal that grazed once along a wall lost to a
+///   diagonal that leaves the arena from the wall column);
+/// - the mean over the positions, each weighing alike, let one wall position be outvoted
+///   by its neighbours for good: on a perfect 10 × 10 grid (seed 4, 200 updates per move)
+///   the move north from (m 0, n 0) for the goal at offset (5, 9) bumped 10 202 times and
+///   stayed greedy (it arrives from (m 1..4, n 0)), as each episode started at the pair
+///   the arena check failed on; seeds 2, 4 and 5 of 1–6 never converged. Pooled, the
+///   contacts repeated there outweigh the arrivals seen elsewhere within a few episodes,
+///   and every seed converges (`a_wall_position_is_not_outvoted_for_good`).
 ///
 /// The expectation keeps what α = 1/n gives the samples (a graze among many arrivals
 /// weighs as often as it happened) while the backups are exact, so the values settle in
@@ -444,9 +452,10 @@ impl OnlineLearner {
         }
     }
 
-    /// Q(s, a) ← the mean, over the arena positions state s stands for that the model has
-    /// seen action `a` from, of Σ p̂(o) [R(o) + γ max Q(s'(o), ·)] over the outcomes there
-    /// (a contact: R = [`BUMP_REWARD`], s' = s). Task 2's state is one position (`cell`);
+    /// Q(s, a) ← Σ p̂(o) [R(o) + γ max Q(s'(o), ·)] over the outcomes o of action `a` from
+    /// the arena positions state s stands for (a contact: R = [`BUMP_REWARD`], s' = s),
+    /// the samples of all of them pooled: each position's expectation weighted by how
+    /// often `a` was tried there ([`Planning`]). Task 2's state is one position (`cell`);
     /// task 1's every cell from which the goal lies at the same offset as from `cell`.
     fn expected_update(&mut self, cell: Cell, a: usize, goal: Cell) {
         let (Some(s), Some(plan)) = (self.state(cell, goal), self.planning.as_ref()) else {
@@ -462,7 +471,7 @@ impl OnlineLearner {
             Task::Task1 => &plan.tried_from[a],
             _ => &one,
         };
-        let (mut sum, mut seen) = (0.0, 0u32);
+        let (mut sum, mut tries, mut seen, mut alone) = (0.0, 0.0, 0u32, 0.0);
         for &c in positions {
             let g = c.offset(dm, dn);
             let (Some(i), true) = (self.cfg.arena.index(c), self.cfg.arena.contains(g)) else {
@@ -483,13 +492,17 @@ impl OnlineLearner {
                 let r = report_reward(dm, dn, to.m - c.m, to.n - c.n);
                 value += f64::from(k) / total * (r + self.cfg.gamma * self.future(to, g));
             }
-            sum += value;
+            sum += total * value;
+            tries += total;
             seen += 1;
+            alone = value;
         }
-        if seen == 0 {
-            return;
-        }
-        self.q[s][a] = sum / f64::from(seen);
+        self.q[s][a] = match seen {
+            0 => return,
+            // One position (task 2's only one): its expectation as it is.
+            1 => alone,
+            _ => sum / tries,
+        };
     }
 
     /// Q(s,a) ← Q(s,a) + α [target − Q(s,a)] (seed 000's Q-learning update).
@@ -801,10 +814,84 @@ mod tests {
     }
 
     #[test]
+    fn a_wall_position_is_not_outvoted_for_good() {
+        // Task 1 on 5 × 5, the goal at offset (2, 4): the state stands for (m 0..2, n 0).
+        // North arrives from (1, 0) and (2, 0) and bumps from (0, 0) on the north wall.
+        // Each contact repeated there weighs in, as the samples of α = 1/n do; under the
+        // mean over positions, each weighing alike, the value would stay where one
+        // contact put it however often the robot bumped.
+        let mut l = learner(Task::Task1);
+        l.planning = Some(Planning::new(25));
+        let north = (0..N_ACTIONS)
+            .find(|&a| l.target(Cell::new(2, 2), a) == Cell::new(1, 2))
+            .expect("a move north");
+        let goal_of = |c: Cell| c.offset(2, 4);
+        let s = l
+            .state(Cell::new(0, 0), goal_of(Cell::new(0, 0)))
+            .expect("state");
+        for from in [Cell::new(1, 0), Cell::new(2, 0)] {
+            assert_eq!(l.state(from, goal_of(from)), Some(s));
+            l.learn_move(s, north, from, from.offset(-1, 0), goal_of(from));
+        }
+        let arrivals = [Cell::new(1, 0), Cell::new(2, 0)]
+            .map(|from| {
+                let to = from.offset(-1, 0);
+                report_reward(2, 4, -1, 0) + l.cfg.gamma * l.future(to, goal_of(from))
+            })
+            .iter()
+            .sum::<f64>();
+        let mut before = f64::INFINITY;
+        for k in 1..=20 {
+            l.learn_bump(s, north, Cell::new(0, 0), goal_of(Cell::new(0, 0)));
+            let stay = l.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let pooled =
+                (arrivals + f64::from(k) * (BUMP_REWARD + l.cfg.gamma * stay)) / f64::from(k + 2);
+            assert!(
+                (l.q[s][north] - pooled).abs() < 1e-9,
+                "after {k} contacts: {}",
+                l.q[s][north]
+            );
+            assert!(l.q[s][north] < before, "after {k} contacts");
+            before = l.q[s][north];
+        }
+        assert!(before < BUMP_REWARD * 0.9, "{before}");
+    }
+
+    #[test]
+    fn task1_on_a_perfect_10x10_grid_converges_for_every_seed_with_planning() {
+        // The mean over positions, each weighing alike, never converged for seeds 2, 4
+        // and 5 ([`Planning`]); pooled, each does in 1 190–1 276 moves (200 updates each).
+        for seed in 1..=6 {
+            let mut l = OnlineLearner::new(
+                OnlineConfig {
+                    task: Task::Task1,
+                    arena: GridMap::empty(10, 10, 0.5),
+                    goal: None,
+                    gamma: 0.95,
+                    step_max: 40,
+                    seed,
+                    step_size: StepSize::SampleAverage,
+                    planning: 200,
+                },
+                None,
+            )
+            .expect("learner");
+            let moves = moves_to_converge(&mut l, 400);
+            eprintln!("seed {seed}: {moves:?} moves");
+            assert!(
+                moves.is_some(),
+                "seed {seed}: not converged after 400 episodes: {:?}",
+                l.arena_check().failure
+            );
+        }
+    }
+
+    #[test]
     fn an_aliased_relative_state_is_planned_from_every_position_it_stands_for() {
         // Task 1 on 5 × 5, the goal one row up (offset (−1, 0)). Straight north
         // arrived from (2, 2) and grazed once from (3, 0) along the west wall: both are
-        // positions of the same state, and its value is their mean whichever is planned.
+        // positions of the same state, and its value is their pooled samples' mean (one
+        // each here) whichever is planned.
         let mut l = learner(Task::Task1);
         l.cfg.planning = 1;
         l.planning = Some(Planning::new(25));
