@@ -270,7 +270,8 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
     assert_eq!(header["training"]["converged"], true, "{header}");
     assert_eq!(header["training"]["mode"], "dyna-q-online", "{header}");
     assert_eq!(
-        header["training"]["method"], "dyna-q, 200 expected planning updates per move",
+        header["training"]["method"],
+        "dyna-q, 200 expected planning updates per move, aliased positions pooled",
         "{header}"
     );
     // The file, unchanged, driven by policy_executor in lockstep at real_time_factor 0,

@@ -110,8 +110,9 @@ pub struct OnlineConfig {
 /// Task 1's state, the offset to the goal, stands for every arena position with that
 /// offset, and the same move bumps from some of them (at the edge) and not from others. Its
 /// model is therefore every sample of the action from all those positions, pooled: the
-/// expectation at each position weighs as often as the action was tried there, as α = 1/n
-/// weighs the samples of Q-learning without planning. Two earlier rules failed:
+/// expectation at each position weighs as often as the action was tried from that cell
+/// (towards any goal), so a contact repeated there counts as often as it happened, as it
+/// does in the sample mean of α = 1/n without planning. Two earlier rules failed:
 /// - updated from the one position at hand, the value flipped with the last position
 ///   planned (a straight move towards the goal that grazed once along a wall lost to a
 ///   diagonal that leaves the arena from the wall column);
@@ -403,8 +404,18 @@ impl OnlineLearner {
             return (r, reached == goal);
         }
         let future = self.future(reached, goal);
-        self.update(s, a, r + self.cfg.gamma * future);
+        self.update(s, a, r + self.discounted(future));
         (r, reached == goal)
+    }
+
+    /// γ · `value` [the return's units]; 0 for γ = 0 whatever the value (an `--init` row of
+    /// −∞ would make 0 · −∞ = NaN).
+    fn discounted(&self, value: f64) -> f64 {
+        if self.cfg.gamma == 0.0 {
+            0.0
+        } else {
+            self.cfg.gamma * value
+        }
     }
 
     /// max Q(s', ·) of the robot in `cell` with `goal`; 0 at the goal (terminal) or off the
@@ -455,7 +466,7 @@ impl OnlineLearner {
     /// Q(s, a) ← Σ p̂(o) [R(o) + γ max Q(s'(o), ·)] over the outcomes o of action `a` from
     /// the arena positions state s stands for (a contact: R = [`BUMP_REWARD`], s' = s),
     /// the samples of all of them pooled: each position's expectation weighted by how
-    /// often `a` was tried there ([`Planning`]). Task 2's state is one position (`cell`);
+    /// often `a` was tried from that cell, towards any goal ([`Planning`]). Task 2's state is one position (`cell`);
     /// task 1's every cell from which the goal lies at the same offset as from `cell`.
     fn expected_update(&mut self, cell: Cell, a: usize, goal: Cell) {
         let (Some(s), Some(plan)) = (self.state(cell, goal), self.planning.as_ref()) else {
@@ -484,13 +495,13 @@ impl OnlineLearner {
             }
             // Only a contact seen weighs (an --init row of −∞ would make 0 · −∞ = NaN).
             let mut value = if o.bumps > 0 {
-                f64::from(o.bumps) / total * (BUMP_REWARD + self.cfg.gamma * stay)
+                f64::from(o.bumps) / total * (BUMP_REWARD + self.discounted(stay))
             } else {
                 0.0
             };
             for &(to, k) in &o.reached {
                 let r = report_reward(dm, dn, to.m - c.m, to.n - c.n);
-                value += f64::from(k) / total * (r + self.cfg.gamma * self.future(to, g));
+                value += f64::from(k) / total * (r + self.discounted(self.future(to, g)));
             }
             sum += total * value;
             tries += total;
@@ -522,7 +533,7 @@ impl OnlineLearner {
             return BUMP_REWARD;
         }
         let stay = self.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        self.update(s, a, BUMP_REWARD + self.cfg.gamma * stay);
+        self.update(s, a, BUMP_REWARD + self.discounted(stay));
         BUMP_REWARD
     }
 
@@ -816,45 +827,47 @@ mod tests {
     #[test]
     fn a_wall_position_is_not_outvoted_for_good() {
         // Task 1 on 5 × 5, the goal at offset (2, 4): the state stands for (m 0..2, n 0).
-        // North arrives from (1, 0) and (2, 0) and bumps from (0, 0) on the north wall.
-        // Each contact repeated there weighs in, as the samples of α = 1/n do; under the
-        // mean over positions, each weighing alike, the value would stay where one
-        // contact put it however often the robot bumped.
+        // North arrives from (1, 0) and (2, 0) and bumps from (0, 0) on the north wall;
+        // every other action is worth −60 (a detour). Each contact repeated at (0, 0)
+        // weighs in, and north stops being the greedy move; weighing the three positions
+        // alike, the same expectations keep it greedy however often the robot bumps.
         let mut l = learner(Task::Task1);
         l.planning = Some(Planning::new(25));
         let north = (0..N_ACTIONS)
             .find(|&a| l.target(Cell::new(2, 2), a) == Cell::new(1, 2))
             .expect("a move north");
         let goal_of = |c: Cell| c.offset(2, 4);
-        let s = l
-            .state(Cell::new(0, 0), goal_of(Cell::new(0, 0)))
-            .expect("state");
+        let wall = Cell::new(0, 0);
+        let s = l.state(wall, goal_of(wall)).expect("state");
+        let detour = -60.0;
+        for a in (0..N_ACTIONS).filter(|&a| a != north) {
+            l.q[s][a] = detour;
+        }
+        let mut arrivals = 0.0;
         for from in [Cell::new(1, 0), Cell::new(2, 0)] {
             assert_eq!(l.state(from, goal_of(from)), Some(s));
-            l.learn_move(s, north, from, from.offset(-1, 0), goal_of(from));
+            let to = from.offset(-1, 0);
+            arrivals += report_reward(2, 4, -1, 0) + l.cfg.gamma * l.future(to, goal_of(from));
+            l.learn_move(s, north, from, to, goal_of(from));
         }
-        let arrivals = [Cell::new(1, 0), Cell::new(2, 0)]
-            .map(|from| {
-                let to = from.offset(-1, 0);
-                report_reward(2, 4, -1, 0) + l.cfg.gamma * l.future(to, goal_of(from))
-            })
-            .iter()
-            .sum::<f64>();
-        let mut before = f64::INFINITY;
+        let mut contact = f64::NAN;
         for k in 1..=20 {
-            l.learn_bump(s, north, Cell::new(0, 0), goal_of(Cell::new(0, 0)));
             let stay = l.q[s].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let pooled =
-                (arrivals + f64::from(k) * (BUMP_REWARD + l.cfg.gamma * stay)) / f64::from(k + 2);
+            contact = BUMP_REWARD + l.cfg.gamma * stay;
+            l.learn_bump(s, north, wall, goal_of(wall));
+            let pooled = (arrivals + f64::from(k) * contact) / f64::from(k + 2);
             assert!(
                 (l.q[s][north] - pooled).abs() < 1e-9,
-                "after {k} contacts: {}",
+                "after {k} contacts: {} against {pooled}",
                 l.q[s][north]
             );
-            assert!(l.q[s][north] < before, "after {k} contacts");
-            before = l.q[s][north];
+            if k == 1 {
+                assert_eq!(l.choose(s), north, "one contact among three positions");
+            }
         }
-        assert!(before < BUMP_REWARD * 0.9, "{before}");
+        assert_ne!(l.choose(s), north, "after 20 contacts: {:?}", l.q[s]);
+        let alike = (arrivals + contact) / 3.0;
+        assert!(alike > detour, "weighing positions alike: {alike}");
     }
 
     #[test]
@@ -877,7 +890,6 @@ mod tests {
             )
             .expect("learner");
             let moves = moves_to_converge(&mut l, 400);
-            eprintln!("seed {seed}: {moves:?} moves");
             assert!(
                 moves.is_some(),
                 "seed {seed}: not converged after 400 episodes: {:?}",

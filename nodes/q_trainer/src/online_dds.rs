@@ -804,7 +804,9 @@ impl OnlineSession {
             let stats = grid_policy::TrainingStats {
                 method: match run.planning {
                     0 => format!("q-learning {}", run.step_size.describe()),
-                    n => format!("dyna-q, {n} expected planning updates per move"),
+                    n => format!(
+                        "dyna-q, {n} expected planning updates per move, aliased positions pooled"
+                    ),
                 },
                 // The report's greedy loop and rewards; with planning, learnt through a
                 // model of the moves as well.
