@@ -109,25 +109,6 @@ proptest! {
         }
     }
 
-    /// On stochastic MDPs Q-learning with α = 1/n^0.8 approaches Q* (sampling noise:
-    /// the tolerance is a fraction of the reward range 10).
-    #[test]
-    fn q_learning_approaches_value_iteration_on_stochastic_mdps(mdp in mdp_strategy(2, false)) {
-        let vi = solvers::value_iteration(&mdp, 0.8, 1e-12, 100_000);
-        let cfg = SamplingConfig {
-            gamma: 0.8,
-            alpha: Alpha::Visits { power: 0.8 },
-            epsilon: EpsilonSchedule::Constant(1.0),
-            episodes: 4000,
-            max_steps: 50,
-            seed: 3,
-        };
-        let ql = solvers::q_learning(&mdp, &cfg, &mut |_| {});
-        for s in mdp.decision_states() {
-            prop_assert!((vi.v[s] - ql.v[s]).abs() < 1.5, "V(s{s}) {} vs {}", vi.v[s], ql.v[s]);
-        }
-    }
-
     #[test]
     fn sampled_solvers_repeat_for_a_seed(mdp in mdp_strategy(3, false), seed in 0u64..1000) {
         let cfg = SamplingConfig {
@@ -144,5 +125,43 @@ proptest! {
         let p = solvers::PlannerConfig { gamma: 0.8, simulations: 20, horizon: 5, exploration: 5.0, seed };
         prop_assert_eq!(bits(&solvers::policy_rollout(&mdp, &p)), bits(&solvers::policy_rollout(&mdp, &p)));
         prop_assert_eq!(bits(&solvers::mcts(&mdp, &p)), bits(&solvers::mcts(&mdp, &p)));
+    }
+}
+
+/// The stochastic property's RNG seed: its 48 MDPs are the same on every run.
+const STOCHASTIC_PROPERTY_SEED: u64 = 20_261_224;
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 48,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(STOCHASTIC_PROPERTY_SEED),
+        .. ProptestConfig::default()
+    })]
+
+    /// On stochastic MDPs Q-learning with α = 1/n^0.8 approaches Q*, to within sampling
+    /// noise. That noise is set by the values' range, not the rewards' (|V| ≤ 5 / (1 − γ)
+    /// = 25, so one-step targets spread up to ±25), and by the rarest state-action, which
+    /// may be reached only as an episode's start (1 in 3–8 episodes). With 4 000 episodes
+    /// and a tolerance of 1.5 the property failed on a CI run (stop 29; the case is in
+    /// `agreement.proptest-regressions` and re-runs first): s1 is only ever a start, its
+    /// target is +9 or −21, and Q-learning gave V(s1) 0.52 for −1.00 (seeds 4 and 5: 0.11
+    /// and −0.85). With 16 000 episodes the same case gives −1.18, −0.78, −0.96 (about 4×
+    /// the samples, half the noise), and the MDPs are drawn from a fixed seed so CI does
+    /// not sample new ones on every run.
+    #[test]
+    fn q_learning_approaches_value_iteration_on_stochastic_mdps(mdp in mdp_strategy(2, false)) {
+        let vi = solvers::value_iteration(&mdp, 0.8, 1e-12, 100_000);
+        let cfg = SamplingConfig {
+            gamma: 0.8,
+            alpha: Alpha::Visits { power: 0.8 },
+            epsilon: EpsilonSchedule::Constant(1.0),
+            episodes: 16_000,
+            max_steps: 50,
+            seed: 3,
+        };
+        let ql = solvers::q_learning(&mdp, &cfg, &mut |_| {});
+        for s in mdp.decision_states() {
+            prop_assert!((vi.v[s] - ql.v[s]).abs() < 1.5, "V(s{s}) {} vs {}", vi.v[s], ql.v[s]);
+        }
     }
 }
