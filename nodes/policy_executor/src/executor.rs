@@ -315,7 +315,8 @@ pub struct Executor {
     frame_prefix: String,
     loaded: Result<Loaded, LoadError>,
     arena: GridMap,
-    /// Odometry fused with the sonar ring ([`Localiser`]).
+    /// Odometry fused with the sonar ring ([`RingFusion`]: the localiser, the latest
+    /// readings and their stamps).
     localiser: RingFusion,
     recovery: Option<Recovery>,
     /// Sign of the last non-zero forward command (+1 forward, −1 reverse): the way the

@@ -161,6 +161,7 @@ impl RingFusion {
         &self.readings
     }
 
+    /// The localiser (its estimate, history and last match).
     pub fn localiser(&self) -> &Localiser {
         &self.localiser
     }

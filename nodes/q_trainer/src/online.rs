@@ -598,20 +598,29 @@ mod tests {
             ),
             _ => (GridMap::empty(5, 5, 0.5), None),
         };
-        OnlineLearner::new(
-            OnlineConfig {
-                task,
-                arena,
-                goal,
-                gamma: 0.95,
-                step_max: 20,
-                seed: 3,
-                step_size: StepSize::SampleAverage,
-                planning: 0,
-            },
-            None,
-        )
-        .expect("learner")
+        learner_on(task, arena, goal, 20, 3, 0)
+    }
+
+    /// A learner with γ 0.95 and α = 1/n on `arena`, as `train --online` makes it.
+    fn learner_on(
+        task: Task,
+        arena: GridMap,
+        goal: Option<Cell>,
+        step_max: u64,
+        seed: u64,
+        planning: u32,
+    ) -> OnlineLearner {
+        let cfg = OnlineConfig {
+            task,
+            arena,
+            goal,
+            gamma: 0.95,
+            step_max,
+            seed,
+            step_size: StepSize::SampleAverage,
+            planning,
+        };
+        OnlineLearner::new(cfg, None).expect("learner")
     }
 
     #[test]
@@ -875,20 +884,14 @@ mod tests {
         // The mean over positions, each weighing alike, never converged for seeds 2, 4
         // and 5 ([`Planning`]); pooled, each does in 1 190–1 276 moves (200 updates each).
         for seed in 1..=6 {
-            let mut l = OnlineLearner::new(
-                OnlineConfig {
-                    task: Task::Task1,
-                    arena: GridMap::empty(10, 10, 0.5),
-                    goal: None,
-                    gamma: 0.95,
-                    step_max: 40,
-                    seed,
-                    step_size: StepSize::SampleAverage,
-                    planning: 200,
-                },
+            let mut l = learner_on(
+                Task::Task1,
+                GridMap::empty(10, 10, 0.5),
                 None,
-            )
-            .expect("learner");
+                40,
+                seed,
+                200,
+            );
             let moves = moves_to_converge(&mut l, 400);
             assert!(
                 moves.is_some(),
