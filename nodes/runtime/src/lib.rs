@@ -8,6 +8,7 @@
 
 pub mod args;
 pub mod clock;
+mod core_loop;
 pub mod cpu;
 mod faults;
 pub mod files;
@@ -23,7 +24,7 @@ pub mod shutdown;
 mod type_description;
 
 pub use clock::Clock;
-pub use faults::Streak;
+pub use core_loop::{CoreLoop, LoopError, emit_log};
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
@@ -31,6 +32,7 @@ pub use node::{
     domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
+pub use pioneer_node::{Log, NodeCore, Streak, Wake};
 pub use pioneer_params::{declare_params, node_params};
 pub use shutdown::Shutdown;
 

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
 use crate::clock::Clock;
-use crate::faults::Streak;
+use crate::faults::LoggedStreak;
 use crate::latched::{Latched, Retention, Retirer};
 use crate::log::{Level, Logger};
 use crate::names::{self, NameError};
@@ -24,6 +24,7 @@ use crate::param_services::{ParamServices, Shared};
 use crate::params::{NodeParams, ParamError, ParamTable};
 use crate::qos;
 use crate::security::{Security, SecurityEnv, SecurityError, security_from};
+use pioneer_node::Streak;
 
 use crate::shutdown::Shutdown;
 use crate::type_description::{self, TypeRegistry};
@@ -147,10 +148,9 @@ pub struct Pub<M: RosMsg> {
     inner: PubInner<M>,
     topic: String,
     frame_prefix: Arc<str>,
-    /// Publications refused because the reliable send window was full (faults.rs).
-    full: Streak,
-    /// Where a full window is reported (none for `/rosout` itself).
-    log: Option<Logger>,
+    /// Publications refused because the reliable send window was full (faults.rs),
+    /// reported on the node's log (none for `/rosout` itself).
+    full: LoggedStreak,
 }
 
 enum PubInner<M: RosMsg> {
@@ -174,7 +174,7 @@ impl<M: RosMsg> Pub<M> {
             msg.visit_frame_ids(&mut |frame| prefix_frame(&self.frame_prefix, frame));
         }
         let sent = match &self.inner {
-            PubInner::Plain(p) if self.full.in_streak() => p
+            PubInner::Plain(p) if self.full.streak.in_streak() => p
                 .async_publish(msg)
                 .now_or_never()
                 .map_or(Err(WriteError::WouldBlock { data: () }), |r| {
@@ -185,11 +185,11 @@ impl<M: RosMsg> Pub<M> {
         };
         match sent {
             Ok(()) => {
-                self.full.ok(self.log.as_ref());
+                self.full.ok();
                 Ok(())
             }
             Err(WriteError::WouldBlock { .. }) => {
-                self.full.fault(self.log.as_ref(), || {
+                self.full.fault(|| {
                     "reliable send window full (a reader stopped acknowledging: gone without \
                      leaving?)"
                         .to_owned()
@@ -205,7 +205,7 @@ impl<M: RosMsg> Pub<M> {
 
     /// Publications dropped so far because the send window was full.
     pub fn dropped_full(&self) -> u64 {
-        self.full.total()
+        self.full.streak.total()
     }
 
     /// The resolved topic name.
@@ -215,7 +215,7 @@ impl<M: RosMsg> Pub<M> {
 
     /// This publisher without fault reports (the logger's own `/rosout`).
     pub(crate) fn quiet(mut self) -> Pub<M> {
-        self.log = None;
+        self.full.log = None;
         self
     }
 }
@@ -256,8 +256,7 @@ pub struct Sub<M: RosMsg> {
     inner: ros2_client::Subscription<M>,
     topic: String,
     /// Samples that did not decode.
-    bad: Streak,
-    log: Logger,
+    bad: LoggedStreak,
 }
 
 impl<M: RosMsg> Sub<M> {
@@ -265,9 +264,8 @@ impl<M: RosMsg> Sub<M> {
     fn skip(&self, e: ReadError) -> Result<(), WireError> {
         match e {
             ReadError::Deserialization { .. } | ReadError::Malformed => {
-                self.bad.fault(Some(&self.log), || {
-                    format!("a sample that does not decode ({e})")
-                });
+                self.bad
+                    .fault(|| format!("a sample that does not decode ({e})"));
                 Ok(())
             }
             e => Err(WireError::Take {
@@ -279,7 +277,7 @@ impl<M: RosMsg> Sub<M> {
 
     /// A sample that decoded.
     fn good<T>(&self, m: T) -> T {
-        self.bad.ok(Some(&self.log));
+        self.bad.ok();
         m
     }
 
@@ -331,7 +329,7 @@ impl<M: RosMsg> Sub<M> {
 
     /// Samples dropped so far because they did not decode.
     pub fn undecodable(&self) -> u64 {
-        self.bad.total()
+        self.bad.streak.total()
     }
 
     /// The resolved topic name.
@@ -393,7 +391,8 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     }
 
     /// Sends the response to a request from [`ServiceServer::requests`].
-    pub fn respond(&self, pending: Pending<Req>, response: Resp) -> Result<(), WireError> {
+    /// (A [`Pending::split`] request is answered with its request-less half.)
+    pub fn respond<R>(&self, pending: Pending<R>, response: Resp) -> Result<(), WireError> {
         self.inner
             .send_response(pending.id, Wire(response))
             .map_err(|e| self.failed("response", format!("{e:?}")))
@@ -410,6 +409,19 @@ pub struct Pending<Req> {
     id: ros2_client::service::RmwRequestId,
     /// The request.
     pub request: Req,
+}
+
+impl<Req> Pending<Req> {
+    /// The request taken out, and what answers it ([`ServiceServer::respond`]).
+    pub fn split(self) -> (Pending<()>, Req) {
+        (
+            Pending {
+                id: self.id,
+                request: (),
+            },
+            self.request,
+        )
+    }
 }
 
 /// Which peers discovery reaches: ROS 2 Jazzy's `ROS_AUTOMATIC_DISCOVERY_RANGE`.
@@ -608,10 +620,12 @@ impl NodeRuntimeCore {
         };
         Ok(Pub {
             inner,
-            full: Streak::new(format!("publish on {resolved}")),
+            full: LoggedStreak {
+                streak: Streak::new(format!("publish on {resolved}")),
+                log: Some(self.logger.clone()),
+            },
             topic: resolved,
             frame_prefix: Arc::clone(&self.frame_prefix),
-            log: Some(self.logger.clone()),
         })
     }
 
@@ -633,9 +647,11 @@ impl NodeRuntimeCore {
             .map_err(|e| create("subscription", &resolved, format!("{e:?}")))?;
         Ok(Sub {
             inner,
-            bad: Streak::new(resolved.clone()),
+            bad: LoggedStreak {
+                streak: Streak::new(resolved.clone()),
+                log: Some(self.logger.clone()),
+            },
             topic: resolved,
-            log: self.logger.clone(),
         })
     }
 

@@ -1,0 +1,83 @@
+//! The node contract (issue 11; copper-rs's tasks, dora's `run(node, events)`): what a
+//! node does is a [`NodeCore`], a pure value that turns each input (a message of a
+//! subscribed topic, a service request, new parameters), at the node clock's `now`, into
+//! its outputs (messages for topics, service responses, log lines). It knows nothing of
+//! DDS. One generic loop runs every core over DDS (`node_runtime::CoreLoop`: it takes,
+//! decodes, calls [`NodeCore::on`], responds, publishes, and handles take and publish
+//! faults once); the in-process runner on sim time (`pioneer_graph::inproc`) calls the
+//! same [`NodeCore::on`] with the same messages, so a node behaves alike both ways.
+
+use std::time::Instant;
+
+use msgs::Time;
+
+mod streak;
+
+pub use streak::{QUIET, Streak};
+
+/// A node's behaviour, apart from its topics.
+///
+/// Every call returns the outputs in the order they go out. An `Err` means the node
+/// cannot go on (e.g. new parameters its core cannot be built from): the loop logs it as
+/// one line and ends the node. A refused input is not an error: it is a [`Log::Warn`]
+/// output (once per streak, the core's own bookkeeping) and the node goes on.
+pub trait NodeCore {
+    /// What comes in.
+    type Input;
+    /// What goes out.
+    type Output;
+    /// Why the node cannot go on.
+    type Error: std::fmt::Display;
+
+    /// Outputs once the loop starts, before any input (e.g. a latched `/tf_static`).
+    fn start(&mut self, _now: Time) -> Result<Vec<Self::Output>, Self::Error> {
+        Ok(Vec::new())
+    }
+
+    /// One input, taken at `now` (the node clock: sim time under `use_sim_time`).
+    fn on(&mut self, input: Self::Input, now: Time) -> Result<Vec<Self::Output>, Self::Error>;
+
+    /// When the core next wants to be called without an input ([`NodeCore::on_wake`]): a
+    /// control timer on the node clock, or a wall-clock limit on a wait. Asked again after
+    /// every call.
+    fn wake(&self) -> Option<Wake> {
+        None
+    }
+
+    /// The time [`NodeCore::wake`] asked for has come; `now` is the node clock.
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<Self::Output>, Self::Error> {
+        Ok(Vec::new())
+    }
+
+    /// Outputs as the node stops (e.g. the motors left unpowered).
+    fn stop(&mut self, _now: Time) -> Vec<Self::Output> {
+        Vec::new()
+    }
+}
+
+/// When a core wants [`NodeCore::on_wake`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wake {
+    /// At this node-clock time (sim time under `use_sim_time`).
+    At(Time),
+    /// At this wall-clock instant (a limit on how long to wait for a peer).
+    Wall(Instant),
+}
+
+/// A line for the node's log (stderr and `/rosout`), as an output of a core.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Log {
+    /// Something the user may want to know (a reset done, parameters applied).
+    Info(String),
+    /// An input refused, a peer late: the node goes on.
+    Warn(String),
+}
+
+impl Log {
+    /// The line's text.
+    pub fn text(&self) -> &str {
+        match self {
+            Log::Info(s) | Log::Warn(s) => s,
+        }
+    }
+}
