@@ -1,20 +1,29 @@
-//! The physical loop of issue 3 in-process, from the `lib.rs` cores: sim → `/wheel_states`
-//! → odometry → `/odom` twist → velocity_controller → `/motor_cmd` → sim, the messages
-//! built and read by the same functions the DDS wrappers call. Physics at 1 kHz, control at
-//! 100 Hz (every 10th physics step). Every assertion is on simulated values (no wall time).
+//! The physical loop of issue 3 in-process, from the node cores: sim → `/wheel_states`
+//! → odometry ([`OdomNode`]) → `/odom` → velocity_controller ([`VelNode`], `control_trigger:
+//! timer`) → `/motor_cmd` → sim, each node called through its contract
+//! (`pioneer_node::NodeCore`) as the runtime's loop calls it, the sim's messages built by
+//! the functions the DDS sim publishes. Physics at 1 kHz, control at 100 Hz (the
+//! controller's own timer, every 10th physics step). Every assertion is on simulated
+//! values (no wall time).
 //!
 //! Run with `--nocapture` to see the measured figures.
 
 use gridmap::GridMap;
-use odometry::{OdometryNode, Pose2};
+use msgs::{Odometry, Time, Twist};
+use odometry::Pose2;
+use odometry::node::{Input as OdomInput, OdomNode, Output as OdomOutput};
+use pioneer_node::{Log, NodeCore, Wake};
 use sim::{World, ground_truth_msg, wheel_states_msg};
-use velocity_controller::{MotorCommand, VelocityController};
+use sonar::node::{Input as SonarInput, Output as SonarOutput, SonarNode};
+use velocity_controller::ControlTrigger;
+use velocity_controller::node::{Input as CtrlInput, Output as CtrlOutput, VelNode};
 
 /// Physics step [s].
 const DT_S: f64 = 0.001;
-/// Physics steps per control step: 100 Hz control.
+/// Physics steps per control step: 100 Hz control (the controller's `control_rate_hz`).
 const STEPS_PER_CONTROL: usize = 10;
 const CONTROL_DT_S: f64 = DT_S * STEPS_PER_CONTROL as f64;
+const CONTROL_RATE_HZ: f64 = 100.0;
 /// The seed of every run below, fixed so each figure is reproducible.
 const SEED: u64 = 7;
 
@@ -29,18 +38,30 @@ fn sim_params(slip_std: f64) -> sim::Params {
 
 struct Loop {
     world: World,
-    odom: OdometryNode,
-    ctrl: VelocityController,
+    odom: OdomNode,
+    ctrl: VelNode,
     /// False simulates a dead odometry node: the controller gets no new `/odom`.
     odom_alive: bool,
 }
 
 impl Loop {
     fn new(sim: sim::Params, map: GridMap, ctrl: velocity_controller::Params) -> Loop {
+        let ctrl = velocity_controller::Params {
+            control_trigger: ControlTrigger::Timer,
+            control_rate_hz: CONTROL_RATE_HZ,
+            ..ctrl
+        };
+        let world = World::new(sim, map).expect("free start");
+        let mut ctrl = VelNode::new(ctrl, "/cmd_vel").expect("valid");
+        assert!(
+            ctrl.start(Time::from_nanos(world.time_ns()))
+                .expect("starts")
+                .is_empty()
+        );
         Loop {
-            world: World::new(sim, map).expect("free start"),
-            odom: OdometryNode::new(odometry::Params::default()).expect("valid"),
-            ctrl: VelocityController::new(ctrl).expect("valid"),
+            world,
+            odom: OdomNode::new(odometry::Params::default(), "").expect("valid"),
+            ctrl,
             odom_alive: true,
         }
     }
@@ -54,33 +75,39 @@ impl Loop {
         self.world.time_s()
     }
 
-    /// One 10 ms control period: odometry from the wheel states, PI update, motor command,
-    /// then 10 physics steps. `cmd` is sent to the controller first if given.
+    /// One 10 ms control period: odometry's `/odom` of the wheel states, the controller's
+    /// timer tick on it, its `/motor_cmd` applied, then 10 physics steps. `cmd` is sent to
+    /// the controller first as a `/cmd_vel`, if given.
     fn control_period(&mut self, cmd: Option<(f64, f64)>) {
-        let now = self.now_s();
+        let now = Time::from_nanos(self.world.time_ns());
         if let Some((v, w)) = cmd {
-            // A refused (NaN) command is the controller's to handle: it keeps the last one.
-            let _ = self.ctrl.set_command(v, w, now);
+            // A refused (NaN) command is the controller's to handle: it keeps the last one
+            // (and says so once per streak).
+            let out = self
+                .ctrl
+                .on(CtrlInput::CmdVel(Twist::planar(v, w)), now)
+                .expect("no error");
+            assert!(
+                out.iter().all(|o| matches!(o, CtrlOutput::Log(_))),
+                "{out:?}"
+            );
         }
-        let (odom_msg, _tf) = self
-            .odom
-            .on_wheel_states(&wheel_states_msg(&self.world))
-            .expect("sim wheel states are well formed");
-        let twist = odom_msg.twist.twist;
+        let odom_msg = odom_of(&mut self.odom, &self.world);
         if self.odom_alive {
-            self.ctrl
-                .set_measurement(
-                    twist.linear.x,
-                    twist.angular.z,
-                    odom_msg.header.stamp.to_secs_f64(),
-                )
-                .expect("odometry is finite");
+            let out = self
+                .ctrl
+                .on(CtrlInput::Odom(Box::new(odom_msg)), now)
+                .expect("no error");
+            assert!(out.is_empty(), "odometry is finite: {out:?}");
         }
-        let m = self
-            .ctrl
-            .update_from_latest(now, CONTROL_DT_S)
-            .unwrap_or(MotorCommand::ZERO);
-        let data = m.to_msg();
+        // The controller's own timer: due now, every 10 ms.
+        assert_eq!(self.ctrl.wake(), Some(Wake::At(now)));
+        let out = self.ctrl.on_wake(now).expect("no error");
+        let data = match &out[..] {
+            [CtrlOutput::MotorCmd(m)]
+            | [CtrlOutput::Log(Log::Warn(_)), CtrlOutput::MotorCmd(m)] => m.clone(),
+            _ => panic!("one /motor_cmd per tick: {out:?}"),
+        };
         let (am, ad) = sim::motor_command_from_msg(&data).expect("two values");
         self.world
             .set_motor_command(am, ad)
@@ -119,10 +146,7 @@ impl Loop {
     /// the period, so bring a copy up to the current wheel states first (otherwise the
     /// error includes 10 ms of travel, 3 mm at 0.3 m/s).
     fn odom_error_m(&self) -> f64 {
-        let mut now = self.odom.clone();
-        let (msg, _) = now
-            .on_wheel_states(&wheel_states_msg(&self.world))
-            .expect("well formed");
+        let msg = odom_of(&mut self.odom.clone(), &self.world);
         let p = msg.pose.pose.position;
         let b = self.world.pose();
         let a = Pose2 {
@@ -131,6 +155,20 @@ impl Loop {
             yaw_rad: 0.0,
         };
         (a.x_m - b.x_m).hypot(a.y_m - b.y_m)
+    }
+}
+
+/// The `/odom` odometry gives for the sim's wheel states now.
+fn odom_of(odom: &mut OdomNode, world: &World) -> Odometry {
+    let out = odom
+        .on(
+            OdomInput::WheelStates(wheel_states_msg(world)),
+            Time::from_nanos(world.time_ns()),
+        )
+        .expect("no error");
+    match out.into_iter().next() {
+        Some(OdomOutput::Odom(o)) => *o,
+        other => panic!("sim wheel states are well formed: {other:?}"),
     }
 }
 
@@ -204,7 +242,7 @@ fn with_slip_the_loop_tracks_the_measured_speed_within_one_percent() {
     let mut v_odom = 0.0;
     for _ in 0..n {
         l.control_period(Some((0.5, 0.0)));
-        v_odom += l.odom.odometry().twist().0;
+        v_odom += l.odom.estimate().twist().0;
     }
     v_odom /= n as f64;
     println!("step 0.5 m/s with 1 % slip: mean odometric V = {v_odom:.5} m/s");
@@ -327,19 +365,31 @@ fn sonar_facing_a_wall_reports_its_distance_within_the_noise() {
     // axis (the nearest point of the cone). The sim adds N(0, 1 cm²); over 200 firings
     // (8 s at 25 Hz) the mean is within 3σ/√200 = 2.1 mm and the spread near 1 cm.
     let mut world = World::new(sim_params(0.0), GridMap::empty(10, 10, 0.5)).expect("free");
-    let mut driver = sonar::SonarDriver::new(sonar::Params {
+    let mut sonar = SonarNode::new(sonar::Params {
         filter: sonar::Filter::None,
         ..sonar::Params::default()
     })
     .expect("valid");
     let mut readings = Vec::new();
+    // The 16 ranges of the last firing.
+    let mut last = Vec::new();
     while readings.len() < 200 {
         if world.step(DT_S).sonar_fired {
-            let echo = sim::echo_msg(&world);
-            let ranges = driver.process(&echo.data).expect("16 echoes");
-            let msgs = driver.range_msgs(&ranges, msgs::Time::from_nanos(world.time_ns()));
-            assert_eq!(msgs[0].header.frame_id, "sonar_00");
-            readings.push(f64::from(msgs[0].range));
+            let now = Time::from_nanos(world.time_ns());
+            let out = sonar
+                .on(SonarInput::Echo(sim::echo_msg(&world)), now)
+                .expect("no error");
+            last = out
+                .into_iter()
+                .map(|o| match o {
+                    SonarOutput::Range(_, r) => r,
+                    other => panic!("16 echoes, 16 ranges: {other:?}"),
+                })
+                .collect();
+            assert_eq!(last.len(), 16);
+            assert_eq!(last[0].header.frame_id, "sonar_00");
+            assert_eq!(last[0].header.stamp, now);
+            readings.push(f64::from(last[0].range));
         }
     }
     let n = readings.len() as f64;
@@ -352,10 +402,7 @@ fn sonar_facing_a_wall_reports_its_distance_within_the_noise() {
     assert!((mean - 2.364).abs() < 0.0021, "{mean}");
     assert!((0.007..0.013).contains(&std), "{std}");
     // The rear-facing 11/12 (±170°) see the wall behind: never +inf in a 5 m arena.
-    let last = driver
-        .process(&sim::echo_msg(&world).data)
-        .expect("16 echoes");
-    assert!(last.iter().all(|r| r.is_finite()), "{last:?}");
+    assert!(last.iter().all(|r| r.range.is_finite()), "{last:?}");
 }
 
 #[test]

@@ -26,17 +26,15 @@
 //! latched status reader keeping only the newest status, which on a stalled machine could
 //! miss a `recovering` that [`GoalClient`] counts.
 
-use std::time::Instant;
-
 use gridmap::GridMap;
 use msgs::{Float64MultiArray, Header, Odometry, Point, Pose, PoseStamped, Quaternion, Time};
-use node_runtime::{NodeParams, configure};
+use node_runtime::{NodeCore, NodeParams, configure};
 use policy_executor::lockstep::{Decider, Period};
 use policy_executor::report::{GoalResult, GoalStart, StatusEvent, Track};
 use policy_executor::{Executor, Outputs};
 use sim::{Due, LockstepQueue, World};
-use velocity_controller::lockstep::CmdLockstep;
-use velocity_controller::{ControlTrigger, VelocityController};
+use velocity_controller::ControlTrigger;
+use velocity_controller::node::{Input as CtrlInput, Output as CtrlOutput, VelNode};
 
 use crate::nav::NodeRun;
 
@@ -139,10 +137,9 @@ pub enum Step {
 /// The five loop nodes' cores, joined as the lockstep chain joins their processes.
 pub struct Chain {
     pub world: World,
-    sonar: sonar::SonarDriver,
-    odom: odometry::OdometryNode,
-    ctrl: VelocityController,
-    cmd_lock: CmdLockstep,
+    sonar: sonar::node::SonarNode,
+    odom: odometry::node::OdomNode,
+    ctrl: VelNode,
     queue: LockstepQueue<Float64MultiArray>,
     pub exec: Executor,
     decider: Decider,
@@ -182,11 +179,12 @@ impl Chain {
             dt_s: sim_p.step_dt_s(),
             queue: LockstepQueue::new(sim_p.lockstep_delay_periods),
             world,
-            sonar: sonar::SonarDriver::new(sonar_p).map_err(|e| node_err("sonar", e))?,
-            odom: odometry::OdometryNode::new(odom_p).map_err(|e| node_err("odometry", e))?,
-            ctrl: VelocityController::new(ctrl_p)
+            sonar: sonar::node::SonarNode::new(sonar_p).map_err(|e| node_err("sonar", e))?,
+            // No frame prefix: it only names the frame a `~/set_pose` call must give, and
+            // nothing calls that here.
+            odom: odometry::node::OdomNode::new(odom_p, "").map_err(|e| node_err("odometry", e))?,
+            ctrl: VelNode::new(ctrl_p, "/cmd_vel")
                 .map_err(|e| node_err("velocity_controller", e))?,
-            cmd_lock: CmdLockstep::default(),
             exec,
             decider: Decider::new(sonar::SONAR_COUNT, exec_p.lockstep_sonar_rate_hz),
             map_frame: exec_p.map_frame_id.clone(),
@@ -231,21 +229,9 @@ impl Chain {
         let t_s = now.to_secs_f64();
         let bumper = sim::bumper_msg(&self.world).data;
         client.on_period(t_s, &sim::ground_truth_msg(&self.world), bumper);
-        let (o, _tf) = self
-            .odom
-            .on_wheel_states(&sim::wheel_states_msg(&self.world))
-            .map_err(|e| InProcError::Odometry {
-                time_s: t_s,
-                reason: e.to_string(),
-            })?;
-        let tw = o.twist.twist;
-        if let Some(again) =
-            self.cmd_lock
-                .on_odom(o.header.stamp, tw.linear.x, tw.angular.z, Instant::now())
-        {
-            self.queue.receive(again);
-        }
+        let o = self.odometry(now)?;
         let t_ns = o.header.stamp.to_nanos();
+        self.controller(CtrlInput::Odom(Box::new(o.clone())), now)?;
         if self.decider.period(t_ns) == Period::New {
             let exec = &mut self.exec;
             self.decider.take_ranges(exec, t_ns);
@@ -260,10 +246,7 @@ impl Chain {
             for out in &d.outputs {
                 client.on_outputs(out);
             }
-            self.cmd_lock.on_command(&d.answer);
-        }
-        for a in self.cmd_lock.answer_due(&mut self.ctrl) {
-            self.queue.receive(a.motor_cmd);
+            self.controller(CtrlInput::CmdStamped(d.answer), now)?;
         }
         loop {
             match self.queue.next_due() {
@@ -279,17 +262,57 @@ impl Chain {
         }
     }
 
-    /// sim → `/sonar/echo` → sonar → `/sonar/range_NN` → the executor's buffer.
+    /// sim → `/sonar/echo` → the sonar node → `/sonar/range_NN` → the executor's buffer.
     fn sonar_fired(&mut self, now: Time) {
-        let echo = sim::echo_msg(&self.world);
-        let fired = sonar::echo_stamp(&echo);
-        // A refused echo is a warning of the sonar node, and no ranges.
-        if let Ok(r) = self.sonar.process(&echo.data) {
-            let msgs = self.sonar.range_msgs(&r, fired.unwrap_or(now));
-            for (i, m) in msgs.iter().enumerate() {
-                self.decider.on_range(i, m);
+        let echo = sonar::node::Input::Echo(sim::echo_msg(&self.world));
+        // A refused echo is a warning of the sonar node, and no ranges; the node goes on.
+        let Ok(out) = self.sonar.on(echo, now) else {
+            return;
+        };
+        for o in out {
+            if let sonar::node::Output::Range(i, m) = o {
+                self.decider.on_range(i, &m);
             }
         }
+    }
+
+    /// An input of the velocity controller node; its `/motor_cmd`s go to the sim's queue
+    /// (its warnings, of refused commands, are the node's: it goes on).
+    fn controller(&mut self, input: CtrlInput, now: Time) -> Result<(), InProcError> {
+        let out = self
+            .ctrl
+            .on(input, now)
+            .map_err(|e| node_err("velocity_controller", e))?;
+        for o in out {
+            if let CtrlOutput::MotorCmd(m) = o {
+                self.queue.receive(m);
+            }
+        }
+        Ok(())
+    }
+
+    /// sim → `/wheel_states` → the odometry node → its `/odom`. A refused wheel state
+    /// ends the run: the DDS chain would wait on that period for good.
+    fn odometry(&mut self, now: Time) -> Result<Odometry, InProcError> {
+        use odometry::node::{Input, Output};
+        let refused = |reason: String| InProcError::Odometry {
+            time_s: now.to_secs_f64(),
+            reason,
+        };
+        let wheels = Input::WheelStates(sim::wheel_states_msg(&self.world));
+        let mut why = "no /odom".to_owned();
+        for o in self
+            .odom
+            .on(wheels, now)
+            .map_err(|e| refused(e.to_string()))?
+        {
+            match o {
+                Output::Odom(o) => return Ok(*o),
+                Output::Log(l) => why = l.text().to_owned(),
+                _ => {}
+            }
+        }
+        Err(refused(why))
     }
 }
 

@@ -3,10 +3,12 @@
 //! No DDS and no clock here: time enters as `dt` seconds, or as the stamps of the
 //! `JointState` messages (diff_drive_controller's `Odometry` class pattern).
 //!
-//! Per `/wheel_states` message the wrapper calls [`OdometryNode::on_wheel_states`] and
-//! publishes what it returns (`/odom`, and `/tf` when `enable_odom_tf`).
+//! The node is [`node::OdomNode`] (the node contract, `pioneer_node::NodeCore`): per
+//! `/wheel_states` message it calls [`OdometryNode::on_wheel_states`] and gives what it
+//! returns (`/odom`, and `/tf` when `enable_odom_tf`).
 
 mod kinematics;
+pub mod node;
 mod params;
 
 pub use kinematics::{
@@ -409,14 +411,15 @@ pub fn transform_msg(odom: &DiffDriveOdometry, params: &Params, stamp: Time) -> 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use std::f64::consts::PI;
 
     const R: f64 = 0.0975;
     const L: f64 = 0.33;
 
-    fn joint_state(t_s: f64, left: f64, right: f64) -> JointState {
+    /// Wheel states at `t_s` [s], the readings both positions [rad] and velocities [rad/s].
+    pub(crate) fn joint_state(t_s: f64, left: f64, right: f64) -> JointState {
         JointState {
             header: Header::new(Time::from_secs_f64(t_s), ""),
             name: vec!["left_wheel_joint".into(), "right_wheel_joint".into()],

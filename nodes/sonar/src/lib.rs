@@ -2,10 +2,11 @@
 //! transducer, with optional median outlier rejection, and the P3-DX ring geometry for
 //! `/tf_static`. No DDS here; the node's `main.rs` wires topics to [`SonarDriver`].
 //!
-//! Per `/sonar/echo` message the wrapper calls [`SonarDriver::process`] and publishes the
-//! 16 messages of [`SonarDriver::range_msgs`]; once at start it publishes
-//! [`tf_static`] (transient local).
+//! The node is [`node::SonarNode`] (the node contract, `pioneer_node::NodeCore`): per
+//! `/sonar/echo` message it calls [`SonarDriver::process`] and gives the 16 messages of
+//! [`SonarDriver::range_msgs`]; at start it gives [`tf_static`] (transient local).
 
+pub mod node;
 mod params;
 mod ring;
 

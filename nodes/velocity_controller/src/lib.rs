@@ -1,10 +1,11 @@
 //! Inner-loop velocity controller of seed 002, section 3.3.2: PI on the velocity errors
 //! (eq. 3.19–3.22) → mean and differential motor voltages [e_am, e_ad]. No DDS here.
 //!
-//! The wrapper calls [`VelocityController::set_command`] per `/cmd_vel` message,
+//! The node is [`node::VelNode`] (the node contract, `pioneer_node::NodeCore`); it calls
+//! [`VelocityController::set_command`] per `/cmd_vel` message,
 //! [`VelocityController::set_measurement`] per `/odom` message (its twist and stamp),
 //! [`VelocityController::update_from_latest`] at `control_rate_hz` and publishes
-//! [`MotorCommand::to_msg`] on `/motor_cmd` (or [`MotorCommand::ZERO`] on an error, after
+//! [`MotorCommand::to_msg`] for `/motor_cmd` (or [`MotorCommand::ZERO`] on an error, after
 //! logging it), and [`VelocityController::set_gains`] when a gain parameter is set at run
 //! time. [`VelocityController::update`] is the PI step itself, with the measurement given.
 //!
@@ -13,6 +14,7 @@
 //! T = L (F_R − F_L)/2 in eq. 3.14 says).
 
 pub mod lockstep;
+pub mod node;
 mod params;
 
 pub use params::{ControlTrigger, DESCRIPTIONS, Gains, ParamError, Params};
