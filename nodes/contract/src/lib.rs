@@ -1,8 +1,9 @@
 //! The node contract (issue 11; copper-rs's tasks, dora's `run(node, events)`): what a
-//! node does is a [`NodeCore`], a pure value that turns each input (a message of a
-//! subscribed topic, a service request, new parameters), at the node clock's `now`, into
-//! its outputs (messages for topics, service responses, log lines). It knows nothing of
-//! DDS. One generic loop runs every core over DDS (`node_runtime::CoreLoop`: it takes,
+//! node does is a [`NodeCore`], a value that turns each input (a message of a subscribed
+//! topic, a service request, new parameters), at the node clock's `now`, into its outputs
+//! (messages for topics, service responses, log lines). It knows nothing of DDS; the wall
+//! clock it may read (a limit on how long to wait for a peer, a check every 50 ms of wall
+//! time) is its only input besides `now` and the inputs. One generic loop runs every core over DDS (`node_runtime::CoreLoop`: it takes,
 //! decodes, calls [`NodeCore::on`], responds, publishes, and handles take and publish
 //! faults once); the in-process runner on sim time (`pioneer_graph::inproc`) calls the
 //! same [`NodeCore::on`] with the same messages, so a node behaves alike both ways.
@@ -17,15 +18,16 @@ pub use streak::{QUIET, Streak};
 
 /// A node's behaviour, apart from its topics.
 ///
-/// Every call returns the outputs in the order they go out. An `Err` means the node
-/// cannot go on (e.g. new parameters its core cannot be built from): the loop logs it as
-/// one line and ends the node. A refused input is not an error: it is a [`Log::Warn`]
-/// output (once per streak, the core's own bookkeeping) and the node goes on.
+/// Every call returns the outputs in the order they go out (a request's response among
+/// them). An `Err` means the node cannot go on (e.g. new parameters its core cannot be
+/// built from): the loop logs it as one line and ends the node. A refused input is not an
+/// error: it is a [`Log::Warn`] output, as often as the core's own rule says (once per
+/// streak with [`Streak`], once per kind of error, or each time), and the node goes on.
 pub trait NodeCore {
     /// What comes in.
     type Input;
     /// What goes out.
-    type Output;
+    type Output: Output;
     /// Why the node cannot go on.
     type Error: std::fmt::Display;
 
@@ -49,10 +51,33 @@ pub trait NodeCore {
         Ok(Vec::new())
     }
 
-    /// Outputs as the node stops (e.g. the motors left unpowered).
+    /// Outputs as the node stops, on shutdown or an error (e.g. the motors left
+    /// unpowered).
     fn stop(&mut self, _now: Time) -> Vec<Self::Output> {
         Vec::new()
     }
+}
+
+/// An output of a core: some are log lines, which the loop logs itself.
+pub trait Output {
+    /// This output's log line, if it is one.
+    fn log(&self) -> Option<&Log>;
+}
+
+/// Implements [`Output`] for an output enum whose log lines are its `Log(Log)` variant:
+/// `pioneer_node::log_variant!(Output);`.
+#[macro_export]
+macro_rules! log_variant {
+    ($t:ty) => {
+        impl $crate::Output for $t {
+            fn log(&self) -> Option<&$crate::Log> {
+                match self {
+                    Self::Log(l) => Some(l),
+                    _ => None,
+                }
+            }
+        }
+    };
 }
 
 /// When a core wants [`NodeCore::on_wake`].

@@ -16,7 +16,8 @@
 //!    if it is idle and the client has one (goal_sender sends the next goal once a goal has
 //!    ended, and the executor waits for it at this point of its next decision), the 50 ms
 //!    check, `on_odom`; its answer stamped t goes to the controller;
-//! 4. the controller answers `/odom` t on that command ([`CmdLockstep`]), and the sim
+//! 4. the controller answers `/odom` t on that command (its core's
+//!    `velocity_controller::lockstep::CmdLockstep`), and the sim
 //!    applies the answer due ([`LockstepQueue`]) before it steps on.
 //!
 //! Not modelled: an actuation delay (`lockstep_delay_periods` > 0, refused: the DDS sim then
@@ -49,7 +50,7 @@ pub enum InProcError {
     NotLockstep(&'static str),
     #[error("sim: lockstep_delay_periods {0}: the in-process runner runs strict lockstep only (0)")]
     Delay(u32),
-    #[error("odometry refused the /wheel_states of {time_s:.3} s: {reason}")]
+    #[error("odometry at {time_s:.3} s (sim): {reason}")]
     Odometry { time_s: f64, reason: String },
     #[error("no /motor_cmd answers the period of {time_s:.3} s")]
     NoAnswer { time_s: f64 },
@@ -265,7 +266,8 @@ impl Chain {
     /// sim → `/sonar/echo` → the sonar node → `/sonar/range_NN` → the executor's buffer.
     fn sonar_fired(&mut self, now: Time) {
         let echo = sonar::node::Input::Echo(sim::echo_msg(&self.world));
-        // A refused echo is a warning of the sonar node, and no ranges; the node goes on.
+        // A refused echo is a warning of the sonar node (a `Log` output), and no ranges;
+        // the node goes on. (Its only error is of new parameters, which none are here.)
         let Ok(out) = self.sonar.on(echo, now) else {
             return;
         };

@@ -9,7 +9,7 @@
 use msgs::{
     JointState, Odometry, SetMapRequest, SetMapResponse, TfMessage, TriggerRequest, TriggerResponse,
 };
-use node_runtime::{CoreLoop, LoopError, NodeRuntime, emit_log, qos, smol};
+use node_runtime::{CoreLoop, LoopError, NodeRuntime, qos, smol};
 use odometry::node::{Input, OdomNode, Output};
 
 fn main() {
@@ -48,14 +48,11 @@ async fn run(node: &mut NodeRuntime<odometry::Params>) -> Result<(), LoopError> 
         .run(&mut core, |out| match out {
             Output::Odom(o) => odom.publish(*o),
             Output::Tf(t) => tf.publish(t),
-            Output::Log(l) => {
-                emit_log(&log, l);
-                Ok(())
-            }
+            // The loop logs the core's lines itself.
+            Output::Log(_) => Ok(()),
             // Taken out by the service wiring; none is left over.
             Output::Reset(_) | Output::SetPose(_) => Ok(()),
         })
         .await?;
-    log.info("shutting down");
     Ok(())
 }

@@ -135,6 +135,8 @@ impl OdomNode {
     }
 }
 
+pioneer_node::log_variant!(Output);
+
 impl NodeCore for OdomNode {
     type Input = Input;
     type Output = Output;

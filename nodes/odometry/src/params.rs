@@ -59,7 +59,7 @@ pioneer_params::declare_params! {
             "(m/s)^2/(rad/s)^2", (each x >= 0),
             "a negative variance makes the covariance meaningless to fusion nodes";
     }
-    // Every key is applied while the node runs (main.rs rebuilds the core).
+    // Every key is applied while the node runs (the node's core is rebuilt from them).
     applied_at_run_time: |_key| true;
     cross_checks: Self::two_wheel_joints;
 }

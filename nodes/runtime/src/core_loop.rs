@@ -1,14 +1,15 @@
 //! The one loop that runs a node's core over DDS ([`pioneer_node::NodeCore`]): it waits
 //! on the core's inputs (subscriptions, service requests, parameter updates) and its wake
-//! time, calls the core, answers the request, publishes the outputs in order, and stops
-//! on SIGINT/SIGTERM with the core's last outputs. Faults of the graph are the runtime's
-//! ([`crate::Sub`] skips and counts a sample that does not decode, [`crate::Pub`] counts
-//! and drops a publication whose send window stays full): only an error of the DDS stack
-//! itself, or a core that cannot go on, ends the node.
+//! time, calls the core, sends its outputs in their order (a request's response among
+//! them, where the core put it), and stops on SIGINT/SIGTERM with the core's last outputs.
+//! Faults of the graph are the runtime's ([`crate::Sub`] and [`crate::ServiceServer`] skip
+//! and count a sample or request that does not decode, [`crate::Pub`] counts and drops a
+//! publication whose send window stays full): only an error of the DDS stack itself, or a
+//! core that cannot go on, ends the node (after the core's [`NodeCore::stop`] outputs).
 
 use futures::stream::{LocalBoxStream, SelectAll};
 use futures::{FutureExt, StreamExt, future, select};
-use pioneer_node::{Log, NodeCore, Wake};
+use pioneer_node::{Log, NodeCore, Output, Wake};
 
 use msgs::RosMsg;
 
@@ -26,6 +27,12 @@ pub enum LoopError {
     Core(String),
 }
 
+impl From<LoopError> for String {
+    fn from(e: LoopError) -> String {
+        e.to_string()
+    }
+}
+
 impl LoopError {
     /// A core's error (the core could not be made, or cannot go on).
     pub fn core(e: impl std::fmt::Display) -> LoopError {
@@ -33,14 +40,15 @@ impl LoopError {
     }
 }
 
-/// A service response waiting for the core's answer: it takes the first output the
-/// service's `reply` accepts and sends it.
-type Reply<'a, O> = Box<dyn FnOnce(&mut Vec<O>) -> Result<(), WireError> + 'a>;
+/// A request waiting for the core's answer: shown each output in turn, it sends the
+/// first that is its response (`Some`, with how the sending went) and is done.
+type Reply<'a, O> = Box<dyn FnMut(&O) -> Option<Result<(), WireError>> + 'a>;
 
 /// One input as it arrived, and the response it waits for if it is a request.
 struct Arrival<'a, I, O> {
     input: I,
-    reply: Option<Reply<'a, O>>,
+    /// The service's name and its response's sender.
+    reply: Option<(&'a str, Reply<'a, O>)>,
 }
 
 /// One endpoint's arrivals.
@@ -81,36 +89,29 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     }
 
     /// Each request of `server`, as the input `wrap` makes of it; its response is the
-    /// first output `reply` gives one of, which is taken out of the outputs. A core that answers none is a defect of the core: logged, and
-    /// the caller's request times out.
+    /// first output `reply` gives one of, sent in its place among the outputs. A core
+    /// that answers none is a defect of the core: logged, and the caller's request times
+    /// out.
     pub fn service<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
         &mut self,
         server: &'a ServiceServer<Req, Resp>,
         wrap: impl Fn(Req) -> C::Input + 'a,
         reply: fn(&C::Output) -> Option<Resp>,
     ) -> &mut Self {
-        let log = self.node.logger().clone();
         self.inputs.push(
             server
                 .requests()
                 .map(move |r| {
                     r.map(|pending| {
-                        let log = log.clone();
                         let (id, request) = pending.split();
-                        let respond: Reply<'a, C::Output> =
-                            Box::new(move |outs| match take_first(outs, reply) {
-                                Some(resp) => server.respond(id, resp),
-                                None => {
-                                    log.error(format!(
-                                        "{}: the node's core gave no response",
-                                        server.name()
-                                    ));
-                                    Ok(())
-                                }
-                            });
+                        let mut id = Some(id);
+                        let respond: Reply<'a, C::Output> = Box::new(move |o| {
+                            let resp = reply(o)?;
+                            Some(id.take().map_or(Ok(()), |id| server.respond(id, resp)))
+                        });
                         Arrival {
                             input: wrap(request),
-                            reply: Some(respond),
+                            reply: Some((server.name(), respond)),
                         }
                     })
                 })
@@ -139,16 +140,40 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     }
 
     /// Runs `core` until shutdown: [`NodeCore::start`], then each input and wake in turn,
-    /// then [`NodeCore::stop`]. `emit` sends one output (publishes it, or logs a
-    /// [`Log`] with [`emit_log`]); its error ends the loop.
+    /// then [`NodeCore::stop`] (also when the loop ends on an error: the motors, say, are
+    /// not left at their last voltage), and logs `shutting down`. The core's log lines go
+    /// to the node's log; `publish` sends every other output (its error ends the loop).
     pub async fn run(
+        self,
+        core: &mut C,
+        mut publish: impl FnMut(C::Output) -> Result<(), WireError>,
+    ) -> Result<(), LoopError> {
+        let (clock, log) = (self.node.clock().clone(), self.node.logger().clone());
+        let mut emit = |o: C::Output| match o.log() {
+            Some(line) => {
+                emit_log(&log, line.clone());
+                Ok(())
+            }
+            None => publish(o),
+        };
+        let ended = self.turns(core, &mut emit).await;
+        let stopped = core.stop(clock.now()).into_iter().try_for_each(&mut emit);
+        ended?;
+        stopped?;
+        log.info("shutting down");
+        Ok(())
+    }
+
+    /// The loop's turns, until shutdown or an error.
+    async fn turns(
         mut self,
         core: &mut C,
-        mut emit: impl FnMut(C::Output) -> Result<(), WireError>,
+        emit: &mut impl FnMut(C::Output) -> Result<(), WireError>,
     ) -> Result<(), LoopError> {
         let (clock, shutdown) = (self.node.clock().clone(), self.node.shutdown().clone());
-        let mut send = |outs: Vec<C::Output>| outs.into_iter().try_for_each(&mut emit);
-        send(core.start(clock.now()).map_err(LoopError::core)?)?;
+        let log = self.node.logger().clone();
+        let started = core.start(clock.now()).map_err(LoopError::core)?;
+        started.into_iter().try_for_each(&mut *emit)?;
         loop {
             let wake = core.wake();
             let woken = async {
@@ -163,18 +188,29 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
             select! {
                 a = self.inputs.select_next_some() => {
                     let a = a?;
-                    let mut outs = core.on(a.input, clock.now()).map_err(LoopError::core)?;
-                    if let Some(reply) = a.reply {
-                        reply(&mut outs)?;
+                    let outs = core.on(a.input, clock.now()).map_err(LoopError::core)?;
+                    let mut reply = a.reply;
+                    for o in outs {
+                        if let Some((_, respond)) = reply.as_mut()
+                            && let Some(sent) = respond(&o)
+                        {
+                            sent?;
+                            reply = None;
+                            continue;
+                        }
+                        emit(o)?;
                     }
-                    send(outs)?;
+                    if let Some((service, _)) = reply {
+                        log.error(format!("{service}: the node's core gave no response"));
+                    }
                 }
-                () = woken.fuse() => send(core.on_wake(clock.now()).map_err(LoopError::core)?)?,
-                () = shutdown.wait().fuse() => break,
+                () = woken.fuse() => {
+                    let outs = core.on_wake(clock.now()).map_err(LoopError::core)?;
+                    outs.into_iter().try_for_each(&mut *emit)?;
+                }
+                () = shutdown.wait().fuse() => return Ok(()),
             }
         }
-        send(core.stop(clock.now()))?;
-        Ok(())
     }
 }
 
@@ -183,32 +219,5 @@ pub fn emit_log(log: &Logger, line: Log) {
     match line {
         Log::Info(s) => log.info(s),
         Log::Warn(s) => log.warn(s),
-    }
-}
-
-/// Takes the first of `outs` that `pick` gives a response of out of them, keeping the
-/// others' order.
-fn take_first<O, R>(outs: &mut Vec<O>, pick: fn(&O) -> Option<R>) -> Option<R> {
-    let (i, r) = outs
-        .iter()
-        .enumerate()
-        .find_map(|(i, o)| pick(o).map(|r| (i, r)))?;
-    outs.remove(i);
-    Some(r)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::take_first;
-
-    #[test]
-    fn take_first_takes_the_first_accepted_and_keeps_the_rest_in_order() {
-        let pick = |o: &i32| (o % 2 == 0).then_some(o * 10);
-        let mut outs = vec![1, 2, 3, 4];
-        assert_eq!(take_first(&mut outs, pick), Some(20));
-        assert_eq!(outs, vec![1, 3, 4]);
-        let mut odd = vec![1, 3];
-        assert_eq!(take_first(&mut odd, pick), None);
-        assert_eq!(odd, vec![1, 3]);
     }
 }

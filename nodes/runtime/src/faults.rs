@@ -6,6 +6,7 @@
 //! must not end the nodes that talk to it.
 
 use pioneer_node::Streak;
+use ros2_client::ReadError;
 
 use crate::log::Logger;
 
@@ -28,6 +29,19 @@ impl LoggedStreak {
     pub(crate) fn ok(&self) {
         if let (Some(line), Some(log)) = (self.streak.ok(), &self.log) {
             log.info(line);
+        }
+    }
+
+    /// A read that failed: one that did not decode (wrong CDR, cut short, an absurd
+    /// length: a `what`, "sample" or "request", of a broken or hostile peer) is counted
+    /// (`Ok`); an error of the DDS stack itself is given back.
+    pub(crate) fn undecodable(&self, what: &str, e: ReadError) -> Result<(), ReadError> {
+        match e {
+            ReadError::Deserialization { .. } | ReadError::Malformed => {
+                self.fault(|| format!("a {what} that does not decode ({e})"));
+                Ok(())
+            }
+            e => Err(e),
         }
     }
 }

@@ -262,17 +262,12 @@ pub struct Sub<M: RosMsg> {
 impl<M: RosMsg> Sub<M> {
     /// Counts a sample that did not decode (`Ok`), or passes on an error of the stack.
     fn skip(&self, e: ReadError) -> Result<(), WireError> {
-        match e {
-            ReadError::Deserialization { .. } | ReadError::Malformed => {
-                self.bad
-                    .fault(|| format!("a sample that does not decode ({e})"));
-                Ok(())
-            }
-            e => Err(WireError::Take {
+        self.bad
+            .undecodable("sample", e)
+            .map_err(|e| WireError::Take {
                 topic: self.topic.clone(),
                 reason: e.to_string(),
-            }),
-        }
+            })
     }
 
     /// A sample that decoded.
@@ -347,9 +342,14 @@ pub struct Wire<M>(pub M);
 impl<M: RosMsg> ros2_client::Message for Wire<M> {}
 
 /// A service server with typed request and response.
+///
+/// A request that does not decode is dropped, counted and logged once per streak, as a
+/// subscription's sample (faults.rs): the caller's call times out, the node goes on.
 pub struct ServiceServer<Req: RosMsg, Resp: RosMsg> {
     inner: ros2_client::Server<Wire<Req>, Wire<Resp>>,
     name: String,
+    /// Requests that did not decode.
+    bad: LoggedStreak,
 }
 
 impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
@@ -359,15 +359,23 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
         loop {
             match self.inner.receive_request() {
                 Ok(Some((id, Wire(req)))) => {
+                    self.bad.ok();
                     self.inner
                         .send_response(id, Wire(handler(req)))
                         .map_err(|e| self.failed("response", format!("{e:?}")))?;
                     n += 1;
                 }
                 Ok(None) => return Ok(n),
-                Err(e) => return Err(self.failed("request", format!("{e:?}"))),
+                Err(e) => self.skip(e)?,
             }
         }
+    }
+
+    /// Counts a request that did not decode (`Ok`), or passes on an error of the stack.
+    fn skip(&self, e: ReadError) -> Result<(), WireError> {
+        self.bad
+            .undecodable("request", e)
+            .map_err(|e| self.failed("request", format!("{e:?}")))
     }
 
     fn failed(&self, what: &'static str, reason: String) -> WireError {
@@ -384,9 +392,14 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     pub fn requests(
         &self,
     ) -> impl futures::stream::FusedStream<Item = Result<Pending<Req>, WireError>> + '_ {
-        self.inner.receive_request_stream().map(|r| {
-            r.map(|(id, Wire(request))| Pending { id, request })
-                .map_err(|e| self.failed("request", format!("{e:?}")))
+        self.inner.receive_request_stream().filter_map(move |r| {
+            futures::future::ready(match r {
+                Ok((id, Wire(request))) => {
+                    self.bad.ok();
+                    Some(Ok(Pending { id, request }))
+                }
+                Err(e) => self.skip(e).err().map(Err),
+            })
         })
     }
 
@@ -675,6 +688,10 @@ impl NodeRuntimeCore {
             .map_err(|e| create("service", &resolved, format!("{e:?}")))?;
         Ok(ServiceServer {
             inner,
+            bad: LoggedStreak {
+                streak: Streak::new(resolved.clone()),
+                log: Some(self.logger.clone()),
+            },
             name: resolved,
         })
     }

@@ -1,6 +1,6 @@
 //! Sonar driver core: round-trip echo times (`/sonar/echo`) → one `sensor_msgs/Range` per
 //! transducer, with optional median outlier rejection, and the P3-DX ring geometry for
-//! `/tf_static`. No DDS here; the node's `main.rs` wires topics to [`SonarDriver`].
+//! `/tf_static`. No DDS here.
 //!
 //! The node is [`node::SonarNode`] (the node contract, `pioneer_node::NodeCore`): per
 //! `/sonar/echo` message it calls [`SonarDriver::process`] and gives the 16 messages of

@@ -5,7 +5,7 @@
 //! wires it to its topics and runs it in the runtime's one loop.
 
 use msgs::{Float64MultiArray, Range, TfMessage};
-use node_runtime::{CoreLoop, LoopError, NodeRuntime, Pub, emit_log, qos, smol};
+use node_runtime::{CoreLoop, LoopError, NodeRuntime, Pub, qos, smol};
 use sonar::node::{Input, Output, SonarNode};
 use sonar::{SONAR_COUNT, range_topic};
 
@@ -45,12 +45,9 @@ async fn run(node: &mut NodeRuntime<sonar::Params>) -> Result<(), LoopError> {
         .run(&mut core, |out| match out {
             Output::Range(i, m) => ranges[i].publish(m),
             Output::TfStatic(t) => tf_static.publish(t),
-            Output::Log(l) => {
-                emit_log(&log, l);
-                Ok(())
-            }
+            // The loop logs the core's lines itself.
+            Output::Log(_) => Ok(()),
         })
         .await?;
-    log.info("shutting down");
     Ok(())
 }

@@ -55,6 +55,8 @@ impl SonarNode {
     }
 }
 
+pioneer_node::log_variant!(Output);
+
 impl NodeCore for SonarNode {
     type Input = Input;
     type Output = Output;

@@ -56,7 +56,7 @@ pioneer_params::declare_params! {
         base_frame_id: String = "base_link".to_owned(), "frame", frame_id,
             "tf2 could not place the transducers on the robot";
     }
-    // Every key is applied while the node runs (main.rs rebuilds the core).
+    // Every key is applied while the node runs (the node's core is rebuilt from them).
     applied_at_run_time: |_key| true;
     cross_checks: Self::max_above_min;
 }

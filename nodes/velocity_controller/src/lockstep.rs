@@ -1,6 +1,6 @@
 //! `control_trigger: lockstep` without DDS: which `/odom` is answered when, and on which
-//! command. The node's loop (`main.rs`) and the in-process runner (`pioneer_graph`) both
-//! feed it, so a period is answered the same way in and out of process.
+//! command. The node's core ([`crate::node::VelNode`], which the DDS node and the
+//! in-process runner (`pioneer_graph`) both run) feeds it, so a period is answered the same way in and out of process.
 //!
 //! An `/odom` stamped t is answered once a `/cmd_vel_stamped` stamped t or later has come;
 //! the commands stamped up to t are applied first, in stamp order, each at its own stamp.

@@ -7,7 +7,7 @@
 //! wires it to its topics and runs it in the runtime's one loop.
 
 use msgs::{Float64MultiArray, Odometry, Twist, TwistStamped};
-use node_runtime::{CoreLoop, LoopError, NodeRuntime, emit_log, qos, smol};
+use node_runtime::{CoreLoop, LoopError, NodeRuntime, qos, smol};
 use velocity_controller::Params;
 use velocity_controller::node::{Input, Output, VelNode};
 
@@ -48,12 +48,9 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), LoopError> {
     wiring
         .run(&mut core, |out| match out {
             Output::MotorCmd(m) => motor_cmd.publish(m),
-            Output::Log(l) => {
-                emit_log(&log, l);
-                Ok(())
-            }
+            // The loop logs the core's lines itself.
+            Output::Log(_) => Ok(()),
         })
         .await?;
-    log.info("shutting down");
     Ok(())
 }

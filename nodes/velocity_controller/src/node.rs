@@ -195,6 +195,8 @@ impl VelNode {
     }
 }
 
+pioneer_node::log_variant!(Output);
+
 impl NodeCore for VelNode {
     type Input = Input;
     type Output = Output;
@@ -222,12 +224,14 @@ impl NodeCore for VelNode {
     }
 
     /// The timer's tick (`timer`), or the limit on the wait for the oldest `/odom`'s
-    /// stamped command (`lockstep`).
+    /// stamped command (`lockstep`; also after a switch away from it at run time, so the
+    /// `/odom`s still waiting are answered).
     fn wake(&self) -> Option<Wake> {
         match self.trigger() {
             ControlTrigger::Timer => Some(Wake::At(self.next_tick)),
-            ControlTrigger::Lockstep => self.lock.deadline(self.wait_for_command()).map(Wake::Wall),
-            ControlTrigger::Odom => None,
+            ControlTrigger::Lockstep | ControlTrigger::Odom => {
+                self.lock.deadline(self.wait_for_command()).map(Wake::Wall)
+            }
         }
     }
 
@@ -240,7 +244,7 @@ impl NodeCore for VelNode {
                 self.outcome(e.as_ref(), &mut out);
                 out.push(Output::MotorCmd(m.to_msg()));
             }
-            ControlTrigger::Lockstep => {
+            ControlTrigger::Lockstep | ControlTrigger::Odom => {
                 if let Some(stamp) = self.lock.give_up() {
                     out.push(Output::Log(Log::Warn(format!(
                         "lockstep: no /cmd_vel_stamped for the /odom of {:.3} s within {:.1} s (wall): answering on the last command until one comes",
@@ -250,7 +254,6 @@ impl NodeCore for VelNode {
                 }
                 self.answer_due(&mut out);
             }
-            ControlTrigger::Odom => {}
         }
         Ok(out)
     }
@@ -360,6 +363,23 @@ mod tests {
         let given_up = n.on_wake(t).unwrap();
         assert_eq!(motor(&given_up).len(), 1);
         assert_eq!(warnings(&given_up), 1);
+    }
+
+    #[test]
+    fn odoms_waiting_when_lockstep_is_switched_off_at_run_time_are_still_answered() {
+        let mut n = node(ControlTrigger::Lockstep);
+        let t = Time::from_secs_f64(1.0);
+        n.on(Input::CmdStamped(stamped(1.0, 0.2)), t).unwrap();
+        n.on(Input::Odom(Box::new(odom(1.0, 0.0))), t).unwrap();
+        assert!(motor(&n.on(Input::Odom(Box::new(odom(1.1, 0.0))), t).unwrap()).is_empty());
+        let p = Params {
+            control_trigger: ControlTrigger::Odom,
+            ..n.params().clone()
+        };
+        n.on(Input::Params(p), t).unwrap();
+        assert!(matches!(n.wake(), Some(Wake::Wall(_))));
+        assert_eq!(motor(&n.on_wake(t).unwrap()).len(), 1);
+        assert_eq!(n.wake(), None);
     }
 
     #[test]

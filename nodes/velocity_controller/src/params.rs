@@ -114,7 +114,8 @@ pioneer_params::declare_params! {
         cmd_wait_timeout_s: f64 = 10.0, "s of wall time", (x > 0),
             "the controller could not wait for the commander at all";
     }
-    // Every key is applied while the node runs (main.rs rebuilds the core or sets the gains).
+    // Every key is applied while the node runs (the node's core restarts the controller or
+    // sets the gains).
     applied_at_run_time: |_key| true;
     cross_checks: Self::each_channel_has_a_gain;
 }
