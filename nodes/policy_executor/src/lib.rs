@@ -1,6 +1,6 @@
 //! policy_executor: drives the P3-DX to goals with a policy learnt by `q_trainer`, as the
 //! report's testing stage does (seed 002 §4.6.2, §4.7.2, §4.8.2), through the motion
-//! controller of §3.3.1. Pure logic here; `main.rs` is the DDS wrapper.
+//! controller of §3.3.1. Pure logic here; `main.rs` wires it to its topics.
 //!
 //! | module | owns |
 //! | --- | --- |
@@ -13,6 +13,7 @@
 //! | `follow` | does the robot follow `/cmd_vel`? (a dead velocity_controller, issue 15) |
 //! | `testing` | (tests, feature `testing`) policies built by hand for the executor's tests and `pioneer_graph`'s |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
+//! | `node` | the node without lockstep as a `NodeCore` (`ExecutorNode`), and the messages of the executor's outputs (`outputs_of`) |
 //! | `lockstep_run` | the lockstep loop through DDS, its publishers, and where its goals come from (`/goal_pose`, or an online learner's episodes) |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 //! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`], the `arm::episodes` state machine) |
@@ -24,6 +25,7 @@ pub mod localiser;
 pub mod lockstep;
 pub mod lockstep_run;
 pub mod motion;
+pub mod node;
 pub mod occupancy;
 pub mod params;
 pub mod report;

@@ -29,13 +29,14 @@
 use std::future::Future;
 use std::time::Duration;
 
-use msgs::{Bool, Header, Odometry, Path, Point, Pose, PoseStamped, Quaternion, Range, StringMsg};
+use msgs::{Bool, Odometry, Path, PoseStamped, Range, StringMsg};
 use msgs::{Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, smol};
+use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, emit_log, smol};
 
 use crate::executor::{Executor, Outputs, Status};
 use crate::lockstep::{Decider, Period};
+use crate::node::{Output, outputs_of};
 use crate::params::Params;
 
 /// The executor's publishers.
@@ -53,48 +54,25 @@ pub struct Wires {
 
 impl Wires {
     /// Publishes what the executor gave (a command, a path, a status; a failure is logged
-    /// with the sonar map).
+    /// with the sonar map): the node's [`outputs_of`].
     pub fn publish(
         &self,
         out: Outputs,
         exec: &Executor,
         node: &NodeRuntimeCore,
     ) -> Result<(), String> {
-        if let Some((v, w)) = out.cmd_vel {
-            self.cmd_vel.publish(Twist::planar(v, w))?;
-            self.last_cmd.set((v, w));
-        }
-        if let Some(path) = out.path {
-            let header = Header::new(node.clock().now(), self.frame.clone());
-            let poses = path
-                .into_iter()
-                .map(|(x, y)| PoseStamped {
-                    header: header.clone(),
-                    pose: Pose {
-                        position: Point { x, y, z: 0.0 },
-                        orientation: Quaternion::from_yaw(0.0),
-                    },
-                })
-                .collect();
-            self.path.publish(Path { header, poses })?;
-        }
-        if let Some(s) = out.status {
-            match &s {
-                Status::Failed(why) => {
-                    node.logger().warn(format!("failed: {why}"));
-                    if let Some(p) = exec.pose() {
-                        node.logger().info(format!(
-                            "at ({:.3}, {:.3}) m, {:.1}°; sonar map (# = obstacle, R = robot):\n{}",
-                            p.x_m,
-                            p.y_m,
-                            p.yaw_rad.to_degrees(),
-                            exec.belief_ascii().join("\n")
-                        ));
-                    }
+        for o in outputs_of(out, exec, node.clock().now(), &self.frame) {
+            match o {
+                Output::CmdVel(t) => {
+                    self.last_cmd.set((t.linear.x, t.angular.z));
+                    self.cmd_vel.publish(t)?;
                 }
-                other => node.logger().info(other.text()),
+                Output::Path(p) => self.path.publish(p)?,
+                Output::Status(s) => self.status.publish(s)?,
+                Output::Log(l) => emit_log(node.logger(), l),
+                // `outputs_of` gives none: the sensed map is the loops' own.
+                Output::SensedMap(_) => {}
             }
-            self.status.publish(StringMsg { data: s.text() })?;
         }
         Ok(())
     }
