@@ -32,7 +32,9 @@ use std::time::Duration;
 use msgs::{Bool, Odometry, Path, PoseStamped, Range, StringMsg};
 use msgs::{Twist, TwistStamped};
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, emit_log, smol};
+use node_runtime::{
+    Logger, LoopError, NodeRuntimeCore, Pub, Shutdown, Sub, WireError, emit_log, smol,
+};
 
 use crate::executor::{Executor, Outputs, Status};
 use crate::lockstep::{Decider, Period};
@@ -60,7 +62,7 @@ impl Wires {
         out: Outputs,
         exec: &Executor,
         node: &NodeRuntimeCore,
-    ) -> Result<(), String> {
+    ) -> Result<(), WireError> {
         for o in outputs_of(out, exec, node.clock().now(), &self.frame) {
             match o {
                 Output::CmdVel(t) => {
@@ -123,7 +125,7 @@ pub struct At<'a> {
 
 impl At<'_> {
     /// Gives the executor a goal at the decision's sim time and publishes what it says.
-    pub fn goal(&mut self, g: &PoseStamped) -> Result<(), String> {
+    pub fn goal(&mut self, g: &PoseStamped) -> Result<(), WireError> {
         let out = self.decider.on_goal(self.exec, g, self.t_s);
         self.wires.publish(out, self.exec, self.node)
     }
@@ -133,7 +135,8 @@ impl At<'_> {
 pub trait Goals {
     /// Called at each decision before the executor decides; may give goals, replace the
     /// executor, wait (the sim holds sim time until the period is answered).
-    fn at_decision(&mut self, at: At<'_>) -> impl Future<Output = Result<Step, String>>;
+    /// An `Err` ends the loop (and the node, or the run) with its line.
+    fn at_decision(&mut self, at: At<'_>) -> impl Future<Output = Result<Step, LoopError>>;
 }
 
 /// True when the executor has no goal to drive to.
@@ -168,7 +171,7 @@ impl<'a> GoalTopic<'a> {
         }
     }
 
-    fn take(&self, g: &PoseStamped, at: &mut At<'_>) -> Result<(), String> {
+    fn take(&self, g: &PoseStamped, at: &mut At<'_>) -> Result<(), WireError> {
         self.log.info(format!(
             "goal ({:.3}, {:.3}) m in `{}` at sim time {:.3} s",
             g.pose.position.x, g.pose.position.y, g.header.frame_id, at.t_s
@@ -178,7 +181,7 @@ impl<'a> GoalTopic<'a> {
 }
 
 impl Goals for GoalTopic<'_> {
-    async fn at_decision(&mut self, mut at: At<'_>) -> Result<Step, String> {
+    async fn at_decision(&mut self, mut at: At<'_>) -> Result<Step, LoopError> {
         while let Some(g) = self.goal.try_recv()? {
             self.spent = false;
             self.take(&g, &mut at)?;
@@ -216,7 +219,7 @@ pub async fn run(
     wires: &Wires,
     io: Io<'_>,
     goals: &mut impl Goals,
-) -> Result<(), String> {
+) -> Result<(), LoopError> {
     let log = node.logger().clone();
     let shutdown = node.shutdown().clone();
     let sonar_wait = Duration::from_secs_f64(p.lockstep_sonar_wait_s);
@@ -231,7 +234,7 @@ pub async fn run(
     let answer = wires
         .cmd_vel_stamped
         .as_ref()
-        .ok_or("lockstep without a /cmd_vel_stamped publisher")?;
+        .ok_or_else(|| LoopError::core("lockstep without a /cmd_vel_stamped publisher"))?;
     // After a sonar wait given up on: no more waits until a firing is complete again.
     let mut sonar_passing = false;
     // A firing was complete once (the sonar path is matched), and a `/bumper` came.

@@ -7,7 +7,7 @@
 use std::time::Duration;
 
 use msgs::{Bool, Odometry, Path, PoseStamped, StringMsg, Twist, TwistStamped};
-use node_runtime::{CoreLoop, NodeRuntime, qos, smol};
+use node_runtime::{CoreLoop, LoopError, NodeRuntime, qos, smol};
 use policy_executor::lockstep_run::{self, GoalTopic, Io, Wires};
 use policy_executor::node::{ExecutorNode, Input, Output, Topics};
 use policy_executor::{Executor, Params, load};
@@ -23,7 +23,7 @@ fn main() {
     }
 }
 
-async fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
+async fn run(node: &mut NodeRuntime<Params>) -> Result<(), LoopError> {
     let params = node.params();
     let loaded = load(&params);
     match &loaded {

@@ -34,7 +34,7 @@ use msgs::{
     Bool, OccupancyGrid, Odometry, Path, PoseStamped, Range, SetMapRequest, StringMsg, Twist,
     TwistStamped,
 };
-use node_runtime::{NodeRuntimeCore, Pub, Sub, qos, smol};
+use node_runtime::{LoopError, NodeRuntimeCore, Pub, Sub, qos, smol};
 use policy_executor::lockstep_run::{self, At, Goals, Io, Step, Wires, idle};
 use policy_executor::{Executor, Explore, Loaded, OptionDecision, Status};
 use rand::{Rng, SeedableRng};
@@ -110,8 +110,8 @@ pub enum Task3RunError {
     Wire(#[from] node_runtime::WireError),
     /// The executor's loop ended on an error (a topic, a set-pose call refused or
     /// unanswered).
-    #[error("{0}")]
-    Loop(String),
+    #[error(transparent)]
+    Loop(#[from] node_runtime::LoopError),
     #[error(transparent)]
     Learner(#[from] Task3Error),
     /// Shutdown came before the last episode.
@@ -435,7 +435,7 @@ pub fn map_msg(map: &GridMap, frame: &str) -> OccupancyGrid {
 }
 
 impl Goals for Episodes<'_> {
-    async fn at_decision(&mut self, at: At<'_>) -> Result<Step, String> {
+    async fn at_decision(&mut self, at: At<'_>) -> Result<Step, LoopError> {
         loop {
             match std::mem::replace(&mut self.phase, Phase::Done) {
                 Phase::Done => return Ok(Step::Stop),
@@ -475,7 +475,7 @@ impl Goals for Episodes<'_> {
                     let shutdown = at.node.shutdown().clone();
                     self.place(&plan, &shutdown)
                         .await
-                        .map_err(|e| e.to_string())?;
+                        .map_err(LoopError::core)?;
                     self.phase = Phase::Settling(plan, at.t_s + SETTLE_S);
                     return Ok(Step::Hold);
                 }
@@ -486,7 +486,7 @@ impl Goals for Episodes<'_> {
                     }
                     // Every range from here on was measured at the new pose, every filter
                     // window refilled there: the executor starts with nothing sensed.
-                    *at.exec = self.executor(&plan).map_err(|e| e.to_string())?;
+                    *at.exec = self.executor(&plan).map_err(LoopError::core)?;
                     let (x, y) = plan.case.map.centre_of(plan.case.goal);
                     let mut g = PoseStamped::default();
                     g.header.frame_id = self.map_frame.clone();
