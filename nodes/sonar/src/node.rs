@@ -31,9 +31,13 @@ pub enum Output {
 #[derive(Clone, Debug)]
 pub struct SonarNode {
     driver: SonarDriver,
-    /// The last firing time processed: a firing the sim sends again (it holds sim time at
-    /// its start until the loop closes) is one measurement, not several.
-    last_fired: Option<Time>,
+    /// The last firing time processed and its ranges: a firing the sim sends again (it
+    /// holds sim time at its start until the loop closes) is one measurement, not several
+    /// (the median filter takes it once), and its ranges go out again, as odometry sends
+    /// the same `/odom` for a period sent again: a reader that matched the best-effort
+    /// range topics after the first copy (a lockstep executor that started late) still
+    /// gets the firing it waits for.
+    last_fired: Option<(Time, Vec<Range>)>,
 }
 
 impl SonarNode {
@@ -72,18 +76,24 @@ impl NodeCore for SonarNode {
         match input {
             Input::Echo(m) => {
                 let fired = echo_stamp(&m);
-                if fired.is_some() && fired <= self.last_fired {
-                    return Ok(Vec::new());
+                let last = self.last_fired.as_ref().map(|(t, _)| *t);
+                if let Some(t) = fired
+                    && last.is_some_and(|last| t <= last)
+                {
+                    // The same firing again: its ranges again; an older one: nothing.
+                    return Ok(match &self.last_fired {
+                        Some((last, ranges)) if *last == t => ranges_out(ranges.clone()),
+                        _ => Vec::new(),
+                    });
                 }
-                self.last_fired = fired.or(self.last_fired);
                 Ok(match self.driver.process(&m.data) {
                     Ok(r) => {
                         let msgs = self.driver.range_msgs(&r, fired.unwrap_or(now));
                         debug_assert_eq!(msgs.len(), SONAR_COUNT);
-                        msgs.into_iter()
-                            .enumerate()
-                            .map(|(i, m)| Output::Range(i, m))
-                            .collect()
+                        if let Some(t) = fired {
+                            self.last_fired = Some((t, msgs.clone()));
+                        }
+                        ranges_out(msgs)
                     }
                     Err(e) => vec![Output::Log(Log::Warn(e.to_string()))],
                 })
@@ -104,6 +114,14 @@ impl NodeCore for SonarNode {
     }
 }
 
+/// The 16 `/sonar/range_NN` of one firing.
+fn ranges_out(msgs: Vec<Range>) -> Vec<Output> {
+    msgs.into_iter()
+        .enumerate()
+        .map(|(i, m)| Output::Range(i, m))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,8 +137,14 @@ mod tests {
     }
 
     #[test]
-    fn an_echo_gives_sixteen_ranges_at_its_firing_time_and_a_repeat_gives_none() {
-        let mut n = SonarNode::new(Params::default()).unwrap();
+    fn an_echo_gives_sixteen_ranges_at_its_firing_time_and_a_repeat_gives_them_again_filtered_once()
+    {
+        // A median over 5 readings, so a repeat taken twice would show (below).
+        let mut n = SonarNode::new(Params {
+            median_window: 5,
+            ..Params::default()
+        })
+        .unwrap();
         let fired = Time::from_secs_f64(2.5);
         let echo = echo_msg(vec![0.01; SONAR_COUNT], fired);
         let out = n
@@ -135,8 +159,24 @@ mod tests {
         );
         // 0.01 s round trip at 343 m/s: 1.715 m.
         assert!((r[0].1 - 1.715).abs() < 1e-3, "{}", r[0].1);
+        // The same firing again (the sim's lockstep hold): the same ranges, and the
+        // median filter took it once: a later firing with a new reading is its median with
+        // the first reading alone.
+        let again = n.on(Input::Echo(echo), Time::from_secs_f64(9.1)).unwrap();
+        assert_eq!(again, out);
+        let next = echo_msg(vec![0.02; SONAR_COUNT], Time::from_secs_f64(2.54));
+        let r2 = ranges(&n.on(Input::Echo(next), Time::from_secs_f64(9.2)).unwrap());
+        // Median (lower) of [1.715, 3.43]: 1.715; had the repeat been taken, still 1.715,
+        // so check the third: [1.715, 3.43, 3.43] → 3.43, with the repeat [1.715 ×2, 3.43,
+        // 3.43] → 1.715.
+        assert!((r2[0].1 - 1.715).abs() < 1e-3, "{}", r2[0].1);
+        let third = echo_msg(vec![0.02; SONAR_COUNT], Time::from_secs_f64(2.58));
+        let r3 = ranges(&n.on(Input::Echo(third), Time::from_secs_f64(9.3)).unwrap());
+        assert!((r3[0].1 - 3.43).abs() < 1e-3, "{}", r3[0].1);
+        // An older firing than the last: nothing.
+        let old = echo_msg(vec![0.01; SONAR_COUNT], fired);
         assert!(
-            n.on(Input::Echo(echo), Time::from_secs_f64(9.1))
+            n.on(Input::Echo(old), Time::from_secs_f64(9.4))
                 .unwrap()
                 .is_empty()
         );
