@@ -8,8 +8,13 @@ gave on /rosout (SetMap's response is one bool). Last, a new arena with the pose
 means it: the sim's arena with one obstacle more, which /map then shows.
 
 usage: set_pose_peer.py
+       set_pose_peer.py once SERVICE X Y YAW FRAME
+                           one call of SERVICE (SetMap, the pose alone; no loop needed),
+                           its reply reported ({"success": ...}): the good call after bad
+                           requests in tests/tests/faults_dds.rs
 """
 import math
+import sys
 
 import rclpy
 from nav_msgs.msg import OccupancyGrid
@@ -105,5 +110,17 @@ def body(node):
     return out
 
 
+def once(node, service, x, y, yaw, frame):
+    client = node.create_client(SetMap, service)
+    check(client.wait_for_service(timeout_sec=TIMEOUT_S), f"no {service} service")
+    return {"success": call(node, client, request(float(x), float(y), float(yaw), frame))}
+
+
 if __name__ == "__main__":
-    main(body)
+    if len(sys.argv) == 7 and sys.argv[1] == "once":
+        main(lambda node: once(node, *sys.argv[2:]))
+    elif len(sys.argv) != 1:
+        print(__doc__, file=sys.stderr)
+        sys.exit(2)
+    else:
+        main(body)

@@ -147,6 +147,8 @@ pub const CORRUPT_POLICY_EVAL: u16 = 220;
 pub const HOSTILE_VALUES: u16 = 221;
 /// Faults: a burst of 100 000 `/cmd_vel` from rclpy into a running node set.
 pub const CMD_VEL_BURST: u16 = 222;
+/// Faults: service requests that do not decode (`/odometry/set_pose`), then a good call.
+pub const UNDECODABLE_REQUESTS: u16 = 223;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -262,6 +264,7 @@ pub const ALL: &[u16] = &[
     CORRUPT_POLICY_EVAL,
     HOSTILE_VALUES,
     CMD_VEL_BURST,
+    UNDECODABLE_REQUESTS,
     SOAK,
 ];
 

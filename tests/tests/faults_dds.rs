@@ -144,9 +144,22 @@ fn spawn_bad(
     payloads: &[String],
     repeat: usize,
 ) -> Proc {
+    spawn_bad_on("--topic", domain, topic, type_name, payloads, repeat)
+}
+
+/// Starts `bad_sample` with `flag` `--topic` (a topic, `PKG/msg/TYPE`) or `--service` (the
+/// requests of a service, `PKG/srv/TYPE`) `name`.
+fn spawn_bad_on(
+    flag: &str,
+    domain: u16,
+    name: &str,
+    type_name: &str,
+    payloads: &[String],
+    repeat: usize,
+) -> Proc {
     let mut args = vec![
-        "--topic".to_string(),
-        topic.into(),
+        flag.to_string(),
+        name.into(),
         "--type".into(),
         type_name.into(),
         "--repeat".into(),
@@ -156,7 +169,7 @@ fn spawn_bad(
         args.extend(["--payload".into(), p.clone()]);
     }
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    Proc::spawn(topic, &bin("bad_sample"), &args, domain, &[])
+    Proc::spawn(name, &bin("bad_sample"), &args, domain, &[])
 }
 
 #[test]
@@ -302,6 +315,74 @@ fn samples_that_do_not_decode_are_dropped_and_counted_and_every_node_goes_on() {
             p.stderr()
         );
     }
+}
+
+#[test]
+fn service_requests_that_do_not_decode_are_dropped_and_counted_and_odometry_answers_on() {
+    // Before 64a9c98 a request that did not decode ended the node (the server's take
+    // error passed on with `?`).
+    let d = domains::UNDECODABLE_REQUESTS;
+    let mut odometry = start("odometry", d, &[]);
+    odometry.wait_for_stderr("started");
+    // nav_msgs/srv/SetMap requests (its map's header first): a body cut short, and a
+    // frame id 2^31 long; 20 in all, on the request topic ros2-client's server reads.
+    let service = "/odometry/set_pose";
+    let mut bad = spawn_bad_on(
+        "--service",
+        d,
+        service,
+        "nav_msgs/srv/SetMap",
+        &["000000".into(), format!("0000000000000000{LEN_2_31}")],
+        10,
+    );
+    let status = bad.wait_timeout(Duration::from_secs(60));
+    assert!(
+        status.is_some_and(|st| st.success()),
+        "bad_sample on {service}: {status:?}\n{}",
+        bad.stderr()
+    );
+    let line = format!("{service}: a request that does not decode");
+    // The first bad request of the streak is logged, with what was wrong.
+    wait_alive(&mut [&mut odometry], 0, &line, 20);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        odometry.is_running(),
+        "odometry died after the bad requests:\n{}",
+        odometry.stderr()
+    );
+    let warned = |log: &str| {
+        log.lines()
+            .filter(|l| l.contains("WARN") && l.contains(&line))
+            .count()
+    };
+    // One line for the streak, however many requests it had.
+    let log = odometry.stderr();
+    assert_eq!(warned(&log), 1, "{log}");
+    // And the service still answers: a good call from rclpy is carried out.
+    let o = pioneer_tests::run_peer(
+        "set_pose_peer.py",
+        &["once", service, "0.5", "-0.25", "0.3", "odom"],
+        d,
+        Duration::from_secs(150),
+    );
+    pioneer_tests::assert_peer_ok(&o, Some(&odometry));
+    assert_eq!(o.json()["success"], true, "{}", odometry.stderr());
+    let log = odometry.stderr();
+    assert!(
+        log.contains(&format!("{service}: estimate at (0.500, -0.250) yaw 0.300"))
+            && log.contains(&format!("{service}: good again after")),
+        "{log}"
+    );
+    assert_eq!(warned(&log), 1, "{log}");
+    if let Some(l) = log.lines().find(|l| l.contains("good again after")) {
+        println!("odometry: {l}");
+    }
+    let (status, by_itself) = odometry.stop();
+    assert!(
+        by_itself && status.is_some_and(|s| s.success()),
+        "odometry did not stop cleanly ({status:?}):\n{}",
+        odometry.stderr()
+    );
 }
 
 #[test]

@@ -7,10 +7,24 @@
 //!     --payload 000000 --payload 0000000000000000010000000000000000000080 --repeat 20
 //! ```
 //!
+//! `--service NAME --type PKG/srv/TYPE` (instead of `--topic`) writes the payloads as
+//! requests of service `NAME`, where ros2-client 0.12's server reads them (its
+//! `create_server`, `ServiceMapping::Enhanced`, as our `service_server`): on the DDS topic
+//! `rq/<NAME>Request` (`Name::to_dds_name("rq", …, "Request")`) under the DDS type
+//! `<PKG>::srv::dds_::<TYPE>_Request_`. With Enhanced mapping the payload is the request's
+//! CDR alone (no header); the request id travels as the related sample identity of the
+//! write, which the server reads only after the body decoded, so a body that does not
+//! decode is refused before it is looked for (none is written here), e.g.
+//!
+//! ```text
+//! bad_sample --service /odometry/set_pose --type nav_msgs/srv/SetMap --payload 000000
+//! ```
+//!
 //! Each `--payload` (hex) is sent `--repeat` times, in turn, on a reliable keep-all writer,
 //! 3 s after start (discovery; `--wait S` for another wait), then it stays 2 s for repairs
 //! and exits 0. It honours `ROS_SECURITY_*` as a node does (enclave:
-//! `ROS_SECURITY_ENCLAVE_OVERRIDE` or `/`).
+//! `ROS_SECURITY_ENCLAVE_OVERRIDE` or `/`). A bad flag is one line on stderr and exit 2;
+//! a failure once running, one line and exit 1.
 
 use std::time::Duration;
 
@@ -19,6 +33,7 @@ use node_runtime::ros2_client::{
     qos::{History, QosProfile, Reliability},
 };
 use node_runtime::{context_from_env, domain_id_from_env};
+use rustdds::{QosPolicies, TopicDescription, TopicKind};
 use serde::{Deserialize, Serialize, Serializer, ser::SerializeTuple};
 
 /// Bytes written as they are: a CDR tuple of `u8` has no length and no padding.
@@ -41,9 +56,24 @@ impl node_runtime::ros2_client::Message for Raw {}
 /// says otherwise (a secured match also authenticates and exchanges keys).
 const DISCOVERY: Duration = Duration::from_secs(3);
 
+/// Where the payloads go.
+#[derive(Debug, PartialEq, Eq)]
+enum Target {
+    /// A ROS topic: the DDS topic `rt/<name>`, type `<pkg>::msg::dds_::<Type>_`.
+    Topic,
+    /// A ROS service's requests: the DDS topic `rq/<name>Request`, type
+    /// `<pkg>::srv::dds_::<Type>_Request_`.
+    Service,
+}
+
 struct Args {
-    topic: String,
-    type_name: String,
+    target: Target,
+    /// The ROS name of the topic or service, as given and parsed.
+    name: String,
+    ros_name: Name,
+    /// The type's package and name (`PKG/msg/TYPE` or `PKG/srv/TYPE`).
+    package: String,
+    type_base: String,
     payloads: Vec<Vec<u8>>,
     repeat: usize,
     wait: Duration,
@@ -64,29 +94,27 @@ fn hex(s: &str) -> Result<Vec<u8>, String> {
 }
 
 fn parse(argv: &[String]) -> Result<Args, String> {
-    let mut a = Args {
-        topic: String::new(),
-        type_name: String::new(),
-        payloads: Vec::new(),
-        repeat: 1,
-        wait: DISCOVERY,
-    };
+    let (mut topic, mut service) = (None::<String>, None::<String>);
+    let mut type_name = String::new();
+    let mut payloads = Vec::new();
+    let (mut repeat, mut wait) = (1, DISCOVERY);
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
         let value = it
             .next()
             .ok_or_else(|| format!("{flag}: a value is missing"))?;
         match flag.as_str() {
-            "--topic" => a.topic.clone_from(value),
-            "--type" => a.type_name.clone_from(value),
-            "--payload" => a.payloads.push(hex(value)?),
+            "--topic" => topic = Some(value.clone()),
+            "--service" => service = Some(value.clone()),
+            "--type" => type_name.clone_from(value),
+            "--payload" => payloads.push(hex(value)?),
             "--repeat" => {
-                a.repeat = value
+                repeat = value
                     .parse()
                     .map_err(|_| format!("--repeat {value}: a count"))?;
             }
             "--wait" => {
-                a.wait = value
+                wait = value
                     .parse::<f64>()
                     .ok()
                     .and_then(|s| Duration::try_from_secs_f64(s).ok())
@@ -96,25 +124,56 @@ fn parse(argv: &[String]) -> Result<Args, String> {
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
-    if a.topic.is_empty() || a.payloads.is_empty() {
-        return Err("usage: bad_sample --topic T --type PKG/msg/TYPE --payload HEX…".into());
+    let (target, name) = match (topic, service) {
+        (Some(_), Some(_)) => return Err("--topic and --service: one or the other".into()),
+        (None, Some(s)) if !s.is_empty() => (Target::Service, s),
+        (Some(t), None) if !t.is_empty() => (Target::Topic, t),
+        _ => (Target::Topic, String::new()),
+    };
+    if name.is_empty() || payloads.is_empty() {
+        return Err(
+            "usage: bad_sample --topic T --type PKG/msg/TYPE --payload HEX… \
+             (or --service S --type PKG/srv/TYPE)"
+                .into(),
+        );
     }
-    Ok(a)
+    let (flag, kind) = match target {
+        Target::Topic => ("--topic", "msg"),
+        Target::Service => ("--service", "srv"),
+    };
+    let (package, type_base) = type_name
+        .split_once(&format!("/{kind}/"))
+        .filter(|(p, t)| !p.is_empty() && !t.is_empty())
+        .ok_or_else(|| format!("--type {type_name}: expected PKG/{kind}/TYPE"))?;
+    Ok(Args {
+        ros_name: Name::parse(&name).map_err(|e| format!("{flag} {name}: {e:?}"))?,
+        target,
+        name,
+        package: package.to_owned(),
+        type_base: type_base.to_owned(),
+        payloads,
+        repeat,
+        wait,
+    })
+}
+
+/// The DDS topic and type a service server of ros2-client 0.12 reads `name`'s requests on
+/// (`Node::create_server`: `to_dds_name("rq", node, "Request")` and
+/// `ServiceTypeName::dds_request_type`, which is not public), for a node in `/`.
+fn request_topic(name: &Name, node: &NodeName, package: &str, type_base: &str) -> (String, String) {
+    (
+        name.to_dds_name("rq", node, "Request"),
+        format!("{package}::srv::dds_::{type_base}_Request_"),
+    )
 }
 
 fn run(a: &Args) -> Result<(), String> {
-    let (package, name) = a
-        .type_name
-        .split_once("/msg/")
-        .ok_or_else(|| format!("--type {}: expected PKG/msg/TYPE", a.type_name))?;
     // Secured as a node is when ROS_SECURITY_ENABLE=true (enclave: the override or `/`).
     let (ctx, _security) = context_from_env(domain_id_from_env().map_err(|e| e.to_string())?, None)
         .map_err(|e| e.to_string())?;
+    let node_name = NodeName::new("/", "bad_sample").map_err(|e| format!("{e:?}"))?;
     let mut node = ctx
-        .new_node(
-            NodeName::new("/", "bad_sample").map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new().enable_rosout(false),
-        )
+        .new_node(node_name.clone(), NodeOptions::new().enable_rosout(false))
         .map_err(|e| format!("{e:?}"))?;
     let qos = QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
@@ -125,16 +184,28 @@ fn run(a: &Args) -> Result<(), String> {
     // way out of a refused create_topic, rustdds's discovery thread once panicked joining
     // itself ("failed to join thread: Resource deadlock avoided"), four more lines after
     // the one that says why (a CI run of tests/security.rs).
-    let topic = node
-        .create_topic(
-            &Name::parse(&a.topic).map_err(|e| format!("--topic {}: {e:?}", a.topic))?,
-            MessageTypeName::new(package, name),
-            &qos,
-        )
-        .unwrap_or_else(|e| die(&format!("{e:?}")));
+    let topic = match a.target {
+        Target::Topic => node
+            .create_topic(
+                &a.ros_name,
+                MessageTypeName::new(&a.package, &a.type_base),
+                &qos,
+            )
+            .map_err(|e| format!("{e:?}")),
+        // As ros2-client's create_server makes its request topic: on the participant.
+        Target::Service => {
+            let (dds_name, dds_type) =
+                request_topic(&a.ros_name, &node_name, &a.package, &a.type_base);
+            let dds_qos: QosPolicies = (&qos).into();
+            ctx.domain_participant()
+                .create_topic(dds_name, dds_type, &dds_qos, TopicKind::NoKey)
+                .map_err(|e| format!("{e:?}"))
+        }
+    }
+    .unwrap_or_else(|e| die(&e));
     let publisher = node
         .create_publisher::<Raw>(&topic, Some(qos))
-        .unwrap_or_else(|e| die(&format!("publisher {}: {e:?}", a.topic)));
+        .unwrap_or_else(|e| die(&format!("publisher {}: {e:?}", a.name)));
     // ros2-client counts matched readers only on a spinning node; wait for discovery
     // (SPDP and SEDP on one host take well under a second) instead.
     std::thread::sleep(a.wait);
@@ -149,11 +220,15 @@ fn run(a: &Args) -> Result<(), String> {
     // ros2-client has no wait for acknowledgements: stay up while the reader repairs
     // what it missed (a reader cannot take samples of a writer that has left).
     std::thread::sleep(Duration::from_secs(2));
-    println!(
-        "sent {} samples on {}",
-        a.repeat * a.payloads.len(),
-        a.topic
-    );
+    match a.target {
+        Target::Topic => println!("sent {} samples on {}", a.repeat * a.payloads.len(), a.name),
+        Target::Service => println!(
+            "sent {} requests of {} on {}",
+            a.repeat * a.payloads.len(),
+            a.name,
+            TopicDescription::name(&topic)
+        ),
+    }
     Ok(())
 }
 
@@ -165,7 +240,62 @@ fn die(why: &str) -> ! {
 
 fn main() {
     let argv: Vec<String> = std::env::args().skip(1).collect();
-    if let Err(e) = parse(&argv).and_then(|a| run(&a)) {
+    let a = parse(&argv).unwrap_or_else(|e| {
+        eprintln!("bad_sample: error: {e}");
+        std::process::exit(2);
+    });
+    if let Err(e) = run(&a) {
         die(&e);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &str) -> Result<Args, String> {
+        parse(&s.split_whitespace().map(String::from).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn a_service_request_goes_where_ros2_clients_enhanced_server_reads_it() {
+        let a = args("--service /odometry/set_pose --type nav_msgs/srv/SetMap --payload 000000")
+            .expect("parses");
+        assert_eq!(a.target, Target::Service);
+        let node = NodeName::new("/", "bad_sample").expect("a node name");
+        assert_eq!(
+            request_topic(&a.ros_name, &node, &a.package, &a.type_base),
+            (
+                "rq/odometry/set_poseRequest".to_owned(),
+                "nav_msgs::srv::dds_::SetMap_Request_".to_owned()
+            )
+        );
+    }
+
+    #[test]
+    fn a_topic_still_takes_a_msg_type_and_a_service_an_srv_type() {
+        let a = args("--topic /cmd_vel --type geometry_msgs/msg/Twist --payload 00").expect("ok");
+        assert_eq!(
+            (a.target, a.package.as_str()),
+            (Target::Topic, "geometry_msgs")
+        );
+        let e = |s: &str| args(s).err().unwrap_or_default();
+        assert_eq!(
+            e("--topic /cmd_vel --type std_srvs/srv/Trigger --payload 00"),
+            "--type std_srvs/srv/Trigger: expected PKG/msg/TYPE"
+        );
+        assert_eq!(
+            e("--service /odometry/reset --type std_msgs/msg/Bool --payload 00"),
+            "--type std_msgs/msg/Bool: expected PKG/srv/TYPE"
+        );
+        assert_eq!(
+            e("--topic /a --service /b --type std_srvs/srv/Trigger --payload 00"),
+            "--topic and --service: one or the other"
+        );
+        assert!(e("--type std_srvs/srv/Trigger --payload 00").starts_with("usage: "));
+        assert!(
+            e("--service /odometry//reset --type std_srvs/srv/Trigger --payload 00")
+                .starts_with("--service /odometry//reset: ")
+        );
     }
 }
