@@ -211,7 +211,10 @@ fn an_online_task1_policy_learnt_through_dds_drives_the_executor_to_every_corner
             ],
             domains::ONLINE_TASK1,
             &[],
-            Duration::from_secs(900),
+            // Under nextest's 10-minute end of a hung test, so a stall fails here with
+            // q_trainer's and every node's log (stop 30's CI run sat idle for 600 s in its
+            // set-up and nextest ended it with no log at all); the run takes 45-140 s.
+            Duration::from_secs(420),
         );
         assert!(
             o.success(),
