@@ -182,9 +182,8 @@ impl NodeCore for OdomNode {
                 ]
             }
             Input::Params(p) => {
-                let services = std::mem::take(&mut self.services);
-                *self = OdomNode::new(p, &self.frame_prefix)?;
-                self.services = services;
+                self.core = OdometryNode::new(p)?;
+                self.restart();
                 vec![Output::Log(Log::Warn(
                     "parameters changed at run time: the estimate restarts at the odom origin"
                         .into(),

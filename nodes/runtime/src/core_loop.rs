@@ -27,12 +27,6 @@ pub enum LoopError {
     Core(String),
 }
 
-impl From<LoopError> for String {
-    fn from(e: LoopError) -> String {
-        e.to_string()
-    }
-}
-
 impl LoopError {
     /// A core's error (the core could not be made, or cannot go on).
     pub fn core(e: impl std::fmt::Display) -> LoopError {

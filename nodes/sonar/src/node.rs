@@ -71,7 +71,8 @@ impl NodeCore for SonarNode {
     }
 
     /// An echo → its 16 ranges, stamped with the firing time the echo carries (sim time),
-    /// else with `now`; the same firing again → nothing; a malformed echo → a warning.
+    /// else with `now`; the same firing again → the same ranges again; an older one →
+    /// nothing; a malformed echo → a warning.
     fn on(&mut self, input: Input, now: Time) -> Result<Vec<Output>, SonarError> {
         match input {
             Input::Echo(m) => {
