@@ -1,5 +1,5 @@
 //! The sim node's arm without DDS: the tick schedule on sim time, the command rules and the
-//! reset order, so that the DDS node (`sim/src/node/arm_node.rs`) and the in-process node
+//! reset order, so that the sim node (`sim::node_core`) and the in-process node
 //! loop ([`crate::nodeloop`]) run the same code. Per tick (stamp t, every `tick_ns`):
 //! 1. the commands that came are put in force with [`ArmTicker::apply`] (a NaN/inf or a
 //!    wrong-length command is refused and the previous one stays);

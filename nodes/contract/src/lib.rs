@@ -80,6 +80,13 @@ macro_rules! log_variant {
     };
 }
 
+/// A service request waiting for its response, for a core that answers it later than the
+/// call that brought it (the sim serves `/sim/reset` at its next control period): the
+/// request's input carries it, and so does the response's output. The loop numbers the
+/// requests of each service.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct RequestId(pub u64);
+
 /// When a core wants [`NodeCore::on_wake`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Wake {

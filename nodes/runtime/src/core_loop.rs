@@ -7,14 +7,19 @@
 //! publication whose send window stays full): only an error of the DDS stack itself, or a
 //! core that cannot go on, ends the node (after the core's [`NodeCore::stop`] outputs).
 
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+use std::time::Instant;
+
 use futures::stream::{LocalBoxStream, SelectAll};
 use futures::{FutureExt, StreamExt, future, select};
-use pioneer_node::{Log, NodeCore, Output, Wake};
+use pioneer_node::{Log, NodeCore, Output, RequestId, Wake};
 
 use msgs::RosMsg;
 
 use crate::Logger;
-use crate::node::{NodeRuntimeCore, ServiceServer, Sub, WireError};
+use crate::node::{NodeRuntimeCore, Pending, ServiceServer, Sub, WireError};
 
 /// Why a node's loop ended before shutdown.
 #[derive(Debug, thiserror::Error)]
@@ -48,10 +53,16 @@ struct Arrival<'a, I, O> {
 /// One endpoint's arrivals.
 type Arrivals<'a, I, O> = LocalBoxStream<'a, Result<Arrival<'a, I, O>, WireError>>;
 
+/// A deferred service's sender: shown each output in turn, it sends the one that is a
+/// response of its service (`Some`, with how the sending went).
+type Responder<'a, O> = Box<dyn FnMut(&O) -> Option<Result<(), WireError>> + 'a>;
+
 /// The inputs of one core, wired to its node's endpoints; [`CoreLoop::run`] runs it.
 pub struct CoreLoop<'a, C: NodeCore> {
     node: &'a NodeRuntimeCore,
     inputs: SelectAll<Arrivals<'a, C::Input, C::Output>>,
+    /// The senders of the services whose responses may come later ([`CoreLoop::deferred_service`]).
+    responders: Vec<Responder<'a, C::Output>>,
 }
 
 impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
@@ -60,6 +71,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         CoreLoop {
             node,
             inputs: SelectAll::new(),
+            responders: Vec::new(),
         }
     }
 
@@ -92,26 +104,78 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         wrap: impl Fn(Req) -> C::Input + 'a,
         reply: fn(&C::Output) -> Option<Resp>,
     ) -> &mut Self {
+        self.requests(server, move |id, request| {
+            let mut id = Some(id);
+            let respond: Reply<'a, C::Output> = Box::new(move |o| {
+                let resp = reply(o)?;
+                Some(id.take().map_or(Ok(()), |id| server.respond(id, resp)))
+            });
+            Arrival {
+                input: wrap(request),
+                reply: Some((server.name(), respond)),
+            }
+        });
+        self
+    }
+
+    /// Each request of `server`, as the input `wrap` makes of it with the request's
+    /// [`RequestId`]; its response is the output, of this or any later call of the core,
+    /// that `reply` gives one of with that id (a core that serves requests at a point of
+    /// its own schedule, as the sim at its next control period). A response for an id
+    /// that waits for none is a defect of the core: logged, not sent.
+    pub fn deferred_service<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
+        &mut self,
+        server: &'a ServiceServer<Req, Resp>,
+        wrap: impl Fn(RequestId, Req) -> C::Input + 'a,
+        reply: fn(&C::Output) -> Option<(RequestId, Resp)>,
+    ) -> &mut Self {
+        let waiting: Rc<RefCell<HashMap<RequestId, Pending<()>>>> = Rc::default();
+        let mut next = 0u64;
+        let taken = Rc::clone(&waiting);
+        self.requests(server, move |id, request| {
+            let key = RequestId(next);
+            next += 1;
+            taken.borrow_mut().insert(key, id);
+            Arrival {
+                input: wrap(key, request),
+                reply: None,
+            }
+        });
+        let log = self.node.logger().clone();
+        self.responders.push(Box::new(move |o| {
+            let (key, resp) = reply(o)?;
+            Some(match waiting.borrow_mut().remove(&key) {
+                Some(id) => server.respond(id, resp),
+                None => {
+                    log.error(format!(
+                        "{}: the node's core answered request {} twice or never had it",
+                        server.name(),
+                        key.0
+                    ));
+                    Ok(())
+                }
+            })
+        }));
+        self
+    }
+
+    /// Each request of `server` as `arrive` makes an arrival of it and what answers it.
+    fn requests<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
+        &mut self,
+        server: &'a ServiceServer<Req, Resp>,
+        mut arrive: impl FnMut(Pending<()>, Req) -> Arrival<'a, C::Input, C::Output> + 'a,
+    ) {
         self.inputs.push(
             server
                 .requests()
                 .map(move |r| {
                     r.map(|pending| {
                         let (id, request) = pending.split();
-                        let mut id = Some(id);
-                        let respond: Reply<'a, C::Output> = Box::new(move |o| {
-                            let resp = reply(o)?;
-                            Some(id.take().map_or(Ok(()), |id| server.respond(id, resp)))
-                        });
-                        Arrival {
-                            input: wrap(request),
-                            reply: Some((server.name(), respond)),
-                        }
+                        arrive(id, request)
                     })
                 })
                 .boxed_local(),
         );
-        self
     }
 
     /// Each set of parameters `ros2 param set` gave the node (validated), as an input.
@@ -138,17 +202,25 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     /// not left at their last voltage), and logs `shutting down`. The core's log lines go
     /// to the node's log; `publish` sends every other output (its error ends the loop).
     pub async fn run(
-        self,
+        mut self,
         core: &mut C,
         mut publish: impl FnMut(C::Output) -> Result<(), WireError>,
     ) -> Result<(), LoopError> {
         let (clock, log) = (self.node.clock().clone(), self.node.logger().clone());
-        let mut emit = |o: C::Output| match o.log() {
-            Some(line) => {
-                emit_log(&log, line.clone());
-                Ok(())
+        let mut responders = std::mem::take(&mut self.responders);
+        let mut emit = |o: C::Output| {
+            for respond in &mut responders {
+                if let Some(sent) = respond(&o) {
+                    return sent;
+                }
             }
-            None => publish(o),
+            match o.log() {
+                Some(line) => {
+                    emit_log(&log, line.clone());
+                    Ok(())
+                }
+                None => publish(o),
+            }
         };
         let ended = self.turns(core, &mut emit).await;
         let stopped = core.stop(clock.now()).into_iter().try_for_each(&mut emit);
@@ -170,6 +242,22 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         started.into_iter().try_for_each(&mut *emit)?;
         loop {
             let wake = core.wake();
+            if due(wake, &clock) {
+                // A wake already due (a sim stepping unpaced): first the inputs that came
+                // meanwhile, as a loop that polls between its steps takes them; then the
+                // wake, if it is still due.
+                while let Some(Some(a)) = self.inputs.next().now_or_never() {
+                    take(core, a?, clock.now(), &log, emit)?;
+                }
+                if shutdown.is_requested() {
+                    return Ok(());
+                }
+                if due(core.wake(), &clock) {
+                    let outs = core.on_wake(clock.now()).map_err(LoopError::core)?;
+                    outs.into_iter().try_for_each(&mut *emit)?;
+                }
+                continue;
+            }
             let woken = async {
                 match wake {
                     Some(Wake::At(t)) => clock.wait_until(t).await,
@@ -180,24 +268,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
                 }
             };
             select! {
-                a = self.inputs.select_next_some() => {
-                    let a = a?;
-                    let outs = core.on(a.input, clock.now()).map_err(LoopError::core)?;
-                    let mut reply = a.reply;
-                    for o in outs {
-                        if let Some((_, respond)) = reply.as_mut()
-                            && let Some(sent) = respond(&o)
-                        {
-                            sent?;
-                            reply = None;
-                            continue;
-                        }
-                        emit(o)?;
-                    }
-                    if let Some((service, _)) = reply {
-                        log.error(format!("{service}: the node's core gave no response"));
-                    }
-                }
+                a = self.inputs.select_next_some() => take(core, a?, clock.now(), &log, emit)?,
                 () = woken.fuse() => {
                     let outs = core.on_wake(clock.now()).map_err(LoopError::core)?;
                     outs.into_iter().try_for_each(&mut *emit)?;
@@ -206,6 +277,42 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
             }
         }
     }
+}
+
+/// True if `wake` has come (on the node clock or the wall clock).
+fn due(wake: Option<Wake>, clock: &crate::Clock) -> bool {
+    match wake {
+        Some(Wake::At(t)) => t <= clock.now(),
+        Some(Wake::Wall(at)) => at <= Instant::now(),
+        None => false,
+    }
+}
+
+/// Gives the core one input that arrived and sends its outputs, the request's response
+/// (if it is a request answered at once) in its place among them.
+fn take<'a, C: NodeCore>(
+    core: &mut C,
+    a: Arrival<'a, C::Input, C::Output>,
+    now: msgs::Time,
+    log: &Logger,
+    emit: &mut impl FnMut(C::Output) -> Result<(), WireError>,
+) -> Result<(), LoopError> {
+    let outs = core.on(a.input, now).map_err(LoopError::core)?;
+    let mut reply = a.reply;
+    for o in outs {
+        if let Some((_, respond)) = reply.as_mut()
+            && let Some(sent) = respond(&o)
+        {
+            sent?;
+            reply = None;
+            continue;
+        }
+        emit(o)?;
+    }
+    if let Some((service, _)) = reply {
+        log.error(format!("{service}: the node's core gave no response"));
+    }
+    Ok(())
 }
 
 /// Logs a core's [`Log`] line on `log`.

@@ -32,7 +32,7 @@ pub use node::{
     domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
-pub use pioneer_node::{Log, NodeCore, Output, Streak, Wake};
+pub use pioneer_node::{Log, NodeCore, Output, RequestId, Streak, Wake};
 pub use pioneer_params::{declare_params, node_params};
 pub use shutdown::Shutdown;
 

@@ -302,7 +302,7 @@ fn measure(domain: u16, seconds: u64, delay_periods: u32, setup: Setup) -> f64 {
     let log = run.sim_log();
     let (Some(a), Some(b)) = (
         log_point(&log, "velocity controller answered"),
-        log_point(&log, "shutting down at sim time"),
+        log_point(&log, "stopped at sim time"),
     ) else {
         panic!("sim log lacks its start or end line:\n{log}");
     };

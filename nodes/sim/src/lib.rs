@@ -18,6 +18,7 @@
 
 mod dynamics;
 mod lockstep;
+pub mod node_core;
 mod occupancy;
 mod params;
 mod world;

@@ -1,14 +1,22 @@
-//! `sim` node: the DDS wrapper of the sim core (`lib.rs`). One loop of fixed physics steps,
-//! paced to `real_time_factor` (0 = unpaced), with optional lockstep against the velocity
-//! controller. Each simulated part has its own I/O module (topics, services) that the loop
-//! calls after every step: [`base`] for the P3-DX base; the arm gets a module beside it.
+//! `sim` node: the simulated P3-DX base and, with `arm_enabled`, the 3-DOF arm.
+//! `/motor_cmd` and `/arm/joint_velocity_cmd` in; `/clock`, `/wheel_states`, `/sonar/echo`,
+//! `/ground_truth/odom`, `/bumper`, the arena as `/map` (latched), the `map → odom`
+//! `/tf_static`, `/arm/joint_states`, `/arm/contact` and the latched `/arm/target` out; the
+//! `/sim/reset` (std_srvs/Trigger) and `/sim/set_pose` (nav_msgs/srv/SetMap) services.
+//! Topic names are relative (namespaced, remappable) except the global `/clock` and
+//! `/tf_static`, as in ROS 2.
+//!
+//! All logic is in the core ([`sim::node_core::SimNode`]: the physics loop, its pacing,
+//! lockstep and the services); this wires it to its endpoints and runs it in the runtime's
+//! one loop.
 
-mod arm_node;
-mod base;
-mod pacing;
-
-use node_runtime::{NodeRuntime, smol};
+use msgs::{
+    Bool, Clock, Float64MultiArray, JointState, OccupancyGrid, Odometry, PointStamped,
+    SetMapRequest, SetMapResponse, StringMsg, TfMessage, TriggerRequest, TriggerResponse,
+};
+use node_runtime::{CoreLoop, LoopError, NodeRuntime, qos, smol};
 use sim::World;
+use sim::node_core::{ArmConfig, Input, Output, SimNode};
 
 fn main() {
     let mut node = NodeRuntime::<sim::Params>::from_env("sim");
@@ -23,83 +31,75 @@ fn main() {
             other => other.to_string(),
         })
     });
-    let arm = arm_node::load(&node.params()).unwrap_or_else(|e| refuse(e.to_string()));
-    if let Err(e) = smol::block_on(run(&mut node, world, arm)) {
+    let arm = ArmConfig::of(&node.params()).unwrap_or_else(|e| refuse(e.to_string()));
+    let map_frame = node.frame(&world.params().map_frame_id);
+    let core = SimNode::new(world, arm, map_frame).unwrap_or_else(|e| refuse(e.to_string()));
+    if let Err(e) = smol::block_on(run(&mut node, core)) {
         node.logger().error(e.to_string());
         std::process::exit(1);
     }
 }
 
-/// Why the running sim ends: the DDS stack failed, or the arm could not start.
-#[derive(Debug, thiserror::Error)]
-enum RunError {
-    #[error(transparent)]
-    Wire(#[from] node_runtime::WireError),
-    #[error(transparent)]
-    Arm(#[from] arm_node::ArmStartError),
+/// The arm's endpoints.
+struct ArmWires {
+    cmd: node_runtime::Sub<Float64MultiArray>,
+    joint_states: node_runtime::Pub<JointState>,
+    target: node_runtime::Pub<PointStamped>,
+    contact: node_runtime::Pub<StringMsg>,
 }
 
-async fn run(
-    node: &mut NodeRuntime<sim::Params>,
-    mut world: World,
-    arm_params: Option<arm::ArmParams>,
-) -> Result<(), RunError> {
-    let p = node.params();
-    let log = node.logger().clone();
-    let shutdown = node.shutdown().clone();
-    let base = base::BaseIo::new(node, &world)?;
-    let mut arm = arm_node::start(node, arm_params, msgs::Time::from_nanos(world.time_ns()))?;
-    let mut pacer = pacing::Pacer::new(p.wall_time_per_step_s());
-    // `real_time_factor` is the one key applied while running (the rest are read-only).
+async fn run(node: &mut NodeRuntime<sim::Params>, mut core: SimNode) -> Result<(), LoopError> {
+    let tf_static = node.publisher::<TfMessage>("/tf_static", qos::tf_static())?;
+    let map = node.publisher::<OccupancyGrid>("map", qos::transient_local(1))?;
+    let motor_cmd = node.subscription::<Float64MultiArray>("motor_cmd", qos::reliable(10))?;
+    let clock = node.publisher::<Clock>("/clock", qos::clock())?;
+    let wheel_states = node.publisher::<JointState>("wheel_states", qos::reliable(10))?;
+    let echo = node.publisher::<Float64MultiArray>("sonar/echo", qos::sensor_data())?;
+    let ground_truth = node.publisher::<Odometry>("ground_truth/odom", qos::reliable(10))?;
+    let bumper = node.publisher::<Bool>("bumper", qos::reliable(10))?;
+    let reset =
+        node.service_server::<TriggerRequest, TriggerResponse>("sim/reset", "std_srvs", "Trigger")?;
+    let set_pose =
+        node.service_server::<SetMapRequest, SetMapResponse>("sim/set_pose", "nav_msgs", "SetMap")?;
+    let arm = if node.params().arm_enabled {
+        Some(ArmWires {
+            cmd: node.subscription("arm/joint_velocity_cmd", qos::reliable(10))?,
+            joint_states: node.publisher("arm/joint_states", qos::reliable(10))?,
+            target: node.publisher("arm/target", qos::transient_local(1))?,
+            contact: node.publisher("arm/contact", qos::reliable(10))?,
+        })
+    } else {
+        None
+    };
     let updates = node.param_updates();
-    let mut lockstep = pacing::Lockstep::new(&p);
-    let dt_s = p.step_dt_s();
-    log.info(format!(
-        "started: {} Hz physics, real_time_factor {}{}, {} m x {} m arena",
-        p.physics_rate_hz,
-        p.real_time_factor,
-        if p.lockstep {
-            format!(", lockstep (delay {} periods)", p.lockstep_delay_periods)
-        } else {
-            String::new()
-        },
-        world.map().cols() as f64 * world.map().cell_size_m(),
-        world.map().rows() as f64 * world.map().cell_size_m(),
-    ));
-    while !shutdown.is_requested() {
-        lockstep.poll(&base, &mut world, &log)?;
-        let events = world.step(dt_s);
-        if events.wheel_states_due {
-            lockstep.before_wheel_states();
-            // Once per control period, not per physics step: a new pacing from here on.
-            if let Ok(newer) = updates.try_recv() {
-                pacer = pacing::Pacer::new(newer.wall_time_per_step_s());
-                log.info(format!(
-                    "real_time_factor {} from sim time {:.3} s",
-                    newer.real_time_factor,
-                    world.time_s()
-                ));
-            }
-        }
-        base.publish_step(&world, events, lockstep.bumper_first())?;
-        if events.wheel_states_due {
-            if base.serve_reset(&mut world, &log)? > 0
-                && let Some(arm) = arm.as_mut()
-            {
-                arm.request_reset();
-            }
-            base.serve_set_pose(&mut world, &log)?;
-            let resend = |w: &World, bumper: bool| base.resend_step(w, events, bumper);
-            lockstep
-                .after_wheel_states(&base, &mut world, &shutdown, &log, resend)
-                .await?;
-        }
-        if let Some(arm) = arm.as_mut() {
-            arm.tick(msgs::Time::from_nanos(world.time_ns()), &shutdown)
-                .await?;
-        }
-        pacer.after_step().await;
+    let mut wiring = CoreLoop::new(node);
+    wiring
+        .input(&motor_cmd, Input::MotorCmd)
+        .deferred_service(&reset, Input::Reset, Output::reset_response)
+        .deferred_service(
+            &set_pose,
+            |id, r| Input::SetPose(id, Box::new(r)),
+            Output::set_pose_response,
+        )
+        .param_updates(updates, |p| Input::Params(Box::new(p)));
+    if let Some(a) = &arm {
+        wiring.input(&a.cmd, Input::ArmCmd);
     }
-    log.info(format!("shutting down at sim time {:.3} s", world.time_s()));
-    Ok(())
+    wiring
+        .run(&mut core, |out| match out {
+            Output::Clock(m) => clock.publish(m),
+            Output::WheelStates(m) => wheel_states.publish(m),
+            Output::Echo(m) => echo.publish(m),
+            Output::GroundTruth(m) => ground_truth.publish(*m),
+            Output::Bumper(m) => bumper.publish(m),
+            Output::Map(m) => map.publish(*m),
+            Output::TfStatic(m) => tf_static.publish(m),
+            // The core has an arm exactly when `arm_enabled`, as the wires.
+            Output::ArmTarget(m) => arm.as_ref().map_or(Ok(()), |a| a.target.publish(m)),
+            Output::ArmContact(m) => arm.as_ref().map_or(Ok(()), |a| a.contact.publish(m)),
+            Output::ArmJointStates(m) => arm.as_ref().map_or(Ok(()), |a| a.joint_states.publish(m)),
+            // Taken out by the loop: log lines, and the responses by the service wiring.
+            Output::Log(_) | Output::Reset(..) | Output::SetPose(..) => Ok(()),
+        })
+        .await
 }
