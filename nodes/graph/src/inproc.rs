@@ -1,5 +1,5 @@
-//! The navigation node set in one process, on sim time: the `sim`, `sonar`, `odometry`,
-//! `velocity_controller` and `policy_executor` cores, and goal_sender's measurements, called
+//! The navigation node set in one process, on sim time: the `sim` (`SimNode`), `sonar`,
+//! `odometry`, `velocity_controller` and `policy_executor` cores, and goal_sender's measurements, called
 //! in the order the lockstep chain of the DDS processes imposes. Each node's parameters
 //! come from the command line its process would get ([`NodeRun`], read by the runtime's own
 //! [`node_runtime::configure`]), so the two runs start from the same values.
@@ -18,7 +18,7 @@
 //!    check, `on_odom`; its answer stamped t goes to the controller;
 //! 4. the controller answers `/odom` t on that command (its core's
 //!    `velocity_controller::lockstep::CmdLockstep`), and the sim
-//!    applies the answer due ([`LockstepQueue`]) before it steps on.
+//!    applies the answer due (its core's `LockstepQueue`) before it steps on.
 //!
 //! Not modelled: an actuation delay (`lockstep_delay_periods` > 0, refused: the DDS sim then
 //! publishes d more periods before it waits, and goal_sender measures a goal's end there);
@@ -28,12 +28,15 @@
 //! miss a `recovering` that [`GoalClient`] counts.
 
 use gridmap::GridMap;
-use msgs::{Float64MultiArray, Header, Odometry, Point, Pose, PoseStamped, Quaternion, Time};
+use msgs::{
+    Float64MultiArray, Header, JointState, Odometry, Point, Pose, PoseStamped, Quaternion, Time,
+};
 use node_runtime::{NodeCore, NodeParams, configure};
 use policy_executor::lockstep::{Decider, Period};
 use policy_executor::report::{GoalResult, GoalStart, StatusEvent, Track};
 use policy_executor::{Executor, Outputs};
-use sim::{Due, LockstepQueue, World};
+use sim::World;
+use sim::node_core::{Input as SimInput, Output as SimOutput, SimNode};
 use velocity_controller::ControlTrigger;
 use velocity_controller::node::{Input as CtrlInput, Output as CtrlOutput, VelNode};
 
@@ -137,14 +140,14 @@ pub enum Step {
 
 /// The five loop nodes' cores, joined as the lockstep chain joins their processes.
 pub struct Chain {
-    pub world: World,
+    /// The sim node's core, in lockstep on a wall clock that stands still
+    /// ([`SimNode::in_process`]).
+    pub sim: SimNode,
     sonar: sonar::node::SonarNode,
     odom: odometry::node::OdomNode,
     ctrl: VelNode,
-    queue: LockstepQueue<Float64MultiArray>,
     pub exec: Executor,
     decider: Decider,
-    dt_s: f64,
     map_frame: String,
     /// Control periods run.
     pub periods: u64,
@@ -176,10 +179,9 @@ impl Chain {
         if !exec_p.lockstep {
             return Err(InProcError::NotLockstep("policy_executor"));
         }
+        let map_frame = exec_p.map_frame_id.clone();
         Ok(Chain {
-            dt_s: sim_p.step_dt_s(),
-            queue: LockstepQueue::new(sim_p.lockstep_delay_periods),
-            world,
+            sim: SimNode::in_process(world, map_frame.clone()),
             sonar: sonar::node::SonarNode::new(sonar_p).map_err(|e| node_err("sonar", e))?,
             // No frame prefix: it only names the frame a `~/set_pose` call must give, and
             // nothing calls that here.
@@ -188,7 +190,7 @@ impl Chain {
                 .map_err(|e| node_err("velocity_controller", e))?,
             exec,
             decider: Decider::new(sonar::SONAR_COUNT, exec_p.lockstep_sonar_rate_hz),
-            map_frame: exec_p.map_frame_id.clone(),
+            map_frame,
             periods: 0,
         })
     }
@@ -215,22 +217,38 @@ impl Chain {
     /// One control period: the physics to its end t, the messages at t, the executor's
     /// decision at t (goals from `client`), the controller's answer applied.
     pub fn period(&mut self, client: &mut dyn Client) -> Result<Step, InProcError> {
-        let now = loop {
-            let events = self.world.step(self.dt_s);
-            let now = Time::from_nanos(self.world.time_ns());
-            if events.sonar_fired {
-                self.sonar_fired(now);
+        if self.sim.waits_for_answer() {
+            return Err(InProcError::NoAnswer {
+                time_s: self.sim.world().time_s(),
+            });
+        }
+        // The sim's core steps once per wake; it publishes the period at its last step
+        // and then waits for the answer.
+        let (mut bumper, mut wheels) = (None, None);
+        while wheels.is_none() {
+            // The sim runs on its own time: the node clock's `now` it is given is not read.
+            let before = Time::from_nanos(self.sim.world().time_ns());
+            let outs = self.sim.on_wake(before).map_err(|e| node_err("sim", e))?;
+            let now = Time::from_nanos(self.sim.world().time_ns());
+            for o in outs {
+                match o {
+                    SimOutput::Echo(echo) => self.sonar_fired(echo, now),
+                    SimOutput::Bumper(b) => bumper = Some(b.data),
+                    SimOutput::WheelStates(w) => wheels = Some(w),
+                    // goal_sender measures on the truth at the period (below); the sim's
+                    // warnings (a refused command) are its own: it goes on.
+                    _ => {}
+                }
             }
-            if events.wheel_states_due {
-                break now;
-            }
+        }
+        let (Some(wheels), Some(bumper)) = (wheels, bumper) else {
+            unreachable!("the sim sends /bumper with every /wheel_states")
         };
+        let now = wheels.header.stamp;
         self.periods += 1;
-        self.queue.publishing();
         let t_s = now.to_secs_f64();
-        let bumper = sim::bumper_msg(&self.world).data;
-        client.on_period(t_s, &sim::ground_truth_msg(&self.world), bumper);
-        let o = self.odometry(now)?;
+        client.on_period(t_s, &sim::ground_truth_msg(self.sim.world()), bumper);
+        let o = self.odometry(wheels, now)?;
         let t_ns = o.header.stamp.to_nanos();
         self.controller(CtrlInput::Odom(Box::new(o.clone())), now)?;
         if self.decider.period(t_ns) == Period::New {
@@ -249,23 +267,15 @@ impl Chain {
             }
             self.controller(CtrlInput::CmdStamped(d.answer), now)?;
         }
-        loop {
-            match self.queue.next_due() {
-                Due::Ready => return Ok(Step::Running),
-                Due::Apply(m) => {
-                    // As the DDS sim: a command it refuses (malformed, not finite) leaves
-                    // the previous one in force (there it is a warning).
-                    let _ = sim::motor_command_from_msg(&m)
-                        .and_then(|(am, ad)| self.world.set_motor_command(am, ad));
-                }
-                Due::Wait => return Err(InProcError::NoAnswer { time_s: t_s }),
-            }
+        if self.sim.waits_for_answer() {
+            return Err(InProcError::NoAnswer { time_s: t_s });
         }
+        Ok(Step::Running)
     }
 
     /// sim → `/sonar/echo` → the sonar node → `/sonar/range_NN` → the executor's buffer.
-    fn sonar_fired(&mut self, now: Time) {
-        let echo = sonar::node::Input::Echo(sim::echo_msg(&self.world));
+    fn sonar_fired(&mut self, echo: Float64MultiArray, now: Time) {
+        let echo = sonar::node::Input::Echo(echo);
         // A refused echo is a warning of the sonar node (a `Log` output), and no ranges;
         // the node goes on. (Its only error is of new parameters, which none are here.)
         let Ok(out) = self.sonar.on(echo, now) else {
@@ -287,7 +297,11 @@ impl Chain {
             .map_err(|e| node_err("velocity_controller", e))?;
         for o in out {
             if let CtrlOutput::MotorCmd(m) = o {
-                self.queue.receive(m);
+                // The sim applies the answer due (a refused one leaves the previous
+                // command in force, with a warning of the sim's) and steps on.
+                self.sim
+                    .on(SimInput::MotorCmd(m), now)
+                    .map_err(|e| node_err("sim", e))?;
             }
         }
         Ok(())
@@ -295,13 +309,13 @@ impl Chain {
 
     /// sim → `/wheel_states` → the odometry node → its `/odom`. A refused wheel state
     /// ends the run: the DDS chain would wait on that period for good.
-    fn odometry(&mut self, now: Time) -> Result<Odometry, InProcError> {
+    fn odometry(&mut self, wheels: JointState, now: Time) -> Result<Odometry, InProcError> {
         use odometry::node::{Input, Output};
         let refused = |reason: String| InProcError::Odometry {
             time_s: now.to_secs_f64(),
             reason,
         };
-        let wheels = Input::WheelStates(sim::wheel_states_msg(&self.world));
+        let wheels = Input::WheelStates(wheels);
         let mut why = "no /odom".to_owned();
         for o in self
             .odom
@@ -445,7 +459,7 @@ pub fn run_case(
     Ok(CaseRun {
         results: client.results,
         track: client.track.unwrap_or_default(),
-        sim_time_s: chain.world.time_s(),
+        sim_time_s: chain.sim.world().time_s(),
         periods: chain.periods,
     })
 }

@@ -99,14 +99,14 @@ impl Run {
             ..OneGoal::default()
         };
         self.max_pose_error_m = 0.0;
-        let t0 = self.chain.world.time_s();
-        while self.chain.world.time_s() - t0 < max_s {
+        let t0 = self.chain.sim.world().time_s();
+        while self.chain.sim.world().time_s() - t0 < max_s {
             let step = self.chain.period(&mut client).expect("the chain runs");
             assert_eq!(step, Step::Running);
             if client.done {
                 return client;
             }
-            let truth = self.chain.world.pose();
+            let truth = self.chain.sim.world().pose();
             if let Some(p) = self.chain.exec.pose() {
                 let e = (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m);
                 self.max_pose_error_m = self.max_pose_error_m.max(e);
@@ -118,7 +118,11 @@ impl Run {
                 let mut p = truth;
                 p.x_m += dx;
                 p.y_m += dy;
-                self.chain.world.teleport(p).expect("the pushed disc fits");
+                self.chain
+                    .sim
+                    .world_mut()
+                    .teleport(p)
+                    .expect("the pushed disc fits");
             }
         }
         client.statuses.push(Status::Failed("test timeout".into()));
@@ -127,7 +131,7 @@ impl Run {
 
     /// Ground-truth distance to (x, y) [m].
     fn truth_error_m(&self, x_m: f64, y_m: f64) -> f64 {
-        let p = self.chain.world.pose();
+        let p = self.chain.sim.world().pose();
         (p.x_m - x_m).hypot(p.y_m - y_m)
     }
 }
@@ -164,7 +168,7 @@ fn task1_closed_loop_reaches_the_reports_four_goals_within_half_a_cell() {
         println!(
             "goal ({x}, {y}): {} at t = {:.1} s, truth error {err:.3} m",
             g.status().text(),
-            r.chain.world.time_s()
+            r.chain.sim.world().time_s()
         );
         assert_eq!(g.status(), Status::Reached, "goal ({x}, {y})");
         assert!(err < 0.25, "{err}");
@@ -251,7 +255,7 @@ fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
     println!(
         "options around the wall: {} at t = {:.1} s, error {err:.3} m, sensed {:?}",
         g.status().text(),
-        r.chain.world.time_s(),
+        r.chain.sim.world().time_s(),
         r.chain.exec.sensed_obstacles()
     );
     assert_eq!(g.status(), Status::Reached);
