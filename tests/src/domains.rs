@@ -117,6 +117,8 @@ pub const ARM_DDS_GRIPPER: u16 = 81;
 pub const ARM_RCLPY_DECODE: u16 = 82;
 /// Arm: the executor refuses a policy trained for another goal.
 pub const ARM_POLICY_REFUSED: u16 = 83;
+/// Arm through DDS with `/sim/reset` responses that do not decode (bad_sample --reply).
+pub const ARM_BAD_RESET_REPLIES: u16 = 84;
 
 /// Across a link (two network namespaces joined by veth): 5 % of UDP dropped.
 pub const LINK_LOSS_5: u16 = 40;
@@ -246,6 +248,7 @@ pub const ALL: &[u16] = &[
     ARM_DDS_GRIPPER,
     ARM_RCLPY_DECODE,
     ARM_POLICY_REFUSED,
+    ARM_BAD_RESET_REPLIES,
     EXECUTOR_LOCKSTEP_EVAL_A,
     EXECUTOR_LOCKSTEP_EVAL_B,
     VIZ_BRIDGE,

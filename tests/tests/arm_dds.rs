@@ -17,7 +17,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use pioneer_tests::{Output, assert_peer_ok, bin, domains, root, run, run_peer};
+use pioneer_tests::{Output, Proc, assert_peer_ok, bin, domains, root, run, run_peer};
 
 /// Episodes through DDS per test (about 2 s each way at real_time_factor 0).
 const EPISODES: u32 = 10;
@@ -100,46 +100,93 @@ fn evaluate(policy: &Path, episodes: u32, seed: u64, domain: u16) -> f64 {
         .expect("success_rate in evaluate's JSON")
 }
 
+/// `/sim/reset` responses that do not decode, sent by `bad_sample --reply` while the
+/// executor runs its episodes: a `std_srvs/srv/Trigger` response cut short after its bool,
+/// and one whose message claims 2^31 bytes; ten of each.
+const BAD_RESET_REPLIES: [&str; 2] = ["000000", "0100000000000080"];
+
+/// The line the executor logs, once, for the streak of them.
+const BAD_REPLY_LINE: &str = "/sim/reset: a response that does not decode";
+
+/// Episodes of the run with hostile responses: about 60 ms each on an idle machine, so
+/// the run outlasts bad_sample's discovery wait ([`BAD_REPLIES_WAIT_S`]) several times over.
+const EPISODES_HOSTILE: u32 = 200;
+/// bad_sample's wait before it writes [s wall]: the executor, started right after it, has
+/// matched its `/sim/reset` client by then.
+const BAD_REPLIES_WAIT_S: &str = "2";
+
 fn dds_matches_in_process(goal: &str, domain: u16) {
+    dds_run_matches_in_process(goal, domain, EPISODES, false);
+}
+
+/// Trains a `goal` policy, runs it `episodes` episodes through DDS and in process, and
+/// asserts the same wins and the same decisions; with `bad_replies` while hostile
+/// `/sim/reset` responses come, which the executor drops with one warning.
+fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replies: bool) {
     let dir = tempfile::tempdir().expect("temp dir");
     let policy = train(goal, dir.path(), domain);
-    let in_process = evaluate(&policy, EPISODES, OBJECT_SEED, domain);
+    let in_process = evaluate(&policy, episodes, OBJECT_SEED, domain);
     let same_loop = arm::evaluate(
         &arm::ArmPolicy::load(&policy).expect("the policy file"),
-        EPISODES,
+        episodes,
         OBJECT_SEED,
     )
     .expect("arm::evaluate");
 
     let sim = pioneer_tests::arm_sim(domain, true, "0.0");
-    let out = pioneer_tests::arm_executor(&policy, goal, EPISODES, domain, TIMEOUT);
+    // The executor started next has matched and is in its episodes when these come.
+    let mut bad = bad_replies.then(|| {
+        let mut args = vec![
+            "--reply",
+            "/sim/reset",
+            "--type",
+            "std_srvs/srv/Trigger",
+            "--wait",
+            BAD_REPLIES_WAIT_S,
+            "--repeat",
+            "10",
+        ];
+        for p in BAD_RESET_REPLIES {
+            args.extend(["--payload", p]);
+        }
+        Proc::spawn("bad_sample", &bin("bad_sample"), &args, domain, &[])
+    });
+    let out = pioneer_tests::arm_executor(&policy, goal, episodes, domain, TIMEOUT);
     assert!(
         out.success(),
         "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
         show(&out),
         sim.stderr()
     );
+    if let Some(bad) = bad.as_mut() {
+        let status = bad.wait_timeout(Duration::from_secs(60));
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "bad_sample: {status:?}\n{}",
+            bad.stderr()
+        );
+    }
     let summary = out.json();
-    let episodes = summary["episodes"].as_u64().expect("episodes");
+    let ran = summary["episodes"].as_u64().expect("episodes");
     let wins = summary["wins"].as_u64().expect("wins");
     let dds = summary["accuracy"].as_f64().expect("accuracy");
     println!(
-        "arm {goal}: {EPISODES} episodes (object_seed {OBJECT_SEED}, training seed {TRAIN_SEED}): \
+        "arm {goal}: {episodes} episodes (object_seed {OBJECT_SEED}, training seed {TRAIN_SEED}): \
          DDS accuracy {dds:.3}, in-process {in_process:.3}; {summary}"
     );
-    assert_eq!(episodes, u64::from(EPISODES), "{}", show(&out));
+    assert_eq!(ran, u64::from(episodes), "{}", show(&out));
     // Per-episode lines and statuses, as arm.sh shows them.
     let reported = out.stderr.matches("episode ").count();
     assert!(
-        reported >= EPISODES as usize,
+        reported >= episodes as usize,
         "per-episode lines: {}",
         out.stderr
     );
-    let in_process_wins = (in_process * f64::from(EPISODES)).round() as u64;
+    let in_process_wins = (in_process * f64::from(episodes)).round() as u64;
     assert_eq!(
         wins,
         in_process_wins,
-        "DDS won {wins}/{EPISODES}, in-process {in_process_wins}/{EPISODES}\n{}\n--- sim stderr\n{}",
+        "DDS won {wins}/{episodes}, in-process {in_process_wins}/{episodes}\n{}\n--- sim stderr\n{}",
         show(&out),
         sim.stderr()
     );
@@ -148,11 +195,25 @@ fn dds_matches_in_process(goal: &str, domain: u16) {
         Some(same_loop.mean_steps),
         "the same decisions, episode for episode: {summary}"
     );
-    assert!(
-        !out.stderr.contains("WARN"),
-        "a lockstep run is quiet: {}",
-        out.stderr
-    );
+    let warnings: Vec<&str> = out.stderr.lines().filter(|l| l.contains("WARN")).collect();
+    if bad_replies {
+        // One line for the streak, however many responses it had; nothing else.
+        assert!(
+            warnings.len() == 1 && warnings[0].contains(BAD_REPLY_LINE),
+            "one warning for the bad responses: {}",
+            out.stderr
+        );
+        println!("policy_executor: {}", warnings[0]);
+        if let Some(l) = out.stderr.lines().find(|l| l.contains("good again after")) {
+            println!("policy_executor: {l}");
+        }
+    } else {
+        assert!(
+            warnings.is_empty(),
+            "a lockstep run is quiet: {}",
+            out.stderr
+        );
+    }
     // And the trained policy is as good as issue 6 asks, here too.
     assert!(dds >= 0.9, "DDS accuracy {dds} for goal {goal}");
 }
@@ -160,6 +221,20 @@ fn dds_matches_in_process(goal: &str, domain: u16) {
 #[test]
 fn any_part_policy_through_dds_wins_as_often_as_in_process() {
     dds_matches_in_process("any", domains::ARM_DDS_ANY);
+}
+
+#[test]
+fn reset_responses_that_do_not_decode_are_dropped_and_counted_and_every_episode_is_the_same() {
+    // Before stop 31 the executor's `/sim/reset` client dropped them without a word
+    // (`while let Ok(Some(..))` ended each poll's reading at one), and an error of the DDS
+    // stack the same way; now a bad response is counted and said once per streak, and
+    // only a stack error ends the run.
+    dds_run_matches_in_process(
+        "any",
+        domains::ARM_BAD_RESET_REPLIES,
+        EPISODES_HOSTILE,
+        true,
+    );
 }
 
 #[test]

@@ -34,7 +34,9 @@ use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
 use node_runtime::futures::{FutureExt, select};
-use node_runtime::{Logger, NodeRuntime, NodeRuntimeCore, Pub, Sub, Wire, WireError, qos, smol};
+use node_runtime::{
+    Logger, NodeRuntime, NodeRuntimeCore, Pub, ServiceClient, Sub, WireError, qos, smol,
+};
 
 /// The `arm_params_file` default; missing, the built-in defaults (the same values) are used.
 pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
@@ -66,9 +68,6 @@ pub enum ArmModeError {
     /// An endpoint failed (see [`WireError`]).
     #[error(transparent)]
     Wire(#[from] WireError),
-    /// A `/sim/reset` request could not be sent.
-    #[error("/sim/reset request: {0}")]
-    ResetRequest(String),
     /// The sim answered `/sim/reset` with `success: false`.
     #[error("/sim/reset refused: {0}")]
     ResetRefused(String),
@@ -91,7 +90,7 @@ impl From<ArmError> for ArmModeError {
     }
 }
 
-type ResetClient = node_runtime::ros2_client::Client<Wire<TriggerRequest>, Wire<TriggerResponse>>;
+type ResetClient = ServiceClient<TriggerRequest, TriggerResponse>;
 
 /// What arm mode runs (the executor's `task: arm` parameters).
 #[derive(Clone, Debug, PartialEq)]
@@ -187,10 +186,7 @@ impl ArmWires {
 
     /// Calls `/sim/reset` (the response is not waited for).
     fn request_reset(&self) -> Result<(), ArmModeError> {
-        self.reset
-            .send_request(Wire(TriggerRequest::default()))
-            .map(|_| ())
-            .map_err(|e| ArmModeError::ResetRequest(format!("{e:?}")))
+        Ok(self.reset.send(TriggerRequest::default())?)
     }
 
     fn new(node: &mut NodeRuntimeCore, role: Role) -> Result<ArmWires, WireError> {
@@ -327,7 +323,7 @@ pub async fn drive<D: Decider>(
                 out.apply(reply, run.outcomes())?;
             }
             _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
-                while let Ok(Some((_, Wire(resp)))) = wires.reset.receive_response() {
+                while let Some(resp) = wires.reset.try_response()? {
                     if !resp.success {
                         return Err(ArmModeError::ResetRefused(resp.message));
                     }

@@ -30,8 +30,9 @@ use msgs::{
     SetMapResponse, Time, Twist, TwistStamped,
 };
 use node_runtime::futures::{FutureExt, StreamExt, select, stream};
-use node_runtime::ros2_client::Client;
-use node_runtime::{Logger, NodeRuntimeCore, Pub, Shutdown, Sub, Wire, WireError, qos, smol};
+use node_runtime::{
+    Logger, NodeRuntimeCore, Pub, ServiceClient, Shutdown, Sub, WireError, qos, smol,
+};
 use policy_executor::localiser::{LocaliserConfig, RingFusion};
 use policy_executor::lockstep::RangeBuffer;
 use policy_executor::motion::{MotionConfig, MotionController};
@@ -87,7 +88,7 @@ enum Leg {
 }
 
 /// A `/sim/set_pose` or `/odometry/set_pose` client (nav_msgs/srv/SetMap).
-pub type SetPoseClient = Client<Wire<SetMapRequest>, Wire<SetMapResponse>>;
+pub type SetPoseClient = ServiceClient<SetMapRequest, SetMapResponse>;
 
 /// Counters of an online run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -228,12 +229,12 @@ pub async fn call_set_pose(
 ) -> Result<(), OnlineError> {
     for _ in 0..CALL_ATTEMPTS {
         let reply = select! {
-            r = client.async_call_service(Wire(req.clone())).fuse() => r.ok(),
+            r = client.call(req.clone()).fuse() => Some(r?),
             _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
             () = shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
         };
         match reply {
-            Some(Wire(SetMapResponse { success: true })) => return Ok(()),
+            Some(SetMapResponse { success: true }) => return Ok(()),
             Some(_) => {
                 return Err(OnlineError::Refused {
                     what,

@@ -27,9 +27,9 @@ pub use clock::Clock;
 pub use core_loop::{CoreLoop, LoopError, emit_log};
 pub use log::Logger;
 pub use node::{
-    DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceServer, Sub,
-    Wire, WireError, configure, context_from_env, discovery_range_from, discovery_range_from_env,
-    domain_id_from_env, logger_name, new_context, new_secured_context,
+    DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceClient,
+    ServiceServer, Sub, Wire, WireError, configure, context_from_env, discovery_range_from,
+    discovery_range_from_env, domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
 pub use pioneer_node::{Log, NodeCore, Output, RequestId, Streak, Wake};

@@ -103,7 +103,7 @@ pub enum WireError {
         /// DDS's reason.
         reason: String,
     },
-    /// A service request that could not be read, or a response that could not be sent.
+    /// A service request or response that could not be sent or read (by a server or a client).
     #[error("{service}: {what}: {reason}")]
     Service {
         /// The resolved service name.
@@ -417,6 +417,89 @@ impl<Req: RosMsg, Resp: RosMsg> ServiceServer<Req, Resp> {
     }
 }
 
+/// A service client with typed request and response.
+///
+/// A response that does not decode (wrong CDR from a server under our type name, cut
+/// short) is dropped, counted and logged once per streak, as a subscription's sample: a
+/// call then waits on for a good one (the caller's own limit ends it), and the node goes
+/// on. Only an error of the DDS stack itself is an `Err`.
+pub struct ServiceClient<Req: RosMsg, Resp: RosMsg> {
+    inner: ros2_client::Client<Wire<Req>, Wire<Resp>>,
+    name: String,
+    /// Responses that did not decode.
+    bad: LoggedStreak,
+}
+
+impl<Req: RosMsg, Resp: RosMsg> ServiceClient<Req, Resp> {
+    /// Sends `request` without waiting for its response (see [`ServiceClient::try_response`]).
+    pub fn send(&self, request: Req) -> Result<(), WireError> {
+        self.inner
+            .send_request(Wire(request))
+            .map(|_| ())
+            .map_err(|e| self.failed("request", format!("{e:?}")))
+    }
+
+    /// The next response that came and decodes, to any request this client sent, if any.
+    pub fn try_response(&self) -> Result<Option<Resp>, WireError> {
+        loop {
+            match self.inner.receive_response() {
+                Ok(r) => {
+                    return Ok(r.map(|(_, Wire(resp))| {
+                        self.bad.ok();
+                        resp
+                    }));
+                }
+                Err(e) => self.skip(e)?,
+            }
+        }
+    }
+
+    /// Sends `request` and waits for its response (responses to this client's other
+    /// requests are passed over). Waits as long as no good response comes: bound it
+    /// with a timer.
+    pub async fn call(&self, request: Req) -> Result<Resp, WireError> {
+        let id = self
+            .inner
+            .async_send_request(Wire(request))
+            .await
+            .map_err(|e| self.failed("request", format!("{e:?}")))?;
+        loop {
+            match self.inner.async_receive_response(id).await {
+                Ok(Wire(resp)) => {
+                    self.bad.ok();
+                    return Ok(resp);
+                }
+                Err(e) => self.skip(e)?,
+            }
+        }
+    }
+
+    /// Responses dropped so far because they did not decode.
+    pub fn undecodable(&self) -> u64 {
+        self.bad.streak.total()
+    }
+
+    /// The resolved service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Counts a response that did not decode (`Ok`), or passes on an error of the stack.
+    fn skip(&self, e: ReadError) -> Result<(), WireError> {
+        self.bad
+            .undecodable("response", e)
+            .map_err(|e| self.failed("response", format!("{e:?}")))
+    }
+
+    fn failed(&self, what: &'static str, reason: String) -> WireError {
+        WireError::Service {
+            service: self.name.clone(),
+            what,
+            reason,
+        }
+    }
+}
+
 /// A service request taken from [`ServiceServer::requests`], waiting for its response.
 pub struct Pending<Req> {
     id: ros2_client::service::RmwRequestId,
@@ -696,16 +779,16 @@ impl NodeRuntimeCore {
         })
     }
 
-    /// A service client of `name` (resolved) of type `package/srv/type_name`: ros2-client's
-    /// own, whose calls (`async_call_service`, `send_request`) the node makes.
+    /// A service client of `name` of type `package/srv/type_name`.
     pub fn service_client<Req: RosMsg, Resp: RosMsg>(
         &mut self,
         name: &str,
         package: &str,
         type_name: &str,
-    ) -> Result<ros2_client::Client<Wire<Req>, Wire<Resp>>, WireError> {
+    ) -> Result<ServiceClient<Req, Resp>, WireError> {
         let (resolved, ros) = self.ros_name(name)?;
-        self.ros_node()
+        let inner = self
+            .ros_node()
             .create_client::<Wire<Req>, Wire<Resp>>(
                 ServiceMapping::Enhanced,
                 &ros,
@@ -713,7 +796,15 @@ impl NodeRuntimeCore {
                 qos::services(),
                 qos::services(),
             )
-            .map_err(|e| create("service client", &resolved, format!("{e:?}")))
+            .map_err(|e| create("service client", &resolved, format!("{e:?}")))?;
+        Ok(ServiceClient {
+            inner,
+            bad: LoggedStreak {
+                streak: Streak::new(resolved.clone()),
+                log: Some(self.logger.clone()),
+            },
+            name: resolved,
+        })
     }
 
     /// The node's clock (sim time when `use_sim_time` is true).

@@ -20,6 +20,16 @@
 //! bad_sample --service /odometry/set_pose --type nav_msgs/srv/SetMap --payload 000000
 //! ```
 //!
+//! `--reply NAME --type PKG/srv/TYPE` writes them as responses of service `NAME`, where
+//! ros2-client 0.12's client reads them (its `create_client`, as our `service_client`): on
+//! `rr/<NAME>Reply` under `<PKG>::srv::dds_::<TYPE>_Response_`. The client takes every
+//! response on that topic and decodes it before it looks whose request it answers, so a
+//! body that does not decode reaches its error path whatever the request ids, e.g.
+//!
+//! ```text
+//! bad_sample --reply /sim/reset --type std_srvs/srv/Trigger --payload 000000
+//! ```
+//!
 //! Each `--payload` (hex) is sent `--repeat` times, in turn, on a reliable keep-all writer,
 //! 3 s after start (discovery; `--wait S` for another wait), then it stays 2 s for repairs
 //! and exits 0. It honours `ROS_SECURITY_*` as a node does (enclave:
@@ -64,6 +74,9 @@ enum Target {
     /// A ROS service's requests: the DDS topic `rq/<name>Request`, type
     /// `<pkg>::srv::dds_::<Type>_Request_`.
     Service,
+    /// A ROS service's responses: the DDS topic `rr/<name>Reply`, type
+    /// `<pkg>::srv::dds_::<Type>_Response_`.
+    Reply,
 }
 
 struct Args {
@@ -94,7 +107,7 @@ fn hex(s: &str) -> Result<Vec<u8>, String> {
 }
 
 fn parse(argv: &[String]) -> Result<Args, String> {
-    let (mut topic, mut service) = (None::<String>, None::<String>);
+    let (mut topic, mut service, mut reply) = (None::<String>, None::<String>, None::<String>);
     let mut type_name = String::new();
     let mut payloads = Vec::new();
     let (mut repeat, mut wait) = (1, DISCOVERY);
@@ -106,6 +119,7 @@ fn parse(argv: &[String]) -> Result<Args, String> {
         match flag.as_str() {
             "--topic" => topic = Some(value.clone()),
             "--service" => service = Some(value.clone()),
+            "--reply" => reply = Some(value.clone()),
             "--type" => type_name.clone_from(value),
             "--payload" => payloads.push(hex(value)?),
             "--repeat" => {
@@ -124,22 +138,24 @@ fn parse(argv: &[String]) -> Result<Args, String> {
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
-    let (target, name) = match (topic, service) {
-        (Some(_), Some(_)) => return Err("--topic and --service: one or the other".into()),
-        (None, Some(s)) if !s.is_empty() => (Target::Service, s),
-        (Some(t), None) if !t.is_empty() => (Target::Topic, t),
-        _ => (Target::Topic, String::new()),
+    let (target, name) = match (topic, service, reply) {
+        (Some(t), None, None) if !t.is_empty() => (Target::Topic, t),
+        (None, Some(s), None) if !s.is_empty() => (Target::Service, s),
+        (None, None, Some(r)) if !r.is_empty() => (Target::Reply, r),
+        (None, None, None) => (Target::Topic, String::new()),
+        _ => return Err("--topic, --service and --reply: one of them".into()),
     };
     if name.is_empty() || payloads.is_empty() {
         return Err(
             "usage: bad_sample --topic T --type PKG/msg/TYPE --payload HEX… \
-             (or --service S --type PKG/srv/TYPE)"
+             (or --service S / --reply S --type PKG/srv/TYPE)"
                 .into(),
         );
     }
     let (flag, kind) = match target {
         Target::Topic => ("--topic", "msg"),
         Target::Service => ("--service", "srv"),
+        Target::Reply => ("--reply", "srv"),
     };
     let (package, type_base) = type_name
         .split_once(&format!("/{kind}/"))
@@ -159,11 +175,23 @@ fn parse(argv: &[String]) -> Result<Args, String> {
 
 /// The DDS topic and type a service server of ros2-client 0.12 reads `name`'s requests on
 /// (`Node::create_server`: `to_dds_name("rq", node, "Request")` and
-/// `ServiceTypeName::dds_request_type`, which is not public), for a node in `/`.
-fn request_topic(name: &Name, node: &NodeName, package: &str, type_base: &str) -> (String, String) {
+/// `ServiceTypeName::dds_request_type`, which is not public), for a node in `/`; with
+/// `reply`, those its client reads the responses on (`"rr"`, `"Reply"`, `_Response_`).
+fn service_topic(
+    name: &Name,
+    node: &NodeName,
+    package: &str,
+    type_base: &str,
+    reply: bool,
+) -> (String, String) {
+    let (prefix, suffix, part) = if reply {
+        ("rr", "Reply", "Response")
+    } else {
+        ("rq", "Request", "Request")
+    };
     (
-        name.to_dds_name("rq", node, "Request"),
-        format!("{package}::srv::dds_::{type_base}_Request_"),
+        name.to_dds_name(prefix, node, suffix),
+        format!("{package}::srv::dds_::{type_base}_{part}_"),
     )
 }
 
@@ -192,10 +220,16 @@ fn run(a: &Args) -> Result<(), String> {
                 &qos,
             )
             .map_err(|e| format!("{e:?}")),
-        // As ros2-client's create_server makes its request topic: on the participant.
-        Target::Service => {
-            let (dds_name, dds_type) =
-                request_topic(&a.ros_name, &node_name, &a.package, &a.type_base);
+        // As ros2-client's create_server and create_client make their topics: on the
+        // participant.
+        Target::Service | Target::Reply => {
+            let (dds_name, dds_type) = service_topic(
+                &a.ros_name,
+                &node_name,
+                &a.package,
+                &a.type_base,
+                a.target == Target::Reply,
+            );
             let dds_qos: QosPolicies = (&qos).into();
             ctx.domain_participant()
                 .create_topic(dds_name, dds_type, &dds_qos, TopicKind::NoKey)
@@ -222,9 +256,14 @@ fn run(a: &Args) -> Result<(), String> {
     std::thread::sleep(Duration::from_secs(2));
     match a.target {
         Target::Topic => println!("sent {} samples on {}", a.repeat * a.payloads.len(), a.name),
-        Target::Service => println!(
-            "sent {} requests of {} on {}",
+        Target::Service | Target::Reply => println!(
+            "sent {} {} of {} on {}",
             a.repeat * a.payloads.len(),
+            if a.target == Target::Reply {
+                "responses"
+            } else {
+                "requests"
+            },
             a.name,
             TopicDescription::name(&topic)
         ),
@@ -264,10 +303,25 @@ mod tests {
         assert_eq!(a.target, Target::Service);
         let node = NodeName::new("/", "bad_sample").expect("a node name");
         assert_eq!(
-            request_topic(&a.ros_name, &node, &a.package, &a.type_base),
+            service_topic(&a.ros_name, &node, &a.package, &a.type_base, false),
             (
                 "rq/odometry/set_poseRequest".to_owned(),
                 "nav_msgs::srv::dds_::SetMap_Request_".to_owned()
+            )
+        );
+    }
+
+    #[test]
+    fn a_service_response_goes_where_ros2_clients_client_reads_it() {
+        let a = args("--reply /sim/reset --type std_srvs/srv/Trigger --payload 000000")
+            .expect("parses");
+        assert_eq!(a.target, Target::Reply);
+        let node = NodeName::new("/", "bad_sample").expect("a node name");
+        assert_eq!(
+            service_topic(&a.ros_name, &node, &a.package, &a.type_base, true),
+            (
+                "rr/sim/resetReply".to_owned(),
+                "std_srvs::srv::dds_::Trigger_Response_".to_owned()
             )
         );
     }
@@ -290,7 +344,7 @@ mod tests {
         );
         assert_eq!(
             e("--topic /a --service /b --type std_srvs/srv/Trigger --payload 00"),
-            "--topic and --service: one or the other"
+            "--topic, --service and --reply: one of them"
         );
         assert!(e("--type std_srvs/srv/Trigger --payload 00").starts_with("usage: "));
         assert!(
