@@ -44,6 +44,6 @@ pub use learner::{
     Learned, Learner, TrainConfig, TrainProgress, TrainResult, train, train_in, train_with,
 };
 pub use learning::LearningDecider;
-pub use params::ArmParams;
+pub use params::{ArmParams, DEFAULT_PARAMS_FILE};
 pub use policy::{ArmPolicy, EvalReport, PolicyRunner, evaluate};
 pub use sim::ArmSim;

@@ -27,6 +27,9 @@ pub const JOINT_NAMES: [&str; 3] = ["base_joint", "shoulder_joint", "elbow_joint
 /// The name the arm's section goes by in a params file (`arm:`, `/arm:` or `/**:`).
 pub const PARAMS_NODE: &str = "/arm";
 
+/// The arm parameters file the nodes default to (relative to the repository).
+pub const DEFAULT_PARAMS_FILE: &str = "params/arm.yaml";
+
 pioneer_params::declare_params! {
     /// Everything the simulated arm needs; field names are the parameter keys, in the order
     /// of `params/arm.yaml` (which is also the order of the canonical JSON behind
@@ -156,6 +159,18 @@ impl ArmParams {
         let mut table = ParamTable::defaults::<ArmParams>();
         table.load(PARAMS_NODE, &[path.to_owned()], &[])?;
         Ok(table.to_params::<ArmParams>()?)
+    }
+
+    /// The arm of a node's arm-parameters key (the sim's and the executor's
+    /// `arm_params_file`, q_trainer's `--arm-params`): the built-in defaults for `""`, or
+    /// for [`DEFAULT_PARAMS_FILE`] when that file is missing (the same values: a run from
+    /// outside the repository works as q_trainer's does); else [`ArmParams::from_file`].
+    pub fn from_file_or_defaults(file: &str) -> Result<Self, ArmError> {
+        let path = Path::new(file);
+        if file.is_empty() || (file == DEFAULT_PARAMS_FILE && !path.exists()) {
+            return Ok(ArmParams::default());
+        }
+        ArmParams::from_file(path)
     }
 
     /// Total reach from the shoulder axis to the gripper tip with the elbow straight [m].
@@ -410,6 +425,22 @@ mod tests {
         );
         let e = refusal("arm:\n  ros__parameters:\n    object_bearing_rad: .nan\n");
         assert!(e.contains("object_bearing_rad"), "{e}");
+    }
+
+    #[test]
+    fn no_file_or_the_missing_default_file_is_the_defaults_and_another_missing_file_is_refused() {
+        // Run from the crate's directory: `params/arm.yaml` is not there.
+        assert!(!Path::new(DEFAULT_PARAMS_FILE).exists());
+        let d = ArmParams::default();
+        assert_eq!(ArmParams::from_file_or_defaults("").unwrap(), d);
+        assert_eq!(
+            ArmParams::from_file_or_defaults(DEFAULT_PARAMS_FILE).unwrap(),
+            d
+        );
+        let e = ArmParams::from_file_or_defaults("params/other_arm.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("params/other_arm.yaml"), "{e}");
     }
 
     #[test]

@@ -38,9 +38,6 @@ use node_runtime::{
     Logger, NodeRuntime, NodeRuntimeCore, Pub, ServiceClient, Sub, WireError, qos, smol,
 };
 
-/// The `arm_params_file` default; missing, the built-in defaults (the same values) are used.
-pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
-
 /// No `/sim/reset` effect (a new `/arm/target`) for this long [wall]: the request is sent
 /// again (it can be lost while the service is still being discovered).
 const RESET_RETRY: Duration = Duration::from_secs(3);
@@ -139,13 +136,8 @@ pub fn main(node: &mut NodeRuntime<Params>) -> i32 {
 /// Loads the policy and refuses it, with the reason, if it does not fit the arm of
 /// `config.arm_params_file` or the requested goal.
 pub fn load_policy(config: &ArmModeConfig) -> Result<ArmPolicy, ArmModeError> {
-    let file = config.arm_params_file.as_str();
-    let path = std::path::Path::new(file);
-    let params = if file.is_empty() || (file == DEFAULT_ARM_PARAMS_FILE && !path.exists()) {
-        ArmParams::default()
-    } else {
-        ArmParams::from_file(path).map_err(|e| ArmModeError::ArmParams(e.into()))?
-    };
+    let params = ArmParams::from_file_or_defaults(&config.arm_params_file)
+        .map_err(|e| ArmModeError::ArmParams(e.into()))?;
     let policy = ArmPolicy::load(std::path::Path::new(&config.policy_file))
         .map_err(|e| ArmModeError::PolicyLoad(e.into()))?;
     policy

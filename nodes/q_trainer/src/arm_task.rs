@@ -30,15 +30,6 @@ pub enum ArmTaskError {
     Plot(#[from] pioneer_plot::PlotError),
 }
 
-/// Loads the arm parameters: `path` if it exists, the built-in defaults if `path` is the
-/// default file and missing, an error naming the file otherwise.
-pub fn load_arm_params(path: &Path, is_default: bool) -> Result<ArmParams, arm::ArmError> {
-    if is_default && !path.exists() {
-        return Ok(ArmParams::default());
-    }
-    ArmParams::from_file(path)
-}
-
 /// The arm's training settings for `goal`: the tuned defaults (30 000 episodes, ε falling
 /// over the first 20 000), or `episodes` with ε falling over the first two thirds of them.
 pub fn arm_train_config(goal: Goal, episodes: Option<u32>) -> TrainConfig {

@@ -271,11 +271,7 @@ fn progress_publisher(node: &mut NodeRuntime<TrainerParams>) -> Result<Pub<Float
 /// The arm parameters `--arm-params` names (the built-in defaults if it is the default
 /// file and missing).
 fn arm_params(p: &TrainerParams) -> Result<arm::ArmParams> {
-    let is_default = p.arm_params == TrainerParams::default().arm_params;
-    Ok(q_trainer::arm_task::load_arm_params(
-        &PathBuf::from(&p.arm_params),
-        is_default,
-    )?)
+    Ok(arm::ArmParams::from_file_or_defaults(&p.arm_params)?)
 }
 
 /// The terminal's progress bar of an online run (none when stderr is not a terminal).

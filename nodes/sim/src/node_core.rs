@@ -41,10 +41,6 @@ use crate::{Due, LockstepQueue, Params, StepEvents, World};
 /// learned on.
 pub const ARM_TICK_NS: i64 = 10_000_000;
 
-/// The `arm_params_file` default; when that file is missing the built-in defaults (the
-/// same values) are used, as `q_trainer` does.
-pub const DEFAULT_ARM_PARAMS_FILE: &str = "params/arm.yaml";
-
 /// Sleep only when this far ahead of schedule: finer sleeps cost more than they pace.
 pub const MIN_SLEEP: Duration = Duration::from_millis(1);
 /// Further behind than this (a stalled machine, lockstep waits), the schedule restarts
@@ -132,7 +128,7 @@ impl Output {
 /// The sim's arm settings (the `arm_*` keys of `params/sim.yaml`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmConfig {
-    /// The arm's parameters ([`load_arm_params`]).
+    /// The arm's parameters ([`ArmParams::from_file_or_defaults`]).
     pub params: ArmParams,
     /// Arm parameters file (ROS 2 params, section `arm`); `""` = built-in defaults.
     pub params_file: String,
@@ -153,7 +149,8 @@ impl ArmConfig {
             return Ok(None);
         }
         Ok(Some(ArmConfig {
-            params: load_arm_params(&p.arm_params_file)?,
+            params: ArmParams::from_file_or_defaults(&p.arm_params_file)
+                .map_err(ArmStartError::ParamsFile)?,
             params_file: p.arm_params_file.clone(),
             lockstep: p.arm_lockstep,
             lockstep_timeout: Duration::from_secs_f64(p.lockstep_timeout_s),
@@ -169,15 +166,6 @@ pub enum ArmStartError {
     ParamsFile(arm::ArmError),
     #[error("arm: {0}")]
     Arm(arm::ArmError),
-}
-
-/// Loads the arm parameters named by `params_file` (see [`ArmConfig::params_file`]).
-pub fn load_arm_params(params_file: &str) -> Result<ArmParams, ArmStartError> {
-    let path = std::path::Path::new(params_file);
-    if params_file.is_empty() || (params_file == DEFAULT_ARM_PARAMS_FILE && !path.exists()) {
-        return Ok(ArmParams::default());
-    }
-    ArmParams::from_file(path).map_err(ArmStartError::ParamsFile)
 }
 
 /// The wall clock the sim paces and waits on (a test's own clock in the unit tests).
