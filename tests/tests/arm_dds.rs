@@ -108,12 +108,12 @@ const BAD_RESET_REPLIES: [&str; 2] = ["000000", "0100000000000080"];
 /// The line the executor logs, once, for the streak of them.
 const BAD_REPLY_LINE: &str = "/sim/reset: a response that does not decode";
 
-/// Episodes of the run with hostile responses: about 60 ms each on an idle machine, so
-/// the run outlasts bad_sample's discovery wait ([`BAD_REPLIES_WAIT_S`]) several times over.
-const EPISODES_HOSTILE: u32 = 200;
-/// bad_sample's wait before it writes [s wall]: the executor, started right after it, has
-/// matched its `/sim/reset` client by then.
-const BAD_REPLIES_WAIT_S: &str = "2";
+/// Episodes of the run with hostile responses: about 60 ms each on an idle machine (24 s),
+/// so the run outlasts bad_sample's discovery wait ([`BAD_REPLIES_WAIT_S`]) many times.
+const EPISODES_HOSTILE: u32 = 400;
+/// bad_sample's wait before it writes [s wall], from when the executor answers: the
+/// executor's participant has discovered bad_sample's writer by then.
+const BAD_REPLIES_WAIT_S: &str = "3";
 
 fn dds_matches_in_process(goal: &str, domain: u16) {
     dds_run_matches_in_process(goal, domain, EPISODES, false);
@@ -134,8 +134,15 @@ fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replie
     .expect("arm::evaluate");
 
     let sim = pioneer_tests::arm_sim(domain, true, "0.0");
-    // The executor started next has matched and is in its episodes when these come.
-    let mut bad = bad_replies.then(|| {
+    let out = if bad_replies {
+        // The executor in a thread; once the sim says it answers (its `/sim/reset` client
+        // and reply reader are up by then), bad_sample joins, waits for discovery and
+        // writes the responses while the episodes go on.
+        let (p, g) = (policy.clone(), goal.to_owned());
+        let exec = std::thread::spawn(move || {
+            pioneer_tests::arm_executor(&p, &g, episodes, domain, TIMEOUT)
+        });
+        sim.wait_for_stderr("arm lockstep: executor answering");
         let mut args = vec![
             "--reply",
             "/sim/reset",
@@ -149,23 +156,23 @@ fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replie
         for p in BAD_RESET_REPLIES {
             args.extend(["--payload", p]);
         }
-        Proc::spawn("bad_sample", &bin("bad_sample"), &args, domain, &[])
-    });
-    let out = pioneer_tests::arm_executor(&policy, goal, episodes, domain, TIMEOUT);
-    assert!(
-        out.success(),
-        "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
-        show(&out),
-        sim.stderr()
-    );
-    if let Some(bad) = bad.as_mut() {
+        let mut bad = Proc::spawn("bad_sample", &bin("bad_sample"), &args, domain, &[]);
         let status = bad.wait_timeout(Duration::from_secs(60));
         assert!(
             status.is_some_and(|s| s.success()),
             "bad_sample: {status:?}\n{}",
             bad.stderr()
         );
-    }
+        exec.join().expect("the executor's thread")
+    } else {
+        pioneer_tests::arm_executor(&policy, goal, episodes, domain, TIMEOUT)
+    };
+    assert!(
+        out.success(),
+        "policy_executor (arm mode) failed: {}\n--- sim stderr\n{}",
+        show(&out),
+        sim.stderr()
+    );
     let summary = out.json();
     let ran = summary["episodes"].as_u64().expect("episodes");
     let wins = summary["wins"].as_u64().expect("wins");
@@ -204,9 +211,22 @@ fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replie
             out.stderr
         );
         println!("policy_executor: {}", warnings[0]);
-        if let Some(l) = out.stderr.lines().find(|l| l.contains("good again after")) {
-            println!("policy_executor: {l}");
-        }
+        // Counted: the sim's next reply ends the streak with its count.
+        let good_again = out
+            .stderr
+            .lines()
+            .find(|l| l.contains("/sim/reset: good again after"))
+            .unwrap_or_else(|| panic!("no end of the streak: {}", out.stderr));
+        println!("policy_executor: {good_again}");
+        let total = good_again
+            .rsplit_once("(total ")
+            .and_then(|(_, t)| t.trim_end_matches(')').parse::<u64>().ok())
+            .unwrap_or(0);
+        let sent = (10 * BAD_RESET_REPLIES.len()) as u64;
+        assert!(
+            (1..=sent).contains(&total),
+            "counted {total} of {sent}: {good_again}"
+        );
     } else {
         assert!(
             warnings.is_empty(),

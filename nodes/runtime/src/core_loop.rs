@@ -21,6 +21,9 @@ use msgs::RosMsg;
 use crate::Logger;
 use crate::node::{NodeRuntimeCore, Pending, ServiceServer, Sub, WireError};
 
+/// Inputs taken at most before a wake that is already due.
+const DRAIN_MAX: usize = 64;
+
 /// Why a node's loop ended before shutdown.
 #[derive(Debug, thiserror::Error)]
 pub enum LoopError {
@@ -244,9 +247,13 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
             let wake = core.wake();
             if due(wake, &clock) {
                 // A wake already due (a sim stepping unpaced): first the inputs that came
-                // meanwhile, as a loop that polls between its steps takes them; then the
-                // wake, if it is still due.
-                while let Some(Some(a)) = self.inputs.next().now_or_never() {
+                // meanwhile, as a loop that polls between its steps takes them (at most
+                // DRAIN_MAX, so that a flood of inputs cannot hold the wake off for good);
+                // then the wake, if it is still due.
+                for _ in 0..DRAIN_MAX {
+                    let Some(Some(a)) = self.inputs.next().now_or_never() else {
+                        break;
+                    };
                     take(core, a?, clock.now(), &log, emit)?;
                 }
                 if shutdown.is_requested() {

@@ -4,8 +4,9 @@
 //! (`src/node/main.rs`) only makes the endpoints and runs [`SimNode`] in the runtime's one
 //! loop.
 //!
-//! Per physics step of [`Params::step_dt_s`] (one step per [`NodeCore::on_wake`]; the
-//! inputs that came meanwhile are taken before it, as a loop that polls between its steps):
+//! Per physics step of [`Params::step_dt_s`] (one step per [`NodeCore::on_wake`]; unpaced,
+//! the runtime's loop takes the inputs that came meanwhile before each, as a loop that
+//! polls between its steps; paced, an input and the step's time are taken as they come):
 //! 1. [`World::step`]; when `/wheel_states` is due, new parameters are applied
 //!    (`real_time_factor`, the one key applied while running) and the step's topics go out
 //!    ([`Output`], `/bumper` first under lockstep: the executor then decides at each `/odom`
@@ -23,6 +24,7 @@
 //! 5. the next step is due `wall_time_per_step_s` after the previous one (a schedule that
 //!    restarts when it falls [`MAX_LAG`] behind, instead of bursting to catch up).
 
+use std::collections::VecDeque;
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
@@ -53,6 +55,10 @@ pub const MAX_LAG: Duration = Duration::from_millis(100);
 /// and answers it again instead of twice (odometry, sonar ranges, executor, controller).
 pub const RESEND: Duration = Duration::from_millis(200);
 
+/// Arm commands kept between two arm ticks without arm lockstep (the depth of the
+/// subscription's QoS, keep last 10).
+const ARM_COMMANDS_KEPT: usize = 10;
+
 /// The odometry frame the sim pins to `map` (DESIGN.md: without localisation they coincide).
 const ODOM_FRAME_ID: &str = "odom";
 
@@ -66,8 +72,8 @@ pub enum Input {
     /// A `/sim/reset` call, answered at the next `/wheel_states`.
     Reset(RequestId, TriggerRequest),
     /// A `/sim/set_pose` call (nav_msgs/srv/SetMap: the pose, and a new arena if the map is
-    /// not empty), answered at the next `/wheel_states` or at once while the sim waits for
-    /// a lockstep answer.
+    /// not empty), answered at the next `/wheel_states`, or at once while the sim waits for
+    /// the base's lockstep answer (not during the arm's wait).
     SetPose(RequestId, Box<SetMapRequest>),
     /// New parameters (`ros2 param set`, validated): `real_time_factor` is applied at the
     /// next `/wheel_states`.
@@ -292,8 +298,10 @@ impl BaseLockstep {
 struct ArmPart {
     ticker: ArmTicker,
     config: ArmConfig,
-    /// Commands that came since the last tick (without lockstep), put in force at the next.
-    commands: Vec<Float64MultiArray>,
+    /// Commands that came since the last tick (without lockstep), put in force at the next
+    /// in order; the newest [`ARM_COMMANDS_KEPT`], as the DDS reader (keep last 10) kept
+    /// them for the old loop.
+    commands: VecDeque<Float64MultiArray>,
     answers: LockstepQueue<Float64MultiArray>,
     refused_in_a_row: u32,
     missed_in_a_row: u32,
@@ -377,7 +385,8 @@ pub struct SimNode {
     phase: Phase,
     /// The events of the last step with a `/wheel_states` (what a lockstep wait resends).
     period: StepEvents,
-    pending_params: Option<Box<Params>>,
+    /// New parameters, oldest first: one set is applied per `/wheel_states`.
+    pending_params: VecDeque<Box<Params>>,
     resets: Vec<RequestId>,
     set_poses: Vec<(RequestId, Box<SetMapRequest>)>,
     /// The last `/sim/set_pose` applied and its sim time [ns]: the same request again at
@@ -387,6 +396,8 @@ pub struct SimNode {
     /// The map frame as published (with the node's `frame_prefix`): `/sim/set_pose` poses
     /// are given in it.
     map_frame: String,
+    /// Never paced, whatever `real_time_factor` new parameters bring ([`SimNode::in_process`]).
+    unpaced: bool,
 }
 
 impl SimNode {
@@ -420,7 +431,7 @@ impl SimNode {
                         world.time_ns(),
                     ),
                     config,
-                    commands: Vec::new(),
+                    commands: VecDeque::new(),
                     answers: LockstepQueue::new(0),
                     refused_in_a_row: 0,
                     missed_in_a_row: 0,
@@ -435,11 +446,12 @@ impl SimNode {
             arm,
             phase: Phase::Step(None),
             period: StepEvents::default(),
-            pending_params: None,
+            pending_params: VecDeque::new(),
             resets: Vec::new(),
             set_poses: Vec::new(),
             last_set_pose: None,
             map_frame,
+            unpaced: false,
             world,
             wall,
         })
@@ -454,6 +466,7 @@ impl SimNode {
         let mut sim = SimNode::with_wall_clock(world, None, map_frame, Rc::new(move || frozen))
             .unwrap_or_else(|_| unreachable!("no arm, no arm error"));
         sim.pacer = Pacer::new(None, frozen);
+        sim.unpaced = true;
         sim
     }
 
@@ -514,8 +527,13 @@ impl SimNode {
                 self.base.queue.publishing();
             }
             // Once per control period, not per physics step: a new pacing from here on.
-            if let Some(p) = self.pending_params.take() {
-                self.pacer = Pacer::new(p.wall_time_per_step_s(), now);
+            if let Some(p) = self.pending_params.pop_front() {
+                let per_step = if self.unpaced {
+                    None
+                } else {
+                    p.wall_time_per_step_s()
+                };
+                self.pacer = Pacer::new(per_step, now);
                 out.push(info(format!(
                     "real_time_factor {} from sim time {:.3} s",
                     p.real_time_factor,
@@ -626,7 +644,11 @@ impl SimNode {
                     }
                 }
                 Due::Wait => {
-                    self.base.hold_began.get_or_insert(now);
+                    // The hold begins at the first wait, if there is one to hold (as
+                    // `holding` says: a hold set, and no answer yet).
+                    if !self.base.ever_answered && !self.base.start_hold.is_zero() {
+                        self.base.hold_began.get_or_insert(now);
+                    }
                     let holding = self.base.holding(now);
                     if holding && !self.base.hold_logged {
                         self.base.hold_logged = true;
@@ -940,7 +962,7 @@ impl NodeCore for SimNode {
 
     /// A command is queued for lockstep (and may end a wait), else put in force (the
     /// base's at once, the arm's at its next tick); a request waits for the next
-    /// `/wheel_states` (a `/sim/set_pose` is served at once while the sim waits for a
+    /// `/wheel_states` (a `/sim/set_pose` is served at once while the sim waits for the base's
     /// lockstep answer); parameters wait for the next `/wheel_states`.
     fn on(&mut self, input: Input, _now: Time) -> Result<Vec<Output>, Self::Error> {
         let mut out = Vec::new();
@@ -964,7 +986,10 @@ impl NodeCore for SimNode {
                             };
                         }
                     } else {
-                        arm.commands.push(m);
+                        if arm.commands.len() == ARM_COMMANDS_KEPT {
+                            arm.commands.pop_front();
+                        }
+                        arm.commands.push_back(m);
                     }
                 }
             }
@@ -977,7 +1002,7 @@ impl NodeCore for SimNode {
                     self.serve_set_poses(&mut out);
                 }
             }
-            Input::Params(p) => self.pending_params = Some(p),
+            Input::Params(p) => self.pending_params.push_back(p),
         }
         if matches!(
             self.phase,

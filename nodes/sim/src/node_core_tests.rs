@@ -558,3 +558,177 @@ fn the_arm_resets_at_its_next_tick_after_sim_reset_and_a_stale_command_stops_it(
         lines(&out)
     );
 }
+
+fn unstamped(e_am_v: f64) -> Float64MultiArray {
+    MotorCommand {
+        e_am_v,
+        e_ad_v: 0.0,
+        saturated: false,
+    }
+    .to_msg()
+}
+
+#[test]
+fn without_a_start_hold_unstamped_answers_are_all_applied_at_a_delay_of_one_period() {
+    // A controller with `control_trigger: odom` sends no stamp. With no hold nothing is
+    // drained after the first answer: the answer in flight for the next period counts.
+    let wall = TestWall::new();
+    let mut sim = sim(
+        Params {
+            lockstep_delay_periods: 1,
+            ..lockstep()
+        },
+        &wall,
+    );
+    run_while_due(&mut sim, &wall);
+    assert_eq!(
+        sim.world().time_ns(),
+        20_000_000,
+        "delay 1: the second period waits"
+    );
+    sim.on(Input::MotorCmd(unstamped(1.0)), T0).unwrap();
+    sim.on(Input::MotorCmd(unstamped(2.0)), T0).unwrap();
+    run_while_due(&mut sim, &wall);
+    assert_eq!(
+        sim.world().time_ns(),
+        40_000_000,
+        "both answers applied, one per period; the fourth waits"
+    );
+    assert_eq!(sim.world().motor_voltages().0, 2.0);
+}
+
+#[test]
+fn with_a_start_hold_copies_of_an_unstamped_first_answer_are_dropped_for_100_ms() {
+    let wall = TestWall::new();
+    let mut sim = sim(
+        Params {
+            lockstep_start_timeout_s: 5.0,
+            ..lockstep()
+        },
+        &wall,
+    );
+    run_while_due(&mut sim, &wall);
+    sim.on(Input::MotorCmd(unstamped(1.0)), T0).unwrap();
+    assert_eq!(sim.wake(), Some(Wake::Wall(wall.now() + RESEND / 2)));
+    // A copy of the first answer, sent again for the held period: dropped.
+    sim.on(Input::MotorCmd(unstamped(1.0)), T0).unwrap();
+    assert!(!due(&sim, &wall));
+    wall.pass(RESEND / 2);
+    run_while_due(&mut sim, &wall);
+    assert_eq!(
+        sim.world().time_ns(),
+        20_000_000,
+        "the copy did not answer period 2"
+    );
+    sim.on(Input::MotorCmd(unstamped(3.0)), T0).unwrap();
+    run_while_due(&mut sim, &wall);
+    assert_eq!(sim.world().time_ns(), 30_000_000);
+    assert_eq!(sim.world().motor_voltages().0, 3.0);
+}
+
+#[test]
+fn a_missed_answer_after_answers_is_a_warning_and_the_next_answer_says_they_are_back() {
+    let wall = TestWall::new();
+    let mut sim = sim(lockstep(), &wall);
+    let first = stamp_of_wheel_states(&run_while_due(&mut sim, &wall));
+    sim.on(Input::MotorCmd(answer(first, 1.0)), T0).unwrap();
+    run_while_due(&mut sim, &wall);
+    // Period 2: sent again at 0.2 s and 0.4 s, given up on at 0.5 s.
+    let mut resent = 0;
+    for _ in 0..2 {
+        wall.pass(RESEND);
+        let out = run_while_due(&mut sim, &wall);
+        resent += kinds(&out).iter().filter(|k| **k == "wheel_states").count();
+    }
+    assert_eq!(resent, 2);
+    wall.pass(Duration::from_millis(100));
+    let out = run_while_due(&mut sim, &wall);
+    assert_eq!(
+        lines(&out),
+        [
+            "lockstep: no /motor_cmd within 0.500 s (wall) of /wheel_states at sim time 0.020 s: stepping on without it"
+        ]
+    );
+    let third = stamp_of_wheel_states(&out);
+    let out = sim.on(Input::MotorCmd(answer(third, 2.0)), T0).unwrap();
+    assert_eq!(
+        lines(&out),
+        ["lockstep: answers back after 1 missed control periods"]
+    );
+}
+
+#[test]
+fn a_reset_during_a_lockstep_wait_waits_for_the_next_wheel_states() {
+    let wall = TestWall::new();
+    let mut sim = sim(lockstep(), &wall);
+    let first = stamp_of_wheel_states(&run_while_due(&mut sim, &wall));
+    let out = sim
+        .on(Input::Reset(RequestId(4), TriggerRequest::default()), T0)
+        .unwrap();
+    assert!(
+        out.is_empty(),
+        "not served in the wait, unlike /sim/set_pose"
+    );
+    sim.on(Input::MotorCmd(answer(first, 1.0)), T0).unwrap();
+    let out = run_while_due(&mut sim, &wall);
+    assert!(
+        out.iter()
+            .any(|o| matches!(o, Output::Reset(RequestId(4), r) if r.success)),
+        "{:?}",
+        kinds(&out)
+    );
+    assert_eq!(sim.world().time_ns(), 20_000_000);
+}
+
+#[test]
+fn a_set_pose_sent_again_at_the_same_sim_time_does_not_place_the_robot_again() {
+    // With sonar noise, a placement fires the ring with new noise draws: a second one
+    // would change the echoes.
+    let wall = TestWall::new();
+    let mut sim = sim(
+        Params {
+            sonar_noise_std_m: 0.02,
+            ..lockstep()
+        },
+        &wall,
+    );
+    run_while_due(&mut sim, &wall);
+    sim.on(
+        Input::SetPose(RequestId(1), set_pose_request(1.0, -1.0)),
+        T0,
+    )
+    .unwrap();
+    let echoes = *sim.world().echoes_s();
+    sim.on(
+        Input::SetPose(RequestId(2), set_pose_request(1.0, -1.0)),
+        T0,
+    )
+    .unwrap();
+    assert_eq!(*sim.world().echoes_s(), echoes, "not placed again");
+    // A third, other pose is placed: the echoes change.
+    sim.on(
+        Input::SetPose(RequestId(3), set_pose_request(-1.0, 1.0)),
+        T0,
+    )
+    .unwrap();
+    assert_ne!(*sim.world().echoes_s(), echoes);
+}
+
+#[test]
+fn in_process_the_sim_stays_unpaced_after_new_parameters() {
+    let world = World::new(lockstep(), GridMap::empty(10, 10, 0.5)).expect("free start");
+    let mut sim = SimNode::in_process(world, "map".to_owned());
+    let paced = Params {
+        real_time_factor: 1.0,
+        ..lockstep()
+    };
+    sim.on(Input::Params(Box::new(paced)), T0).unwrap();
+    for k in 1..=30 {
+        if sim.waits_for_answer() {
+            let stamp = Time::from_nanos(sim.world().time_ns());
+            sim.on(Input::MotorCmd(answer(stamp, 0.0)), T0).unwrap();
+        }
+        sim.on_wake(T0).unwrap();
+        assert_eq!(sim.world().time_ns(), k * 1_000_000, "a step per wake");
+    }
+}
