@@ -1,8 +1,10 @@
-//! The physical loop of issue 3 in-process, from the node cores: sim → `/wheel_states`
-//! → odometry ([`OdomNode`]) → `/odom` → velocity_controller ([`VelNode`], `control_trigger:
-//! timer`) → `/motor_cmd` → sim, each node called through its contract
-//! (`pioneer_node::NodeCore`) as the runtime's loop calls it, the sim's messages built by
-//! the functions the DDS sim publishes. Physics at 1 kHz, control at 100 Hz (the
+//! The physical loop of issue 3 in-process, from the node cores: sim ([`SimNode`]) →
+//! `/wheel_states` → odometry ([`OdomNode`]) → `/odom` → velocity_controller ([`VelNode`],
+//! `control_trigger: timer`) → `/motor_cmd` → sim, each node called through its contract
+//! (`pioneer_node::NodeCore`) as the runtime's loop calls it (the sim stepped by its wakes,
+//! one physics step each, unpaced on a wall clock that stands still; odometry fed with the
+//! wheel states at each period's start, built by the function the sim's core publishes
+//! with). Physics at 1 kHz, control at 100 Hz (the
 //! controller's own timer, every 10th physics step). Every assertion is on simulated
 //! values (no wall time).
 //!
@@ -13,6 +15,7 @@ use msgs::{Odometry, Time, Twist};
 use odometry::Pose2;
 use odometry::node::{Input as OdomInput, OdomNode, Output as OdomOutput};
 use pioneer_node::{Log, NodeCore, Wake};
+use sim::node_core::{Input as SimInput, Output as SimOutput, SimNode};
 use sim::{World, ground_truth_msg, wheel_states_msg};
 use sonar::node::{Input as SonarInput, Output as SonarOutput, SonarNode};
 use velocity_controller::ControlTrigger;
@@ -37,7 +40,7 @@ fn sim_params(slip_std: f64) -> sim::Params {
 }
 
 struct Loop {
-    world: World,
+    sim: SimNode,
     odom: OdomNode,
     ctrl: VelNode,
     /// False simulates a dead odometry node: the controller gets no new `/odom`.
@@ -51,15 +54,14 @@ impl Loop {
             control_rate_hz: CONTROL_RATE_HZ,
             ..ctrl
         };
-        let world = World::new(sim, map).expect("free start");
+        let mut sim = SimNode::in_process(World::new(sim, map).expect("free start"), "map".into());
+        assert_eq!(sim.world().params().step_dt_s(), DT_S, "1 kHz physics");
+        let t0 = Time::from_nanos(sim.world().time_ns());
+        sim.start(t0).expect("starts");
         let mut ctrl = VelNode::new(ctrl, "/cmd_vel").expect("valid");
-        assert!(
-            ctrl.start(Time::from_nanos(world.time_ns()))
-                .expect("starts")
-                .is_empty()
-        );
+        assert!(ctrl.start(t0).expect("starts").is_empty());
         Loop {
-            world,
+            sim,
             odom: OdomNode::new(odometry::Params::default(), "").expect("valid"),
             ctrl,
             odom_alive: true,
@@ -71,15 +73,19 @@ impl Loop {
         Loop::new(sim, GridMap::empty(60, 60, 0.5), ctrl)
     }
 
+    fn world(&self) -> &World {
+        self.sim.world()
+    }
+
     fn now_s(&self) -> f64 {
-        self.world.time_s()
+        self.world().time_s()
     }
 
     /// One 10 ms control period: odometry's `/odom` of the wheel states, the controller's
     /// timer tick on it, its `/motor_cmd` applied, then 10 physics steps. `cmd` is sent to
     /// the controller first as a `/cmd_vel`, if given.
     fn control_period(&mut self, cmd: Option<(f64, f64)>) {
-        let now = Time::from_nanos(self.world.time_ns());
+        let now = Time::from_nanos(self.world().time_ns());
         if let Some((v, w)) = cmd {
             // A refused (NaN) command is the controller's to handle: it keeps the last one
             // (and says so once per streak).
@@ -92,7 +98,7 @@ impl Loop {
                 "{out:?}"
             );
         }
-        let odom_msg = odom_of(&mut self.odom, &self.world);
+        let odom_msg = odom_of(&mut self.odom, self.sim.world());
         if self.odom_alive {
             let out = self
                 .ctrl
@@ -108,12 +114,16 @@ impl Loop {
             | [CtrlOutput::Log(Log::Warn(_)), CtrlOutput::MotorCmd(m)] => m.clone(),
             _ => panic!("one /motor_cmd per tick: {out:?}"),
         };
-        let (am, ad) = sim::motor_command_from_msg(&data).expect("two values");
-        self.world
-            .set_motor_command(am, ad)
-            .expect("controller output is finite");
+        let out = self
+            .sim
+            .on(SimInput::MotorCmd(data), now)
+            .expect("no error");
+        assert!(
+            out.is_empty(),
+            "the controller's command is well formed: {out:?}"
+        );
         for _ in 0..STEPS_PER_CONTROL {
-            self.world.step(DT_S);
+            self.sim.on_wake(now).expect("no error");
         }
     }
 
@@ -131,7 +141,7 @@ impl Loop {
         let (mut v, mut w) = (0.0, 0.0);
         for _ in 0..n {
             self.control_period(Some(cmd));
-            let t = ground_truth_msg(&self.world).twist.twist;
+            let t = ground_truth_msg(self.world()).twist.twist;
             v += t.linear.x;
             w += t.angular.z;
         }
@@ -139,16 +149,16 @@ impl Loop {
     }
 
     fn truth(&self) -> Pose2 {
-        self.world.pose()
+        self.world().pose()
     }
 
     /// Odometry vs ground truth at the same instant: odometry last ran at the start of
     /// the period, so bring a copy up to the current wheel states first (otherwise the
     /// error includes 10 ms of travel, 3 mm at 0.3 m/s).
     fn odom_error_m(&self) -> f64 {
-        let msg = odom_of(&mut self.odom.clone(), &self.world);
+        let msg = odom_of(&mut self.odom.clone(), self.world());
         let p = msg.pose.pose.position;
-        let b = self.world.pose();
+        let b = self.world().pose();
         let a = Pose2 {
             x_m: p.x,
             y_m: p.y,
@@ -195,7 +205,7 @@ fn step_to_half_a_metre_per_second_settles_within_one_percent() {
     let mut within_1pc_s = None;
     for _ in 0..400 {
         l.control_period(Some((0.5, 0.0)));
-        if (l.world.twist().0 - 0.5).abs() > 0.005 {
+        if (l.world().twist().0 - 0.5).abs() > 0.005 {
             within_1pc_s = None;
         } else if within_1pc_s.is_none() {
             within_1pc_s = Some(l.now_s());
@@ -364,7 +374,8 @@ fn sonar_facing_a_wall_reports_its_distance_within_the_noise() {
     // sits at y = +0.136 m facing +90°: the wall is 2.5 − 0.136 = 2.364 m away along its
     // axis (the nearest point of the cone). The sim adds N(0, 1 cm²); over 200 firings
     // (8 s at 25 Hz) the mean is within 3σ/√200 = 2.1 mm and the spread near 1 cm.
-    let mut world = World::new(sim_params(0.0), GridMap::empty(10, 10, 0.5)).expect("free");
+    let world = World::new(sim_params(0.0), GridMap::empty(10, 10, 0.5)).expect("free");
+    let mut sim = SimNode::in_process(world, "map".into());
     let mut sonar = SonarNode::new(sonar::Params {
         filter: sonar::Filter::None,
         ..sonar::Params::default()
@@ -374,11 +385,18 @@ fn sonar_facing_a_wall_reports_its_distance_within_the_noise() {
     // The 16 ranges of the last firing.
     let mut last = Vec::new();
     while readings.len() < 200 {
-        if world.step(DT_S).sonar_fired {
-            let now = Time::from_nanos(world.time_ns());
-            let out = sonar
-                .on(SonarInput::Echo(sim::echo_msg(&world)), now)
-                .expect("no error");
+        let t = Time::from_nanos(sim.world().time_ns());
+        let echo = sim
+            .on_wake(t)
+            .expect("no error")
+            .into_iter()
+            .find_map(|o| match o {
+                SimOutput::Echo(m) => Some(m),
+                _ => None,
+            });
+        if let Some(echo) = echo {
+            let now = Time::from_nanos(sim.world().time_ns());
+            let out = sonar.on(SonarInput::Echo(echo), now).expect("no error");
             last = out
                 .into_iter()
                 .map(|o| match o {
@@ -414,7 +432,7 @@ fn a_stale_command_stops_the_robot() {
     let mut l = Loop::open_field(sim_params(0.0), velocity_controller::Params::default());
     l.control_period(Some((0.5, 0.0)));
     l.drive(3.0, |_| None);
-    let (v, w) = l.world.twist();
+    let (v, w) = l.world().twist();
     let x = l.truth().x_m;
     println!("stale command: stopped at x = {x:.4} m, V = {v:.2e} m/s");
     assert!(v.abs() < 1e-3 && w.abs() < 1e-3, "{v} {w}");
@@ -432,7 +450,7 @@ fn a_nan_command_is_not_driven() {
     // and the robot then brakes to rest.
     l.drive(2.0, |_| Some((0.3, 0.0)));
     l.drive(3.0, |_| Some((f64::INFINITY, f64::NAN)));
-    let (v, _) = l.world.twist();
+    let (v, _) = l.world().twist();
     assert!(v.abs() < 1e-3, "{v}");
 }
 
@@ -465,13 +483,13 @@ fn a_collision_sets_the_bumper_and_the_robot_does_not_pass_through() {
     let mut bumped = false;
     for _ in 0..600 {
         l.control_period(Some((0.5, 0.0)));
-        bumped |= sim::bumper_msg(&l.world).data;
+        bumped |= sim::bumper_msg(l.world()).data;
         // Never inside: centre at least r = 0.25 m before the face at x = 1.0.
         assert!(l.truth().x_m <= 0.75, "{:?}", l.truth());
     }
-    assert!(bumped && l.world.bumper());
+    assert!(bumped && l.world().bumper());
     assert!(l.truth().x_m > 0.74, "stopped early at {:?}", l.truth());
-    assert_eq!(l.world.twist(), (0.0, 0.0));
+    assert_eq!(l.world().twist(), (0.0, 0.0));
 }
 
 #[test]
@@ -493,7 +511,7 @@ fn dead_odometry_stops_the_robot_instead_of_winding_up() {
     let x0 = l.truth().x_m;
     l.odom_alive = false;
     l.drive(3.0, |_| Some((0.4, 0.0)));
-    let (v, _) = l.world.twist();
+    let (v, _) = l.world().twist();
     let coast = l.truth().x_m - x0;
     println!("dead odometry: coasted {coast:.3} m, V = {v:.2e} m/s");
     assert!(v.abs() < 1e-3, "{v}");
