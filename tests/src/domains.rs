@@ -151,6 +151,8 @@ pub const HOSTILE_VALUES: u16 = 221;
 pub const CMD_VEL_BURST: u16 = 222;
 /// Faults: service requests that do not decode (`/odometry/set_pose`), then a good call.
 pub const UNDECODABLE_REQUESTS: u16 = 223;
+/// The runtime's one loop with a deferred service, two nodes in one process.
+pub const CORE_LOOP: u16 = 224;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -268,6 +270,7 @@ pub const ALL: &[u16] = &[
     HOSTILE_VALUES,
     CMD_VEL_BURST,
     UNDECODABLE_REQUESTS,
+    CORE_LOOP,
     SOAK,
 ];
 

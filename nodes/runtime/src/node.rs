@@ -969,10 +969,20 @@ impl<P: NodeParams> NodeRuntime<P> {
         }
     }
 
-    /// Starts the node from `argv` (program name first).
+    /// Starts the node from `argv` (program name first) on `ROS_DOMAIN_ID`.
     pub fn init(default_name: &str, argv: Vec<String>) -> Result<NodeRuntime<P>, InitError> {
+        Self::init_on_domain(default_name, argv, domain_id_from_env()?)
+    }
+
+    /// Starts the node from `argv` (program name first) on DDS domain `domain_id`, whatever
+    /// the environment says (several nodes of one test process, each test on its own
+    /// domain).
+    pub fn init_on_domain(
+        default_name: &str,
+        argv: Vec<String>,
+        domain_id: u16,
+    ) -> Result<NodeRuntime<P>, InitError> {
         let (args, name, namespace, table, params) = configure::<P>(default_name, argv)?;
-        let domain_id = domain_id_from_env()?;
         let use_sim_time = table.use_sim_time();
         let frame_prefix: Arc<str> = table.frame_prefix()?.into();
 

@@ -1,0 +1,207 @@
+//! The runtime's one loop (`node_runtime::CoreLoop`) over real DDS, with a core of the
+//! test's own: a service answered later than the call that brought it
+//! (`CoreLoop::deferred_service`, as the sim answers `/sim/reset` at its next control
+//! period), a subscription served meanwhile, the wall-clock wake that answers, and the
+//! core's `stop` outputs on shutdown. The client is the runtime's typed `ServiceClient`.
+//! (rclpy calls the sim's deferred `/sim/reset` in `physical_loop_dds.rs`.)
+
+use std::time::{Duration, Instant};
+
+use msgs::{StringMsg, Time, TriggerRequest, TriggerResponse};
+use node_runtime::futures::{FutureExt, StreamExt, select};
+use node_runtime::{
+    CoreLoop, Invalid, LoopError, NodeParams, NodeRuntime, RequestId, Wake, qos, smol,
+};
+use pioneer_node::{Log, NodeCore};
+use pioneer_tests::domains;
+use serde::{Deserialize, Serialize};
+
+/// How long the core holds a request before it answers it [wall].
+const HOLD: Duration = Duration::from_millis(300);
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct NoParams {}
+
+impl NodeParams for NoParams {
+    fn validate(&self) -> Result<(), Invalid> {
+        Ok(())
+    }
+}
+
+enum In {
+    Ping(StringMsg),
+    Later(RequestId),
+}
+
+#[derive(Debug)]
+enum Out {
+    Pong(StringMsg),
+    Later(RequestId, TriggerResponse),
+    Log(Log),
+}
+
+pioneer_node::log_variant!(Out);
+
+impl Out {
+    fn later(&self) -> Option<(RequestId, TriggerResponse)> {
+        match self {
+            Out::Later(id, r) => Some((*id, r.clone())),
+            _ => None,
+        }
+    }
+}
+
+/// Holds each `~/later` request for [`HOLD`], answering pings meanwhile; the answer says
+/// how many pings came while it waited.
+#[derive(Default)]
+struct Holder {
+    waiting: Vec<(RequestId, Instant)>,
+    pings: u32,
+}
+
+impl NodeCore for Holder {
+    type Input = In;
+    type Output = Out;
+    type Error = std::convert::Infallible;
+
+    fn on(&mut self, input: In, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        Ok(match input {
+            In::Ping(m) => {
+                self.pings += 1;
+                vec![Out::Pong(StringMsg {
+                    data: format!("pong {}", m.data),
+                })]
+            }
+            In::Later(id) => {
+                self.waiting.push((id, Instant::now() + HOLD));
+                Vec::new()
+            }
+        })
+    }
+
+    fn wake(&self) -> Option<Wake> {
+        self.waiting.iter().map(|(_, at)| *at).min().map(Wake::Wall)
+    }
+
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        let now = Instant::now();
+        let (due, rest): (Vec<_>, Vec<_>) = self.waiting.drain(..).partition(|(_, at)| *at <= now);
+        self.waiting = rest;
+        Ok(due
+            .into_iter()
+            .map(|(id, _)| {
+                Out::Later(
+                    id,
+                    TriggerResponse {
+                        success: true,
+                        message: format!("answered at a wake after {} pings", self.pings),
+                    },
+                )
+            })
+            .collect())
+    }
+
+    fn stop(&mut self, _now: Time) -> Vec<Out> {
+        vec![Out::Log(Log::Info(format!(
+            "holder stops with {} requests waiting",
+            self.waiting.len()
+        )))]
+    }
+}
+
+fn node(name: &str, domain: u16) -> NodeRuntime<NoParams> {
+    NodeRuntime::init_on_domain(name, vec![name.to_owned()], domain)
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+#[test]
+fn a_deferred_service_is_answered_at_a_later_wake_while_the_loop_serves_other_inputs() {
+    let d = domains::CORE_LOOP;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let server = std::thread::spawn(move || -> Result<(), String> {
+        let mut n = node("holder", d);
+        let ping = n
+            .subscription::<StringMsg>("ping", qos::reliable(10))
+            .expect("ping");
+        let pong = n
+            .publisher::<StringMsg>("pong", qos::reliable(10))
+            .expect("pong");
+        let later = n
+            .service_server::<TriggerRequest, TriggerResponse>("~/later", "std_srvs", "Trigger")
+            .expect("~/later");
+        tx.send(n.shutdown().clone()).expect("the test waits");
+        let mut core = Holder::default();
+        let mut wiring = CoreLoop::new(&n);
+        wiring.input(&ping, In::Ping).deferred_service(
+            &later,
+            |id, _request| In::Later(id),
+            Out::later,
+        );
+        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, |o| match o {
+            Out::Pong(m) => pong.publish(m),
+            // Taken out by the loop: the response by the service wiring, the log line.
+            Out::Later(..) | Out::Log(_) => Ok(()),
+        }));
+        ran.map_err(|e| e.to_string())
+    });
+    let shutdown = rx.recv().expect("the server node started");
+
+    let mut client_node = node("asker", d);
+    let ping = client_node
+        .publisher::<StringMsg>("ping", qos::reliable(10))
+        .expect("ping");
+    let pong = client_node
+        .subscription::<StringMsg>("pong", qos::reliable(10))
+        .expect("pong");
+    let later = client_node
+        .service_client::<TriggerRequest, TriggerResponse>("/holder/later", "std_srvs", "Trigger")
+        .expect("client");
+    // Pings every 50 ms; the call asked again every 2 s until the server has matched.
+    let answered = smol::block_on(async {
+        let mut n = 0u32;
+        let mut tick = smol::Timer::interval(Duration::from_millis(50));
+        for _ in 0..15 {
+            // The pongs that come while this call waits.
+            let mut pongs = Vec::new();
+            let t0 = Instant::now();
+            let mut call = std::pin::pin!(later.call(TriggerRequest::default()).fuse());
+            let mut deadline = FutureExt::fuse(smol::Timer::after(Duration::from_secs(2)));
+            loop {
+                select! {
+                    r = call => return Some((r, t0.elapsed(), pongs)),
+                    m = pong.recv().fuse() => pongs.push(m.expect("pong").data),
+                    _ = tick.next().fuse() => {
+                        n += 1;
+                        ping.publish(StringMsg { data: n.to_string() }).expect("ping");
+                    }
+                    _ = deadline => break,
+                }
+            }
+        }
+        None
+    });
+    shutdown.request();
+    let ended = server.join().expect("the server's thread");
+    let (resp, waited, pongs) =
+        answered.unwrap_or_else(|| panic!("no answer from /holder/later in 15 calls"));
+    let resp = resp.expect("no error of the client's DDS stack");
+    assert!(resp.success);
+    assert!(
+        waited >= HOLD,
+        "answered after {waited:?}, not at the wake {HOLD:?} later"
+    );
+    assert!(
+        resp.message.starts_with("answered at a wake after "),
+        "{}",
+        resp.message
+    );
+    // The loop served the pings while the request waited.
+    assert!(!pongs.is_empty(), "no pong came while the request waited");
+    assert_eq!(ended, Ok(()), "the loop ends on shutdown");
+    println!(
+        "~/later answered after {waited:?} ({}); {} pongs meanwhile",
+        resp.message,
+        pongs.len()
+    );
+    drop(client_node);
+}
