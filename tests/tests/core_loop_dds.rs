@@ -1,8 +1,9 @@
 //! The runtime's one loop (`node_runtime::CoreLoop`) over real DDS, with a core of the
 //! test's own: a service answered later than the call that brought it
 //! (`CoreLoop::deferred_service`, as the sim answers `/sim/reset` at its next control
-//! period), a subscription served meanwhile, the wall-clock wake that answers, and the
-//! core's `stop` outputs on shutdown. The client is the runtime's typed `ServiceClient`.
+//! period), a subscription served meanwhile (counted by the core itself), the wall-clock
+//! wake that answers, and the loop's end on shutdown. The client is the runtime's typed
+//! `ServiceClient`.
 //! (rclpy calls the sim's deferred `/sim/reset` in `physical_loop_dds.rs`.)
 
 use std::time::{Duration, Instant};
@@ -55,7 +56,8 @@ impl Out {
 /// how many pings came while it waited.
 #[derive(Default)]
 struct Holder {
-    waiting: Vec<(RequestId, Instant)>,
+    /// Each request waiting: its id, when it is answered, the pings taken before it came.
+    waiting: Vec<(RequestId, Instant, u32)>,
     pings: u32,
 }
 
@@ -73,28 +75,36 @@ impl NodeCore for Holder {
                 })]
             }
             In::Later(id) => {
-                self.waiting.push((id, Instant::now() + HOLD));
+                self.waiting.push((id, Instant::now() + HOLD, self.pings));
                 Vec::new()
             }
         })
     }
 
     fn wake(&self) -> Option<Wake> {
-        self.waiting.iter().map(|(_, at)| *at).min().map(Wake::Wall)
+        self.waiting
+            .iter()
+            .map(|(_, at, _)| *at)
+            .min()
+            .map(Wake::Wall)
     }
 
     fn on_wake(&mut self, _now: Time) -> Result<Vec<Out>, Self::Error> {
         let now = Instant::now();
-        let (due, rest): (Vec<_>, Vec<_>) = self.waiting.drain(..).partition(|(_, at)| *at <= now);
+        let (due, rest): (Vec<_>, Vec<_>) =
+            self.waiting.drain(..).partition(|(_, at, _)| *at <= now);
         self.waiting = rest;
         Ok(due
             .into_iter()
-            .map(|(id, _)| {
+            .map(|(id, _, before)| {
                 Out::Later(
                     id,
                     TriggerResponse {
                         success: true,
-                        message: format!("answered at a wake after {} pings", self.pings),
+                        message: format!(
+                            "answered at a wake; {} pings while held",
+                            self.pings - before
+                        ),
                     },
                 )
             })
@@ -182,20 +192,23 @@ fn a_deferred_service_is_answered_at_a_later_wake_while_the_loop_serves_other_in
     });
     shutdown.request();
     let ended = server.join().expect("the server's thread");
-    let (resp, waited, pongs) =
-        answered.unwrap_or_else(|| panic!("no answer from /holder/later in 15 calls"));
+    let (resp, waited, pongs) = answered
+        .unwrap_or_else(|| panic!("no answer from /holder/later in 15 calls; the loop: {ended:?}"));
     let resp = resp.expect("no error of the client's DDS stack");
     assert!(resp.success);
     assert!(
         waited >= HOLD,
         "answered after {waited:?}, not at the wake {HOLD:?} later"
     );
-    assert!(
-        resp.message.starts_with("answered at a wake after "),
-        "{}",
-        resp.message
-    );
-    // The loop served the pings while the request waited.
+    // The loop took the pings while the request waited (counted by the core: about 6 in
+    // 300 ms at one per 50 ms), and answered at the wake.
+    let held_pings: u32 = resp
+        .message
+        .strip_prefix("answered at a wake; ")
+        .and_then(|m| m.strip_suffix(" pings while held"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{}", resp.message));
+    assert!(held_pings >= 2, "{}", resp.message);
     assert!(!pongs.is_empty(), "no pong came while the request waited");
     assert_eq!(ended, Ok(()), "the loop ends on shutdown");
     println!(

@@ -218,7 +218,7 @@ fn exit_on_stop(stop: node_runtime::Shutdown, what: &'static str) -> StillRunnin
     if let Err(e) = watcher {
         eprintln!("q_trainer: warning: no Ctrl-C watcher ({e}): the run stops only at its end");
     }
-    StillRunning(active)
+    StillRunning(active, None)
 }
 
 /// [`exit_on_stop`] for the commands that are no node (`solve`, `evaluate`): their own
@@ -226,13 +226,20 @@ fn exit_on_stop(stop: node_runtime::Shutdown, what: &'static str) -> StillRunnin
 /// starts `cmd &` with SIGINT ignored: issue 15, finding 6).
 fn exit_on_signal(what: &'static str) -> Result<StillRunning> {
     let stop = node_runtime::Shutdown::new();
-    stop.install_signal_handlers()
+    let hooks = stop
+        .install_signal_handlers()
         .context("installing the SIGINT/SIGTERM handlers")?;
-    Ok(exit_on_stop(stop, what))
+    let mut running = exit_on_stop(stop, what);
+    running.1 = Some(hooks);
+    Ok(running)
 }
 
 /// While it lives, a stop request ends the process (see [`exit_on_stop`]).
-struct StillRunning(std::sync::Arc<std::sync::atomic::AtomicBool>);
+struct StillRunning(
+    std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// The command's own signal handlers, if it installed them (unhooked with it).
+    Option<node_runtime::SignalHooks>,
+);
 
 impl Drop for StillRunning {
     fn drop(&mut self) {

@@ -34,7 +34,7 @@ pub use node::{
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
 pub use pioneer_node::{Log, NodeCore, Output, RequestId, Streak, Wake};
 pub use pioneer_params::{declare_params, node_params};
-pub use shutdown::Shutdown;
+pub use shutdown::{Shutdown, SignalHooks};
 
 pub use futures;
 pub use ros2_client;

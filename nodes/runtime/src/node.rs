@@ -129,6 +129,10 @@ impl From<WireError> for String {
     }
 }
 
+/// The largest DDS domain id whose ports fit (the RTPS port mapping of 250 per domain
+/// from 7400 runs past 65535 above it).
+pub const MAX_DOMAIN_ID: u16 = 232;
+
 /// Reads `ROS_DOMAIN_ID` (unset or empty = 0).
 pub fn domain_id_from_env() -> Result<u16, InitError> {
     match std::env::var("ROS_DOMAIN_ID") {
@@ -138,7 +142,7 @@ pub fn domain_id_from_env() -> Result<u16, InitError> {
             .trim()
             .parse::<u16>()
             .ok()
-            .filter(|d| *d <= 232)
+            .filter(|d| *d <= MAX_DOMAIN_ID)
             .ok_or(InitError::DomainId(s)),
     }
 }
@@ -899,6 +903,8 @@ pub struct NodeRuntime<P: NodeParams> {
     use_sim_time: bool,
     /// The parameter services' thread; joined on drop, before the DDS participant goes.
     param_thread: Option<std::thread::JoinHandle<()>>,
+    /// SIGINT/SIGTERM to this node's shutdown, unhooked with the node.
+    _signals: crate::shutdown::SignalHooks,
 }
 
 impl<P: NodeParams> Drop for NodeRuntime<P> {
@@ -982,6 +988,9 @@ impl<P: NodeParams> NodeRuntime<P> {
         argv: Vec<String>,
         domain_id: u16,
     ) -> Result<NodeRuntime<P>, InitError> {
+        if domain_id > MAX_DOMAIN_ID {
+            return Err(InitError::DomainId(domain_id.to_string()));
+        }
         let (args, name, namespace, table, params) = configure::<P>(default_name, argv)?;
         let use_sim_time = table.use_sim_time();
         let frame_prefix: Arc<str> = table.frame_prefix()?.into();
@@ -1027,7 +1036,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             None,
         );
         let shutdown = Shutdown::new();
-        shutdown
+        let signals = shutdown
             .install_signal_handlers()
             .map_err(|e| InitError::Dds(format!("signal handlers: {e}")))?;
         let param_thread = {
@@ -1079,6 +1088,7 @@ impl<P: NodeParams> NodeRuntime<P> {
             own_args: args.own,
             use_sim_time,
             param_thread: Some(param_thread),
+            _signals: signals,
         })
     }
 

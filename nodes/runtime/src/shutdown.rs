@@ -24,13 +24,16 @@ impl Shutdown {
         Shutdown::default()
     }
 
-    /// Connects SIGINT and SIGTERM to this flag. Returns an error if the handlers cannot
-    /// be installed.
-    pub fn install_signal_handlers(&self) -> std::io::Result<()> {
+    /// Connects SIGINT and SIGTERM to this flag, for as long as the returned hooks live
+    /// (a node holds them for its lifetime: dropped, they unhook and their thread ends, so
+    /// a later signal in a process that runs several nodes reaches only the live ones).
+    /// Returns an error if the handlers cannot be installed.
+    pub fn install_signal_handlers(&self) -> std::io::Result<SignalHooks> {
         use signal_hook::consts::{SIGINT, SIGTERM};
         let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])?;
+        let handle = signals.handle();
         let me = self.clone();
-        std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name("signals".into())
             .spawn(move || {
                 for _ in signals.forever() {
@@ -41,7 +44,10 @@ impl Shutdown {
                     me.request();
                 }
             })?;
-        Ok(())
+        Ok(SignalHooks {
+            handle,
+            thread: Some(thread),
+        })
     }
 
     /// Asks the node to stop.
@@ -74,6 +80,29 @@ impl Shutdown {
         }
         l.wait_timeout(timeout);
         self.is_requested()
+    }
+}
+
+/// SIGINT/SIGTERM connected to a [`Shutdown`] ([`Shutdown::install_signal_handlers`]):
+/// dropped, the handlers are unhooked and their thread is joined.
+#[must_use = "dropping the hooks unhooks the signal handlers at once"]
+pub struct SignalHooks {
+    handle: signal_hook::iterator::Handle,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for SignalHooks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SignalHooks")
+    }
+}
+
+impl Drop for SignalHooks {
+    fn drop(&mut self) {
+        self.handle.close();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 

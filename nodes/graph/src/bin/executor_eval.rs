@@ -387,7 +387,7 @@ fn main() -> Result<()> {
     std::fs::create_dir_all(&args.out)?;
     // Ctrl-C: the running map's nodes are stopped (their `Drop`) and the table printed.
     let stop = node_runtime::Shutdown::new();
-    stop.install_signal_handlers()?;
+    let _signals = stop.install_signal_handlers()?;
     let mut all = Vec::new();
     let mut errors = 0;
     let t0 = Instant::now();
