@@ -230,6 +230,17 @@ impl Pacer {
     }
 }
 
+/// Where a period's `/bumper` goes among its topics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Bumper {
+    /// Before `/wheel_states` (lockstep, and the start hold's resends).
+    First,
+    /// After `/ground_truth/odom` (without lockstep).
+    Last,
+    /// Not at all (a lockstep resend after the start).
+    Not,
+}
+
 /// Motor commands in lockstep ([`LockstepQueue`] decides which answer is due).
 #[derive(Debug)]
 struct BaseLockstep {
@@ -283,11 +294,15 @@ impl BaseLockstep {
         self.queue.receive(m);
     }
 
-    /// The start hold lasts at `now`: no answer ever yet, and less than
+    /// A start hold may still come or last: one is set and no answer came yet.
+    fn may_hold(&self) -> bool {
+        !self.ever_answered && !self.start_hold.is_zero()
+    }
+
+    /// The start hold lasts at `now`: [`BaseLockstep::may_hold`], and less than
     /// `lockstep_start_timeout_s` since it began (at the first wait).
     fn holding(&self, now: Instant) -> bool {
-        !self.ever_answered
-            && !self.start_hold.is_zero()
+        self.may_hold()
             && self
                 .hold_began
                 .is_some_and(|b| now.saturating_duration_since(b) < self.start_hold)
@@ -541,7 +556,12 @@ impl SimNode {
                 )));
             }
         }
-        self.publish_step(events, self.base.enabled, out);
+        let bumper = if self.base.enabled {
+            Bumper::First
+        } else {
+            Bumper::Last
+        };
+        self.publish_step(events, bumper, out);
         if events.wheel_states_due {
             self.serve_resets(out);
             self.serve_set_poses(out);
@@ -559,10 +579,10 @@ impl SimNode {
 
     /// What the step made due. `/wheel_states` goes first: the loop's round trip (odometry
     /// → controller → `/motor_cmd`) starts with it, and every publication queues behind the
-    /// previous one. With `bumper_first` (lockstep) `/bumper` goes before it instead.
-    fn publish_step(&self, events: StepEvents, bumper_first: bool, out: &mut Vec<Output>) {
+    /// previous one. `/bumper` goes where `bumper` says (before it under lockstep).
+    fn publish_step(&self, events: StepEvents, bumper: Bumper, out: &mut Vec<Output>) {
         let w = &self.world;
-        if events.wheel_states_due && bumper_first {
+        if events.wheel_states_due && bumper == Bumper::First {
             out.push(Output::Bumper(crate::bumper_msg(w)));
         }
         if events.wheel_states_due {
@@ -573,7 +593,7 @@ impl SimNode {
         }
         if events.wheel_states_due {
             out.push(Output::GroundTruth(Box::new(crate::ground_truth_msg(w))));
-            if !bumper_first {
+            if bumper == Bumper::Last {
                 out.push(Output::Bumper(crate::bumper_msg(w)));
             }
         }
@@ -587,18 +607,12 @@ impl SimNode {
     /// the start: it is reliable, matched by then (the executor waits for the held period's),
     /// and an executor would take a contact reading sent again as a new contact.
     fn resend(&self, with_bumper: bool, out: &mut Vec<Output>) {
-        let (w, events) = (&self.world, self.period);
-        if with_bumper {
-            return self.publish_step(events, true, out);
-        }
-        out.push(Output::WheelStates(crate::wheel_states_msg(w)));
-        if events.clock_due {
-            out.push(Output::Clock(crate::clock_msg(w)));
-        }
-        out.push(Output::GroundTruth(Box::new(crate::ground_truth_msg(w))));
-        if events.sonar_fired {
-            out.push(Output::Echo(crate::echo_msg(w)));
-        }
+        let bumper = if with_bumper {
+            Bumper::First
+        } else {
+            Bumper::Not
+        };
+        self.publish_step(self.period, bumper, out);
     }
 
     /// Puts a `/motor_cmd` in force; a malformed or non-finite one is refused with a
@@ -644,9 +658,8 @@ impl SimNode {
                     }
                 }
                 Due::Wait => {
-                    // The hold begins at the first wait, if there is one to hold (as
-                    // `holding` says: a hold set, and no answer yet).
-                    if !self.base.ever_answered && !self.base.start_hold.is_zero() {
+                    // The hold begins at the first wait, if there is one to hold.
+                    if self.base.may_hold() {
                         self.base.hold_began.get_or_insert(now);
                     }
                     let holding = self.base.holding(now);

@@ -85,13 +85,23 @@ fn run_while_due(sim: &mut SimNode, wall: &TestWall) -> Vec<Output> {
     panic!("the sim never waited");
 }
 
-fn answer(stamp: Time, e_am_v: f64) -> Float64MultiArray {
+/// The velocity controller's command of `e_am_v` [V] (no differential).
+fn command(e_am_v: f64) -> MotorCommand {
     MotorCommand {
         e_am_v,
         e_ad_v: 0.0,
         saturated: false,
     }
-    .to_msg_answering(stamp)
+}
+
+/// A lockstep answer to the period stamped `stamp`.
+fn answer(stamp: Time, e_am_v: f64) -> Float64MultiArray {
+    command(e_am_v).to_msg_answering(stamp)
+}
+
+/// An answer without a stamp (`control_trigger: odom`).
+fn unstamped(e_am_v: f64) -> Float64MultiArray {
+    command(e_am_v).to_msg()
 }
 
 fn stamp_of_wheel_states(out: &[Output]) -> Time {
@@ -298,18 +308,7 @@ fn the_start_hold_keeps_sim_time_and_sends_the_period_with_its_bumper() {
 fn reset_is_answered_at_the_next_wheel_states_with_its_request_id() {
     let wall = TestWall::new();
     let mut sim = sim(params(), &wall);
-    sim.on(
-        Input::MotorCmd(
-            MotorCommand {
-                e_am_v: 6.0,
-                e_ad_v: 0.0,
-                saturated: false,
-            }
-            .to_msg(),
-        ),
-        T0,
-    )
-    .unwrap();
+    sim.on(Input::MotorCmd(unstamped(6.0)), T0).unwrap();
     for _ in 0..3 {
         sim.on_wake(T0).unwrap();
     }
@@ -557,15 +556,6 @@ fn the_arm_resets_at_its_next_tick_after_sim_reset_and_a_stale_command_stops_it(
         "{:?}",
         lines(&out)
     );
-}
-
-fn unstamped(e_am_v: f64) -> Float64MultiArray {
-    MotorCommand {
-        e_am_v,
-        e_ad_v: 0.0,
-        saturated: false,
-    }
-    .to_msg()
 }
 
 #[test]
