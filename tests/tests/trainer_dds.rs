@@ -23,10 +23,11 @@ fn rclpy_hears_trainer_progress_while_training() {
             Duration::from_secs(90),
         )
     });
-    // Give the peer a moment to start listening, then train long enough for discovery to
-    // complete and several progress messages (20 a second) to go out: 150 000 task-3
-    // episodes take about 10 s on an idle 2-core machine (600 000 took 40-100 s, most of
-    // it after the peer had its 3 messages).
+    // A budget no machine of this kind gets through while the peer listens (150 000 task-3
+    // episodes take 1.2-1.5 s, so 10^8 take over ten minutes): the run is still training
+    // when rclpy has heard its messages (20 a second once discovery is done), however fast
+    // or busy the machine. A budget sized to last "long enough" was a race with discovery:
+    // stop 31's CI run trained 150 000 in 1.21 s and the peer heard 1 message.
     std::thread::sleep(Duration::from_secs(2));
     let mut trainer = Proc::spawn(
         "q_trainer",
@@ -36,7 +37,7 @@ fn rclpy_hears_trainer_progress_while_training() {
             "--task",
             "task3",
             "--episodes",
-            "150000",
+            "100000000",
             "--out",
             out_file.to_str().unwrap(),
             "--ros-args",
@@ -46,14 +47,28 @@ fn rclpy_hears_trainer_progress_while_training() {
         domain,
         &[],
     );
-    let status = trainer
-        .wait_timeout(Duration::from_secs(120))
-        .expect("q_trainer finished");
-    assert!(status.success(), "q_trainer failed:\n{}", trainer.stderr());
-    assert!(out_file.exists());
     let out = peer.join().unwrap();
+    assert!(
+        trainer.is_running(),
+        "q_trainer ended before the peer was done:\n{}",
+        trainer.stderr()
+    );
     assert_peer_ok(&out, Some(&trainer));
     assert!(out.json()["count"].as_u64().unwrap() >= 3);
+    // Ctrl-C ends the run at once, with its one line, and writes no half-trained policy.
+    trainer.signal("INT");
+    let status = trainer
+        .wait_timeout(Duration::from_secs(10))
+        .expect("q_trainer stops on SIGINT");
+    assert_eq!(status.code(), Some(130), "{}", trainer.stderr());
+    assert!(
+        trainer
+            .stderr()
+            .contains("q_trainer: interrupted: training stopped, no policy written"),
+        "{}",
+        trainer.stderr()
+    );
+    assert!(!out_file.exists());
 }
 
 #[test]
