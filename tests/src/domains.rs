@@ -153,6 +153,8 @@ pub const CMD_VEL_BURST: u16 = 222;
 pub const UNDECODABLE_REQUESTS: u16 = 223;
 /// The runtime's one loop with a deferred service, two nodes in one process.
 pub const CORE_LOOP: u16 = 224;
+/// The runtime's one loop with a core whose wake is always due (as the unpaced sim).
+pub const CORE_LOOP_DUE: u16 = 225;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -271,6 +273,7 @@ pub const ALL: &[u16] = &[
     CMD_VEL_BURST,
     UNDECODABLE_REQUESTS,
     CORE_LOOP,
+    CORE_LOOP_DUE,
     SOAK,
 ];
 

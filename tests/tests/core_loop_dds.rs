@@ -3,7 +3,9 @@
 //! (`CoreLoop::deferred_service`, as the sim answers `/sim/reset` at its next control
 //! period), a subscription served meanwhile (counted by the core itself), the wall-clock
 //! wake that answers, and the loop's end on shutdown. The client is the runtime's typed
-//! `ServiceClient`.
+//! `ServiceClient`. And a core whose wake is always due (the sim stepping unpaced): the
+//! loop still takes every input, at most `DRAIN_MAX` between two wakes, and ends on
+//! shutdown.
 //! (rclpy calls the sim's deferred `/sim/reset` in `physical_loop_dds.rs`.)
 
 use std::time::{Duration, Instant};
@@ -215,6 +217,167 @@ fn a_deferred_service_is_answered_at_a_later_wake_while_the_loop_serves_other_in
         "~/later answered after {waited:?} ({}); {} pongs meanwhile",
         resp.message,
         pongs.len()
+    );
+    drop(client_node);
+}
+
+/// Pings sent at once after the greeting.
+const BURST: u32 = 500;
+
+/// How long the stepper's first wake after the greeting takes [wall]: a long physics step,
+/// during which the burst arrives and waits (500 samples over loopback take milliseconds).
+const LONG_STEP: Duration = Duration::from_secs(2);
+
+/// A core whose wake is always due, as the sim's stepping unpaced: it counts its wakes and
+/// the pings given to it between two wakes, and answers `hello` and `end` (with its counts).
+#[derive(Default)]
+struct Stepper {
+    wakes: u64,
+    /// Inputs taken since the last wake, and the most ever taken between two wakes.
+    since_wake: usize,
+    most_between: usize,
+    /// Pings and wakes since `hello` (the burst's).
+    greeted: bool,
+    pings: u32,
+    wakes_since_hello: u64,
+    /// The long step after the greeting is still to come.
+    long_step_due: bool,
+}
+
+impl NodeCore for Stepper {
+    type Input = In;
+    type Output = Out;
+    type Error = std::convert::Infallible;
+
+    fn on(&mut self, input: In, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        let In::Ping(m) = input else {
+            return Ok(Vec::new());
+        };
+        self.since_wake += 1;
+        self.most_between = self.most_between.max(self.since_wake);
+        Ok(match m.data.as_str() {
+            "hello" => {
+                (self.greeted, self.pings, self.wakes_since_hello) = (true, 0, 0);
+                self.long_step_due = true;
+                vec![Out::Pong(StringMsg {
+                    data: "hello".into(),
+                })]
+            }
+            "end" => vec![Out::Pong(StringMsg {
+                data: format!(
+                    "{} {} {} {}",
+                    self.pings, self.wakes_since_hello, self.most_between, self.wakes
+                ),
+            })],
+            _ => {
+                self.pings += u32::from(self.greeted);
+                Vec::new()
+            }
+        })
+    }
+
+    fn wake(&self) -> Option<Wake> {
+        Some(Wake::Wall(Instant::now()))
+    }
+
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        if std::mem::take(&mut self.long_step_due) {
+            std::thread::sleep(LONG_STEP);
+        }
+        self.wakes += 1;
+        self.wakes_since_hello += u64::from(self.greeted);
+        self.since_wake = 0;
+        Ok(Vec::new())
+    }
+}
+
+#[test]
+fn a_wake_always_due_still_takes_every_input_at_most_drain_max_between_wakes_and_stops() {
+    let d = domains::CORE_LOOP_DUE;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let server = std::thread::spawn(move || -> Result<(), String> {
+        let mut n = node("stepper", d);
+        let ping = n
+            .subscription::<StringMsg>("ping", qos::reliable(2 * BURST as usize))
+            .expect("ping");
+        let pong = n
+            .publisher::<StringMsg>("pong", qos::reliable(10))
+            .expect("pong");
+        tx.send(n.shutdown().clone()).expect("the test waits");
+        let mut core = Stepper::default();
+        let mut wiring = CoreLoop::new(&n);
+        wiring.input(&ping, In::Ping);
+        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, |o| match o {
+            Out::Pong(m) => pong.publish(m),
+            Out::Later(..) | Out::Log(_) => Ok(()),
+        }));
+        ran.map_err(|e| e.to_string())
+    });
+    let shutdown = rx.recv().expect("the server node started");
+
+    let mut client_node = node("burster", d);
+    let ping = client_node
+        .publisher::<StringMsg>("ping", qos::reliable(2 * BURST as usize))
+        .expect("ping");
+    let pong = client_node
+        .subscription::<StringMsg>("pong", qos::reliable(10))
+        .expect("pong");
+    let say = |s: &str| {
+        ping.publish(StringMsg { data: s.into() }).expect("ping");
+    };
+    // The first pong that `want` accepts within `within` (the greetings sent before the
+    // stepper matched are answered too, later).
+    let heard = |want: fn(&str) -> bool, within: Duration| {
+        smol::block_on(async {
+            let mut deadline = FutureExt::fuse(smol::Timer::after(within));
+            loop {
+                select! {
+                    m = pong.recv().fuse() => {
+                        let m = m.expect("pong").data;
+                        if want(&m) {
+                            return Some(m);
+                        }
+                    }
+                    _ = deadline => return None,
+                }
+            }
+        })
+    };
+    // Greet every 200 ms until the stepper has matched and answers.
+    let greeted = (0..100).any(|_| {
+        say("hello");
+        heard(|m| m == "hello", Duration::from_millis(200)).is_some()
+    });
+    assert!(greeted, "the stepper never answered hello");
+    for i in 1..=BURST {
+        say(&i.to_string());
+    }
+    say("end");
+    let counts = heard(|m| m != "hello", Duration::from_secs(20)).expect("no answer to end");
+    let stop_asked = Instant::now();
+    shutdown.request();
+    let ended = server.join().expect("the server's thread");
+    let stopped_in = stop_asked.elapsed();
+    let n: Vec<u64> = counts
+        .split(' ')
+        .map(|x| x.parse().unwrap_or_else(|_| panic!("{counts}")))
+        .collect();
+    let [pings, wakes_during, most_between, wakes] = n[..] else {
+        panic!("{counts}")
+    };
+    // Every ping was taken, although the core's wake was due at every turn of the loop.
+    assert_eq!(pings, u64::from(BURST), "{counts}");
+    // The wakes went on among them: never more than DRAIN_MAX inputs between two, and
+    // exactly that many after the long step, when the burst was waiting.
+    assert_eq!(
+        most_between,
+        node_runtime::DRAIN_MAX as u64,
+        "the most inputs between two wakes ({counts})"
+    );
+    // A loop whose wake is always due still ends on shutdown (the join above returned).
+    assert_eq!(ended, Ok(()), "the loop ends on shutdown");
+    println!(
+        "{pings} pings taken with {wakes_during} wakes among them (at most {most_between} between two); {wakes} wakes in all; stopped {stopped_in:?} after the request"
     );
     drop(client_node);
 }

@@ -21,8 +21,9 @@ use msgs::RosMsg;
 use crate::Logger;
 use crate::node::{NodeRuntimeCore, Pending, ServiceServer, Sub, WireError};
 
-/// Inputs taken at most before a wake that is already due.
-const DRAIN_MAX: usize = 64;
+/// Inputs [`CoreLoop`] takes at most before a wake that is already due: between two such
+/// wakes a core is given at most this many inputs.
+pub const DRAIN_MAX: usize = 64;
 
 /// Why a node's loop ended before shutdown.
 #[derive(Debug, thiserror::Error)]

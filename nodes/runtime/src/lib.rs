@@ -24,7 +24,7 @@ pub mod shutdown;
 mod type_description;
 
 pub use clock::Clock;
-pub use core_loop::{CoreLoop, LoopError, emit_log};
+pub use core_loop::{CoreLoop, DRAIN_MAX, LoopError, emit_log};
 pub use log::Logger;
 pub use node::{
     DiscoveryRange, InitError, NodeRuntime, NodeRuntimeCore, Pending, Pub, ServiceClient,
