@@ -8,6 +8,7 @@
 //! faults once); the in-process runner on sim time (`pioneer_graph::inproc`) calls the
 //! same [`NodeCore::on`] with the same messages, so a node behaves alike both ways.
 
+use std::rc::Rc;
 use std::time::Instant;
 
 use msgs::Time;
@@ -51,10 +52,59 @@ pub trait NodeCore {
         Ok(Vec::new())
     }
 
-    /// Outputs as the node stops, on shutdown or an error (e.g. the motors left
-    /// unpowered).
+    /// Outputs as the node stops, on shutdown, on an error or when it has
+    /// [`NodeCore::finished`] (e.g. the motors left unpowered).
     fn stop(&mut self, _now: Time) -> Vec<Self::Output> {
         Vec::new()
+    }
+
+    /// The core's work is done (a run of a given number of episodes has had them all):
+    /// the loop stops it and ends. Asked after every call; most nodes run until shutdown.
+    fn finished(&self) -> bool {
+        false
+    }
+}
+
+/// The wall clock a core reads for its waits and pacing: `Instant::now` in a node, a
+/// test's own clock (one that moves only when the test moves it) in its unit tests.
+pub type WallClock = Rc<dyn Fn() -> Instant>;
+
+/// The real wall clock, for a core run by a node.
+pub fn system_wall_clock() -> WallClock {
+    Rc::new(Instant::now)
+}
+
+/// A wall clock for a core's unit tests: it moves only when the test moves it, so a test
+/// of a 15 s limit takes no time and never depends on the machine's load.
+#[derive(Clone)]
+pub struct TestWall(Rc<std::cell::Cell<Instant>>);
+
+impl TestWall {
+    /// A clock standing at the real now.
+    pub fn new() -> TestWall {
+        TestWall(Rc::new(std::cell::Cell::new(Instant::now())))
+    }
+
+    /// This clock, for the core ([`WallClock`]).
+    pub fn clock(&self) -> WallClock {
+        let t = Rc::clone(&self.0);
+        Rc::new(move || t.get())
+    }
+
+    /// Moves the clock on by `d`.
+    pub fn pass(&self, d: std::time::Duration) {
+        self.0.set(self.0.get() + d);
+    }
+
+    /// Where the clock stands.
+    pub fn now(&self) -> Instant {
+        self.0.get()
+    }
+}
+
+impl Default for TestWall {
+    fn default() -> TestWall {
+        TestWall::new()
     }
 }
 

@@ -1,7 +1,8 @@
 //! The one loop that runs a node's core over DDS ([`pioneer_node::NodeCore`]): it waits
 //! on the core's inputs (subscriptions, service requests, parameter updates) and its wake
 //! time, calls the core, sends its outputs in their order (a request's response among
-//! them, where the core put it), and stops on SIGINT/SIGTERM with the core's last outputs.
+//! them, where the core put it; a service client's request, sent), and stops on
+//! SIGINT/SIGTERM, or when the core has [`NodeCore::finished`], with the core's last outputs.
 //! Faults of the graph are the runtime's ([`crate::Sub`] and [`crate::ServiceServer`] skip
 //! and count a sample or request that does not decode, [`crate::Pub`] counts and drops a
 //! publication whose send window stays full): only an error of the DDS stack itself, or a
@@ -10,16 +11,16 @@
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::rc::Rc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use futures::stream::{LocalBoxStream, SelectAll};
+use futures::stream::{self, LocalBoxStream, SelectAll};
 use futures::{FutureExt, StreamExt, future, select};
 use pioneer_node::{Log, NodeCore, Output, RequestId, Wake};
 
 use msgs::RosMsg;
 
 use crate::Logger;
-use crate::node::{NodeRuntimeCore, Pending, ServiceServer, Sub, WireError};
+use crate::node::{NodeRuntimeCore, Pending, ServiceClient, ServiceServer, Sub, WireError};
 
 /// Inputs [`CoreLoop`] takes at most before a wake that is already due: between two such
 /// wakes a core is given at most this many inputs.
@@ -52,21 +53,41 @@ struct Arrival<'a, I, O> {
     input: I,
     /// The service's name and its response's sender.
     reply: Option<(&'a str, Reply<'a, O>)>,
+    /// Of an input taken first ([`CoreLoop::input_first`]): none is taken before it.
+    first: bool,
+}
+
+impl<'a, I, O> Arrival<'a, I, O> {
+    fn of(input: I) -> Arrival<'a, I, O> {
+        Arrival {
+            input,
+            reply: None,
+            first: false,
+        }
+    }
 }
 
 /// One endpoint's arrivals.
 type Arrivals<'a, I, O> = LocalBoxStream<'a, Result<Arrival<'a, I, O>, WireError>>;
 
-/// A deferred service's sender: shown each output in turn, it sends the one that is a
-/// response of its service (`Some`, with how the sending went).
+/// A deferred service's or a client's sender: shown each output in turn, it sends the one
+/// that is a response of its service or a request of its client (`Some`, with how the
+/// sending went).
 type Responder<'a, O> = Box<dyn FnMut(&O) -> Option<Result<(), WireError>> + 'a>;
+
+/// The messages waiting on one subscription taken first, one at a time.
+type First<'a, I> = Box<dyn FnMut() -> Result<Option<I>, WireError> + 'a>;
 
 /// The inputs of one core, wired to its node's endpoints; [`CoreLoop::run`] runs it.
 pub struct CoreLoop<'a, C: NodeCore> {
     node: &'a NodeRuntimeCore,
     inputs: SelectAll<Arrivals<'a, C::Input, C::Output>>,
-    /// The senders of the services whose responses may come later ([`CoreLoop::deferred_service`]).
+    /// The senders of the services whose responses may come later
+    /// ([`CoreLoop::deferred_service`]) and of the clients' requests ([`CoreLoop::client`]).
     responders: Vec<Responder<'a, C::Output>>,
+    /// The subscriptions whose waiting messages are taken before any other input
+    /// ([`CoreLoop::input_first`]), in the order they were wired.
+    firsts: Vec<First<'a, C::Input>>,
 }
 
 impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
@@ -76,6 +97,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
             node,
             inputs: SelectAll::new(),
             responders: Vec::new(),
+            firsts: Vec::new(),
         }
     }
 
@@ -87,14 +109,69 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     ) -> &mut Self {
         self.inputs.push(
             sub.stream()
+                .map(move |m| m.map(|m| Arrival::of(wrap(m))))
+                .boxed_local(),
+        );
+        self
+    }
+
+    /// Each message of `sub`, as the input `wrap` makes of it, as [`CoreLoop::input`]; and
+    /// before an input of any other kind is given to the core, every message already
+    /// waiting on `sub` is given first. For a peer that publishes on `sub` before it
+    /// publishes on another topic in the same step (the sim's arm target and contact
+    /// before the joint states of the same tick): an input of that step is then never
+    /// seen before what came ahead of it, whichever of their streams is polled first.
+    /// Several such subscriptions are taken first in the order they were wired.
+    pub fn input_first<M: RosMsg + 'a>(
+        &mut self,
+        sub: &'a Sub<M>,
+        wrap: impl Fn(M) -> C::Input + 'a,
+    ) -> &mut Self {
+        let wrap = Rc::new(wrap);
+        let each = Rc::clone(&wrap);
+        self.inputs.push(
+            sub.stream()
                 .map(move |m| {
                     m.map(|m| Arrival {
-                        input: wrap(m),
-                        reply: None,
+                        first: true,
+                        ..Arrival::of(each(m))
                     })
                 })
                 .boxed_local(),
         );
+        self.firsts
+            .push(Box::new(move || Ok(sub.try_recv()?.map(|m| wrap(m)))));
+        self
+    }
+
+    /// A service client of the core's: each output `request` gives a request of is sent
+    /// on `client` (not published), and each response that came, looked for every `poll`
+    /// of wall time (ros2-client wakes no one for a client's responses), is the input
+    /// `wrap` makes of it. A response that does not decode is the client's to count.
+    pub fn client<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
+        &mut self,
+        client: &'a ServiceClient<Req, Resp>,
+        wrap: impl Fn(Resp) -> C::Input + 'a,
+        request: fn(&C::Output) -> Option<Req>,
+        poll: Duration,
+    ) -> &mut Self {
+        self.responders
+            .push(Box::new(move |o| request(o).map(|r| client.send(r))));
+        let responses = smol::Timer::interval(poll).flat_map(move |_| {
+            let mut came = Vec::new();
+            loop {
+                match client.try_response() {
+                    Ok(Some(r)) => came.push(Ok(Arrival::of(wrap(r)))),
+                    Ok(None) => break,
+                    Err(e) => {
+                        came.push(Err(e));
+                        break;
+                    }
+                }
+            }
+            stream::iter(came)
+        });
+        self.inputs.push(responses.boxed_local());
         self
     }
 
@@ -115,8 +192,8 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
                 Some(id.take().map_or(Ok(()), |id| server.respond(id, resp)))
             });
             Arrival {
-                input: wrap(request),
                 reply: Some((server.name(), respond)),
+                ..Arrival::of(wrap(request))
             }
         });
         self
@@ -140,10 +217,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
             let key = RequestId(next);
             next += 1;
             taken.borrow_mut().insert(key, id);
-            Arrival {
-                input: wrap(key, request),
-                reply: None,
-            }
+            Arrival::of(wrap(key, request))
         });
         let log = self.node.logger().clone();
         self.responders.push(Box::new(move |o| {
@@ -188,16 +262,8 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         updates: async_channel::Receiver<P>,
         wrap: impl Fn(P) -> C::Input + 'a,
     ) -> &mut Self {
-        self.inputs.push(
-            updates
-                .map(move |p| {
-                    Ok(Arrival {
-                        input: wrap(p),
-                        reply: None,
-                    })
-                })
-                .boxed_local(),
-        );
+        self.inputs
+            .push(updates.map(move |p| Ok(Arrival::of(wrap(p)))).boxed_local());
         self
     }
 
@@ -244,7 +310,11 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         let log = self.node.logger().clone();
         let started = core.start(clock.now()).map_err(LoopError::core)?;
         started.into_iter().try_for_each(&mut *emit)?;
+        let mut firsts = std::mem::take(&mut self.firsts);
         loop {
+            if core.finished() {
+                return Ok(());
+            }
             let wake = core.wake();
             if due(wake, &clock) {
                 // A wake already due (a sim stepping unpaced): first the inputs that came
@@ -255,7 +325,10 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
                     let Some(Some(a)) = self.inputs.next().now_or_never() else {
                         break;
                     };
-                    take(core, a?, clock.now(), &log, emit)?;
+                    arrived(core, a?, &mut firsts, &clock, &log, emit)?;
+                    if core.finished() {
+                        return Ok(());
+                    }
                 }
                 if shutdown.is_requested() {
                     return Ok(());
@@ -276,7 +349,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
                 }
             };
             select! {
-                a = self.inputs.select_next_some() => take(core, a?, clock.now(), &log, emit)?,
+                a = self.inputs.select_next_some() => arrived(core, a?, &mut firsts, &clock, &log, emit)?,
                 () = woken.fuse() => {
                     let outs = core.on_wake(clock.now()).map_err(LoopError::core)?;
                     outs.into_iter().try_for_each(&mut *emit)?;
@@ -294,6 +367,29 @@ fn due(wake: Option<Wake>, clock: &crate::Clock) -> bool {
         Some(Wake::Wall(at)) => at <= Instant::now(),
         None => false,
     }
+}
+
+/// Gives the core what waits on the subscriptions taken first (unless `a` is one of
+/// theirs), then `a`, and sends their outputs. Stops early if the core has finished.
+fn arrived<'a, C: NodeCore>(
+    core: &mut C,
+    a: Arrival<'a, C::Input, C::Output>,
+    firsts: &mut [First<'a, C::Input>],
+    clock: &crate::Clock,
+    log: &Logger,
+    emit: &mut impl FnMut(C::Output) -> Result<(), WireError>,
+) -> Result<(), LoopError> {
+    if !a.first {
+        for first in firsts.iter_mut() {
+            while let Some(input) = first()? {
+                take(core, Arrival::of(input), clock.now(), log, emit)?;
+                if core.finished() {
+                    return Ok(());
+                }
+            }
+        }
+    }
+    take(core, a, clock.now(), log, emit)
 }
 
 /// Gives the core one input that arrived and sends its outputs, the request's response

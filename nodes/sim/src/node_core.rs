@@ -175,7 +175,7 @@ pub enum ArmStartError {
 }
 
 /// The wall clock the sim paces and waits on (a test's own clock in the unit tests).
-pub type WallClock = Rc<dyn Fn() -> Instant>;
+pub use pioneer_node::WallClock;
 
 /// Where the sim is in its loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -423,7 +423,7 @@ impl SimNode {
         arm: Option<ArmConfig>,
         map_frame: String,
     ) -> Result<SimNode, ArmStartError> {
-        SimNode::with_wall_clock(world, arm, map_frame, Rc::new(Instant::now))
+        SimNode::with_wall_clock(world, arm, map_frame, pioneer_node::system_wall_clock())
     }
 
     /// As [`SimNode::new`], on the wall clock `wall`.

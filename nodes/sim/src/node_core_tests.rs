@@ -1,39 +1,15 @@
 //! Unit tests of the sim node's core, on a test's own wall clock (no sleeping): the step
 //! schedule, lockstep and its start hold, the services' timing, refusals, the arm.
 
-use std::cell::Cell;
-
 use gridmap::GridMap;
 use msgs::{Float64MultiArray, Quaternion, SetMapRequest, TriggerRequest};
+use pioneer_node::TestWall;
 use velocity_controller::MotorCommand;
 
 use super::*;
 
 /// The node clock's `now`: the sim runs on its own time and ignores it.
 const T0: Time = Time { sec: 0, nanosec: 0 };
-
-/// The test's wall clock: it moves only when the test moves it.
-#[derive(Clone)]
-struct TestWall(Rc<Cell<Instant>>);
-
-impl TestWall {
-    fn new() -> TestWall {
-        TestWall(Rc::new(Cell::new(Instant::now())))
-    }
-
-    fn clock(&self) -> WallClock {
-        let t = Rc::clone(&self.0);
-        Rc::new(move || t.get())
-    }
-
-    fn pass(&self, d: Duration) {
-        self.0.set(self.0.get() + d);
-    }
-
-    fn now(&self) -> Instant {
-        self.0.get()
-    }
-}
 
 /// 1 kHz physics, 100 Hz `/wheel_states`, unpaced, noise-free, in a free 5 m × 5 m arena.
 fn params() -> Params {
