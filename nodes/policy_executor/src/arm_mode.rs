@@ -22,27 +22,22 @@
 //! The first episode also starts with `/sim/reset`, so episode i uses the sim's placement
 //! i + 1 of its `object_seed`, as `q_trainer evaluate --seed` and `arm::nodeloop` count.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use crate::Params;
+use crate::arm_node::{ArmInput, ArmModeNode, ArmOutput, ArmTopics};
 pub use arm::episodes::Decider;
-use arm::episodes::{EpisodeRunner, Reply};
-use arm::{
-    ArmError, ArmParams, ArmPolicy, Contact, EnvConfig, EvalReport, Goal, Outcome, PolicyRunner,
-};
+use arm::{ArmError, ArmParams, ArmPolicy, EnvConfig, EvalReport, Goal, Outcome, PolicyRunner};
 use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
-use node_runtime::futures::{FutureExt, select};
 use node_runtime::{
-    Logger, NodeRuntime, NodeRuntimeCore, Pub, ServiceClient, Sub, WireError, qos, smol,
+    CoreLoop, LoopError, NodeRuntime, NodeRuntimeCore, Pub, ServiceClient, Sub, WireError, qos,
+    smol,
 };
 
-/// No `/sim/reset` effect (a new `/arm/target`) for this long [wall]: the request is sent
-/// again (it can be lost while the service is still being discovered).
-const RESET_RETRY: Duration = Duration::from_secs(3);
-/// Nothing on `/arm/joint_states` for this long [wall]: the run stops with the reason.
-const SIM_SILENT: Duration = Duration::from_secs(15);
+/// How often `/sim/reset`'s responses are looked for [wall].
+const RESET_POLL: Duration = Duration::from_millis(100);
 
 /// Why arm mode stopped (each is the one line the node logs before it exits 1).
 #[derive(Debug, thiserror::Error)]
@@ -68,7 +63,7 @@ pub enum ArmModeError {
     /// The sim answered `/sim/reset` with `success: false`.
     #[error("/sim/reset refused: {0}")]
     ResetRefused(String),
-    /// No `/arm/joint_states` for [`SIM_SILENT`].
+    /// No `/arm/joint_states` for [`crate::arm_node::SIM_SILENT`].
     #[error("no {topic} for {secs} s: is sim running with arm_enabled?")]
     SimSilent {
         /// The resolved `/arm/joint_states` topic.
@@ -79,6 +74,9 @@ pub enum ArmModeError {
     /// The decider refused a decision (a malformed joint state, a learner's refusal).
     #[error(transparent)]
     Decide(Box<ArmError>),
+    /// The episodes' loop ended on one of the errors above (its line).
+    #[error("{0}")]
+    Loop(String),
 }
 
 impl From<ArmError> for ArmModeError {
@@ -161,26 +159,6 @@ struct ArmWires {
 }
 
 impl ArmWires {
-    /// Publishes `/arm/joint_velocity_cmd` [rad/s].
-    fn send(&self, radps: [f64; 3]) -> Result<(), ArmModeError> {
-        Ok(self.cmd.publish(arm::sim::velocity_msg(radps))?)
-    }
-
-    /// Publishes `/executor/status` (the executor's role only).
-    fn status(&self, text: &str) -> Result<(), ArmModeError> {
-        if let Some(status) = &self.status {
-            status.publish(StringMsg {
-                data: text.to_owned(),
-            })?;
-        }
-        Ok(())
-    }
-
-    /// Calls `/sim/reset` (the response is not waited for).
-    fn request_reset(&self) -> Result<(), ArmModeError> {
-        Ok(self.reset.send(TriggerRequest::default())?)
-    }
-
     fn new(node: &mut NodeRuntimeCore, role: Role) -> Result<ArmWires, WireError> {
         let reset = node.service_client("sim/reset", "std_srvs", "Trigger")?;
         Ok(ArmWires {
@@ -220,7 +198,14 @@ pub async fn run(
     ));
     let env = *policy.env_config();
     let link = ArmLink::connect(node, Role::Executor)?;
-    let (_, outcomes) = drive(&link, PolicyRunner::new(policy), &env, config.episodes).await?;
+    let (_, outcomes) = drive(
+        node,
+        &link,
+        PolicyRunner::new(policy),
+        &env,
+        config.episodes,
+    )
+    .await?;
     Ok(EvalReport::from_outcomes(&outcomes))
 }
 
@@ -237,8 +222,6 @@ pub enum Role {
 pub struct ArmLink {
     wires: ArmWires,
     role: Role,
-    log: Logger,
-    shutdown: node_runtime::Shutdown,
 }
 
 impl ArmLink {
@@ -248,159 +231,58 @@ impl ArmLink {
         Ok(ArmLink {
             wires: ArmWires::new(node, role)?,
             role,
-            log: node.logger().clone(),
-            shutdown: node.shutdown().clone(),
         })
     }
 }
 
-/// Runs `episodes` episodes (0: until shutdown) of the sim's arm through DDS, every
-/// decision `decider`'s: each starts with `/sim/reset` and the target the sim publishes for
-/// it, takes a decision every `env.action_period_s` of sim time on the joint states of that
-/// tick, answers every other `/arm/joint_states` with the command in force, and ends on a
-/// contact or after `env.max_steps` decisions. Returns the decider and each episode's
-/// outcome with its number of decisions.
+/// Runs `episodes` episodes (0: until shutdown) of the sim's arm through DDS on `node`'s
+/// loop ([`ArmModeNode`]), every decision `decider`'s. Returns the decider and each
+/// episode's outcome with its number of decisions (those ended before a shutdown).
 pub async fn drive<D: Decider>(
+    node: &NodeRuntimeCore,
     link: &ArmLink,
     decider: D,
     env: &EnvConfig,
     episodes: u32,
 ) -> Result<(D, Vec<(Outcome, u32)>), ArmModeError> {
-    let ArmLink {
-        wires,
-        role,
-        log,
-        shutdown,
-    } = link;
-    wires.status("idle")?;
-    let mut run = EpisodeRunner::new(decider, env, episodes);
-    let mut out = Replies {
-        wires,
-        log,
-        episode_lines: *role == Role::Executor,
-        episodes,
-        reset_sent: Instant::now(),
+    let ArmLink { wires, role } = link;
+    let topics = ArmTopics {
+        joint_states: wires.joint_states.topic().to_owned(),
+        target: wires.target.topic().to_owned(),
     };
-    let mut heard: Option<Instant> = None;
-    let mut poll = smol::Timer::interval(Duration::from_millis(100));
-    log.info(format!(
-        "waiting for the sim's arm on {}",
-        wires.target.topic()
-    ));
-    while !run.done() {
-        select! {
-            m = wires.joint_states.recv().fuse() => {
-                let js = m?;
-                heard = Some(Instant::now());
-                // Target and contact go out before the states of the same tick: take them
-                // first, so a decision sees the tick it answers.
-                while let Some(t) = wires.target.try_recv()? {
-                    out.apply(on_target(&mut run, &t), run.outcomes())?;
-                }
-                while let Some(c) = wires.contact.try_recv()? {
-                    out.apply(on_contact(&mut run, &c, log)?, run.outcomes())?;
-                }
-                if !run.done() {
-                    let q = arm::sim::positions_from_joint_state(&js)?;
-                    let reply = run.on_joint_states(js.header.stamp.to_nanos(), q)?;
-                    out.apply(reply, run.outcomes())?;
-                }
-            }
-            m = wires.target.recv().fuse() => {
-                let reply = on_target(&mut run, &m?);
-                out.apply(reply, run.outcomes())?;
-            }
-            m = wires.contact.recv().fuse() => {
-                let reply = on_contact(&mut run, &m?, log)?;
-                out.apply(reply, run.outcomes())?;
-            }
-            _ = node_runtime::futures::StreamExt::next(&mut poll).fuse() => {
-                while let Some(resp) = wires.reset.try_response()? {
-                    if !resp.success {
-                        return Err(ArmModeError::ResetRefused(resp.message));
-                    }
-                }
-                if run.resetting() && out.reset_sent.elapsed() > RESET_RETRY {
-                    log.warn("no new /arm/target after /sim/reset: calling it again");
-                    out.reset_sent = Instant::now();
-                    wires.request_reset()?;
-                }
-                if heard.is_some_and(|t| t.elapsed() > SIM_SILENT) {
-                    return Err(ArmModeError::SimSilent {
-                        topic: wires.joint_states.topic().to_owned(),
-                        secs: SIM_SILENT.as_secs(),
-                    });
-                }
-            }
-            () = shutdown.wait().fuse() => break,
-        }
-    }
-    wires.send([0.0; 3])?;
-    Ok(run.into_parts())
-}
-
-fn on_target<D: Decider>(run: &mut EpisodeRunner<D>, t: &PointStamped) -> Reply {
-    let p = t.point;
-    run.on_target(t.header.stamp.to_nanos(), [p.x, p.y, p.z])
-}
-
-/// A malformed `/arm/contact` is said and skipped.
-fn on_contact<D: Decider>(
-    run: &mut EpisodeRunner<D>,
-    msg: &StringMsg,
-    log: &Logger,
-) -> Result<Reply, ArmModeError> {
-    match msg.data.parse::<Contact>() {
-        Ok(c) => Ok(run.on_contact(c)?),
-        Err(e) => {
-            log.warn(format!("/arm/contact: {e}"));
-            Ok(Reply::default())
-        }
-    }
-}
-
-/// Carries out what the episodes ask: the episode's log line, the status, the reset call,
-/// the command.
-struct Replies<'a> {
-    wires: &'a ArmWires,
-    log: &'a Logger,
-    episode_lines: bool,
-    episodes: u32,
-    /// When `/sim/reset` was last called [wall].
-    reset_sent: Instant,
-}
-
-impl Replies<'_> {
-    /// In the order the executor always did it: the episode's end (`outcomes`: every one
-    /// so far, this one last), then the reset call, then the command answering the joint
-    /// states.
-    fn apply(&mut self, reply: Reply, outcomes: &[(Outcome, u32)]) -> Result<(), ArmModeError> {
-        if let Some((outcome, decisions)) = reply.ended
-            && self.episode_lines
-        {
-            let wins = outcomes.iter().filter(|(o, _)| *o == Outcome::Win).count();
-            let of = if self.episodes > 0 {
-                format!("/{}", self.episodes)
-            } else {
-                String::new()
-            };
-            self.log.info(format!(
-                "episode {n}{of}: {} after {decisions} decisions (accuracy so far {wins}/{n})",
-                outcome.status(),
-                n = outcomes.len(),
-            ));
-        }
-        if let Some(status) = reply.status {
-            self.wires.status(status)?;
-        }
-        if reply.reset {
-            self.reset_sent = Instant::now();
-            self.wires.request_reset()?;
-        }
-        if let Some(cmd) = reply.command {
-            self.wires.send(cmd)?;
-        }
-        Ok(())
+    let mut core = ArmModeNode::new(
+        decider,
+        env,
+        episodes,
+        *role,
+        topics,
+        pioneer_node::system_wall_clock(),
+    );
+    let mut wiring = CoreLoop::new(node);
+    // The sim publishes a tick's target and contact before its joint states: a decision
+    // sees the tick it answers.
+    wiring
+        .input_first(&wires.target, ArmInput::Target)
+        .input_first(&wires.contact, ArmInput::Contact)
+        .input(&wires.joint_states, ArmInput::JointStates)
+        .client(
+            &wires.reset,
+            ArmInput::ResetAnswered,
+            ArmOutput::reset,
+            RESET_POLL,
+        );
+    let ran = wiring
+        .run(&mut core, |o| match o {
+            ArmOutput::Cmd(m) => wires.cmd.publish(m),
+            ArmOutput::Status(m) => wires.status.as_ref().map_or(Ok(()), |p| p.publish(m)),
+            // Sent by the client's wiring, logged by the loop.
+            ArmOutput::Reset(_) | ArmOutput::Log(_) => Ok(()),
+        })
+        .await;
+    match ran {
+        Ok(()) => Ok(core.into_parts()),
+        Err(LoopError::Wire(e)) => Err(ArmModeError::Wire(e)),
+        Err(LoopError::Core(line)) => Err(ArmModeError::Loop(line)),
     }
 }
 

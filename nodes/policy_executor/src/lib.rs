@@ -19,6 +19,7 @@
 //! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`], the `arm::episodes` state machine) |
 
 pub mod arm_mode;
+pub mod arm_node;
 pub mod executor;
 pub mod follow;
 pub mod localiser;

@@ -341,7 +341,7 @@ fn online_arm_train(
     let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, run.progress_rate_hz);
     let bar = progress_bar(Some(u64::from(config.episodes)));
-    let (result, s) = q_trainer::online_arm::train_online(&link, learner, &mut |p| {
+    let (result, s) = q_trainer::online_arm::train_online(node, &link, learner, &mut |p| {
         let ep = u64::from(p.episode);
         publish(ep, p.episode_return, p.success_rate, p.epsilon);
         bar.show(ep, p.episode_return, p.success_rate);

@@ -72,6 +72,7 @@ pub fn connect(node: &mut NodeRuntimeCore) -> Result<ArmLink, OnlineArmError> {
 /// Trains `learner` on its `config.episodes` episodes of the sim's arm through `link` (the
 /// object placements are the sim's); calls `progress` after each episode.
 pub fn train_online(
+    node: &NodeRuntimeCore,
     link: &ArmLink,
     learner: Learner,
     progress: &mut dyn FnMut(&TrainProgress),
@@ -79,7 +80,7 @@ pub fn train_online(
     let config = learner.config().clone();
     let decider = LearningDecider::new(learner, progress);
     let started = Instant::now();
-    let (decider, _) = smol::block_on(drive(link, decider, &config.env, config.episodes))?;
+    let (decider, _) = smol::block_on(drive(node, link, decider, &config.env, config.episodes))?;
     let wall_time_s = started.elapsed().as_secs_f64();
     let late_contacts = decider.late_contacts();
     let learner = decider.into_learner();
