@@ -16,7 +16,8 @@
 //! | `node` | the node without lockstep as a `NodeCore` (`ExecutorNode`), and the messages of the executor's outputs (`outputs_of`) |
 //! | `lockstep_run` | the lockstep loop through DDS, its publishers, and where its goals come from (`/goal_pose`, or an online learner's episodes) |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
-//! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`], the `arm::episodes` state machine) |
+//! | `arm_node` | arm mode as a `NodeCore` (`ArmModeNode`): the `arm::episodes` state machine with the wall-clock limits of a run through DDS |
+//! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`]): `ArmModeNode`'s endpoints and loop |
 
 pub mod arm_mode;
 pub mod arm_node;
