@@ -176,21 +176,73 @@ pub fn is_runtime_param(key: &str) -> bool {
     RUNTIME_PARAMS.iter().any(|(k, _)| *k == key)
 }
 
+/// Why a node's parameter declaration or params file fails [`check_defaults_and_descriptions`]
+/// or [`check_params_file`]: one line naming the first key at fault.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParamsCheckError {
+    /// The defaults do not pass the node's own `validate`.
+    #[error("defaults refused: {0:?}")]
+    DefaultsRefused(Invalid),
+    /// A key of the description table is not a field of the struct.
+    #[error("'{key}' is described but is not a parameter: {reason}")]
+    NotAParameter {
+        /// The described key.
+        key: String,
+        /// serde's "unknown field" message, with the fields there are.
+        reason: String,
+    },
+    /// The defaults do not serialize (so their keys cannot be listed).
+    #[error("{reason}")]
+    DefaultsNotSerializable {
+        /// serde_json's message.
+        reason: String,
+    },
+    /// The file's node section does not parse into the struct.
+    #[error("{path}: {reason}")]
+    NotParsed {
+        /// The params file.
+        path: String,
+        /// serde's message, naming the key.
+        reason: String,
+    },
+    /// The file's values do not pass the node's `validate`.
+    #[error("{path}: '{}' refused: expected {}", refused.key, refused.expected)]
+    Refused {
+        /// The params file.
+        path: String,
+        /// The key and what was expected.
+        refused: Invalid,
+    },
+    /// A declared key the file does not set.
+    #[error("{path}: {key} missing from {node}: ros__parameters:")]
+    Missing {
+        /// The params file.
+        path: String,
+        /// The declared key.
+        key: String,
+        /// The node section's name.
+        node: String,
+    },
+}
+
 /// For a node's unit tests: the defaults of `P` pass its checks and every key of the
 /// description `table` is a field of `P` (a described key that does not exist would only
 /// show in `ros2 param describe`). The error names the offending key.
 pub fn check_defaults_and_descriptions<P: NodeParams>(
     table: &[(&str, &str)],
-) -> Result<(), String> {
+) -> Result<(), ParamsCheckError> {
     P::default()
         .validate()
-        .map_err(|e| format!("defaults refused: {e:?}"))?;
+        .map_err(ParamsCheckError::DefaultsRefused)?;
     for (key, _) in table {
         let probe = serde_json::json!({ *key: serde_json::Value::Null });
         if let Err(e) = serde_json::from_value::<P>(probe)
             && e.to_string().contains("unknown field")
         {
-            return Err(format!("'{key}' is described but is not a parameter: {e}"));
+            return Err(ParamsCheckError::NotAParameter {
+                key: (*key).to_owned(),
+                reason: e.to_string(),
+            });
         }
     }
     Ok(())
@@ -217,18 +269,30 @@ pub fn node_section_of_params_file(path: &str, node: &str) -> Yaml {
 /// section that parses into `P` (every key declared, of its type), passes `P`'s checks and
 /// sets every key `P` declares (so the file documents them all). The error names the first
 /// key at fault.
-pub fn check_params_file<P: NodeParams>(path: &str, node: &str) -> Result<P, String> {
+pub fn check_params_file<P: NodeParams>(path: &str, node: &str) -> Result<P, ParamsCheckError> {
     let section = node_section_of_params_file(path, node);
-    let p: P = serde_yaml_ng::from_value(section.clone()).map_err(|e| format!("{path}: {e}"))?;
-    p.validate()
-        .map_err(|e| format!("{path}: '{}' refused: expected {}", e.key, e.expected))?;
-    let declared = serde_json::to_value(P::default()).map_err(|e| e.to_string())?;
+    let p: P =
+        serde_yaml_ng::from_value(section.clone()).map_err(|e| ParamsCheckError::NotParsed {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        })?;
+    p.validate().map_err(|refused| ParamsCheckError::Refused {
+        path: path.to_owned(),
+        refused,
+    })?;
+    let declared = serde_json::to_value(P::default()).map_err(|e| {
+        ParamsCheckError::DefaultsNotSerializable {
+            reason: e.to_string(),
+        }
+    })?;
     if let serde_json::Value::Object(keys) = declared {
         for key in keys.keys() {
             if section.get(key.as_str()).is_none() {
-                return Err(format!(
-                    "{path}: {key} missing from {node}: ros__parameters:"
-                ));
+                return Err(ParamsCheckError::Missing {
+                    path: path.to_owned(),
+                    key: key.clone(),
+                    node: node.to_owned(),
+                });
             }
         }
     }

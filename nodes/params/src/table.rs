@@ -53,6 +53,32 @@ impl fmt::Display for ParamValue {
     }
 }
 
+/// Why a YAML value (a `-p` value or a params-file entry) is not a parameter value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamValueError {
+    /// The `-p` text does not parse as YAML.
+    #[error("not YAML: {reason}")]
+    NotYaml {
+        /// The parser's message, with line and column.
+        reason: String,
+    },
+    /// A number that converts to neither an int64 nor a double.
+    #[error("number {number} is out of the int64 range")]
+    OutOfRange {
+        /// The number as YAML read it.
+        number: serde_yaml_ng::Number,
+    },
+    /// A YAML null inside a params file or a sequence.
+    #[error("a null value is not a parameter value")]
+    Null,
+    /// A YAML mapping where a value belongs.
+    #[error("a mapping is not a parameter value")]
+    Mapping,
+    /// A sequence mixing element types (only integers and doubles mix, as doubles).
+    #[error("array elements must all be of one type")]
+    MixedArray,
+}
+
 impl ParamValue {
     /// The ROS 2 type name, as `ros2 param describe` prints it.
     pub fn type_name(&self) -> &'static str {
@@ -69,8 +95,10 @@ impl ParamValue {
     }
 
     /// Parses a `-p name:=TEXT` value as YAML.
-    pub fn from_yaml_text(text: &str) -> Result<ParamValue, String> {
-        let y: Yaml = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
+    pub fn from_yaml_text(text: &str) -> Result<ParamValue, ParamValueError> {
+        let y: Yaml = serde_yaml_ng::from_str(text).map_err(|e| ParamValueError::NotYaml {
+            reason: e.to_string(),
+        })?;
         match y {
             // `-p name:=` is an empty string, as in rcl.
             Yaml::Null => Ok(ParamValue::Str(String::new())),
@@ -79,7 +107,7 @@ impl ParamValue {
     }
 
     /// Converts a YAML scalar or homogeneous sequence.
-    pub fn from_yaml(y: &Yaml) -> Result<ParamValue, String> {
+    pub fn from_yaml(y: &Yaml) -> Result<ParamValue, ParamValueError> {
         Ok(match y {
             Yaml::Bool(b) => ParamValue::Bool(*b),
             Yaml::Number(n) => {
@@ -88,18 +116,18 @@ impl ParamValue {
                 } else if let Some(f) = n.as_f64() {
                     ParamValue::Double(f)
                 } else {
-                    return Err(format!("number {n} is out of the int64 range"));
+                    return Err(ParamValueError::OutOfRange { number: n.clone() });
                 }
             }
             Yaml::String(s) => ParamValue::Str(s.clone()),
             Yaml::Sequence(items) => Self::array_from(items)?,
             Yaml::Tagged(t) => return ParamValue::from_yaml(&t.value),
-            Yaml::Null => return Err("a null value is not a parameter value".into()),
-            Yaml::Mapping(_) => return Err("a mapping is not a parameter value".into()),
+            Yaml::Null => return Err(ParamValueError::Null),
+            Yaml::Mapping(_) => return Err(ParamValueError::Mapping),
         })
     }
 
-    fn array_from(items: &[Yaml]) -> Result<ParamValue, String> {
+    fn array_from(items: &[Yaml]) -> Result<ParamValue, ParamValueError> {
         let scalars: Vec<ParamValue> = items
             .iter()
             .map(ParamValue::from_yaml)
@@ -129,7 +157,7 @@ impl ParamValue {
                     .collect(),
             ))
         } else {
-            Err("array elements must all be of one type".into())
+            Err(ParamValueError::MixedArray)
         }
     }
 
@@ -770,7 +798,9 @@ mod tests {
         let good = [("kp", "[-] gain"), ("pid", "[-] nested")];
         assert_eq!(check_defaults_and_descriptions::<Demo>(&good), Ok(()));
         let bad = [("kp", "[-] gain"), ("kd", "[-] no such field")];
-        let e = check_defaults_and_descriptions::<Demo>(&bad).unwrap_err();
+        let e = check_defaults_and_descriptions::<Demo>(&bad)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("'kd' is described but is not a parameter"),
             "{e}"
@@ -1121,6 +1151,34 @@ mod tests {
         assert!(check_frame_prefix("robot 1/").is_err());
         // The typed struct does not see the runtime's keys unless it declares them.
         assert_eq!(t.to_params::<Demo>().unwrap(), Demo::default());
+    }
+
+    #[test]
+    fn a_yaml_value_that_is_no_parameter_value_says_why() {
+        let why = |text: &str| ParamValue::from_yaml_text(text).unwrap_err();
+        assert_eq!(why("{a: 1}"), ParamValueError::Mapping);
+        assert_eq!(
+            why("{a: 1}").to_string(),
+            "a mapping is not a parameter value"
+        );
+        assert_eq!(
+            why("[1, ~]").to_string(),
+            "a null value is not a parameter value"
+        );
+        assert_eq!(
+            why("[1, a]").to_string(),
+            "array elements must all be of one type"
+        );
+        assert!(why("[1, 2").to_string().starts_with("not YAML: "));
+        // `-p name:=` is the empty string, as in rcl; integers and doubles mix as doubles.
+        assert_eq!(
+            ParamValue::from_yaml_text(""),
+            Ok(ParamValue::Str(String::new()))
+        );
+        assert_eq!(
+            ParamValue::from_yaml_text("[1, 2.5]"),
+            Ok(ParamValue::DoubleArray(vec![1.0, 2.5]))
+        );
     }
 
     #[test]

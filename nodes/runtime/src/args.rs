@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use crate::params::ParamValue;
+use crate::params::{ParamValue, ParamValueError};
 
 /// One `-r from:=to` rule, optionally limited to one node (`node:from:=to`).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -67,7 +67,7 @@ pub enum ArgsError {
         /// Raw value text.
         value: String,
         /// Why it was refused.
-        reason: String,
+        reason: ParamValueError,
     },
     /// A bad log level.
     #[error("--ros-args: --log-level '{0}' is not one of debug, info, warn, error, fatal")]

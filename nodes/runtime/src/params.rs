@@ -8,7 +8,7 @@
 
 pub use pioneer_params::table::*;
 pub use pioneer_params::{
-    FRAME_PREFIX, Invalid, NodeParams, RUNTIME_PARAMS, Refusal, USE_SIM_TIME,
+    FRAME_PREFIX, Invalid, NodeParams, ParamsCheckError, RUNTIME_PARAMS, Refusal, USE_SIM_TIME,
     check_defaults_and_descriptions, check_params_file, check_positive, check_range, describe_from,
     is_runtime_param, node_section_of_params_file,
 };
