@@ -276,7 +276,7 @@ impl ArmPolicy {
         if file.goal != file.env.goal {
             return Err(refuse("goal and env.goal disagree".to_owned()));
         }
-        file.tiling.check().map_err(refuse)?;
+        file.tiling.check().map_err(|e| refuse(e.to_string()))?;
         if file.tiling.tile_widths.len() != crate::learner::STATE_DIM {
             return Err(refuse(
                 "tiling dimension does not match the state encoding".to_owned(),

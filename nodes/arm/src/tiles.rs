@@ -9,6 +9,28 @@ use serde::{Deserialize, Serialize};
 
 use crate::ArmError;
 
+/// Why a tiling read from a file is not one [`TileCoder::new`] could have made.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TilingError {
+    /// No tilings, or not one offset row per tiling.
+    #[error("tiling has {rows} offset rows for {tilings} tilings")]
+    OffsetRows {
+        /// Offset rows in the file.
+        rows: usize,
+        /// `num_tilings` in the file.
+        tilings: usize,
+    },
+    /// An offset row whose length is not the number of tile widths.
+    #[error("tiling offsets do not match the state dimension")]
+    OffsetDimension,
+    /// `memory_bits` outside [4, 28].
+    #[error("memory_bits {0} not in [4, 28]")]
+    MemoryBits(u32),
+    /// A tile width that is zero, negative or not finite.
+    #[error("a tile width is not positive")]
+    TileWidth,
+}
+
 /// The tiling geometry; saved with the weights so an executor reproduces the features.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -78,30 +100,29 @@ impl TileCoder {
     }
 
     /// Consistency of a coder read from a file.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), TilingError> {
         if self.num_tilings == 0 || self.offsets.len() != self.num_tilings {
-            return Err(format!(
-                "tiling has {} offset rows for {} tilings",
-                self.offsets.len(),
-                self.num_tilings
-            ));
+            return Err(TilingError::OffsetRows {
+                rows: self.offsets.len(),
+                tilings: self.num_tilings,
+            });
         }
         if self
             .offsets
             .iter()
             .any(|o| o.len() != self.tile_widths.len())
         {
-            return Err("tiling offsets do not match the state dimension".to_owned());
+            return Err(TilingError::OffsetDimension);
         }
         if !(4..=28).contains(&self.memory_bits) {
-            return Err(format!("memory_bits {} not in [4, 28]", self.memory_bits));
+            return Err(TilingError::MemoryBits(self.memory_bits));
         }
         if self
             .tile_widths
             .iter()
             .any(|w| !(w.is_finite() && *w > 0.0))
         {
-            return Err("a tile width is not positive".to_owned());
+            return Err(TilingError::TileWidth);
         }
         Ok(())
     }
@@ -154,5 +175,27 @@ mod tests {
         let mut out = [0; 4];
         a.active_tiles(&[f64::NAN, 1.0, f64::INFINITY], &mut out);
         assert!(out.iter().all(|t| *t < a.memory_size()));
+    }
+
+    #[test]
+    fn an_edited_tiling_is_refused_naming_what_does_not_fit() {
+        let good = TileCoder::new(4, vec![0.5; 3], 10, 9).unwrap();
+        assert_eq!(good.check(), Ok(()));
+        let mut cut = good.clone();
+        cut.offsets.pop();
+        assert_eq!(
+            cut.check().unwrap_err().to_string(),
+            "tiling has 3 offset rows for 4 tilings"
+        );
+        let mut bits = good.clone();
+        bits.memory_bits = 40;
+        assert_eq!(bits.check(), Err(TilingError::MemoryBits(40)));
+        assert_eq!(
+            bits.check().unwrap_err().to_string(),
+            "memory_bits 40 not in [4, 28]"
+        );
+        let mut width = good;
+        width.tile_widths[1] = 0.0;
+        assert_eq!(width.check(), Err(TilingError::TileWidth));
     }
 }
