@@ -322,7 +322,7 @@ impl Policy {
             reason,
         };
         // Sizes before anything that multiplies them: a header may claim any grid.
-        check_sizes(&header).map_err(inconsistent)?;
+        check_sizes(&header).map_err(|e| inconsistent(e.to_string()))?;
         if t.dtype != "f64le" {
             return Err(inconsistent(format!(
                 "table dtype `{}` (expected f64le)",
@@ -427,17 +427,34 @@ fn file_checksum(header: &PolicyHeader, body: &[u8]) -> String {
     format!("{:016x}", h.finish())
 }
 
+/// A header whose grid or table is outside what this build reads.
+#[derive(Debug, thiserror::Error)]
+enum PolicySizeError {
+    #[error("grid {rows}×{cols} (each side must be 1 to {max} cells)", max = MAX_GRID_CELLS)]
+    Grid { rows: usize, cols: usize },
+    #[error(
+        "state encoding for {rows}×{cols} cells (each side must be 1 to {max})",
+        max = MAX_GRID_CELLS
+    )]
+    Encoding { rows: usize, cols: usize },
+    #[error(
+        "a Q-table of {states} states × {actions} actions is larger than {max} bytes",
+        max = MAX_TABLE_BYTES
+    )]
+    Table { states: usize, actions: usize },
+}
+
 /// Refuses a header whose grid or table is outside what this build reads, before any size
 /// is multiplied out or allocated.
-fn check_sizes(h: &PolicyHeader) -> Result<(), String> {
+fn check_sizes(h: &PolicyHeader) -> Result<(), PolicySizeError> {
     let dims_ok = |rows: usize, cols: usize| {
         (1..=MAX_GRID_CELLS).contains(&rows) && (1..=MAX_GRID_CELLS).contains(&cols)
     };
     if !dims_ok(h.grid.rows, h.grid.cols) {
-        return Err(format!(
-            "grid {}×{} (each side must be 1 to {MAX_GRID_CELLS} cells)",
-            h.grid.rows, h.grid.cols
-        ));
+        return Err(PolicySizeError::Grid {
+            rows: h.grid.rows,
+            cols: h.grid.cols,
+        });
     }
     match &h.state_encoding {
         StateEncoding::RelativeCell { rows, cols }
@@ -445,10 +462,10 @@ fn check_sizes(h: &PolicyHeader) -> Result<(), String> {
         | StateEncoding::RelativeCellSonar4 { rows, cols }
             if !dims_ok(*rows, *cols) =>
         {
-            return Err(format!(
-                "state encoding for {rows}×{cols} cells (each side must be 1 to \
-                 {MAX_GRID_CELLS})"
-            ));
+            return Err(PolicySizeError::Encoding {
+                rows: *rows,
+                cols: *cols,
+            });
         }
         _ => {}
     }
@@ -459,11 +476,10 @@ fn check_sizes(h: &PolicyHeader) -> Result<(), String> {
         .and_then(|n| n.checked_mul(8));
     match bytes {
         Some(b) if b <= MAX_TABLE_BYTES => Ok(()),
-        _ => Err(format!(
-            "a Q-table of {} states × {} actions is larger than {MAX_TABLE_BYTES} bytes",
-            h.state_encoding.n_states(),
-            h.actions.len()
-        )),
+        _ => Err(PolicySizeError::Table {
+            states: h.state_encoding.n_states(),
+            actions: h.actions.len(),
+        }),
     }
 }
 

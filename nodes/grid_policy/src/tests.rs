@@ -425,11 +425,24 @@ fn a_header_claiming_a_huge_grid_or_table_is_refused_before_allocating() {
     // allocating 1.28 TB.
     let bytes = sample().to_bytes();
     let text = String::from_utf8_lossy(&bytes);
-    for (from, to) in [
-        ("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":100000"),
-        ("\"grid\":{\"rows\":2", "\"grid\":{\"rows\":0"),
-        ("\"rows\":2,\"cols\":2}", "\"rows\":100000,\"cols\":100000}"),
-        ("\"n_states\":4", "\"n_states\":18446744073709551615"),
+    // The sample is a 2×2 grid, 8 actions; the size limits are 1000 cells a side, 1 GiB.
+    for (from, to, says) in [
+        (
+            "\"grid\":{\"rows\":2",
+            "\"grid\":{\"rows\":100000",
+            Some("grid 100000×2 (each side must be 1 to 1000 cells)"),
+        ),
+        (
+            "\"grid\":{\"rows\":2",
+            "\"grid\":{\"rows\":0",
+            Some("grid 0×2 (each side must be 1 to 1000 cells)"),
+        ),
+        (
+            "\"rows\":2,\"cols\":2}",
+            "\"rows\":100000,\"cols\":100000}",
+            Some("state encoding for 100000×100000 cells (each side must be 1 to 1000)"),
+        ),
+        ("\"n_states\":4", "\"n_states\":18446744073709551615", None),
     ] {
         let edited = text.replacen(from, to, 1);
         assert_ne!(edited, text, "{from} is in the header");
@@ -439,6 +452,9 @@ fn a_header_claiming_a_huge_grid_or_table_is_refused_before_allocating() {
             "{from} -> {to}: {e}"
         );
         assert_eq!(e.to_string().lines().count(), 1);
+        if let Some(says) = says {
+            assert_eq!(e.to_string(), format!("p: inconsistent header: {says}"));
+        }
     }
 }
 
