@@ -60,16 +60,22 @@ impl Refusal {
     /// `grid`): `--grid: expected an integer in [2, 1000] (as the parameter `grid`);
     /// consequence`. Nodes whose flags are put over their parameters (q_trainer `train`,
     /// recorder `record`) check the merged set with `validate` and report it with this.
-    pub fn as_flag(&self) -> String {
-        format!(
-            "--{}: expected {} (as the parameter `{}`); {}",
-            self.key.replace('_', "-"),
-            self.expected,
-            self.key,
-            self.consequence
-        )
+    pub fn as_flag(&self) -> FlagRefusal {
+        FlagRefusal(self.clone())
     }
 }
+
+/// A [`Refusal`] worded as the command-line flag's that stands for the parameter
+/// ([`Refusal::as_flag`]); the recorder exits 2 on it, as on any usage error.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "--{}: expected {} (as the parameter `{}`); {}",
+    .0.key.replace('_', "-"),
+    .0.expected,
+    .0.key,
+    .0.consequence
+)]
+pub struct FlagRefusal(pub Refusal);
 
 impl From<Refusal> for Invalid {
     fn from(r: Refusal) -> Invalid {

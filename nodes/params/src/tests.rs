@@ -234,3 +234,18 @@ fn run_time_keys_and_unknown_keys() {
     let m: Demo = serde_json::from_value(serde_json::json!({"mode": "slow"})).expect("parses");
     assert_eq!(m.mode, Mode::Slow);
 }
+
+#[test]
+fn a_refusal_as_a_flag_names_the_flag_and_the_parameter() {
+    let bad = Demo {
+        start_x_m: 1e3,
+        ..Demo::default()
+    }
+    .validate()
+    .expect_err("refused");
+    assert_eq!(
+        bad.as_flag().to_string(),
+        "--start-x-m: expected |x| <= 100 radius_m (as the parameter `start_x_m`); \
+         the robot starts outside"
+    );
+}

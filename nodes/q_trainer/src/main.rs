@@ -686,7 +686,7 @@ fn run() -> Result<()> {
             if let Ok((.., params)) =
                 node_runtime::configure::<TrainerParams>("q_trainer", std::env::args().collect())
             {
-                let p = flags.over(&params).map_err(anyhow::Error::msg)?;
+                let p = flags.over(&params)?;
                 if online && p.task == TrainTask::Arm {
                     online_arm = Some(prepare_online_arm(
                         &p,
@@ -711,7 +711,7 @@ fn run() -> Result<()> {
                 node.shutdown().clone(),
                 "training stopped, no policy written",
             );
-            let p = flags.over(&node.params()).map_err(anyhow::Error::msg)?;
+            let p = flags.over(&node.params())?;
             let grid = p.grid as usize;
             let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
             let map = nonempty(&p.map).map(PathBuf::from);

@@ -10,6 +10,7 @@
 use std::path::PathBuf;
 
 use clap::ValueEnum;
+use pioneer_params::FlagRefusal;
 use serde::{Deserialize, Serialize};
 
 /// Which problem `train` learns (`task`).
@@ -209,7 +210,7 @@ impl TrainFlags {
     /// a refusal names the flag (`--grid: expected an integer in [2, 1000] (as the
     /// parameter `grid`)`). `params` passed their own check when the node started, so a
     /// refusal here is a flag's.
-    pub fn over(&self, params: &TrainerParams) -> Result<TrainerParams, String> {
+    pub fn over(&self, params: &TrainerParams) -> Result<TrainerParams, FlagRefusal> {
         let mut p = params.clone();
         let path = |f: &PathBuf| f.display().to_string();
         pioneer_params::put_flags!(
@@ -322,7 +323,8 @@ mod tests {
             ..Default::default()
         }
         .over(&params)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.starts_with("--grid: expected an integer in [2, 1000] (as the parameter `grid`)"),
             "{e}"
@@ -332,7 +334,8 @@ mod tests {
             ..Default::default()
         }
         .over(&params)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.starts_with("--cell-size-m: "), "{e}");
     }
 }

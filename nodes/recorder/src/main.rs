@@ -11,6 +11,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use node_runtime::NodeRuntime;
+use pioneer_params::FlagRefusal;
 use recorder::info::BagInfo;
 use recorder::node_params::{RecordFlags, RecorderParams};
 use recorder::play::Remaps;
@@ -88,11 +89,6 @@ struct PlayArgs {
     wait_for_subscribers: Option<f64>,
 }
 
-/// A `record` flag outside its parameter's range (the text names the flag and the range).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct FlagRefused(String);
-
 fn seconds(name: &str, s: f64) -> anyhow::Result<Duration> {
     Duration::try_from_secs_f64(s)
         .map_err(|_| anyhow::anyhow!("--{name} {s}: expected seconds ≥ 0"))
@@ -134,10 +130,10 @@ fn run_record(args: RecordArgs) -> anyhow::Result<()> {
     if let Ok((.., params)) =
         node_runtime::configure::<RecorderParams>("recorder", std::env::args().collect())
     {
-        args.flags.over(&params).map_err(FlagRefused)?;
+        args.flags.over(&params)?;
     }
     let node = start_node();
-    let p = args.flags.over(&node.params()).map_err(FlagRefused)?;
+    let p = args.flags.over(&node.params())?;
     // Every value below passed `validate`: sizes ≥ 0 and periods finite and > 0.
     let positive = |v: i64| v.unsigned_abs();
     let options = WriterOptions {
@@ -299,7 +295,7 @@ fn main() {
     if let Err(e) = run(Cli::parse_from(own)) {
         eprintln!("recorder: error: {e:#}");
         // A refused flag is a usage error, as clap's and a refused parameter's: 2.
-        std::process::exit(if e.is::<FlagRefused>() { 2 } else { 1 });
+        std::process::exit(if e.is::<FlagRefusal>() { 2 } else { 1 });
     }
 }
 

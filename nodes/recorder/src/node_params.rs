@@ -6,6 +6,7 @@
 //! checked by the same `validate`, so `--chunk-size 0` is refused as `-p chunk_size:=0` is.
 
 use crate::ChunkCompression;
+use pioneer_params::FlagRefusal;
 use serde::{Deserialize, Serialize};
 
 pioneer_params::declare_params! {
@@ -83,7 +84,7 @@ impl RecordFlags {
     /// The parameters with every flag given put over them, checked as the parameters are
     /// (a refusal names the flag). `params` passed their own check when the node started,
     /// so a refusal here is a flag's.
-    pub fn over(&self, params: &RecorderParams) -> Result<RecorderParams, String> {
+    pub fn over(&self, params: &RecorderParams) -> Result<RecorderParams, FlagRefusal> {
         let mut p = params.clone();
         pioneer_params::put_flags!(
             self => p;
@@ -195,7 +196,7 @@ mod tests {
                 "--max-bag-size: expected an integer in [0, 1e15] (0 = never)",
             ),
         ] {
-            let e = flags.over(&params).unwrap_err();
+            let e = flags.over(&params).unwrap_err().to_string();
             assert!(e.starts_with(starts), "{e}");
         }
     }
