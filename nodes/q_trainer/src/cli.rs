@@ -212,15 +212,23 @@ pub fn eval_json(r: &EvalResult) -> EvalDoc {
     }
 }
 
+/// A `curves --run` that is not `LABEL=FILE` with both sides non-empty.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("expected LABEL=FILE (a legend name and an episode log), got '{given}'")]
+pub struct RunArgError {
+    /// The argument as given.
+    pub given: String,
+}
+
 /// `curves --run LABEL=FILE`: a legend name and an episode log.
-pub fn parse_run(s: &str) -> Result<(String, std::path::PathBuf), String> {
+pub fn parse_run(s: &str) -> Result<(String, std::path::PathBuf), RunArgError> {
     match s.split_once('=') {
         Some((label, file)) if !label.is_empty() && !file.is_empty() => {
             Ok((label.to_owned(), std::path::PathBuf::from(file)))
         }
-        _ => Err(format!(
-            "expected LABEL=FILE (a legend name and an episode log), got '{s}'"
-        )),
+        _ => Err(RunArgError {
+            given: s.to_owned(),
+        }),
     }
 }
 
@@ -235,7 +243,10 @@ mod tests {
             Ok(("online, DDS".to_owned(), "a=b.csv".into()))
         );
         for bad in ["x.csv", "=x.csv", "label="] {
-            assert!(parse_run(bad).unwrap_err().contains(bad), "{bad}");
+            assert_eq!(
+                parse_run(bad).unwrap_err().to_string(),
+                format!("expected LABEL=FILE (a legend name and an episode log), got '{bad}'")
+            );
         }
     }
 }

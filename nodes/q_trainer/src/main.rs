@@ -465,7 +465,7 @@ fn prepare_online_task3(
         .transpose()?;
     // Online, only the flag counts (the params file's schedule is the model's).
     let epsilon = if let Some(e) = epsilon_flag {
-        EpsilonSchedule::parse(e).map_err(anyhow::Error::msg)?
+        e.parse::<EpsilonSchedule>()?
     } else if init_policy.is_some() {
         EpsilonSchedule::Constant(0.05)
     } else {
@@ -647,10 +647,7 @@ fn run() -> Result<()> {
                 method,
                 gamma,
                 alpha,
-                epsilon: epsilon
-                    .map(|e| EpsilonSchedule::parse(&e))
-                    .transpose()
-                    .map_err(anyhow::Error::msg)?,
+                epsilon: epsilon.map(|e| e.parse::<EpsilonSchedule>()).transpose()?,
                 episodes,
                 max_steps,
                 seed,
@@ -800,7 +797,7 @@ fn run() -> Result<()> {
                 cfg.episodes = e;
             }
             cfg.epsilon = match epsilon {
-                Some(e) => EpsilonSchedule::parse(&e).map_err(anyhow::Error::msg)?,
+                Some(e) => e.parse::<EpsilonSchedule>()?,
                 None => EpsilonSchedule::Linear {
                     start: 1.0,
                     end: 0.05,

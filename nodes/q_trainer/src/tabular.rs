@@ -102,12 +102,35 @@ impl EpsilonSchedule {
             }
         }
     }
+}
+
+/// Why a text is not an epsilon schedule; each message quotes the whole text.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ScheduleError {
+    /// A rate that does not parse as a number.
+    #[error("`{token}` is not a number in epsilon `{text}`")]
+    NotANumber { token: String, text: String },
+    /// A linear schedule's length that does not parse as an episode count.
+    #[error("`{token}` is not an episode count in `{text}`")]
+    NotAnEpisodeCount { token: String, text: String },
+    /// Neither `E`, `linear:…` nor `exp:…`.
+    #[error("epsilon `{text}`: use E, linear:START:END:EPISODES or exp:START:END:DECAY")]
+    Form { text: String },
+    /// A rate, end or decay outside [0, 1].
+    #[error("epsilon `{text}`: rates must be in [0, 1]")]
+    OutOfRange { text: String },
+}
+
+impl std::str::FromStr for EpsilonSchedule {
+    type Err = ScheduleError;
 
     /// `0.1`, `linear:1.0:0.05:1000` or `exp:1.0:0.01:0.999`.
-    pub fn parse(s: &str) -> Result<EpsilonSchedule, String> {
+    fn from_str(s: &str) -> Result<EpsilonSchedule, ScheduleError> {
         let num = |t: &str| {
-            t.parse::<f64>()
-                .map_err(|_| format!("`{t}` is not a number in epsilon `{s}`"))
+            t.parse::<f64>().map_err(|_| ScheduleError::NotANumber {
+                token: t.to_owned(),
+                text: s.to_owned(),
+            })
         };
         let parts: Vec<&str> = s.split(':').collect();
         let sched = match parts.as_slice() {
@@ -115,9 +138,10 @@ impl EpsilonSchedule {
             ["linear", a, b, n] => EpsilonSchedule::Linear {
                 start: num(a)?,
                 end: num(b)?,
-                episodes: n
-                    .parse()
-                    .map_err(|_| format!("`{n}` is not an episode count in `{s}`"))?,
+                episodes: n.parse().map_err(|_| ScheduleError::NotAnEpisodeCount {
+                    token: (*n).to_owned(),
+                    text: s.to_owned(),
+                })?,
             },
             ["exp", a, b, d] => EpsilonSchedule::Exponential {
                 start: num(a)?,
@@ -125,9 +149,7 @@ impl EpsilonSchedule {
                 decay: num(d)?,
             },
             _ => {
-                return Err(format!(
-                    "epsilon `{s}`: use E, linear:START:END:EPISODES or exp:START:END:DECAY"
-                ));
+                return Err(ScheduleError::Form { text: s.to_owned() });
             }
         };
         let ok = |e: f64| (0.0..=1.0).contains(&e);
@@ -139,7 +161,7 @@ impl EpsilonSchedule {
         if valid {
             Ok(sched)
         } else {
-            Err(format!("epsilon `{s}`: rates must be in [0, 1]"))
+            Err(ScheduleError::OutOfRange { text: s.to_owned() })
         }
     }
 }
@@ -212,24 +234,25 @@ mod tests {
     #[test]
     fn epsilon_schedules() {
         // Linear 1 → 0 over 10 episodes: episode 5 is halfway, 0.5; after the end, 0.
-        let lin = EpsilonSchedule::parse("linear:1:0:10").unwrap();
+        let lin: EpsilonSchedule = "linear:1:0:10".parse().unwrap();
         assert_eq!(lin.at(5), 0.5);
         assert_eq!(lin.at(20), 0.0);
         // 1 · 0.5² = 0.25, floored at 0.3.
-        let exp = EpsilonSchedule::parse("exp:1:0.3:0.5").unwrap();
+        let exp: EpsilonSchedule = "exp:1:0.3:0.5".parse().unwrap();
         assert_eq!(exp.at(1), 0.5);
         assert_eq!(exp.at(2), 0.3);
+        assert_eq!("0.1".parse(), Ok(EpsilonSchedule::Constant(0.1)));
+        let why = |s: &str| s.parse::<EpsilonSchedule>().unwrap_err().to_string();
+        assert_eq!(why("1.5"), "epsilon `1.5`: rates must be in [0, 1]");
         assert_eq!(
-            EpsilonSchedule::parse("0.1").unwrap(),
-            EpsilonSchedule::Constant(0.1)
+            why("cosine:1"),
+            "epsilon `cosine:1`: use E, linear:START:END:EPISODES or exp:START:END:DECAY"
         );
-        assert!(EpsilonSchedule::parse("1.5").is_err());
-        assert!(
-            EpsilonSchedule::parse("cosine:1")
-                .unwrap_err()
-                .contains("linear")
+        assert_eq!(why("x"), "`x` is not a number in epsilon `x`");
+        assert_eq!(
+            why("linear:1:0:ten"),
+            "`ten` is not an episode count in `linear:1:0:ten`"
         );
-        assert!(EpsilonSchedule::parse("x").is_err());
     }
 
     #[test]
