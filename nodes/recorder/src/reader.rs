@@ -157,7 +157,7 @@ pub fn scan_file(
             Record::Chunk { .. } => scan.chunk_count += 1,
             r if !saw_data_end => {
                 if let Err(e) = take_record(&mut scan, &mut schemas, r, on_message) {
-                    scan.problem = Some(e);
+                    scan.problem = Some(e.to_string());
                     break;
                 }
             }
@@ -191,29 +191,47 @@ fn describe_stop(e: &mcap::McapError, after_data_end: bool) -> String {
     }
 }
 
+/// A record of the data section that refers to what the bag does not have or cannot play;
+/// the scan stops there and keeps what it read before.
+#[derive(Debug, thiserror::Error)]
+enum RecordError {
+    /// A channel whose messages are not CDR (rosbag2 writes only CDR).
+    #[error("channel {topic} has message encoding '{encoding}', expected 'cdr'")]
+    NotCdr { topic: String, encoding: String },
+    /// A channel naming a schema id no earlier schema record had.
+    #[error("channel {topic} references unknown schema {id}")]
+    UnknownSchema { topic: String, id: u16 },
+    /// A message on a channel id no earlier channel record had.
+    #[error("message on unknown channel {0}")]
+    UnknownChannel(u16),
+}
+
 fn take_record(
     scan: &mut FileScan,
     schemas: &mut BTreeMap<u16, (String, String, Vec<u8>)>,
     record: Record<'_>,
     on_message: &mut dyn FnMut(&ChannelInfo, RawRecord),
-) -> Result<(), String> {
+) -> Result<(), RecordError> {
     match record {
         Record::Schema { header, data } => {
             schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
         }
         Record::Channel(c) => {
             if c.message_encoding != "cdr" {
-                return Err(format!(
-                    "channel {} has message encoding '{}', expected 'cdr'",
-                    c.topic, c.message_encoding
-                ));
+                return Err(RecordError::NotCdr {
+                    topic: c.topic,
+                    encoding: c.message_encoding,
+                });
             }
             let (type_name, schema_encoding, schema_text) = match c.schema_id {
                 0 => (String::new(), String::new(), Vec::new()),
                 id => schemas
                     .get(&id)
                     .cloned()
-                    .ok_or_else(|| format!("channel {} references unknown schema {id}", c.topic))?,
+                    .ok_or_else(|| RecordError::UnknownSchema {
+                        topic: c.topic.clone(),
+                        id,
+                    })?,
             };
             let offered_qos_text = c
                 .metadata
@@ -239,7 +257,7 @@ fn take_record(
             let channel = scan
                 .channels
                 .get(&header.channel_id)
-                .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
+                .ok_or(RecordError::UnknownChannel(header.channel_id))?;
             *scan.message_counts.entry(header.channel_id).or_insert(0) += 1;
             scan.message_count += 1;
             let t = header.log_time;
