@@ -1017,7 +1017,8 @@ impl<P: NodeParams> NodeRuntime<P> {
         let mut node = context
             .new_node(node_name, options)
             .map_err(|e| InitError::Dds(format!("{e:?}")))?;
-        let services = ParamServices::create(&mut node, &node_fqn).map_err(InitError::Dds)?;
+        let services = ParamServices::create(&mut node, &node_fqn)
+            .map_err(|e| InitError::Dds(e.to_string()))?;
 
         let clock = if use_sim_time {
             Clock::sim()

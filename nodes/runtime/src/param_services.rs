@@ -16,7 +16,9 @@ use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{MessageTypeName, Name, Server, ServiceMapping, ServiceTypeName};
 
-use crate::params::{NodeParams, ParamTable, ParamValue, RUNTIME_PARAMS, Source, is_runtime_param};
+use crate::params::{
+    NodeParams, ParamError, ParamTable, ParamValue, RUNTIME_PARAMS, Source, is_runtime_param,
+};
 use crate::qos;
 use crate::shutdown::Shutdown;
 
@@ -65,7 +67,35 @@ fn to_raw(v: Option<&ParamValue>) -> raw::ParameterValue {
     r
 }
 
-fn from_raw(r: &raw::ParameterValue) -> Result<ParamValue, String> {
+/// Why a `set_parameters` call (of one parameter, or of all of an atomic one) is refused;
+/// the text is the reply's `reason`.
+#[derive(Debug, PartialEq, thiserror::Error)]
+enum SetParamError {
+    /// `NOT_SET`: rclcpp undeclares with it; this node's parameters are declared for good.
+    #[error("parameters cannot be undeclared")]
+    Undeclare,
+    /// A type code this node has no parameter of (byte arrays, or not a ROS 2 type).
+    #[error("parameter type {0} is not used by this node")]
+    UnusedType(u8),
+    /// A thread panicked holding the table.
+    #[error("parameter table poisoned")]
+    Poisoned,
+    /// A key the node reads at start only.
+    #[error(
+        "parameter '{name}' is read-only: {node} reads it at start only; restart the node with -p {name}:=<value>"
+    )]
+    ReadOnly {
+        /// The key.
+        name: String,
+        /// The node's fully qualified name.
+        node: String,
+    },
+    /// An unknown key, a type change or a value `validate` refuses.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+}
+
+fn from_raw(r: &raw::ParameterValue) -> Result<ParamValue, SetParamError> {
     Ok(match r.ptype {
         raw::ParameterType::BOOL => ParamValue::Bool(r.boolean_value),
         raw::ParameterType::INTEGER => ParamValue::Int(r.int_value),
@@ -75,34 +105,32 @@ fn from_raw(r: &raw::ParameterValue) -> Result<ParamValue, String> {
         raw::ParameterType::INTEGER_ARRAY => ParamValue::IntArray(r.int_array.clone()),
         raw::ParameterType::DOUBLE_ARRAY => ParamValue::DoubleArray(r.double_array.clone()),
         raw::ParameterType::STRING_ARRAY => ParamValue::StrArray(r.string_array.clone()),
-        raw::ParameterType::NOT_SET => return Err("parameters cannot be undeclared".into()),
-        other => return Err(format!("parameter type {other} is not used by this node")),
+        raw::ParameterType::NOT_SET => return Err(SetParamError::Undeclare),
+        other => return Err(SetParamError::UnusedType(other)),
     })
 }
 
 impl<P: NodeParams> Shared<P> {
     /// Validates `changes` together against a copy of the table; on success applies them
     /// and publishes the new `P` to the node. Returns the changed (name, value) pairs.
-    fn apply(&self, changes: &[(String, ParamValue)]) -> Result<Vec<(String, ParamValue)>, String> {
-        let mut table = self
-            .table
-            .lock()
-            .map_err(|_| "parameter table poisoned".to_owned())?;
+    fn apply(
+        &self,
+        changes: &[(String, ParamValue)],
+    ) -> Result<Vec<(String, ParamValue)>, SetParamError> {
+        let mut table = self.table.lock().map_err(|_| SetParamError::Poisoned)?;
         let mut candidate = table.clone();
         for (name, value) in changes {
             // A key the node only reads at start is read-only (as its descriptor says): an
             // accepted set that changed nothing would tell the user a lie.
             if table.get(name).is_some() && read_only::<P>(name) {
-                return Err(format!(
-                    "parameter '{name}' is read-only: {} reads it at start only; restart the node with -p {name}:=<value>",
-                    self.fqn
-                ));
+                return Err(SetParamError::ReadOnly {
+                    name: name.clone(),
+                    node: self.fqn.clone(),
+                });
             }
-            candidate
-                .set(name, value, Source::Service, &self.fqn, true)
-                .map_err(|e| e.to_string())?;
+            candidate.set(name, value, Source::Service, &self.fqn, true)?;
         }
-        let p = candidate.to_params::<P>().map_err(|e| e.to_string())?;
+        let p = candidate.to_params::<P>()?;
         let applied = changes
             .iter()
             .filter_map(|(n, _)| candidate.get(n).map(|v| (n.clone(), v.clone())))
@@ -189,6 +217,25 @@ mod raw_list {
 
 type Srv<Q, R> = Server<Q, R>;
 
+/// Why the parameter services could not be made (the node stops with `DDS: ` and this).
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum ParamServicesError {
+    /// A service name `FQN/name` that does not parse, or a server DDS refuses.
+    #[error("{name}: {reason}")]
+    Server {
+        /// The service's full name.
+        name: String,
+        /// ros2-client's reason.
+        reason: String,
+    },
+    /// `/parameter_events` does not parse as a name (ros2-client's reason).
+    #[error("{0}")]
+    EventsName(String),
+    /// DDS refuses the `/parameter_events` topic or its publisher (ros2-client's reason).
+    #[error("/parameter_events: {0}")]
+    Events(String),
+}
+
 /// The six servers and the event publisher.
 pub(crate) struct ParamServices {
     list: Srv<rcl::ListParametersRequest, rcl::ListParametersResponse>,
@@ -202,19 +249,26 @@ pub(crate) struct ParamServices {
 
 impl ParamServices {
     /// Creates the services under the node's fully qualified name.
-    pub(crate) fn create(node: &mut ros2_client::Node, fqn: &str) -> Result<ParamServices, String> {
+    pub(crate) fn create(
+        node: &mut ros2_client::Node,
+        fqn: &str,
+    ) -> Result<ParamServices, ParamServicesError> {
         fn server<Q, R>(
             node: &mut ros2_client::Node,
             fqn: &str,
             name: &str,
             ty: &str,
-        ) -> Result<Srv<Q, R>, String>
+        ) -> Result<Srv<Q, R>, ParamServicesError>
         where
             Q: ros2_client::Message + Clone + 'static,
             R: ros2_client::Message + 'static,
         {
             let full = format!("{fqn}/{name}");
-            let n = Name::parse(&full).map_err(|e| format!("{full}: {e:?}"))?;
+            let refused = |reason: String| ParamServicesError::Server {
+                name: full.clone(),
+                reason,
+            };
+            let n = Name::parse(&full).map_err(|e| refused(format!("{e:?}")))?;
             node.create_server::<Q, R>(
                 ServiceMapping::Enhanced,
                 &n,
@@ -222,15 +276,16 @@ impl ParamServices {
                 qos::services(),
                 qos::services(),
             )
-            .map_err(|e| format!("{full}: {e:?}"))
+            .map_err(|e| refused(format!("{e:?}")))
         }
         let events_topic = node
             .create_topic(
-                &Name::parse("/parameter_events").map_err(|e| format!("{e:?}"))?,
+                &Name::parse("/parameter_events")
+                    .map_err(|e| ParamServicesError::EventsName(format!("{e:?}")))?,
                 MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
                 &qos::reliable(1000),
             )
-            .map_err(|e| format!("/parameter_events: {e:?}"))?;
+            .map_err(|e| ParamServicesError::Events(format!("{e:?}")))?;
         Ok(ParamServices {
             list: server(node, fqn, "list_parameters", "ListParameters")?,
             get: server(node, fqn, "get_parameters", "GetParameters")?,
@@ -245,7 +300,7 @@ impl ParamServices {
             )?,
             events: node
                 .create_publisher(&events_topic, Some(qos::reliable(1000)))
-                .map_err(|e| format!("/parameter_events: {e:?}"))?,
+                .map_err(|e| ParamServicesError::Events(format!("{e:?}")))?,
         })
     }
 
@@ -317,13 +372,13 @@ impl ParamServices {
                                 event(changed);
                                 results.push(raw::SetParametersResult { successful: true, reason: String::new() });
                             }
-                            Err(reason) => results.push(raw::SetParametersResult { successful: false, reason }),
+                            Err(e) => results.push(raw::SetParametersResult { successful: false, reason: e.to_string() }),
                         }
                     }
                     replied.outcome(&log, "set", self.set.send_response(id, rcl::SetParametersResponse { results }));
                 },
                 r = set_atomic.select_next_some() => if let Ok((id, req)) = r {
-                    let changes: Result<Vec<_>, String> = req.parameter.iter()
+                    let changes: Result<Vec<_>, SetParamError> = req.parameter.iter()
                         .map(|p| from_raw(&p.value).map(|v| (p.name.clone(), v)))
                         .collect();
                     let result = match changes.and_then(|c| shared.apply(&c)) {
@@ -331,7 +386,7 @@ impl ParamServices {
                             event(changed);
                             raw::SetParametersResult { successful: true, reason: String::new() }
                         }
-                        Err(reason) => raw::SetParametersResult { successful: false, reason },
+                        Err(e) => raw::SetParametersResult { successful: false, reason: e.to_string() },
                     };
                     replied.outcome(&log, "set_atomic", self.set_atomic.send_response(id, rcl::SetParametersAtomicallyResponse { result }));
                 },
@@ -434,7 +489,7 @@ mod tests {
             };
             let e = s.apply(&[(key.into(), value)]).unwrap_err();
             assert_eq!(
-                e,
+                e.to_string(),
                 format!(
                     "parameter '{key}' is read-only: /demo reads it at start only; restart the node with -p {key}:=<value>"
                 )
@@ -457,10 +512,31 @@ mod tests {
             ("gain".into(), ParamValue::Double(3.0)),
             ("gain".into(), ParamValue::Int(4)),
         ]);
-        assert!(e.unwrap_err().contains("not allowed"));
+        assert!(e.unwrap_err().to_string().contains("not allowed"));
         assert_eq!(
             s.table.lock().unwrap().get("gain"),
             Some(&ParamValue::Double(1.0))
+        );
+    }
+
+    #[test]
+    fn an_undeclare_or_a_byte_array_is_refused_with_the_reply_text() {
+        let with_type = |ptype| raw::ParameterValue {
+            ptype,
+            ..to_raw(None)
+        };
+        let why = |ptype| from_raw(&with_type(ptype)).unwrap_err().to_string();
+        assert_eq!(
+            why(raw::ParameterType::NOT_SET),
+            "parameters cannot be undeclared"
+        );
+        assert_eq!(
+            why(raw::ParameterType::BYTE_ARRAY),
+            "parameter type 5 is not used by this node"
+        );
+        assert_eq!(
+            from_raw(&to_raw(Some(&ParamValue::Double(2.5)))),
+            Ok(ParamValue::Double(2.5))
         );
     }
 }
