@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use anyhow::{anyhow, bail};
 use msgs::Twist;
 use node_runtime::futures::{FutureExt, StreamExt, select};
 use node_runtime::{Invalid, NodeParams, NodeRuntime, qos, smol};
@@ -45,7 +46,7 @@ impl NodeParams for NoParams {
 }
 
 /// Republishes every Twist from `cmd_vel` on `cmd_vel_echo` until SIGINT.
-fn echo() -> Result<(), String> {
+fn echo() -> anyhow::Result<()> {
     let mut node = NodeRuntime::<NoParams>::from_env("twist_rtt_echo");
     let sub = node.subscription::<Twist>("cmd_vel", qos::reliable(10))?;
     let publisher = node.publisher::<Twist>("cmd_vel_echo", qos::reliable(10))?;
@@ -92,7 +93,7 @@ impl Figures {
 }
 
 /// Times `count` round trips after `warmup`; prints the figures as one JSON line.
-fn ping(count: usize, warmup: usize, process_start: Instant) -> Result<(), String> {
+fn ping(count: usize, warmup: usize, process_start: Instant) -> anyhow::Result<()> {
     let mut node = NodeRuntime::<NoParams>::from_env("twist_rtt_ping");
     let sub = node.subscription::<Twist>("cmd_vel_echo", qos::reliable(10))?;
     let publisher = node.publisher::<Twist>("cmd_vel", qos::reliable(10))?;
@@ -112,7 +113,7 @@ fn ping(count: usize, warmup: usize, process_start: Instant) -> Result<(), Strin
                 }
             }
             if started.elapsed() > DISCOVERY {
-                return Err("no answer on cmd_vel_echo".to_owned());
+                bail!("no answer on cmd_vel_echo");
             }
         }
         let startup = process_start.elapsed();
@@ -140,13 +141,10 @@ fn ping(count: usize, warmup: usize, process_start: Instant) -> Result<(), Strin
                 }
             }
         }
-        Ok::<_, String>((rtts, lost, startup))
+        anyhow::Ok((rtts, lost, startup))
     })?;
     let figures = Figures::from_rtts(rtts, lost, startup.as_secs_f64() * 1e3);
-    println!(
-        "{}",
-        serde_json::to_string(&figures).map_err(|e| e.to_string())?
-    );
+    println!("{}", serde_json::to_string(&figures)?);
     Ok(())
 }
 
@@ -260,13 +258,13 @@ fn measure(
     domain: u16,
     count: usize,
     warmup: usize,
-) -> Result<Figures, String> {
+) -> anyhow::Result<Figures> {
     let echo = echo_side
         .command(&["echo".to_owned()], setup, domain)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
-        .map_err(|e| format!("echo ({}): {e}", echo_side.name()))?;
+        .map_err(|e| anyhow!("echo ({}): {e}", echo_side.name()))?;
     let _echo = EchoProc(echo);
     let out = ping_side
         .command(
@@ -276,21 +274,21 @@ fn measure(
         )
         .stderr(Stdio::piped())
         .output()
-        .map_err(|e| format!("ping ({}): {e}", ping_side.name()))?;
+        .map_err(|e| anyhow!("ping ({}): {e}", ping_side.name()))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout
         .lines()
         .rev()
         .find(|l| l.starts_with('{'))
         .ok_or_else(|| {
-            format!(
+            anyhow!(
                 "ping ({}) printed no figures ({}): {}",
                 ping_side.name(),
                 out.status,
                 String::from_utf8_lossy(&out.stderr)
             )
         })?;
-    serde_json::from_str(line).map_err(|e| format!("ping output {line}: {e}"))
+    serde_json::from_str(line).map_err(|e| anyhow!("ping output {line}: {e}"))
 }
 
 fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
@@ -381,7 +379,7 @@ fn main() {
             let n = |i: usize| args.get(i).and_then(|a| a.parse::<usize>().ok());
             match (n(1), n(2)) {
                 (Some(count), Some(warmup)) if count > 0 => ping(count, warmup, process_start),
-                _ => Err("usage: twist_rtt ping COUNT WARMUP".to_owned()),
+                _ => Err(anyhow!("usage: twist_rtt ping COUNT WARMUP")),
             }
         }
         // `cargo bench` passes `--bench` (and any filter): run the whole table.

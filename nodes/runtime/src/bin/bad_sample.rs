@@ -38,6 +38,7 @@
 
 use std::time::Duration;
 
+use anyhow::{anyhow, bail};
 use node_runtime::ros2_client::{
     MessageTypeName, Name, NodeName, NodeOptions,
     qos::{History, QosProfile, Reliability},
@@ -92,21 +93,21 @@ struct Args {
     wait: Duration,
 }
 
-fn hex(s: &str) -> Result<Vec<u8>, String> {
+fn hex(s: &str) -> anyhow::Result<Vec<u8>> {
     if !s.len().is_multiple_of(2) {
-        return Err(format!("--payload {s}: an even number of hex digits"));
+        bail!("--payload {s}: an even number of hex digits");
     }
     (0..s.len())
         .step_by(2)
         .map(|i| {
             s.get(i..i + 2)
                 .and_then(|d| u8::from_str_radix(d, 16).ok())
-                .ok_or_else(|| format!("--payload {s}: not hex at {i}"))
+                .ok_or_else(|| anyhow!("--payload {s}: not hex at {i}"))
         })
         .collect()
 }
 
-fn parse(argv: &[String]) -> Result<Args, String> {
+fn parse(argv: &[String]) -> anyhow::Result<Args> {
     let (mut topic, mut service, mut reply) = (None::<String>, None::<String>, None::<String>);
     let mut type_name = String::new();
     let mut payloads = Vec::new();
@@ -115,7 +116,7 @@ fn parse(argv: &[String]) -> Result<Args, String> {
     while let Some(flag) = it.next() {
         let value = it
             .next()
-            .ok_or_else(|| format!("{flag}: a value is missing"))?;
+            .ok_or_else(|| anyhow!("{flag}: a value is missing"))?;
         match flag.as_str() {
             "--topic" => topic = Some(value.clone()),
             "--service" => service = Some(value.clone()),
@@ -125,7 +126,7 @@ fn parse(argv: &[String]) -> Result<Args, String> {
             "--repeat" => {
                 repeat = value
                     .parse()
-                    .map_err(|_| format!("--repeat {value}: a count"))?;
+                    .map_err(|_| anyhow!("--repeat {value}: a count"))?;
             }
             "--wait" => {
                 wait = value
@@ -133,9 +134,9 @@ fn parse(argv: &[String]) -> Result<Args, String> {
                     .ok()
                     .and_then(|s| Duration::try_from_secs_f64(s).ok())
                     .filter(|d| *d <= Duration::from_secs(600))
-                    .ok_or_else(|| format!("--wait {value}: seconds in [0, 600]"))?;
+                    .ok_or_else(|| anyhow!("--wait {value}: seconds in [0, 600]"))?;
             }
-            _ => return Err(format!("unknown flag {flag}")),
+            _ => bail!("unknown flag {flag}"),
         }
     }
     let (target, name) = match (topic, service, reply) {
@@ -143,13 +144,12 @@ fn parse(argv: &[String]) -> Result<Args, String> {
         (None, Some(s), None) if !s.is_empty() => (Target::Service, s),
         (None, None, Some(r)) if !r.is_empty() => (Target::Reply, r),
         (None, None, None) => (Target::Topic, String::new()),
-        _ => return Err("--topic, --service and --reply: one of them".into()),
+        _ => bail!("--topic, --service and --reply: one of them"),
     };
     if name.is_empty() || payloads.is_empty() {
-        return Err(
+        bail!(
             "usage: bad_sample --topic T --type PKG/msg/TYPE --payload HEX… \
              (or --service S / --reply S --type PKG/srv/TYPE)"
-                .into(),
         );
     }
     let (flag, kind) = match target {
@@ -160,9 +160,9 @@ fn parse(argv: &[String]) -> Result<Args, String> {
     let (package, type_base) = type_name
         .split_once(&format!("/{kind}/"))
         .filter(|(p, t)| !p.is_empty() && !t.is_empty())
-        .ok_or_else(|| format!("--type {type_name}: expected PKG/{kind}/TYPE"))?;
+        .ok_or_else(|| anyhow!("--type {type_name}: expected PKG/{kind}/TYPE"))?;
     Ok(Args {
-        ros_name: Name::parse(&name).map_err(|e| format!("{flag} {name}: {e:?}"))?,
+        ros_name: Name::parse(&name).map_err(|e| anyhow!("{flag} {name}: {e:?}"))?,
         target,
         name,
         package: package.to_owned(),
@@ -195,14 +195,13 @@ fn service_topic(
     )
 }
 
-fn run(a: &Args) -> Result<(), String> {
+fn run(a: &Args) -> anyhow::Result<()> {
     // Secured as a node is when ROS_SECURITY_ENABLE=true (enclave: the override or `/`).
-    let (ctx, _security) = context_from_env(domain_id_from_env().map_err(|e| e.to_string())?, None)
-        .map_err(|e| e.to_string())?;
-    let node_name = NodeName::new("/", "bad_sample").map_err(|e| format!("{e:?}"))?;
+    let (ctx, _security) = context_from_env(domain_id_from_env()?, None)?;
+    let node_name = NodeName::new("/", "bad_sample").map_err(|e| anyhow!("{e:?}"))?;
     let mut node = ctx
         .new_node(node_name.clone(), NodeOptions::new().enable_rosout(false))
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(|e| anyhow!("{e:?}"))?;
     let qos = QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
             when_full: node_runtime::ros2_client::qos::WhenFull::Wait(Duration::from_secs(1)),
@@ -247,7 +246,7 @@ fn run(a: &Args) -> Result<(), String> {
         for p in &a.payloads {
             publisher
                 .publish(Raw(p.clone()))
-                .map_err(|e| format!("publish: {:?}", e.forget_data()))?;
+                .map_err(|e| anyhow!("publish: {:?}", e.forget_data()))?;
             std::thread::sleep(Duration::from_millis(5));
         }
     }
@@ -284,7 +283,7 @@ fn main() {
         std::process::exit(2);
     });
     if let Err(e) = run(&a) {
-        die(&e);
+        die(&e.to_string());
     }
 }
 
@@ -292,7 +291,7 @@ fn main() {
 mod tests {
     use super::*;
 
-    fn args(s: &str) -> Result<Args, String> {
+    fn args(s: &str) -> anyhow::Result<Args> {
         parse(&s.split_whitespace().map(String::from).collect::<Vec<_>>())
     }
 
@@ -333,7 +332,7 @@ mod tests {
             (a.target, a.package.as_str()),
             (Target::Topic, "geometry_msgs")
         );
-        let e = |s: &str| args(s).err().unwrap_or_default();
+        let e = |s: &str| args(s).err().map(|e| e.to_string()).unwrap_or_default();
         assert_eq!(
             e("--topic /cmd_vel --type std_srvs/srv/Trigger --payload 00"),
             "--type std_srvs/srv/Trigger: expected PKG/msg/TYPE"

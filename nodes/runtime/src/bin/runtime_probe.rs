@@ -162,7 +162,7 @@ fn main() {
     }
 }
 
-fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
+fn run(node: &mut NodeRuntime<Params>) -> anyhow::Result<()> {
     let p = node.params();
     node.logger().info(format!(
         "started as {} on domain {} (label {:?}, gain {}, use_sim_time {})",
@@ -224,7 +224,7 @@ fn run(node: &mut NodeRuntime<Params>) -> Result<(), String> {
                 () = shutdown.wait().fuse() => break,
             }
         }
-        Ok::<(), String>(())
+        anyhow::Ok(())
     })?;
     node.logger().info("shutting down");
     Ok(())
