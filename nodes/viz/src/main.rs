@@ -7,6 +7,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
+use anyhow::{Context as _, anyhow};
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use msgs::{MarkerArray, RosMsg, to_cdr};
@@ -53,7 +54,7 @@ struct Forwarded {
     limit: RateLimit,
 }
 
-fn channel(topic: &str, schema: &ChannelSchema) -> Result<Arc<RawChannel>, String> {
+fn channel(topic: &str, schema: &ChannelSchema) -> anyhow::Result<Arc<RawChannel>> {
     ChannelBuilder::new(topic)
         .message_encoding(MESSAGE_ENCODING)
         .schema(Schema::new(
@@ -62,7 +63,7 @@ fn channel(topic: &str, schema: &ChannelSchema) -> Result<Arc<RawChannel>, Strin
             schema.text.clone().into_bytes(),
         ))
         .build_raw()
-        .map_err(|e| format!("advertising {topic}: {e}"))
+        .map_err(|e| anyhow!("advertising {topic}: {e}"))
 }
 
 /// The QoS the bridge asks of a topic's writers: a latched (transient local) topic as
@@ -85,26 +86,26 @@ fn main() {
     }
 }
 
-fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
+fn run(node: &mut NodeRuntime<VizParams>) -> anyhow::Result<()> {
     let p = node.params();
     let policy = if p.policy_file.is_empty() {
         None
     } else {
         Some(
             grid_policy::Policy::load(std::path::Path::new(&p.policy_file))
-                .map_err(|e| format!("parameter 'policy_file': {e}"))?,
+                .map_err(|e| anyhow!("parameter 'policy_file': {e}"))?,
         )
     };
     let markers_pub = node.publisher::<MarkerArray>("viz/markers", qos::reliable(1))?;
     let markers_topic = markers_pub.topic().to_owned();
-    let port = u16::try_from(p.port).map_err(|_| format!("parameter 'port': {}", p.port))?;
+    let port = u16::try_from(p.port).map_err(|_| anyhow!("parameter 'port': {}", p.port))?;
     let latched = Arc::new(Latched::default());
     let server = WebSocketServer::new()
         .name("viz")
         .bind(p.address.clone(), port)
         .listener(latched.clone())
         .start_blocking()
-        .map_err(|e| format!("Foxglove server on {}:{port}: {e}", p.address))?;
+        .map_err(|e| anyhow!("Foxglove server on {}:{port}: {e}", p.address))?;
     let log = node.logger().clone();
     log.info(format!(
         "Foxglove WebSocket server on ws://{}:{} (open Foxglove, Open connection → Foxglove WebSocket)",
@@ -113,13 +114,14 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
     ));
     let own_markers = channel(
         &markers_topic,
-        &viz::schema_for(MarkerArray::INFO.full_name().as_str()).ok_or("no MarkerArray schema")?,
+        &viz::schema_for(MarkerArray::INFO.full_name().as_str())
+            .context("no MarkerArray schema")?,
     )?;
 
     let dp = node.context().domain_participant();
     let subscriber = dp
         .create_subscriber(&QosPolicyBuilder::new().build())
-        .map_err(|e| format!("creating the DDS subscriber: {e}"))?;
+        .map_err(|e| anyhow!("creating the DDS subscriber: {e}"))?;
     let mut book = Channels::new();
     let mut forwarded: BTreeMap<String, Forwarded> = BTreeMap::new();
     let mut state = MarkerState::new(policy, &p.map_frame_id);
@@ -160,7 +162,7 @@ fn run(node: &mut NodeRuntime<VizParams>) -> Result<(), String> {
                     Some(request(offered)),
                     Some(CACHE_SAMPLES),
                 )
-                .map_err(|e| e.to_string())
+                .map_err(anyhow::Error::from)
                 .and_then(|raw| Ok((channel(&topic, &schema)?, raw)));
                 match made {
                     Ok((channel, raw)) => {
