@@ -31,6 +31,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use anyhow::anyhow;
 use msgs::Twist;
 use node_runtime::DiscoveryRange;
 use node_runtime::qos;
@@ -248,28 +249,28 @@ fn log_point(log: &str, marker: &str) -> Option<(f64, f64)> {
     Some((wall, sim))
 }
 
-fn drive(domain: u16, range: DiscoveryRange) -> Result<(), String> {
-    let ctx = node_runtime::new_context(domain, range).map_err(|e| e.to_string())?;
-    let name = NodeName::new("/", "dds_loop_bench").map_err(|e| format!("{e:?}"))?;
+fn drive(domain: u16, range: DiscoveryRange) -> anyhow::Result<()> {
+    let ctx = node_runtime::new_context(domain, range)?;
+    let name = NodeName::new("/", "dds_loop_bench").map_err(|e| anyhow!("{e:?}"))?;
     let mut node = ctx
         .new_node(name, NodeOptions::new().enable_rosout(false))
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(|e| anyhow!("{e:?}"))?;
     let topic = node
         .create_topic(
-            &Name::new("/", "cmd_vel").map_err(|e| format!("{e:?}"))?,
+            &Name::new("/", "cmd_vel").map_err(|e| anyhow!("{e:?}"))?,
             MessageTypeName::new("geometry_msgs", "Twist"),
             &qos::reliable(10),
         )
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(|e| anyhow!("{e:?}"))?;
     let publisher = node
         .create_publisher::<Twist>(&topic, Some(qos::reliable(10)))
-        .map_err(|e| format!("{e:?}"))?;
+        .map_err(|e| anyhow!("{e:?}"))?;
     // Reliable, but discovery takes a moment: repeat for a second (the timeout is off, so
     // the last one stays in force).
     for _ in 0..20 {
         publisher
             .publish(Twist::planar(0.3, 0.3))
-            .map_err(|e| format!("{e:?}"))?;
+            .map_err(|e| anyhow!("{e:?}"))?;
         std::thread::sleep(Duration::from_millis(50));
     }
     Ok(())
