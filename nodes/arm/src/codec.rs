@@ -42,9 +42,49 @@ pub(crate) fn encode_sparse(weights: &[f32]) -> (Vec<u8>, usize) {
     (out, count)
 }
 
+/// Why [`encode_sparse`] bytes do not decode into the table they claim to fill.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum CodecError {
+    /// The bytes stop before entry `entry` (of `count`) is complete.
+    #[error("weight data ends inside entry {entry} of {count}")]
+    Truncated {
+        /// The entry being read, from 0.
+        entry: usize,
+        /// The entries the file claims.
+        count: usize,
+    },
+    /// An index gap varint longer than a u64 holds.
+    #[error("index gap of entry {0} too long")]
+    GapTooLong(usize),
+    /// An index gap that does not fit a `usize`.
+    #[error("index gap overflows")]
+    GapOverflow,
+    /// The running index passes `usize::MAX`.
+    #[error("index overflows")]
+    IndexOverflow,
+    /// A weight that is NaN or infinite.
+    #[error("weight {0} is not finite")]
+    NotFinite(usize),
+    /// An index at or beyond the table's length.
+    #[error("weight index {index} out of range (table of {len})")]
+    OutOfRange {
+        /// The decoded index.
+        index: usize,
+        /// The table's length.
+        len: usize,
+    },
+    /// Bytes left over after the last entry.
+    #[error("{0} bytes after the last weight")]
+    TrailingBytes(usize),
+}
+
 /// Rebuilds a dense table of `len` weights from [`encode_sparse`] bytes holding `count`
 /// entries; the error says what is wrong.
-pub(crate) fn decode_sparse(bytes: &[u8], len: usize, count: usize) -> Result<Vec<f32>, String> {
+pub(crate) fn decode_sparse(
+    bytes: &[u8],
+    len: usize,
+    count: usize,
+) -> Result<Vec<f32>, CodecError> {
     let mut weights = vec![0.0f32; len];
     let mut pos = 0usize;
     let mut index = 0usize;
@@ -54,10 +94,10 @@ pub(crate) fn decode_sparse(bytes: &[u8], len: usize, count: usize) -> Result<Ve
         loop {
             let byte = *bytes
                 .get(pos)
-                .ok_or_else(|| format!("weight data ends inside entry {k} of {count}"))?;
+                .ok_or(CodecError::Truncated { entry: k, count })?;
             pos += 1;
             if shift > 56 {
-                return Err(format!("index gap of entry {k} too long"));
+                return Err(CodecError::GapTooLong(k));
             }
             gap |= u64::from(byte & 0x7f) << shift;
             shift += 7;
@@ -66,22 +106,22 @@ pub(crate) fn decode_sparse(bytes: &[u8], len: usize, count: usize) -> Result<Ve
             }
         }
         index = index
-            .checked_add(usize::try_from(gap).map_err(|_| "index gap overflows".to_owned())?)
-            .ok_or_else(|| "index overflows".to_owned())?;
+            .checked_add(usize::try_from(gap).map_err(|_| CodecError::GapOverflow)?)
+            .ok_or(CodecError::IndexOverflow)?;
         let raw = bytes
             .get(pos..pos + 4)
-            .ok_or_else(|| format!("weight data ends inside entry {k} of {count}"))?;
+            .ok_or(CodecError::Truncated { entry: k, count })?;
         pos += 4;
         let w = f32::from_le_bytes([raw[0], raw[1], raw[2], raw[3]]);
         if !w.is_finite() {
-            return Err(format!("weight {index} is not finite"));
+            return Err(CodecError::NotFinite(index));
         }
         *weights
             .get_mut(index)
-            .ok_or_else(|| format!("weight index {index} out of range (table of {len})"))? = w;
+            .ok_or(CodecError::OutOfRange { index, len })? = w;
     }
     if pos != bytes.len() {
-        return Err(format!("{} bytes after the last weight", bytes.len() - pos));
+        return Err(CodecError::TrailingBytes(bytes.len() - pos));
     }
     Ok(weights)
 }
@@ -119,11 +159,21 @@ mod tests {
         let (bytes, n) = encode_sparse(&w);
         assert_eq!(n, 4);
         assert_eq!(decode_sparse(&bytes, w.len(), n).unwrap(), w);
-        assert!(decode_sparse(&bytes[..bytes.len() - 1], w.len(), n).is_err());
-        assert!(
-            decode_sparse(&bytes, 1000, n)
-                .unwrap_err()
-                .contains("out of range")
+        // the last entry is a 3-byte gap (99_699 < 2^21) + 4 weight bytes: one byte short cuts
+        // its weight
+        let cut = decode_sparse(&bytes[..bytes.len() - 1], w.len(), n).unwrap_err();
+        assert_eq!(cut, CodecError::Truncated { entry: 3, count: 4 });
+        assert_eq!(cut.to_string(), "weight data ends inside entry 3 of 4");
+        let short = decode_sparse(&bytes, 1000, n).unwrap_err();
+        assert_eq!(
+            short.to_string(),
+            "weight index 99999 out of range (table of 1000)"
+        );
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(
+            decode_sparse(&long, w.len(), n).unwrap_err().to_string(),
+            "1 bytes after the last weight"
         );
     }
 }
