@@ -128,6 +128,33 @@ impl From<grid_policy::PolicyError> for LoadError {
     }
 }
 
+/// Why the policy gives no next cell from the robot's cell (the drive fails with it).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum DecideError {
+    /// The policy files were refused at start-up.
+    #[error("no policy")]
+    NoPolicy,
+    /// Tasks 1–3: the table has no admissible action (all −∞) for the state.
+    #[error("policy has no admissible action in state {state} at cell {cell} (goal {goal})")]
+    NoAction {
+        state: usize,
+        cell: Cell,
+        goal: Cell,
+    },
+    /// Task 2: the robot's cell is not on the policy's grid.
+    #[error("cell {cell} is outside the policy's grid")]
+    CellOffGrid { cell: Cell },
+    /// Tasks 1 and 3: the goal, relative to the robot's cell, is beyond the policy's grid.
+    #[error("goal {goal} is beyond the policy's grid from {cell}")]
+    GoalOffGrid { goal: Cell, cell: Cell },
+    /// Options task: the navigator finds no way on (its reason).
+    #[error("stuck at cell {cell}: {why}")]
+    Stuck { cell: Cell, why: &'static str },
+    /// An MDP policy has no moves between cells.
+    #[error("an MDP policy cannot drive the robot")]
+    MdpPolicy,
+}
+
 /// Loads `params.map_file` (or the empty arena) and every policy file, refusing a policy
 /// whose task, grid, cell size or (task 2) map does not match, with the reason.
 pub fn load(params: &Params) -> Result<Loaded, LoadError> {
@@ -663,7 +690,7 @@ impl Executor {
         let strict = self.decide(cell, pose, false, true).is_ok();
         let next = match self.decide(cell, pose, true, strict) {
             Ok(n) => n,
-            Err(why) => return self.fail(why),
+            Err(why) => return self.fail(why.to_string()),
         };
         let Some(next) = next else {
             // The navigator says the goal is here (cannot differ from `cell == goal`).
@@ -750,9 +777,9 @@ impl Executor {
         pose: Pose2,
         commit: bool,
         strict: bool,
-    ) -> Result<Option<Cell>, String> {
+    ) -> Result<Option<Cell>, DecideError> {
         let Ok(loaded) = &self.loaded else {
-            return Err("no policy".into());
+            return Err(DecideError::NoPolicy);
         };
         let Some(d) = &mut self.drive else {
             return Ok(None);
@@ -763,12 +790,9 @@ impl Executor {
         }
         let policy = &loaded.policies[d.policy.min(loaded.policies.len() - 1)];
         let enc = &policy.header.state_encoding;
-        let no_action = |state: usize| {
-            format!("policy has no admissible action in state {state} at cell {cell} (goal {goal})")
-        };
         let moved = |m: Option<(i32, i32)>, state: usize| {
             m.map(|(dm, dn)| Some(cell.offset(dm, dn)))
-                .ok_or_else(|| no_action(state))
+                .ok_or(DecideError::NoAction { state, cell, goal })
         };
         match loaded.task {
             Task::Task1 | Task::Task2 | Task::Task3 => {
@@ -786,9 +810,9 @@ impl Executor {
                 };
                 let s = enc
                     .state(loaded.task, cell, Some(goal), sonar_zones)
-                    .ok_or_else(|| match loaded.task {
-                        Task::Task2 => format!("cell {cell} is outside the policy's grid"),
-                        _ => format!("goal {goal} is beyond the policy's grid from {cell}"),
+                    .ok_or(match loaded.task {
+                        Task::Task2 => DecideError::CellOffGrid { cell },
+                        _ => DecideError::GoalOffGrid { goal, cell },
                     })?;
                 moved(policy.greedy_move(s), s)
             }
@@ -841,10 +865,10 @@ impl Executor {
                         Ok(Some(cell.offset(dm, dn)))
                     }
                     NavOutcome::Reached => Ok(None),
-                    NavOutcome::Stuck(why) => Err(format!("stuck at cell {cell}: {why}")),
+                    NavOutcome::Stuck(why) => Err(DecideError::Stuck { cell, why }),
                 }
             }
-            Task::Mdp => Err("an MDP policy cannot drive the robot".into()),
+            Task::Mdp => Err(DecideError::MdpPolicy),
         }
     }
 

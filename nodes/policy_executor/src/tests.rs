@@ -319,6 +319,33 @@ fn goal_off_the_map_fails_without_moving() {
 }
 
 #[test]
+fn a_state_without_admissible_action_fails_naming_state_cell_and_goal() {
+    // Every Q value −∞: no action is admissible anywhere.
+    let enc = StateEncoding::RelativeCell { rows: 10, cols: 10 };
+    let actions = grid_policy::encoding::task1_actions();
+    let q = vec![f64::NEG_INFINITY; enc.n_states() * actions.len()];
+    let policy = table_policy(Task::Task1, enc, 10, 10, actions, q);
+    let mut e = Executor::new(
+        Params::default(),
+        loaded(policy, GridMap::empty(10, 10, 0.5)),
+    );
+    // Cell (4, 5) to goal (2, 7), as in the diagonal test: m_rel = −2, n_rel = 2.
+    e.on_odom(pose(0.25, 0.25, 0.0), 0.0, 0.0);
+    let out = e.on_goal(1.25, 1.25, "map", 0.0, 0.0);
+    assert_eq!(out.cmd_vel, Some((0.0, 0.0)));
+    let Some(Status::Failed(why)) = out.status else {
+        panic!("{out:?}")
+    };
+    let state = relative_index(10, 10, -2, 2).expect("on the grid");
+    assert_eq!(
+        why,
+        format!(
+            "policy has no admissible action in state {state} at cell (m 4, n 5) (goal (m 2, n 7))"
+        )
+    );
+}
+
+#[test]
 fn goal_in_an_obstacle_fails_without_moving() {
     let map = GridMap::from_ascii(
         &[
