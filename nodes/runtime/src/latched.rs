@@ -183,6 +183,27 @@ pub(crate) struct Latched<M: RosMsg> {
     maker: Maker,
 }
 
+/// Why a latched publisher's DDS publisher or one of its writers could not be made. DDS's
+/// reasons print as their `Debug` text, as they always have.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum MakeWriterError {
+    /// The runtime dropped the node: no writer is made after that.
+    #[error("the node has stopped")]
+    NodeStopped,
+    /// A thread panicked holding the node.
+    #[error("node lock poisoned")]
+    NodePoisoned,
+    /// The node refused the first writer.
+    #[error("{0:?}")]
+    First(ros2_client::CreateError),
+    /// The participant refused a fresh writer.
+    #[error("{0:?}")]
+    Fresh(rustdds::dds::CreateError),
+    /// The participant refused the DDS publisher the fresh writers are made on.
+    #[error("DDS publisher: {0:?}")]
+    Publisher(rustdds::dds::CreateError),
+}
+
 /// What it takes to make another writer on the topic.
 ///
 /// The node is held weakly: it leaves the graph when the runtime drops it, whoever still
@@ -202,21 +223,18 @@ struct Maker {
 
 impl Maker {
     /// The first writer, made through the node.
-    fn first<M: RosMsg>(&self) -> Result<Writer<M>, String> {
-        let node = self
-            .node
-            .upgrade()
-            .ok_or_else(|| "the node has stopped".to_owned())?;
-        let mut node = node.lock().map_err(|_| "node lock poisoned".to_owned())?;
+    fn first<M: RosMsg>(&self) -> Result<Writer<M>, MakeWriterError> {
+        let node = self.node.upgrade().ok_or(MakeWriterError::NodeStopped)?;
+        let mut node = node.lock().map_err(|_| MakeWriterError::NodePoisoned)?;
         node.create_publisher::<M>(&self.topic, Some(self.qos.clone()))
             .map(Writer::Node)
-            .map_err(|e| format!("{e:?}"))
+            .map_err(MakeWriterError::First)
     }
 
     /// A fresh writer, made on the participant while the node runs.
-    fn fresh<M: RosMsg>(&self) -> Result<Writer<M>, String> {
+    fn fresh<M: RosMsg>(&self) -> Result<Writer<M>, MakeWriterError> {
         if self.node.strong_count() == 0 {
-            return Err("the node has stopped".to_owned());
+            return Err(MakeWriterError::NodeStopped);
         }
         self.dds
             .create_datawriter_no_key::<M, _>(
@@ -224,7 +242,7 @@ impl Maker {
                 Some(QosPolicies::from(self.qos.clone())),
             )
             .map(Writer::Raw)
-            .map_err(|e| format!("{e:?}"))
+            .map_err(MakeWriterError::Fresh)
     }
 }
 
@@ -238,11 +256,11 @@ impl<M: RosMsg> Latched<M> {
         qos: QosProfile,
         retention: Retention,
         retirer: Retirer,
-    ) -> Result<Latched<M>, String> {
+    ) -> Result<Latched<M>, MakeWriterError> {
         let dds = context
             .domain_participant()
             .create_publisher(&QosPolicies::from(QosProfile::publisher_default()))
-            .map_err(|e| format!("DDS publisher: {e:?}"))?;
+            .map_err(MakeWriterError::Publisher)?;
         let maker = Maker {
             node: Arc::downgrade(&node),
             topic,
@@ -276,10 +294,9 @@ impl<M: RosMsg> Latched<M> {
             .first_written
             .is_some_and(|first| now.duration_since(first) >= self.retention.rotate_after)
         {
-            let fresh = self
-                .maker
-                .fresh()
-                .map_err(|reason| WriteError::Internal { reason })?;
+            let fresh = self.maker.fresh().map_err(|e| WriteError::Internal {
+                reason: e.to_string(),
+            })?;
             self.replace(&mut current, fresh, now);
         }
         current.writer.publish(msg)?;
@@ -408,6 +425,37 @@ mod tests {
         thread.join().unwrap();
         assert!(dropped.load(Ordering::SeqCst), "stop left a writer behind");
         assert!(!ran.load(Ordering::SeqCst), "stop ran a pending check");
+    }
+
+    #[test]
+    fn a_writer_refused_says_why_in_the_texts_the_nodes_always_printed() {
+        assert_eq!(
+            MakeWriterError::NodeStopped.to_string(),
+            "the node has stopped"
+        );
+        assert_eq!(
+            MakeWriterError::NodePoisoned.to_string(),
+            "node lock poisoned"
+        );
+        let dds = || rustdds::dds::CreateError::Internal {
+            reason: "x".to_owned(),
+        };
+        // DDS's reasons in their Debug text, as `format!("{e:?}")` gave them
+        assert_eq!(
+            MakeWriterError::Publisher(dds()).to_string(),
+            r#"DDS publisher: Internal { reason: "x" }"#
+        );
+        assert_eq!(
+            MakeWriterError::Fresh(dds()).to_string(),
+            r#"Internal { reason: "x" }"#
+        );
+        let node = || ros2_client::CreateError::Poisoned {
+            reason: "x".to_owned(),
+        };
+        assert_eq!(
+            MakeWriterError::First(node()).to_string(),
+            r#"Poisoned { reason: "x" }"#
+        );
     }
 
     #[test]
