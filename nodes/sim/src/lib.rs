@@ -169,6 +169,58 @@ fn stamp(world: &World) -> Time {
     Time::from_nanos(world.time_ns())
 }
 
+/// Why the map of a `/sim/set_pose` request is not an arena the sim can take (the request
+/// is refused with this reason).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetPoseMapError {
+    /// A frame id other than the sim's map frame.
+    #[error("the map is in frame '{frame}': give it in '{map_frame}'")]
+    OtherFrame {
+        /// The map's `header.frame_id`.
+        frame: String,
+        /// The sim's `map_frame_id`.
+        map_frame: String,
+    },
+    /// A side longer than [`MAX_ARENA_CELLS`].
+    #[error("the map is {width} x {height} cells, a side longer than the sim's {max}", max = MAX_ARENA_CELLS)]
+    TooLarge {
+        /// Cells per row.
+        width: u32,
+        /// Rows.
+        height: u32,
+    },
+    /// An origin with NaN or ±inf in x or y.
+    #[error("the map's origin ({x_m}, {y_m}) is not finite")]
+    OriginNotFinite {
+        /// x [m].
+        x_m: f64,
+        /// y [m].
+        y_m: f64,
+    },
+    /// An origin whose yaw is not zero (or not finite).
+    #[error("the map's origin is rotated by {yaw_rad} rad: the sim's arena is axis-aligned")]
+    OriginRotated {
+        /// The origin's yaw [rad].
+        yaw_rad: f64,
+    },
+    /// Data that does not hold one value per cell.
+    #[error("the map's data has {values} values for {width} x {height} cells")]
+    DataLength {
+        /// Values in `data`.
+        values: usize,
+        /// Cells per row.
+        width: u32,
+        /// Rows.
+        height: u32,
+    },
+    /// A resolution that is zero, negative or not finite.
+    #[error("the map's resolution {resolution_m} m is not a positive cell size")]
+    Resolution {
+        /// The map's resolution [m per cell].
+        resolution_m: f32,
+    },
+}
+
 /// The arena a `/sim/set_pose` request carries in its `map` (nav_msgs/OccupancyGrid, as the
 /// sim publishes `/map`: a cell is occupied at 50 or more, unknown counts as free): `None`
 /// for an empty map (the pose alone, rclpy's default request). Refused, with the reason,
@@ -179,48 +231,45 @@ fn stamp(world: &World) -> Time {
 pub fn map_of_set_pose(
     map: &msgs::OccupancyGrid,
     map_frame: &str,
-) -> Result<Option<gridmap::GridMap>, String> {
-    let (w, h) = (map.info.width, map.info.height);
-    if w == 0 && h == 0 && map.data.is_empty() {
+) -> Result<Option<gridmap::GridMap>, SetPoseMapError> {
+    let (width, height) = (map.info.width, map.info.height);
+    if width == 0 && height == 0 && map.data.is_empty() {
         return Ok(None);
     }
     let frame = &map.header.frame_id;
     if !frame.is_empty() && frame != map_frame {
-        return Err(format!(
-            "the map is in frame '{frame}': give it in '{map_frame}'"
-        ));
+        return Err(SetPoseMapError::OtherFrame {
+            frame: frame.clone(),
+            map_frame: map_frame.to_owned(),
+        });
     }
-    if w > MAX_ARENA_CELLS || h > MAX_ARENA_CELLS {
-        return Err(format!(
-            "the map is {w} x {h} cells, a side longer than the sim's {MAX_ARENA_CELLS}"
-        ));
+    if width > MAX_ARENA_CELLS || height > MAX_ARENA_CELLS {
+        return Err(SetPoseMapError::TooLarge { width, height });
     }
     let o = &map.info.origin;
     if !(o.position.x.is_finite() && o.position.y.is_finite()) {
-        return Err(format!(
-            "the map's origin ({}, {}) is not finite",
-            o.position.x, o.position.y
-        ));
+        return Err(SetPoseMapError::OriginNotFinite {
+            x_m: o.position.x,
+            y_m: o.position.y,
+        });
     }
-    let yaw = o.orientation.yaw();
-    if !(yaw.is_finite() && yaw.abs() < 1e-9) {
-        return Err(format!(
-            "the map's origin is rotated by {yaw} rad: the sim's arena is axis-aligned"
-        ));
+    let yaw_rad = o.orientation.yaw();
+    if !(yaw_rad.is_finite() && yaw_rad.abs() < 1e-9) {
+        return Err(SetPoseMapError::OriginRotated { yaw_rad });
     }
-    let cells = u64::from(w) * u64::from(h);
+    let cells = u64::from(width) * u64::from(height);
     if map.data.len() as u64 != cells {
-        return Err(format!(
-            "the map's data has {} values for {w} x {h} cells",
-            map.data.len()
-        ));
+        return Err(SetPoseMapError::DataLength {
+            values: map.data.len(),
+            width,
+            height,
+        });
     }
-    gridmap::ros::grid_of(map).map(Some).ok_or_else(|| {
-        format!(
-            "the map's resolution {} m is not a positive cell size",
-            map.info.resolution
-        )
-    })
+    gridmap::ros::grid_of(map)
+        .map(Some)
+        .ok_or(SetPoseMapError::Resolution {
+            resolution_m: map.info.resolution,
+        })
 }
 
 /// `[e_am, e_ad]` out of a `/motor_cmd` message.

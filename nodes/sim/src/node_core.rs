@@ -823,7 +823,9 @@ impl SimNode {
         let result = odometry::pose_of_set_pose(req, &self.map_frame)
             .map_err(|e| e.to_string())
             .and_then(|pose| {
-                match crate::map_of_set_pose(&req.map, &self.map_frame)? {
+                match crate::map_of_set_pose(&req.map, &self.map_frame)
+                    .map_err(|e| e.to_string())?
+                {
                     None => world.set_pose(pose),
                     Some(map) => world.set_map_and_pose(map, pose),
                 }

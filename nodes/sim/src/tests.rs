@@ -462,43 +462,49 @@ fn a_set_pose_map_is_read_as_the_sim_publishes_its_map_and_bad_ones_are_refused(
         map_of_set_pose(&msgs::OccupancyGrid::default(), "map").unwrap(),
         None
     );
+    let refused = |m: &msgs::OccupancyGrid| map_of_set_pose(m, "map").unwrap_err().to_string();
     let mut other = msg.clone();
     other.header.frame_id = "odom".into();
-    assert!(
-        map_of_set_pose(&other, "map")
-            .unwrap_err()
-            .contains("frame 'odom'")
+    assert_eq!(
+        refused(&other),
+        "the map is in frame 'odom': give it in 'map'"
     );
     let mut short = msg.clone();
     short.data.pop();
-    let e = map_of_set_pose(&short, "map").unwrap_err();
-    assert!(e.contains("23 values for 6 x 4 cells"), "{e}");
+    assert_eq!(
+        map_of_set_pose(&short, "map"),
+        Err(SetPoseMapError::DataLength {
+            values: 23,
+            width: 6,
+            height: 4
+        })
+    );
+    assert_eq!(
+        refused(&short),
+        "the map's data has 23 values for 6 x 4 cells"
+    );
     let mut flat = msg.clone();
     flat.info.resolution = 0.0;
-    assert!(
-        map_of_set_pose(&flat, "map")
-            .unwrap_err()
-            .contains("resolution 0")
+    assert_eq!(
+        refused(&flat),
+        "the map's resolution 0 m is not a positive cell size"
     );
     let mut nan = msg.clone();
     nan.info.origin.position.x = f64::NAN;
-    assert!(
-        map_of_set_pose(&nan, "map")
-            .unwrap_err()
-            .contains("not finite")
-    );
+    // arena_grid puts the 6 x 4 map's lower-left corner at (−1.5, −1.0) m
+    assert_eq!(refused(&nan), "the map's origin (NaN, -1) is not finite");
     let mut turned = msg.clone();
     turned.info.origin.orientation = msgs::Quaternion::from_yaw(0.5);
     assert!(
-        map_of_set_pose(&turned, "map")
-            .unwrap_err()
-            .contains("rotated by 0.5")
+        refused(&turned).contains("rotated by 0.5")
+            && refused(&turned).ends_with(" rad: the sim's arena is axis-aligned"),
+        "{}",
+        refused(&turned)
     );
     let mut huge = msg;
     huge.info.width = 100_000;
-    assert!(
-        map_of_set_pose(&huge, "map")
-            .unwrap_err()
-            .contains("longer than")
+    assert_eq!(
+        refused(&huge),
+        "the map is 100000 x 4 cells, a side longer than the sim's 1000"
     );
 }
