@@ -361,22 +361,35 @@ pub struct ParamTable {
     values: BTreeMap<String, (ParamValue, Source)>,
 }
 
+/// Why a `frame_prefix` is refused. The text is what a prefix should be: it follows
+/// "expected" in [`ParamError::Invalid`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FramePrefixError {
+    /// A leading `/`.
+    #[error("a prefix without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/")]
+    LeadingSlash,
+    /// An empty path segment.
+    #[error("a prefix without '//', e.g. robot1/")]
+    DoubleSlash,
+    /// A character a tf2 frame id does not take (a space, say).
+    #[error("a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/")]
+    Character,
+}
+
 /// Checks a `frame_prefix`: empty, or a tf2 frame id start (letters, digits, `_`, `-`, `.`,
 /// `/`) that does not start with `/` (tf2 frame ids never do) and has no `//`.
-pub fn check_frame_prefix(prefix: &str) -> Result<(), &'static str> {
+pub fn check_frame_prefix(prefix: &str) -> Result<(), FramePrefixError> {
     if prefix.starts_with('/') {
-        return Err(
-            "a prefix without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/",
-        );
+        return Err(FramePrefixError::LeadingSlash);
     }
     if prefix.contains("//") {
-        return Err("a prefix without '//', e.g. robot1/");
+        return Err(FramePrefixError::DoubleSlash);
     }
     if !prefix
         .chars()
         .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
     {
-        return Err("a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/");
+        return Err(FramePrefixError::Character);
     }
     Ok(())
 }
@@ -408,7 +421,7 @@ impl ParamTable {
                     origin: source.clone(),
                     key: FRAME_PREFIX.to_owned(),
                     value: format!("{p:?}"),
-                    expected: expected.to_owned(),
+                    expected: expected.to_string(),
                 }),
             },
             _ => Ok(String::new()),
@@ -1147,8 +1160,18 @@ mod tests {
              without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/"
         );
         assert_eq!(check_frame_prefix("robot1_"), Ok(()));
-        assert!(check_frame_prefix("a//b").is_err());
-        assert!(check_frame_prefix("robot 1/").is_err());
+        assert_eq!(
+            check_frame_prefix("a//b"),
+            Err(FramePrefixError::DoubleSlash)
+        );
+        assert_eq!(
+            check_frame_prefix("robot 1/"),
+            Err(FramePrefixError::Character)
+        );
+        assert_eq!(
+            FramePrefixError::Character.to_string(),
+            "a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/"
+        );
         // The typed struct does not see the runtime's keys unless it declares them.
         assert_eq!(t.to_params::<Demo>().unwrap(), Demo::default());
     }
