@@ -53,6 +53,32 @@ impl fmt::Display for ParamValue {
     }
 }
 
+/// Why a YAML value (a `-p` value or a params-file entry) is not a parameter value.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamValueError {
+    /// The `-p` text does not parse as YAML.
+    #[error("not YAML: {reason}")]
+    NotYaml {
+        /// The parser's message, with line and column.
+        reason: String,
+    },
+    /// A number that converts to neither an int64 nor a double.
+    #[error("number {number} is out of the int64 range")]
+    OutOfRange {
+        /// The number as YAML read it.
+        number: serde_yaml_ng::Number,
+    },
+    /// A YAML null inside a params file or a sequence.
+    #[error("a null value is not a parameter value")]
+    Null,
+    /// A YAML mapping where a value belongs.
+    #[error("a mapping is not a parameter value")]
+    Mapping,
+    /// A sequence mixing element types (only integers and doubles mix, as doubles).
+    #[error("array elements must all be of one type")]
+    MixedArray,
+}
+
 impl ParamValue {
     /// The ROS 2 type name, as `ros2 param describe` prints it.
     pub fn type_name(&self) -> &'static str {
@@ -69,8 +95,10 @@ impl ParamValue {
     }
 
     /// Parses a `-p name:=TEXT` value as YAML.
-    pub fn from_yaml_text(text: &str) -> Result<ParamValue, String> {
-        let y: Yaml = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
+    pub fn from_yaml_text(text: &str) -> Result<ParamValue, ParamValueError> {
+        let y: Yaml = serde_yaml_ng::from_str(text).map_err(|e| ParamValueError::NotYaml {
+            reason: e.to_string(),
+        })?;
         match y {
             // `-p name:=` is an empty string, as in rcl.
             Yaml::Null => Ok(ParamValue::Str(String::new())),
@@ -79,7 +107,7 @@ impl ParamValue {
     }
 
     /// Converts a YAML scalar or homogeneous sequence.
-    pub fn from_yaml(y: &Yaml) -> Result<ParamValue, String> {
+    pub fn from_yaml(y: &Yaml) -> Result<ParamValue, ParamValueError> {
         Ok(match y {
             Yaml::Bool(b) => ParamValue::Bool(*b),
             Yaml::Number(n) => {
@@ -88,18 +116,18 @@ impl ParamValue {
                 } else if let Some(f) = n.as_f64() {
                     ParamValue::Double(f)
                 } else {
-                    return Err(format!("number {n} is out of the int64 range"));
+                    return Err(ParamValueError::OutOfRange { number: n.clone() });
                 }
             }
             Yaml::String(s) => ParamValue::Str(s.clone()),
             Yaml::Sequence(items) => Self::array_from(items)?,
             Yaml::Tagged(t) => return ParamValue::from_yaml(&t.value),
-            Yaml::Null => return Err("a null value is not a parameter value".into()),
-            Yaml::Mapping(_) => return Err("a mapping is not a parameter value".into()),
+            Yaml::Null => return Err(ParamValueError::Null),
+            Yaml::Mapping(_) => return Err(ParamValueError::Mapping),
         })
     }
 
-    fn array_from(items: &[Yaml]) -> Result<ParamValue, String> {
+    fn array_from(items: &[Yaml]) -> Result<ParamValue, ParamValueError> {
         let scalars: Vec<ParamValue> = items
             .iter()
             .map(ParamValue::from_yaml)
@@ -129,7 +157,7 @@ impl ParamValue {
                     .collect(),
             ))
         } else {
-            Err("array elements must all be of one type".into())
+            Err(ParamValueError::MixedArray)
         }
     }
 
@@ -333,22 +361,35 @@ pub struct ParamTable {
     values: BTreeMap<String, (ParamValue, Source)>,
 }
 
+/// Why a `frame_prefix` is refused. The text is what a prefix should be: it follows
+/// "expected" in [`ParamError::Invalid`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FramePrefixError {
+    /// A leading `/`.
+    #[error("a prefix without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/")]
+    LeadingSlash,
+    /// An empty path segment.
+    #[error("a prefix without '//', e.g. robot1/")]
+    DoubleSlash,
+    /// A character a tf2 frame id does not take (a space, say).
+    #[error("a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/")]
+    Character,
+}
+
 /// Checks a `frame_prefix`: empty, or a tf2 frame id start (letters, digits, `_`, `-`, `.`,
 /// `/`) that does not start with `/` (tf2 frame ids never do) and has no `//`.
-pub fn check_frame_prefix(prefix: &str) -> Result<(), &'static str> {
+pub fn check_frame_prefix(prefix: &str) -> Result<(), FramePrefixError> {
     if prefix.starts_with('/') {
-        return Err(
-            "a prefix without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/",
-        );
+        return Err(FramePrefixError::LeadingSlash);
     }
     if prefix.contains("//") {
-        return Err("a prefix without '//', e.g. robot1/");
+        return Err(FramePrefixError::DoubleSlash);
     }
     if !prefix
         .chars()
         .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
     {
-        return Err("a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/");
+        return Err(FramePrefixError::Character);
     }
     Ok(())
 }
@@ -380,7 +421,7 @@ impl ParamTable {
                     origin: source.clone(),
                     key: FRAME_PREFIX.to_owned(),
                     value: format!("{p:?}"),
-                    expected: expected.to_owned(),
+                    expected: expected.to_string(),
                 }),
             },
             _ => Ok(String::new()),
@@ -770,7 +811,9 @@ mod tests {
         let good = [("kp", "[-] gain"), ("pid", "[-] nested")];
         assert_eq!(check_defaults_and_descriptions::<Demo>(&good), Ok(()));
         let bad = [("kp", "[-] gain"), ("kd", "[-] no such field")];
-        let e = check_defaults_and_descriptions::<Demo>(&bad).unwrap_err();
+        let e = check_defaults_and_descriptions::<Demo>(&bad)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("'kd' is described but is not a parameter"),
             "{e}"
@@ -1117,10 +1160,48 @@ mod tests {
              without a leading '/' (tf2 frame ids never start with '/'), e.g. robot1/"
         );
         assert_eq!(check_frame_prefix("robot1_"), Ok(()));
-        assert!(check_frame_prefix("a//b").is_err());
-        assert!(check_frame_prefix("robot 1/").is_err());
+        assert_eq!(
+            check_frame_prefix("a//b"),
+            Err(FramePrefixError::DoubleSlash)
+        );
+        assert_eq!(
+            check_frame_prefix("robot 1/"),
+            Err(FramePrefixError::Character)
+        );
+        assert_eq!(
+            FramePrefixError::Character.to_string(),
+            "a prefix of letters, digits, '_', '-', '.' and '/', e.g. robot1/"
+        );
         // The typed struct does not see the runtime's keys unless it declares them.
         assert_eq!(t.to_params::<Demo>().unwrap(), Demo::default());
+    }
+
+    #[test]
+    fn a_yaml_value_that_is_no_parameter_value_says_why() {
+        let why = |text: &str| ParamValue::from_yaml_text(text).unwrap_err();
+        assert_eq!(why("{a: 1}"), ParamValueError::Mapping);
+        assert_eq!(
+            why("{a: 1}").to_string(),
+            "a mapping is not a parameter value"
+        );
+        assert_eq!(
+            why("[1, ~]").to_string(),
+            "a null value is not a parameter value"
+        );
+        assert_eq!(
+            why("[1, a]").to_string(),
+            "array elements must all be of one type"
+        );
+        assert!(why("[1, 2").to_string().starts_with("not YAML: "));
+        // `-p name:=` is the empty string, as in rcl; integers and doubles mix as doubles.
+        assert_eq!(
+            ParamValue::from_yaml_text(""),
+            Ok(ParamValue::Str(String::new()))
+        );
+        assert_eq!(
+            ParamValue::from_yaml_text("[1, 2.5]"),
+            Ok(ParamValue::DoubleArray(vec![1.0, 2.5]))
+        );
     }
 
     #[test]
