@@ -74,7 +74,7 @@ pub enum ArmModeError {
     /// The decider refused a decision (a malformed joint state, a learner's refusal).
     #[error(transparent)]
     Decide(Box<ArmError>),
-    /// The episodes' loop ended on one of the errors above (its line).
+    /// The episodes' loop ended on a core error it kept no typed error of (its line).
     #[error("{0}")]
     Loop(String),
 }
@@ -282,7 +282,7 @@ pub async fn drive<D: Decider>(
     match ran {
         Ok(()) => Ok(core.into_parts()),
         Err(LoopError::Wire(e)) => Err(ArmModeError::Wire(e)),
-        Err(LoopError::Core(line)) => Err(ArmModeError::Loop(line)),
+        Err(LoopError::Core(line)) => Err(core.take_failure().unwrap_or(ArmModeError::Loop(line))),
     }
 }
 

@@ -82,6 +82,9 @@ pub struct ArmModeNode<D> {
     reset_sent: Instant,
     /// When the last `/arm/joint_states` came [wall].
     heard: Option<Instant>,
+    /// Why the run stopped, if it failed (the loop has its line; the caller takes the
+    /// typed error with [`ArmModeNode::take_failure`]).
+    failure: Option<ArmModeError>,
 }
 
 impl<D: Decider> ArmModeNode<D> {
@@ -102,7 +105,22 @@ impl<D: Decider> ArmModeNode<D> {
             wall,
             reset_sent,
             heard: None,
+            failure: None,
         }
+    }
+
+    /// Why the run failed, if it did (the core's last `Err`, typed).
+    pub fn take_failure(&mut self) -> Option<ArmModeError> {
+        self.failure.take()
+    }
+
+    /// Keeps `e` for [`ArmModeNode::take_failure`] and gives the loop its line.
+    fn failed<T>(&mut self, r: Result<T, ArmModeError>) -> Result<T, String> {
+        r.map_err(|e| {
+            let line = e.to_string();
+            self.failure = Some(e);
+            line
+        })
     }
 
     /// The run's end: the decider and every episode's outcome with its decisions.
@@ -155,9 +173,10 @@ impl<D: Decider> ArmModeNode<D> {
 impl<D: Decider> NodeCore for ArmModeNode<D> {
     type Input = ArmInput;
     type Output = ArmOutput;
-    type Error = ArmModeError;
+    /// The failure's line; the typed error is [`ArmModeNode::take_failure`]'s.
+    type Error = String;
 
-    fn start(&mut self, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
+    fn start(&mut self, _now: Time) -> Result<Vec<ArmOutput>, String> {
         let mut out: Vec<ArmOutput> = self.status("idle").into_iter().collect();
         out.push(ArmOutput::Log(Log::Info(format!(
             "waiting for the sim's arm on {}",
@@ -166,7 +185,37 @@ impl<D: Decider> NodeCore for ArmModeNode<D> {
         Ok(out)
     }
 
-    fn on(&mut self, input: ArmInput, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
+    fn on(&mut self, input: ArmInput, _now: Time) -> Result<Vec<ArmOutput>, String> {
+        let r = self.take(input);
+        self.failed(r)
+    }
+
+    fn wake(&self) -> Option<Wake> {
+        let retry = self
+            .run
+            .resetting()
+            .then_some(self.reset_sent + RESET_RETRY);
+        let silent = self.heard.map(|t| t + SIM_SILENT);
+        retry.into_iter().chain(silent).min().map(Wake::Wall)
+    }
+
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<ArmOutput>, String> {
+        let r = self.limits();
+        self.failed(r)
+    }
+
+    fn stop(&mut self, _now: Time) -> Vec<ArmOutput> {
+        vec![ArmOutput::Cmd(arm::sim::velocity_msg([0.0; 3]))]
+    }
+
+    fn finished(&self) -> bool {
+        self.run.done()
+    }
+}
+
+impl<D: Decider> ArmModeNode<D> {
+    /// One input (see [`NodeCore::on`]).
+    fn take(&mut self, input: ArmInput) -> Result<Vec<ArmOutput>, ArmModeError> {
         let reply = match input {
             ArmInput::JointStates(js) => {
                 self.heard = Some((self.wall)());
@@ -198,16 +247,8 @@ impl<D: Decider> NodeCore for ArmModeNode<D> {
         Ok(self.outputs(reply))
     }
 
-    fn wake(&self) -> Option<Wake> {
-        let retry = self
-            .run
-            .resetting()
-            .then_some(self.reset_sent + RESET_RETRY);
-        let silent = self.heard.map(|t| t + SIM_SILENT);
-        retry.into_iter().chain(silent).min().map(Wake::Wall)
-    }
-
-    fn on_wake(&mut self, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
+    /// The wall-clock limits, at a wake (see [`NodeCore::on_wake`]).
+    fn limits(&mut self) -> Result<Vec<ArmOutput>, ArmModeError> {
         let now = (self.wall)();
         if self.heard.is_some_and(|t| now >= t + SIM_SILENT) {
             return Err(ArmModeError::SimSilent {
@@ -224,14 +265,6 @@ impl<D: Decider> NodeCore for ArmModeNode<D> {
             out.push(ArmOutput::Reset(TriggerRequest::default()));
         }
         Ok(out)
-    }
-
-    fn stop(&mut self, _now: Time) -> Vec<ArmOutput> {
-        vec![ArmOutput::Cmd(arm::sim::velocity_msg([0.0; 3]))]
-    }
-
-    fn finished(&self) -> bool {
-        self.run.done()
     }
 }
 
@@ -340,6 +373,7 @@ mod tests {
             matches!(decided[..], [ArmOutput::Cmd(_)]),
             "one command answers the states: {decided:?}"
         );
+        assert_eq!(c.run.decisions(), Some(1), "the command is a decision");
         // The trainer's role says no status.
         let mut t = core(Role::Trainer, 2, &wall);
         t.on(states(1000), Time::default()).unwrap();
@@ -377,11 +411,20 @@ mod tests {
         let mut c = core(Role::Executor, 1, &wall);
         c.on(states(1000), Time::default()).unwrap();
         c.on(target(1010), Time::default()).unwrap();
-        wall.pass(SIM_SILENT);
+        wall.pass(SIM_SILENT - Duration::from_millis(1));
+        assert!(c.on_wake(Time::default()).unwrap().is_empty(), "not yet");
+        wall.pass(Duration::from_millis(1));
         let e = c.on_wake(Time::default()).unwrap_err();
         assert_eq!(
-            e.to_string(),
+            e,
             "no /arm/joint_states for 15 s: is sim running with arm_enabled?"
+        );
+        assert!(
+            matches!(
+                c.take_failure(),
+                Some(ArmModeError::SimSilent { secs: 15, .. })
+            ),
+            "the typed error is kept for the caller"
         );
     }
 
@@ -400,11 +443,18 @@ mod tests {
             .unwrap()
             .is_empty()
         );
+        // During an episode: said, and the episode goes on.
+        c.on(states(1000), Time::default()).unwrap();
+        c.on(target(1010), Time::default()).unwrap();
+        c.on(contact("none"), Time::default()).unwrap();
+        c.on(states(1010), Time::default()).unwrap();
         let out = c.on(contact("elbow"), Time::default()).unwrap();
         assert!(
             matches!(&out[..], [ArmOutput::Log(Log::Warn(w))] if w.starts_with("/arm/contact: ")),
             "{out:?}"
         );
+        c.on(states(1060), Time::default()).unwrap();
+        assert_eq!(c.run.decisions(), Some(2), "the episode went on");
         let e = c
             .on(
                 ArmInput::ResetAnswered(TriggerResponse {

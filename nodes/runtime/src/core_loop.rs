@@ -22,8 +22,10 @@ use msgs::RosMsg;
 use crate::Logger;
 use crate::node::{NodeRuntimeCore, Pending, ServiceClient, ServiceServer, Sub, WireError};
 
-/// Inputs [`CoreLoop`] takes at most before a wake that is already due: between two such
-/// wakes a core is given at most this many inputs.
+/// Arrivals [`CoreLoop`] takes at most before a wake that is already due (each with what
+/// waits on the [`CoreLoop::input_first`] subscriptions ahead of it, at most this many of
+/// each), and the most it takes of one such subscription at a time: a flood of inputs
+/// cannot hold a wake or a shutdown off for good.
 pub const DRAIN_MAX: usize = 64;
 
 /// Why a node's loop ended before shutdown.
@@ -53,8 +55,9 @@ struct Arrival<'a, I, O> {
     input: I,
     /// The service's name and its response's sender.
     reply: Option<(&'a str, Reply<'a, O>)>,
-    /// Of an input taken first ([`CoreLoop::input_first`]): none is taken before it.
-    first: bool,
+    /// Of the k-th subscription taken first ([`CoreLoop::input_first`]): what waits on
+    /// the ones wired before it is taken before it.
+    first: Option<usize>,
 }
 
 impl<'a, I, O> Arrival<'a, I, O> {
@@ -62,7 +65,7 @@ impl<'a, I, O> Arrival<'a, I, O> {
         Arrival {
             input,
             reply: None,
-            first: false,
+            first: None,
         }
     }
 }
@@ -121,7 +124,8 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     /// publishes on another topic in the same step (the sim's arm target and contact
     /// before the joint states of the same tick): an input of that step is then never
     /// seen before what came ahead of it, whichever of their streams is polled first.
-    /// Several such subscriptions are taken first in the order they were wired.
+    /// Several such subscriptions are taken first in the order they were wired: what
+    /// waits on the earlier ones is also taken before a message of a later one.
     pub fn input_first<M: RosMsg + 'a>(
         &mut self,
         sub: &'a Sub<M>,
@@ -129,11 +133,12 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     ) -> &mut Self {
         let wrap = Rc::new(wrap);
         let each = Rc::clone(&wrap);
+        let k = self.firsts.len();
         self.inputs.push(
             sub.stream()
                 .map(move |m| {
                     m.map(|m| Arrival {
-                        first: true,
+                        first: Some(k),
                         ..Arrival::of(each(m))
                     })
                 })
@@ -147,7 +152,8 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     /// A service client of the core's: each output `request` gives a request of is sent
     /// on `client` (not published), and each response that came, looked for every `poll`
     /// of wall time (ros2-client wakes no one for a client's responses), is the input
-    /// `wrap` makes of it. A response that does not decode is the client's to count.
+    /// `wrap` makes of it (`poll` at least 1 ms). A response that does not decode is the
+    /// client's to count.
     pub fn client<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
         &mut self,
         client: &'a ServiceClient<Req, Resp>,
@@ -157,6 +163,7 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
     ) -> &mut Self {
         self.responders
             .push(Box::new(move |o| request(o).map(|r| client.send(r))));
+        let poll = poll.max(Duration::from_millis(1));
         let responses = smol::Timer::interval(poll).flat_map(move |_| {
             let mut came = Vec::new();
             loop {
@@ -369,8 +376,10 @@ fn due(wake: Option<Wake>, clock: &crate::Clock) -> bool {
     }
 }
 
-/// Gives the core what waits on the subscriptions taken first (unless `a` is one of
-/// theirs), then `a`, and sends their outputs. Stops early if the core has finished.
+/// Gives the core what waits on the subscriptions taken first that are wired before `a`'s
+/// (all of them for an input of another kind; at most [`DRAIN_MAX`] of each), then `a`,
+/// and sends their outputs. A core that finishes meanwhile is not given `a` (a request
+/// among them is logged as not answered).
 fn arrived<'a, C: NodeCore>(
     core: &mut C,
     a: Arrival<'a, C::Input, C::Output>,
@@ -379,13 +388,20 @@ fn arrived<'a, C: NodeCore>(
     log: &Logger,
     emit: &mut impl FnMut(C::Output) -> Result<(), WireError>,
 ) -> Result<(), LoopError> {
-    if !a.first {
-        for first in firsts.iter_mut() {
-            while let Some(input) = first()? {
-                take(core, Arrival::of(input), clock.now(), log, emit)?;
-                if core.finished() {
-                    return Ok(());
+    let ahead = a.first.unwrap_or(firsts.len());
+    for first in firsts.iter_mut().take(ahead) {
+        for _ in 0..DRAIN_MAX {
+            let Some(input) = first()? else {
+                break;
+            };
+            take(core, Arrival::of(input), clock.now(), log, emit)?;
+            if core.finished() {
+                if let Some((service, _)) = a.reply {
+                    log.error(format!(
+                        "{service}: the node's core finished before this request"
+                    ));
                 }
+                return Ok(());
             }
         }
     }
