@@ -23,6 +23,7 @@ pub mod arm_mode;
 pub mod arm_node;
 pub mod executor;
 pub mod follow;
+pub mod goal_sender;
 pub mod localiser;
 pub mod lockstep;
 pub mod lockstep_run;

@@ -1,21 +1,22 @@
 //! `goal_sender`: the main job's client. Sends each goal on `/goal_pose`, watches
 //! `/executor/status` go `driving` → `reached` (or `failed: …`), measures the driven path
 //! on `/ground_truth/odom` and collisions on `/bumper`, prints one line per goal, a JSON
-//! summary as the last stdout line, and optionally writes the trajectory PNG.
+//! summary as the last stdout line, and optionally writes the trajectory PNG. Its
+//! behaviour is the node core `policy_executor::goal_sender::GoalSenderNode`.
 //!
 //! `goal_sender --goals "1.25,1.25;-0.75,1.25" [--map FILE] [--plot out.png]
 //!  [--json out.json] [--timeout-s 120] --ros-args -p use_sim_time:=true`
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use gridmap::GridMap;
-use msgs::{Bool, Header, Odometry, Point, Pose, PoseStamped, Quaternion, StringMsg};
-use node_runtime::futures::{FutureExt, select};
-use node_runtime::{Invalid, Logger, NodeParams, NodeRuntime, qos, smol};
-use policy_executor::report::{GoalResult, LEGEND, StatusEvent, Track, plot_trajectory, summarise};
+use msgs::{Bool, Odometry, PoseStamped, StringMsg};
+use node_runtime::{CoreLoop, Invalid, NodeParams, NodeRuntime, qos, smol};
+use pioneer_node::{NodeCore, system_wall_clock};
+use policy_executor::goal_sender::{GoalInput, GoalOutput, GoalSenderNode, Limits};
+use policy_executor::report::{GoalResult, LEGEND, plot_trajectory, summarise};
 use serde::{Deserialize, Serialize};
 
 /// No ROS parameters of its own (everything is on the command line).
@@ -101,31 +102,6 @@ fn main() {
 /// History of the ground-truth and bumper readers [samples]: 10 s of sim time at 100 Hz.
 const TRACK_DEPTH: usize = 1000;
 
-/// Where a goal run is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Phase {
-    /// Goal sent, no status since.
-    Sent,
-    /// `driving` seen.
-    Driving,
-}
-
-/// Takes a `/ground_truth/odom`; every 0.1 s of sim time the truth at debug level (beside
-/// the executor's estimate).
-fn on_truth_msg(track: &mut Track, m: &Odometry, log: &Logger) {
-    let q = m.pose.pose;
-    track.on_truth(m.header.stamp.to_secs_f64(), q.position.x, q.position.y);
-    if m.header.stamp.to_nanos() % 100_000_000 == 0 {
-        log.debug(format!(
-            "truth at {:.2} s: ({:.3}, {:.3}, {:.1}°)",
-            m.header.stamp.to_secs_f64(),
-            q.position.x,
-            q.position.y,
-            q.orientation.yaw().to_degrees()
-        ));
-    }
-}
-
 async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     let goals = parse_goals(&args.goals)?;
     if goals.is_empty() {
@@ -153,126 +129,38 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
     let goal_pub = node
         .publisher::<PoseStamped>("goal_pose", qos::reliable(10))
         .map_err(e)?;
-    let (clock, shutdown, log) = (
-        node.clock().clone(),
-        node.shutdown().clone(),
-        node.logger().clone(),
-    );
-    let now_s = || clock.now().to_secs_f64();
-
-    // Wait for the executor (its latched status) and the sim (ground truth).
-    let mut last_status: Option<String> = None;
-    let mut pose: Option<(f64, f64)> = None;
-    let mut stamp_s = 0.0;
-    let t_wait = Instant::now();
-    while last_status.is_none() || pose.is_none() {
-        if t_wait.elapsed().as_secs_f64() > args.wait_s {
-            bail!(
-                "after {} s: {}{}",
-                args.wait_s,
-                if last_status.is_none() {
-                    "no /executor/status (is policy_executor running?) "
-                } else {
-                    ""
-                },
-                if pose.is_none() {
-                    "no /ground_truth/odom (is sim running?)"
-                } else {
-                    ""
-                }
-            );
-        }
-        let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(200)));
-        select! {
-            m = status.recv().fuse() => last_status = Some(m.map_err(e)?.data),
-            m = truth.recv().fuse() => { let m = m.map_err(e)?; let p = m.pose.pose.position; pose = Some((p.x, p.y)); stamp_s = m.header.stamp.to_secs_f64(); }
-            _ = timer => {}
-            () = shutdown.wait().fuse() => bail!("interrupted"),
-        }
+    let limits = Limits {
+        timeout_s: args.timeout_s,
+        wall_timeout_s: args.wall_timeout_s,
+        wait_s: args.wait_s,
+    };
+    let mut core = GoalSenderNode::new(goals, map.clone(), limits, system_wall_clock());
+    let log = node.logger().clone();
+    let mut wiring = CoreLoop::new(node);
+    wiring
+        .input(&status, GoalInput::Status)
+        .input(&truth, |m| GoalInput::Truth(Box::new(m)))
+        .input(&bumper, GoalInput::Bumper);
+    wiring
+        .run(&mut core, |o| match o {
+            GoalOutput::Goal(m) => goal_pub.publish(m),
+            GoalOutput::Result(r) => {
+                println!("{}", r.line());
+                Ok(())
+            }
+            GoalOutput::Debug(line) => {
+                log.debug(line);
+                Ok(())
+            }
+            GoalOutput::Log(_) => Ok(()),
+        })
+        .await
+        .map_err(e)?;
+    if !core.finished() {
+        bail!("interrupted");
     }
-    log.info(format!(
-        "executor says `{}`",
-        last_status.unwrap_or_default()
-    ));
-    // Give the goal publisher time to match the executor's subscription.
-    smol::Timer::after(Duration::from_millis(500)).await;
-
-    let mut results = Vec::new();
-    let mut track = Track::new(pose.unwrap_or_default(), stamp_s);
-    for (index, &(gx, gy)) in goals.iter().enumerate() {
-        let start = track.start_goal(index, (gx, gy), &map);
-        let msg = PoseStamped {
-            header: Header::new(clock.now(), "map"),
-            pose: Pose {
-                position: Point {
-                    x: gx,
-                    y: gy,
-                    z: 0.0,
-                },
-                orientation: Quaternion::from_yaw(0.0),
-            },
-        };
-        goal_pub.publish(msg.clone()).map_err(e)?;
-        let (t0, w0) = (now_s(), Instant::now());
-        let mut last_send = Instant::now();
-        let mut phase = Phase::Sent;
-        let mut recoveries = 0;
-        let final_status;
-        loop {
-            if now_s() - t0 > args.timeout_s || w0.elapsed().as_secs_f64() > args.wall_timeout_s {
-                final_status = "timeout".to_string();
-                break;
-            }
-            if phase == Phase::Sent && last_send.elapsed() > Duration::from_secs(3) {
-                // Not heard yet (a late DDS match): the executor ignores a repeated goal.
-                goal_pub.publish(msg.clone()).map_err(e)?;
-                last_send = Instant::now();
-            }
-            let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(100)));
-            let mut done = None;
-            select! {
-                m = status.recv().fuse() => {
-                    let s = m.map_err(e)?.data;
-                    log.info(format!("goal {index}: status `{s}`"));
-                    match StatusEvent::of(&s) {
-                        StatusEvent::Driving => phase = Phase::Driving,
-                        StatusEvent::Recovering => {
-                            phase = Phase::Driving;
-                            recoveries += 1;
-                        }
-                        // Every sample after the send is about this goal (the earlier
-                        // ones were read before it); a goal in the robot's own cell
-                        // goes straight to `reached`.
-                        StatusEvent::Ended => done = Some(s),
-                        StatusEvent::Other => {}
-                    }
-                }
-                m = truth.recv().fuse() => on_truth_msg(&mut track, &m.map_err(e)?, &log),
-                m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
-                _ = timer => {}
-                () = shutdown.wait().fuse() => bail!("interrupted"),
-            }
-            if let Some(s) = done {
-                final_status = s;
-                break;
-            }
-        }
-        // Let the last ground-truth samples in (the robot brakes to a stop).
-        let settle = Instant::now();
-        while settle.elapsed() < Duration::from_millis(300) {
-            let mut timer = FutureExt::fuse(smol::Timer::after(Duration::from_millis(50)));
-            select! {
-                m = truth.recv().fuse() => on_truth_msg(&mut track, &m.map_err(e)?, &log),
-                // A bump that ended the goal may arrive after the status.
-                m = bumper.recv().fuse() => track.on_bumper(m.map_err(e)?.data),
-                _ = timer => {}
-            }
-        }
-        let r = track.result(&start, final_status, recoveries);
-        println!("{}", r.line());
-        results.push(r);
-    }
-    let summary = summarise(&results);
+    let (results, track) = core.results();
+    let summary = summarise(results);
     println!(
         "summary: {}/{} reached, {} collisions, {} recoveries, path / grid optimum {:.3}, mean time {:.1} s sim",
         summary.reached,
@@ -283,11 +171,11 @@ async fn run(node: &mut NodeRuntime<Params>, args: &Args) -> Result<()> {
         summary.mean_time_s
     );
     if let Some(p) = &args.plot {
-        plot_trajectory(p, &map, &track.trajectory, &results, &track.collisions_m)?;
+        plot_trajectory(p, &map, &track.trajectory, results, &track.collisions_m)?;
         println!("trajectory plot: {} ({LEGEND})", p.display());
     }
     let doc = serde_json::to_string(&Doc {
-        goals: &results,
+        goals: results,
         summary,
     })?;
     if let Some(p) = &args.json {
