@@ -155,6 +155,8 @@ pub const UNDECODABLE_REQUESTS: u16 = 223;
 pub const CORE_LOOP: u16 = 224;
 /// The runtime's one loop with a core whose wake is always due (as the unpaced sim).
 pub const CORE_LOOP_DUE: u16 = 225;
+/// Arm episodes while another publisher's joint states come on `/arm/joint_states`.
+pub const ARM_FOREIGN_STATES: u16 = 226;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -274,6 +276,7 @@ pub const ALL: &[u16] = &[
     UNDECODABLE_REQUESTS,
     CORE_LOOP,
     CORE_LOOP_DUE,
+    ARM_FOREIGN_STATES,
     SOAK,
 ];
 

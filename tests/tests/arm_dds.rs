@@ -116,13 +116,29 @@ const EPISODES_HOSTILE: u32 = 400;
 const BAD_REPLIES_WAIT_S: &str = "3";
 
 fn dds_matches_in_process(goal: &str, domain: u16) {
-    dds_run_matches_in_process(goal, domain, EPISODES, false);
+    dds_run_matches_in_process(goal, domain, EPISODES, Hostile::No);
 }
 
+/// What else comes while the executor runs its episodes.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Hostile {
+    No,
+    /// `/sim/reset` responses that do not decode (bad_sample).
+    BadReplies,
+    /// Another publisher's joint states on `/arm/joint_states` (rclpy).
+    ForeignStates,
+}
+
+/// What the executor says of a foreign joint state (the first of a streak).
+const FOREIGN_STATES_LINE: &str =
+    "/arm/joint_states: no joint named base_joint; dropped, going on (logged once per streak)";
+/// How long the foreign publisher publishes [s wall]: well inside the 400 episodes.
+const FOREIGN_STATES_S: &str = "8";
+
 /// Trains a `goal` policy, runs it `episodes` episodes through DDS and in process, and
-/// asserts the same wins and the same decisions; with `bad_replies` while hostile
-/// `/sim/reset` responses come, which the executor drops with one warning.
-fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replies: bool) {
+/// asserts the same wins and the same decisions; with `hostile` input meanwhile, which the
+/// executor drops, said once per streak.
+fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, hostile: Hostile) {
     let dir = tempfile::tempdir().expect("temp dir");
     let policy = train(goal, dir.path(), domain);
     let in_process = evaluate(&policy, episodes, OBJECT_SEED, domain);
@@ -134,7 +150,23 @@ fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replie
     .expect("arm::evaluate");
 
     let sim = pioneer_tests::arm_sim(domain, true, "0.0");
-    let out = if bad_replies {
+    let mut foreign = None;
+    let out = if hostile == Hostile::ForeignStates {
+        let (p, g) = (policy.clone(), goal.to_owned());
+        let exec = std::thread::spawn(move || {
+            pioneer_tests::arm_executor(&p, &g, episodes, domain, TIMEOUT)
+        });
+        sim.wait_for_stderr("arm lockstep: executor answering");
+        let peer = run_peer(
+            "foreign_joint_states.py",
+            &[FOREIGN_STATES_S],
+            domain,
+            Duration::from_secs(60),
+        );
+        assert_peer_ok(&peer, Some(&sim));
+        foreign = Some(peer.json());
+        exec.join().expect("the executor's thread")
+    } else if hostile == Hostile::BadReplies {
         // The executor in a thread; once the sim says it answers (its `/sim/reset` client
         // and reply reader are up by then), bad_sample joins, waits for discovery and
         // writes the responses while the episodes go on.
@@ -203,7 +235,21 @@ fn dds_run_matches_in_process(goal: &str, domain: u16, episodes: u32, bad_replie
         "the same decisions, episode for episode: {summary}"
     );
     let warnings: Vec<&str> = out.stderr.lines().filter(|l| l.contains("WARN")).collect();
-    if bad_replies {
+    if let Some(peer) = &foreign {
+        // Interleaved with the sim's own states, the foreign ones are many short streaks:
+        // at most one line per 10 s, each the same; the sim's states end each streak.
+        println!("foreign joint states: {peer}");
+        assert!(
+            peer["matched"].as_u64() >= Some(1),
+            "the executor's subscription never matched: {peer}"
+        );
+        assert!(
+            !warnings.is_empty() && warnings.iter().all(|w| w.contains(FOREIGN_STATES_LINE)),
+            "warnings for the foreign joint states only: {}",
+            out.stderr
+        );
+        println!("policy_executor: {} x {}", warnings.len(), warnings[0]);
+    } else if hostile == Hostile::BadReplies {
         // One line for the streak, however many responses it had; nothing else.
         assert!(
             warnings.len() == 1 && warnings[0].contains(BAD_REPLY_LINE),
@@ -253,7 +299,19 @@ fn reset_responses_that_do_not_decode_are_dropped_and_counted_and_every_episode_
         "any",
         domains::ARM_BAD_RESET_REPLIES,
         EPISODES_HOSTILE,
-        true,
+        Hostile::BadReplies,
+    );
+}
+
+#[test]
+fn another_publishers_joint_states_are_refused_and_every_episode_is_the_same() {
+    // Until stop 32 one joint state without the arm's joints ended arm mode (exit 1): on
+    // a domain shared with another robot, or from a user's rclpy tool, the run stopped.
+    dds_run_matches_in_process(
+        "any",
+        domains::ARM_FOREIGN_STATES,
+        EPISODES_HOSTILE,
+        Hostile::ForeignStates,
     );
 }
 

@@ -71,7 +71,8 @@ pub enum ArmModeError {
         /// How long it has been silent [s].
         secs: u64,
     },
-    /// The decider refused a decision (a malformed joint state, a learner's refusal).
+    /// The decider refused a decision (a learner's refusal; a joint state without the
+    /// arm's joints is refused and the run goes on).
     #[error(transparent)]
     Decide(Box<ArmError>),
     /// The episodes' loop ended on a core error it kept no typed error of (its line).

@@ -9,11 +9,11 @@
 use std::time::{Duration, Instant};
 
 use arm::episodes::{Decider, EpisodeRunner, Reply};
-use arm::{Contact, EnvConfig, Outcome};
+use arm::{ArmError, Contact, EnvConfig, Outcome};
 use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, Time, TriggerRequest, TriggerResponse,
 };
-use pioneer_node::{Log, NodeCore, Wake, WallClock};
+use pioneer_node::{Log, NodeCore, Streak, Wake, WallClock};
 
 use crate::arm_mode::{ArmModeError, Role};
 
@@ -82,6 +82,9 @@ pub struct ArmModeNode<D> {
     reset_sent: Instant,
     /// When the last `/arm/joint_states` came [wall].
     heard: Option<Instant>,
+    /// Joint states without the arm's joints (another publisher's): refused, said once per
+    /// streak, not answered (the sim's own are).
+    bad_states: Streak,
     /// Why the run stopped, if it failed (the loop has its line; the caller takes the
     /// typed error with [`ArmModeNode::take_failure`]).
     failure: Option<ArmModeError>,
@@ -97,6 +100,7 @@ impl<D: Decider> ArmModeNode<D> {
         wall: WallClock,
     ) -> ArmModeNode<D> {
         let reset_sent = wall();
+        let bad_states = Streak::new(topics.joint_states.clone());
         ArmModeNode {
             run: EpisodeRunner::new(decider, env, episodes),
             role,
@@ -105,6 +109,7 @@ impl<D: Decider> ArmModeNode<D> {
             wall,
             reset_sent,
             heard: None,
+            bad_states,
             failure: None,
         }
     }
@@ -218,12 +223,31 @@ impl<D: Decider> ArmModeNode<D> {
     fn take(&mut self, input: ArmInput) -> Result<Vec<ArmOutput>, ArmModeError> {
         let reply = match input {
             ArmInput::JointStates(js) => {
+                let q = match arm::sim::positions_from_joint_state(&js) {
+                    Ok(q) => q,
+                    Err(e) => {
+                        let line = self.bad_states.fault(|| match e {
+                            ArmError::Message { reason, .. } => reason,
+                            other => other.to_string(),
+                        });
+                        return Ok(line
+                            .map(|l| ArmOutput::Log(Log::Warn(l)))
+                            .into_iter()
+                            .collect());
+                    }
+                };
                 self.heard = Some((self.wall)());
-                if self.run.done() {
-                    return Ok(Vec::new());
+                let mut out: Vec<ArmOutput> = self
+                    .bad_states
+                    .ok()
+                    .map(|l| ArmOutput::Log(Log::Info(l)))
+                    .into_iter()
+                    .collect();
+                if !self.run.done() {
+                    let reply = self.run.on_joint_states(js.header.stamp.to_nanos(), q)?;
+                    out.extend(self.outputs(reply));
                 }
-                let q = arm::sim::positions_from_joint_state(&js)?;
-                self.run.on_joint_states(js.header.stamp.to_nanos(), q)?
+                return Ok(out);
             }
             ArmInput::Target(t) => {
                 let p = t.point;
@@ -468,16 +492,33 @@ mod tests {
     }
 
     #[test]
-    fn joint_states_without_the_arms_joints_end_the_run_with_the_reason() {
+    fn joint_states_without_the_arms_joints_are_refused_once_per_streak_and_not_answered() {
         let wall = TestWall::new();
         let mut c = core(Role::Executor, 1, &wall);
-        let e = c
-            .on(
-                ArmInput::JointStates(JointState::default()),
-                Time::default(),
-            )
-            .unwrap_err();
-        assert!(e.to_string().contains("no joint named base_joint"), "{e}");
+        let bad = || ArmInput::JointStates(JointState::default());
+        assert_eq!(
+            c.on(bad(), Time::default()).unwrap(),
+            vec![ArmOutput::Log(Log::Warn(
+                "/arm/joint_states: no joint named base_joint; dropped, going on (logged once per streak)".into()
+            ))]
+        );
+        assert!(
+            c.on(bad(), Time::default()).unwrap().is_empty(),
+            "said once"
+        );
+        assert_eq!(c.wake(), None, "a bad sample is not the sim heard");
+        // The sim's own states: the streak's end said, then answered as ever.
+        let out = c.on(states(1000), Time::default()).unwrap();
+        assert_eq!(
+            out,
+            vec![
+                ArmOutput::Log(Log::Info(
+                    "/arm/joint_states: good again after 2 (total 2)".into()
+                )),
+                ArmOutput::Reset(TriggerRequest::default()),
+                zeros(),
+            ]
+        );
     }
 
     /// The sim's arm (its own ticker) and the core in process, each command in force at the
