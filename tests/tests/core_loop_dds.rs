@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 use msgs::{StringMsg, Time, TriggerRequest, TriggerResponse};
 use node_runtime::futures::{FutureExt, StreamExt, select};
 use node_runtime::{
-    CoreLoop, Invalid, LoopError, NodeParams, NodeRuntime, RequestId, Wake, qos, smol,
+    CoreLoop, Invalid, LoopError, NodeParams, NodeRuntime, Pub, RequestId, Sub, Wake, WireError,
+    qos, smol,
 };
 use pioneer_node::{Log, NodeCore};
 use pioneer_tests::domains;
@@ -126,18 +127,36 @@ fn node(name: &str, domain: u16) -> NodeRuntime<NoParams> {
         .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// The server's side: `ping` read with a history of `depth`, `pong` published.
+fn server_ends(n: &mut NodeRuntime<NoParams>, depth: usize) -> (Sub<StringMsg>, Pub<StringMsg>) {
+    let ping = n.subscription("ping", qos::reliable(depth)).expect("ping");
+    let pong = n.publisher("pong", qos::reliable(10)).expect("pong");
+    (ping, pong)
+}
+
+/// The client's side: `ping` published with a history of `depth`, `pong` read.
+fn client_ends(n: &mut NodeRuntime<NoParams>, depth: usize) -> (Pub<StringMsg>, Sub<StringMsg>) {
+    let ping = n.publisher("ping", qos::reliable(depth)).expect("ping");
+    let pong = n.subscription("pong", qos::reliable(10)).expect("pong");
+    (ping, pong)
+}
+
+/// What a test core's loop publishes: its pongs (the loop takes out the responses and the
+/// log lines itself).
+fn pongs_on(pong: &Pub<StringMsg>) -> impl FnMut(Out) -> Result<(), WireError> + '_ {
+    move |o| match o {
+        Out::Pong(m) => pong.publish(m),
+        Out::Later(..) | Out::Log(_) => Ok(()),
+    }
+}
+
 #[test]
 fn a_deferred_service_is_answered_at_a_later_wake_while_the_loop_serves_other_inputs() {
     let d = domains::CORE_LOOP;
     let (tx, rx) = std::sync::mpsc::channel();
     let server = std::thread::spawn(move || -> Result<(), String> {
         let mut n = node("holder", d);
-        let ping = n
-            .subscription::<StringMsg>("ping", qos::reliable(10))
-            .expect("ping");
-        let pong = n
-            .publisher::<StringMsg>("pong", qos::reliable(10))
-            .expect("pong");
+        let (ping, pong) = server_ends(&mut n, 10);
         let later = n
             .service_server::<TriggerRequest, TriggerResponse>("~/later", "std_srvs", "Trigger")
             .expect("~/later");
@@ -149,22 +168,13 @@ fn a_deferred_service_is_answered_at_a_later_wake_while_the_loop_serves_other_in
             |id, _request| In::Later(id),
             Out::later,
         );
-        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, |o| match o {
-            Out::Pong(m) => pong.publish(m),
-            // Taken out by the loop: the response by the service wiring, the log line.
-            Out::Later(..) | Out::Log(_) => Ok(()),
-        }));
+        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, pongs_on(&pong)));
         ran.map_err(|e| e.to_string())
     });
     let shutdown = rx.recv().expect("the server node started");
 
     let mut client_node = node("asker", d);
-    let ping = client_node
-        .publisher::<StringMsg>("ping", qos::reliable(10))
-        .expect("ping");
-    let pong = client_node
-        .subscription::<StringMsg>("pong", qos::reliable(10))
-        .expect("pong");
+    let (ping, pong) = client_ends(&mut client_node, 10);
     let later = client_node
         .service_client::<TriggerRequest, TriggerResponse>("/holder/later", "std_srvs", "Trigger")
         .expect("client");
@@ -297,31 +307,18 @@ fn a_wake_always_due_still_takes_every_input_at_most_drain_max_between_wakes_and
     let (tx, rx) = std::sync::mpsc::channel();
     let server = std::thread::spawn(move || -> Result<(), String> {
         let mut n = node("stepper", d);
-        let ping = n
-            .subscription::<StringMsg>("ping", qos::reliable(2 * BURST as usize))
-            .expect("ping");
-        let pong = n
-            .publisher::<StringMsg>("pong", qos::reliable(10))
-            .expect("pong");
+        let (ping, pong) = server_ends(&mut n, 2 * BURST as usize);
         tx.send(n.shutdown().clone()).expect("the test waits");
         let mut core = Stepper::default();
         let mut wiring = CoreLoop::new(&n);
         wiring.input(&ping, In::Ping);
-        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, |o| match o {
-            Out::Pong(m) => pong.publish(m),
-            Out::Later(..) | Out::Log(_) => Ok(()),
-        }));
+        let ran: Result<(), LoopError> = smol::block_on(wiring.run(&mut core, pongs_on(&pong)));
         ran.map_err(|e| e.to_string())
     });
     let shutdown = rx.recv().expect("the server node started");
 
     let mut client_node = node("burster", d);
-    let ping = client_node
-        .publisher::<StringMsg>("ping", qos::reliable(2 * BURST as usize))
-        .expect("ping");
-    let pong = client_node
-        .subscription::<StringMsg>("pong", qos::reliable(10))
-        .expect("pong");
+    let (ping, pong) = client_ends(&mut client_node, 2 * BURST as usize);
     let say = |s: &str| {
         ping.publish(StringMsg { data: s.into() }).expect("ping");
     };
