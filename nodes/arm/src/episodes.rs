@@ -128,6 +128,11 @@ impl<D: Decider> EpisodeRunner<D> {
         }
     }
 
+    /// Episodes the run has (0: until stopped).
+    pub fn episodes(&self) -> u32 {
+        self.episodes
+    }
+
     /// All the run's episodes have ended.
     pub fn done(&self) -> bool {
         self.episodes > 0 && self.outcomes.len() >= self.episodes as usize

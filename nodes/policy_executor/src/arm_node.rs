@@ -75,7 +75,6 @@ pub struct ArmTopics {
 pub struct ArmModeNode<D> {
     run: EpisodeRunner<D>,
     role: Role,
-    episodes: u32,
     topics: ArmTopics,
     wall: WallClock,
     /// When `/sim/reset` was last asked for [wall].
@@ -104,7 +103,6 @@ impl<D: Decider> ArmModeNode<D> {
         ArmModeNode {
             run: EpisodeRunner::new(decider, env, episodes),
             role,
-            episodes,
             topics,
             wall,
             reset_sent,
@@ -152,8 +150,8 @@ impl<D: Decider> ArmModeNode<D> {
         {
             let outcomes = self.run.outcomes();
             let wins = outcomes.iter().filter(|(o, _)| *o == Outcome::Win).count();
-            let of = if self.episodes > 0 {
-                format!("/{}", self.episodes)
+            let of = if self.run.episodes() > 0 {
+                format!("/{}", self.run.episodes())
             } else {
                 String::new()
             };
