@@ -149,6 +149,8 @@ pub enum Wake {
 /// A line for the node's log (stderr and `/rosout`), as an output of a core.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Log {
+    /// A detail for `--log-level debug` (the executor's pose estimate every 0.1 s).
+    Debug(String),
     /// Something the user may want to know (a reset done, parameters applied).
     Info(String),
     /// An input refused, a peer late: the node goes on.
@@ -159,7 +161,7 @@ impl Log {
     /// The line's text.
     pub fn text(&self) -> &str {
         match self {
-            Log::Info(s) | Log::Warn(s) => s,
+            Log::Debug(s) | Log::Info(s) | Log::Warn(s) => s,
         }
     }
 }

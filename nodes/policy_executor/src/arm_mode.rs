@@ -32,8 +32,8 @@ use msgs::{
     Float64MultiArray, JointState, PointStamped, StringMsg, TriggerRequest, TriggerResponse,
 };
 use node_runtime::{
-    CoreLoop, LoopError, NodeRuntime, NodeRuntimeCore, Pub, ServiceClient, Sub, WireError, qos,
-    smol,
+    CoreLoop, LoopError, NodeRuntime, NodeRuntimeCore, Pub, RequestId, ServiceClient, Sub,
+    WireError, qos, smol,
 };
 
 /// How often `/sim/reset`'s responses are looked for [wall].
@@ -266,10 +266,12 @@ pub async fn drive<D: Decider>(
         .input_first(&wires.target, ArmInput::Target)
         .input_first(&wires.contact, ArmInput::Contact)
         .input(&wires.joint_states, ArmInput::JointStates)
+        // Any answer will do: the core asks again only while no new target comes, and a
+        // refusal of any of its resets ends the run.
         .client(
             &wires.reset,
-            ArmInput::ResetAnswered,
-            ArmOutput::reset,
+            |_, r| ArmInput::ResetAnswered(r),
+            |o: &ArmOutput| o.reset().map(|r| (RequestId(0), r)),
             RESET_POLL,
         );
     let ran = wiring

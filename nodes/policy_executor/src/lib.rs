@@ -14,7 +14,8 @@
 //! | `testing` | (tests, feature `testing`) policies built by hand for the executor's tests and `pioneer_graph`'s |
 //! | `lockstep` | lockstep inputs: the sonar ranges a decision at sim time t uses, the sim-time check |
 //! | `node` | the node without lockstep as a `NodeCore` (`ExecutorNode`), and the messages of the executor's outputs (`outputs_of`) |
-//! | `lockstep_run` | the lockstep loop through DDS, its publishers, and where its goals come from (`/goal_pose`, or an online learner's episodes) |
+//! | `lockstep_node` | the node with `lockstep: true` as a `NodeCore` (`LockstepNode`): each decision's waits for the ranges, the first bumper and the goals, and its answer; its goal sources (`Goals`: the node's `/goal_pose`, `GoalTopic`; an online learner's episodes) |
+//! | `lockstep_run` | `LockstepNode`'s endpoints and their wiring into the runtime's loop (the node's, and `q_trainer train --task task3 --online`'s) |
 //! | `report` | per-goal figures, the results table and the trajectory PNG (clients) |
 //! | `arm_node` | arm mode as a `NodeCore` (`ArmModeNode`): the `arm::episodes` state machine with the wall-clock limits of a run through DDS |
 //! | `arm_mode` | the arm's episodes through DDS (`task: arm`), for the greedy policy or a learner ([`arm_mode::Decider`]): `ArmModeNode`'s endpoints and loop |
@@ -26,6 +27,7 @@ pub mod follow;
 pub mod goal_sender;
 pub mod localiser;
 pub mod lockstep;
+pub mod lockstep_node;
 pub mod lockstep_run;
 pub mod motion;
 pub mod node;

@@ -134,7 +134,7 @@ pub enum Period {
 }
 
 /// The executor's lockstep decisions without DDS: the same calls in the same order, for
-/// the node's loop (`lockstep_loop.rs`, which adds the waits) and for the in-process
+/// the node's core ([`crate::lockstep_node::LockstepNode`], which adds the waits) and for the in-process
 /// runner (`pioneer_graph`). One decision per new `/odom` stamp t:
 /// [`Decider::period`], then [`Decider::take_ranges`], every `/bumper` up to t
 /// ([`Decider::on_bumper`]), the goals ([`Decider::on_goal`]), and [`Decider::decide`]

@@ -1,14 +1,13 @@
 //! `policy_executor` node: `/goal_pose` + `/odom` + `/sonar/range_NN` + `/bumper` →
 //! `/cmd_vel`, `/executor/status`, `/executor/path`, `/executor/sensed_map`. All decisions
 //! are in the crate's core ([`policy_executor::Executor`]); without lockstep the node is
-//! [`ExecutorNode`] in the runtime's one loop, in lockstep the chain's loop
-//! ([`lockstep_run`]); this file wires topics to them.
+//! [`ExecutorNode`] in the runtime's one loop, in lockstep
+//! [`policy_executor::lockstep_node::LockstepNode`] in the same loop ([`lockstep_run`]);
+//! this file wires topics to them.
 
-use std::time::Duration;
-
-use msgs::{Bool, Odometry, Path, PoseStamped, StringMsg, Twist, TwistStamped};
+use msgs::{Bool, Odometry, Path, PoseStamped, StringMsg, Twist};
 use node_runtime::{CoreLoop, LoopError, NodeRuntime, qos, smol};
-use policy_executor::lockstep_run::{self, GoalTopic, Io, Wires};
+use policy_executor::lockstep_run;
 use policy_executor::node::{ExecutorNode, Input, Output, Topics};
 use policy_executor::{Executor, Params, load};
 
@@ -41,47 +40,20 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), LoopError> {
             .logger()
             .error(format!("policy refused: {e}; every goal will fail")),
     }
-    let mut exec = Executor::new(params.clone(), loaded).with_frame_prefix(node.frame_prefix());
+    let exec = Executor::new(params.clone(), loaded).with_frame_prefix(node.frame_prefix());
+    if params.lockstep {
+        return lockstep_run::run_node(node, &params, exec).await;
+    }
 
     let odom = node.subscription::<Odometry>("odom", qos::reliable(10))?;
     let goal = node.subscription::<PoseStamped>("goal_pose", qos::reliable(10))?;
     let bumper = node.subscription::<Bool>("bumper", qos::reliable(10))?;
-    let ranges = policy_executor::lockstep_run::ring_subscriptions(node)?;
-    let wires = Wires {
-        cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
-        cmd_vel_stamped: if params.lockstep {
-            Some(node.publisher::<TwistStamped>("cmd_vel_stamped", qos::reliable(10))?)
-        } else {
-            None
-        },
-        last_cmd: std::cell::Cell::new((0.0, 0.0)),
-        status: node.publisher::<StringMsg>("executor/status", qos::transient_local(1))?,
-        path: node.publisher::<Path>("executor/path", qos::reliable(1))?,
-        frame: params.map_frame_id.clone(),
-    };
+    let ranges = lockstep_run::ring_subscriptions(node)?;
+    let cmd_vel = node.publisher::<Twist>("cmd_vel", qos::reliable(10))?;
+    let status = node.publisher::<StringMsg>("executor/status", qos::transient_local(1))?;
+    let path = node.publisher::<Path>("executor/path", qos::reliable(1))?;
     let sensed_map =
         node.publisher::<msgs::OccupancyGrid>("executor/sensed_map", qos::transient_local(1))?;
-    if params.lockstep {
-        wires.status.publish(StringMsg {
-            data: exec.status().text(),
-        })?;
-        let io = Io {
-            odom: &odom,
-            bumper: &bumper,
-            ranges: &ranges,
-            sensed_map: &sensed_map,
-        };
-        let mut goals = GoalTopic::new(
-            &goal,
-            Duration::from_secs_f64(params.lockstep_goal_wait_s),
-            node.shutdown().clone(),
-            node.logger().clone(),
-        );
-        lockstep_run::run(node, &params, &mut exec, &wires, io, &mut goals).await?;
-        wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
-        node.logger().info("shutting down");
-        return Ok(());
-    }
     let topics = Topics {
         odom: odom.topic().to_owned(),
         ranges: ranges.iter().map(|r| r.topic().to_owned()).collect(),
@@ -103,9 +75,9 @@ async fn run(node: &mut NodeRuntime<Params>) -> Result<(), LoopError> {
     }
     wiring
         .run(&mut core, |out| match out {
-            Output::CmdVel(t) => wires.cmd_vel.publish(t),
-            Output::Status(s) => wires.status.publish(s),
-            Output::Path(p) => wires.path.publish(p),
+            Output::CmdVel(t) => cmd_vel.publish(t),
+            Output::Status(s) => status.publish(s),
+            Output::Path(p) => path.publish(p),
             Output::SensedMap(m) => sensed_map.publish(m),
             // The loop logs the core's lines itself.
             Output::Log(_) => Ok(()),

@@ -1,8 +1,8 @@
 //! The `policy_executor` node without lockstep as a [`NodeCore`]: `/odom`, the 16
 //! `/sonar/range_NN`, `/goal_pose` and `/bumper` → `/cmd_vel`, `/executor/status`,
 //! `/executor/path` and `/executor/sensed_map`, with the executor's check every 50 ms of
-//! wall time ([`Wake::Wall`]). With `lockstep: true` the node runs the lockstep chain's
-//! loop instead ([`crate::lockstep_run`]), whose outputs go out through the same
+//! wall time ([`Wake::Wall`]). With `lockstep: true` the node's core is
+//! [`crate::lockstep_node::LockstepNode`] instead, whose executor outputs are the same
 //! [`outputs_of`].
 
 use std::time::{Duration, Instant};

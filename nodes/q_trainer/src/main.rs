@@ -531,7 +531,7 @@ fn online_task3_train(
             .map(|f| format!(", from {}", f.display()))
             .unwrap_or_default()
     ));
-    let wires = q_trainer::online_task3::Task3Wires::new(node, &run.executor.map_frame_id)?;
+    let wires = q_trainer::online_task3::Task3Wires::new(node)?;
     let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
     let bar = progress_bar(Some(c.episodes));

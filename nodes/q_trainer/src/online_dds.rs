@@ -15,7 +15,7 @@
 //! lockstep`, `real_time_factor 0`): every `/odom` stamped t read is answered once on
 //! `/cmd_vel_stamped` stamped t (the controller applies it to the period after t, and the
 //! sim holds at t until then), so what the learner sees and does is a function of sim time
-//! only, as the executor's lockstep loop (`policy_executor::lockstep_run`). A set-pose is
+//! only, as the executor's lockstep core (`policy_executor::lockstep_node`). A set-pose is
 //! called while the period it is read at is not answered yet, so the sim applies it at that
 //! period. (The first version let the controller answer each `/odom` at once on the last
 //! plain `/cmd_vel`: the learner's commands then reached the robot as late as the learner
@@ -42,9 +42,9 @@ use crate::online::{EpisodeStart, OnlineLearner};
 
 /// A service reply not there after this long [wall] is asked for again (a request can be
 /// lost while the service is still being discovered).
-const CALL_RETRY: Duration = Duration::from_secs(2);
+pub const CALL_RETRY: Duration = Duration::from_secs(2);
 /// Calls before giving up on a service.
-const CALL_ATTEMPTS: u32 = 30;
+pub const CALL_ATTEMPTS: u32 = 30;
 /// No `/odom` for this long [wall]: the run stops with the reason.
 const ODOM_SILENT: Duration = Duration::from_secs(20);
 /// A leg not finished after this much sim time counts as blocked [s].

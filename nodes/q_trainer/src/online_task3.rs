@@ -2,11 +2,11 @@
 //! driving the simulated P3-DX through DDS on random cluttered maps, in lockstep.
 //!
 //! **The episodes are the executor's.** The trainer runs `policy_executor`'s own lockstep
-//! loop ([`policy_executor::lockstep_run::run`]) with an [`Executor`] that chooses the
+//! core ([`LockstepNode`], in the runtime's one loop) with an [`Executor`] that chooses the
 //! wall-following side at each hit point ε-greedily ([`Explore`]) and records each choice
 //! ([`OptionDecision`]): the sensed map, the localiser, the look-arounds, the recoveries and
 //! the motion are the node's, so a learned choice and an executed one are the same motion.
-//! Only the goals come from here ([`Episodes`], the loop's [`Goals`] source): each episode
+//! Only the goals come from here ([`Episodes`], the core's [`Goals`] source): each episode
 //! draws a case as the model does (`options::random_case`: a map with `occupied_fraction`
 //! of its cells occupied, a start and a goal joined by a path), puts it into the sim with
 //! `/sim/set_pose` (nav_msgs/srv/SetMap: the map and the start pose; the sim serves it at
@@ -30,17 +30,19 @@ use std::time::Instant;
 use grid_policy::navigator::{N_DECISION_STATES, N_OPTIONS, option_actions};
 use grid_policy::{GridInfo, Policy, StateEncoding, Task, TrainingStats};
 use gridmap::GridMap;
-use msgs::{
-    Bool, OccupancyGrid, Odometry, Path, PoseStamped, Range, SetMapRequest, StringMsg, Twist,
-    TwistStamped,
+use msgs::{OccupancyGrid, PoseStamped, SetMapRequest, SetMapResponse};
+use node_runtime::{CoreLoop, Log, NodeRuntimeCore, RequestId, smol};
+use policy_executor::lockstep_node::{
+    At, GoalStep, Goals, LockstepInput, LockstepNode, LockstepOutput, Step, Waits, idle,
 };
-use node_runtime::{LoopError, NodeRuntimeCore, Pub, Sub, qos, smol};
-use policy_executor::lockstep_run::{self, At, Goals, Io, Step, Wires, idle};
-use policy_executor::{Executor, Explore, Loaded, OptionDecision, Status};
+use policy_executor::lockstep_run::LockstepWires;
+use policy_executor::{Executor, Explore, Loaded, OptionDecision, Pose2, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::online_dds::{OnlineError, SetPoseClient, call_set_pose, set_pose_request};
+use crate::online_dds::{
+    CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, set_pose_request,
+};
 use crate::options::{Case, Drive, OptionsProgress, learn_episode, random_case};
 use crate::tabular::{EpsilonSchedule, QTable};
 
@@ -114,6 +116,9 @@ pub enum Task3RunError {
     Loop(#[from] node_runtime::LoopError),
     #[error(transparent)]
     Learner(#[from] Task3Error),
+    /// An episode could not be put into the sim or odometry.
+    #[error(transparent)]
+    SetUp(#[from] OnlineError),
     /// Shutdown came before the last episode.
     #[error("stopped after {done} of {episodes} episodes, no policy written")]
     Stopped { done: u64, episodes: u64 },
@@ -312,6 +317,8 @@ impl Task3Learner {
 enum Phase {
     /// The next case is to be put into the sim.
     SetUp,
+    /// The case is being put into the sim, then into odometry: the call under way.
+    Placing(EpisodePlan, Box<Call>),
     /// The case is in the sim; the robot stands still until this sim time [s] (the
     /// periods answered with a stop, no decision), then a fresh executor gets the goal.
     Settling(EpisodePlan, f64),
@@ -325,23 +332,23 @@ enum Phase {
 pub struct Episodes<'a> {
     learner: Task3Learner,
     executor_params: policy_executor::Params,
-    sim_set_pose: &'a SetPoseClient,
-    odom_set_pose: &'a SetPoseClient,
     map_frame: String,
     odom_frame: String,
     /// The node's frame prefix, the executor's too (goals come in the prefixed map frame).
     frame_prefix: String,
     phase: Phase,
+    /// Set-pose responses not yet looked at.
+    answers: Vec<SetPoseAnswer>,
+    /// The id of the next set-pose request.
+    next_id: u64,
     progress: &'a mut dyn FnMut(&OptionsProgress, &Task3Learner),
     started: Instant,
     /// Goals that ended with each status word (reached, failed: …).
     pub outcomes: Vec<(bool, String)>,
 }
 
-/// The service clients and frames of the set-up.
-pub struct SetUp<'a> {
-    pub sim_set_pose: &'a SetPoseClient,
-    pub odom_set_pose: &'a SetPoseClient,
+/// The frames of the set-up.
+pub struct SetUp {
     pub map_frame: String,
     pub odom_frame: String,
     pub frame_prefix: String,
@@ -352,18 +359,18 @@ impl<'a> Episodes<'a> {
     pub fn new(
         learner: Task3Learner,
         executor_params: policy_executor::Params,
-        setup: SetUp<'a>,
+        setup: SetUp,
         progress: &'a mut dyn FnMut(&OptionsProgress, &Task3Learner),
     ) -> Episodes<'a> {
         Episodes {
             learner,
             executor_params,
-            sim_set_pose: setup.sim_set_pose,
-            odom_set_pose: setup.odom_set_pose,
             map_frame: setup.map_frame,
             odom_frame: setup.odom_frame,
             frame_prefix: setup.frame_prefix,
             phase: Phase::SetUp,
+            answers: Vec::new(),
+            next_id: 0,
             progress,
             started: Instant::now(),
             outcomes: Vec::new(),
@@ -401,32 +408,123 @@ impl<'a> Episodes<'a> {
             .with_exploration(Explore::new(plan.epsilon, plan.explore_seed)))
     }
 
-    /// Puts `plan`'s map and start into the sim and odometry.
-    async fn place(
-        &self,
-        plan: &EpisodePlan,
-        shutdown: &node_runtime::Shutdown,
-    ) -> Result<(), OnlineError> {
-        let map = &plan.case.map;
-        let (x_m, y_m) = map.centre_of(plan.case.start);
-        let pose = policy_executor::Pose2 {
-            x_m,
-            y_m,
-            yaw_rad: 0.0,
-        };
+    /// The first call of `plan`'s set-up: its map and start into the sim.
+    fn sim_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<Call> {
+        let pose = start_pose(plan);
         let mut req: SetMapRequest = set_pose_request(&self.map_frame, pose);
-        req.map = map_msg(map, &self.map_frame);
-        call_set_pose(self.sim_set_pose, "/sim/set_pose", req, pose, shutdown).await?;
-        let req = set_pose_request(&self.odom_frame, pose);
-        call_set_pose(
-            self.odom_set_pose,
-            "/odometry/set_pose",
-            req,
-            pose,
-            shutdown,
-        )
-        .await
+        req.map = map_msg(&plan.case.map, &self.map_frame);
+        self.call(SetPoseService::Sim, req, pose, at)
     }
+
+    /// The second: odometry re-seeded at the start.
+    fn odom_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<Call> {
+        let pose = start_pose(plan);
+        let req = set_pose_request(&self.odom_frame, pose);
+        self.call(SetPoseService::Odometry, req, pose, at)
+    }
+
+    /// Sends `request` to `service` (its first attempt).
+    fn call(
+        &mut self,
+        service: SetPoseService,
+        request: SetMapRequest,
+        pose: Pose2,
+        at: &mut At<'_, SetPoseAsk>,
+    ) -> Box<Call> {
+        let mut c = Box::new(Call {
+            service,
+            request,
+            pose,
+            ids: Vec::new(),
+            until: at.wall,
+        });
+        self.attempt(&mut c, at);
+        c
+    }
+
+    /// Sends `c`'s request once more, with a new id, and waits [`CALL_RETRY`] for it.
+    fn attempt(&mut self, c: &mut Call, at: &mut At<'_, SetPoseAsk>) {
+        let id = RequestId(self.next_id);
+        self.next_id += 1;
+        c.ids.push(id);
+        c.until = at.wall + CALL_RETRY;
+        at.send(SetPoseAsk {
+            service: c.service,
+            id,
+            request: c.request.clone(),
+        });
+    }
+}
+
+/// Where `plan`'s robot starts: its start cell's centre, facing +x.
+fn start_pose(plan: &EpisodePlan) -> Pose2 {
+    let (x_m, y_m) = plan.case.map.centre_of(plan.case.start);
+    Pose2 {
+        x_m,
+        y_m,
+        yaw_rad: 0.0,
+    }
+}
+
+/// A set-pose service of the set-up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetPoseService {
+    /// `/sim/set_pose`: the map and the start.
+    Sim,
+    /// `/odometry/set_pose`: the start.
+    Odometry,
+}
+
+impl SetPoseService {
+    fn name(self) -> &'static str {
+        match self {
+            SetPoseService::Sim => "/sim/set_pose",
+            SetPoseService::Odometry => "/odometry/set_pose",
+        }
+    }
+}
+
+/// A set-pose request of the set-up (what the episodes send).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SetPoseAsk {
+    pub service: SetPoseService,
+    pub id: RequestId,
+    pub request: SetMapRequest,
+}
+
+impl node_runtime::Output for SetPoseAsk {
+    fn log(&self) -> Option<&Log> {
+        None
+    }
+}
+
+impl SetPoseAsk {
+    /// The request if it is `service`'s.
+    fn to(&self, service: SetPoseService) -> Option<(RequestId, SetMapRequest)> {
+        (self.service == service).then(|| (self.id, self.request.clone()))
+    }
+}
+
+/// A set-pose response (what the episodes take in).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SetPoseAnswer {
+    pub service: SetPoseService,
+    /// The request it answers.
+    pub id: RequestId,
+    pub response: SetMapResponse,
+}
+
+/// A set-pose call under way: asked again every [`CALL_RETRY`], up to [`CALL_ATTEMPTS`]
+/// times; an answer to any of its attempts (the same request) will do.
+#[derive(Debug)]
+struct Call {
+    service: SetPoseService,
+    request: SetMapRequest,
+    pose: Pose2,
+    /// Its attempts' ids.
+    ids: Vec<RequestId>,
+    /// The end of the latest attempt's wait [wall].
+    until: Instant,
 }
 
 /// `map` as the OccupancyGrid a `/sim/set_pose` carries (as the sim publishes `/map`).
@@ -435,14 +533,22 @@ pub fn map_msg(map: &GridMap, frame: &str) -> OccupancyGrid {
 }
 
 impl Goals for Episodes<'_> {
-    async fn at_decision(&mut self, at: At<'_>) -> Result<Step, LoopError> {
+    type Input = SetPoseAnswer;
+    type Output = SetPoseAsk;
+    type Error = Task3RunError;
+
+    fn on_input(&mut self, a: SetPoseAnswer) {
+        self.answers.push(a);
+    }
+
+    fn at_decision(&mut self, mut at: At<'_, SetPoseAsk>) -> Result<GoalStep, Task3RunError> {
         loop {
             match std::mem::replace(&mut self.phase, Phase::Done) {
-                Phase::Done => return Ok(Step::Stop),
+                Phase::Done => return Ok(GoalStep::Go(Step::Stop)),
                 Phase::Driving(plan) => {
                     if !idle(at.exec.status()) {
                         self.phase = Phase::Driving(plan);
-                        return Ok(Step::Decide);
+                        return Ok(GoalStep::Go(Step::Decide));
                     }
                     let reached = *at.exec.status() == Status::Reached;
                     self.outcomes.push((reached, at.exec.status().text()));
@@ -453,49 +559,90 @@ impl Goals for Episodes<'_> {
                         reached,
                     );
                     (self.progress)(&p, &self.learner);
-                    self.phase = if self.learner.done >= self.learner.cfg.episodes {
-                        Phase::Done
-                    } else {
-                        Phase::Quiet(at.t_s + QUIET_S)
-                    };
-                    if matches!(self.phase, Phase::Done) {
-                        return Ok(Step::Stop);
+                    if self.learner.done >= self.learner.cfg.episodes {
+                        self.phase = Phase::Done;
+                        return Ok(GoalStep::Go(Step::Stop));
                     }
-                    return Ok(Step::Decide);
+                    self.phase = Phase::Quiet(at.t_s + QUIET_S);
+                    return Ok(GoalStep::Go(Step::Decide));
                 }
                 Phase::Quiet(until_s) => {
                     if at.t_s < until_s {
                         self.phase = Phase::Quiet(until_s);
-                        return Ok(Step::Decide);
+                        return Ok(GoalStep::Go(Step::Decide));
                     }
                     self.phase = Phase::SetUp;
                 }
+                // The sim stands still at t (the period is not answered) while the case is
+                // put in.
                 Phase::SetUp => {
                     let plan = self.learner.plan();
-                    let shutdown = at.node.shutdown().clone();
-                    self.place(&plan, &shutdown)
-                        .await
-                        .map_err(LoopError::core)?;
-                    self.phase = Phase::Settling(plan, at.t_s + SETTLE_S);
-                    return Ok(Step::Hold);
+                    let call = self.sim_call(&plan, &mut at);
+                    let until = call.until;
+                    self.phase = Phase::Placing(plan, call);
+                    return Ok(GoalStep::WaitUntil(until));
+                }
+                Phase::Placing(plan, mut call) => {
+                    let answer = std::mem::take(&mut self.answers)
+                        .into_iter()
+                        .find(|a| a.service == call.service && call.ids.contains(&a.id));
+                    match answer {
+                        Some(a) if !a.response.success => {
+                            return Err(OnlineError::Refused {
+                                what: call.service.name(),
+                                x_m: call.pose.x_m,
+                                y_m: call.pose.y_m,
+                                yaw_rad: call.pose.yaw_rad,
+                            }
+                            .into());
+                        }
+                        Some(_) if call.service == SetPoseService::Sim => {
+                            let next = self.odom_call(&plan, &mut at);
+                            let until = next.until;
+                            self.phase = Phase::Placing(plan, next);
+                            return Ok(GoalStep::WaitUntil(until));
+                        }
+                        Some(_) => {
+                            self.phase = Phase::Settling(plan, at.t_s + SETTLE_S);
+                            return Ok(GoalStep::Go(Step::Hold));
+                        }
+                        None if at.wall < call.until => {
+                            let until = call.until;
+                            self.phase = Phase::Placing(plan, call);
+                            return Ok(GoalStep::WaitUntil(until));
+                        }
+                        // Lost while the service is still being discovered: asked again.
+                        None if call.ids.len() < CALL_ATTEMPTS as usize => {
+                            self.attempt(&mut call, &mut at);
+                            let until = call.until;
+                            self.phase = Phase::Placing(plan, call);
+                            return Ok(GoalStep::WaitUntil(until));
+                        }
+                        None => {
+                            return Err(OnlineError::NoReply {
+                                what: call.service.name(),
+                                attempts: CALL_ATTEMPTS,
+                            }
+                            .into());
+                        }
+                    }
                 }
                 Phase::Settling(plan, until_s) => {
                     if at.t_s < until_s {
                         self.phase = Phase::Settling(plan, until_s);
-                        return Ok(Step::Hold);
+                        return Ok(GoalStep::Go(Step::Hold));
                     }
                     // Every range from here on was measured at the new pose, every filter
                     // window refilled there: the executor starts with nothing sensed.
-                    *at.exec = self.executor(&plan).map_err(LoopError::core)?;
+                    *at.exec = self.executor(&plan)?;
                     let (x, y) = plan.case.map.centre_of(plan.case.goal);
                     let mut g = PoseStamped::default();
                     g.header.frame_id = self.map_frame.clone();
                     g.pose.position.x = x;
                     g.pose.position.y = y;
-                    let mut at = at;
-                    at.goal(&g)?;
+                    at.goal(&g);
                     self.phase = Phase::Driving(plan);
-                    return Ok(Step::Decide);
+                    return Ok(GoalStep::Go(Step::Decide));
                 }
             }
         }
@@ -557,47 +704,31 @@ pub struct Task3Summary {
 
 /// The trainer's endpoints: the executor's topics, and the two set-pose clients.
 pub struct Task3Wires {
-    odom: Sub<Odometry>,
-    bumper: Sub<Bool>,
-    ranges: Vec<Sub<Range>>,
-    wires: Wires,
-    sensed_map: Pub<OccupancyGrid>,
+    lockstep: LockstepWires,
     sim_set_pose: SetPoseClient,
     odom_set_pose: SetPoseClient,
 }
 
 impl Task3Wires {
     /// The executor's subscriptions and publishers (as policy_executor's, lockstep), and
-    /// clients of `/sim/set_pose` and `/odometry/set_pose`; paths in `map_frame_id`.
-    pub fn new(
-        node: &mut NodeRuntimeCore,
-        map_frame_id: &str,
-    ) -> Result<Task3Wires, node_runtime::WireError> {
+    /// clients of `/sim/set_pose` and `/odometry/set_pose`.
+    pub fn new(node: &mut NodeRuntimeCore) -> Result<Task3Wires, node_runtime::WireError> {
         Ok(Task3Wires {
-            odom: node.subscription::<Odometry>("odom", qos::reliable(10))?,
-            bumper: node.subscription::<Bool>("bumper", qos::reliable(10))?,
-            ranges: lockstep_run::ring_subscriptions(node)?,
-            wires: Wires {
-                cmd_vel: node.publisher::<Twist>("cmd_vel", qos::reliable(10))?,
-                cmd_vel_stamped: Some(
-                    node.publisher::<TwistStamped>("cmd_vel_stamped", qos::reliable(10))?,
-                ),
-                last_cmd: std::cell::Cell::new((0.0, 0.0)),
-                status: node.publisher::<StringMsg>("executor/status", qos::transient_local(1))?,
-                path: node.publisher::<Path>("executor/path", qos::reliable(1))?,
-                frame: map_frame_id.to_owned(),
-            },
-            sensed_map: node
-                .publisher::<OccupancyGrid>("executor/sensed_map", qos::transient_local(1))?,
+            lockstep: LockstepWires::new(node)?,
             sim_set_pose: node.service_client("sim/set_pose", "nav_msgs", "SetMap")?,
             odom_set_pose: node.service_client("odometry/set_pose", "nav_msgs", "SetMap")?,
         })
     }
 }
 
+/// How often the set-pose responses are looked for [wall].
+const SET_POSE_POLL: std::time::Duration = std::time::Duration::from_millis(5);
+
 /// Learns `learner`'s episodes through `w` on `node` (sim, sonar, odometry and
-/// velocity_controller running in lockstep), the executor with `executor_params`; calls
-/// `progress` after each episode. Returns the policy and the figures.
+/// velocity_controller running in lockstep): the executor's lockstep core
+/// ([`LockstepNode`]) with `executor_params`, its goals from [`Episodes`], in the
+/// runtime's one loop; calls `progress` after each episode. Returns the policy and the
+/// figures.
 pub fn train_online(
     node: &NodeRuntimeCore,
     w: &Task3Wires,
@@ -605,38 +736,63 @@ pub fn train_online(
     executor_params: policy_executor::Params,
     progress: &mut dyn FnMut(&OptionsProgress, &Task3Learner),
 ) -> Result<(Policy, Task3Summary), Task3RunError> {
-    let wires = &w.wires;
-    let (sim_set_pose, odom_set_pose) = (&w.sim_set_pose, &w.odom_set_pose);
     let started = Instant::now();
-    let mut episodes = Episodes::new(
+    let episodes = Episodes::new(
         learner,
         executor_params.clone(),
         SetUp {
-            sim_set_pose,
-            odom_set_pose,
             map_frame: node.frame(&executor_params.map_frame_id),
             odom_frame: node.frame("odom"),
             frame_prefix: node.frame_prefix().to_owned(),
         },
         progress,
     );
-    let mut exec = episodes.idle_executor()?;
-    let io = Io {
-        odom: &w.odom,
-        bumper: &w.bumper,
-        ranges: &w.ranges,
-        sensed_map: &w.sensed_map,
-    };
-    smol::block_on(lockstep_run::run(
-        node,
-        &executor_params,
-        &mut exec,
-        wires,
-        io,
-        &mut episodes,
-    ))
-    .map_err(Task3RunError::Loop)?;
-    wires.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
+    let exec = episodes.idle_executor()?;
+    let mut core = LockstepNode::new(
+        exec,
+        episodes,
+        executor_params.lockstep_sonar_rate_hz,
+        Waits::of(&executor_params),
+        &executor_params.map_frame_id,
+        w.lockstep.topics(),
+        node_runtime::system_wall_clock(),
+    );
+    let mut wiring = CoreLoop::new(node);
+    w.lockstep.wire(&mut wiring);
+    wiring
+        .client(
+            &w.sim_set_pose,
+            |id, response| {
+                LockstepInput::Goals(SetPoseAnswer {
+                    service: SetPoseService::Sim,
+                    id,
+                    response,
+                })
+            },
+            |o: &LockstepOutput<SetPoseAsk>| match o {
+                LockstepOutput::Goals(a) => a.to(SetPoseService::Sim),
+                _ => None,
+            },
+            SET_POSE_POLL,
+        )
+        .client(
+            &w.odom_set_pose,
+            |id, response| {
+                LockstepInput::Goals(SetPoseAnswer {
+                    service: SetPoseService::Odometry,
+                    id,
+                    response,
+                })
+            },
+            |o: &LockstepOutput<SetPoseAsk>| match o {
+                LockstepOutput::Goals(a) => a.to(SetPoseService::Odometry),
+                _ => None,
+            },
+            SET_POSE_POLL,
+        );
+    smol::block_on(wiring.run(&mut core, |o| w.lockstep.publish(o)))
+        .map_err(Task3RunError::Loop)?;
+    let (_, mut episodes) = core.into_parts();
     let outcomes = std::mem::take(&mut episodes.outcomes);
     let learner = episodes.into_learner();
     let wall_time_s = started.elapsed().as_secs_f64();

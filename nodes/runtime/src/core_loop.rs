@@ -9,7 +9,7 @@
 //! core that cannot go on, ends the node (after the core's [`NodeCore::stop`] outputs).
 
 use std::cell::RefCell;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
@@ -20,7 +20,9 @@ use pioneer_node::{Log, NodeCore, Output, RequestId, Wake};
 use msgs::RosMsg;
 
 use crate::Logger;
-use crate::node::{NodeRuntimeCore, Pending, ServiceClient, ServiceServer, Sub, WireError};
+use crate::node::{
+    NodeRuntimeCore, Pending, RmwRequestId, ServiceClient, ServiceServer, Sub, WireError,
+};
 
 /// Arrivals [`CoreLoop`] takes at most before a wake that is already due (each with what
 /// waits on the [`CoreLoop::input_first`] subscriptions ahead of it, at most this many of
@@ -149,26 +151,39 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         self
     }
 
-    /// A service client of the core's: each output `request` gives a request of is sent
-    /// on `client` (not published), and each response that came, looked for every `poll`
-    /// of wall time (ros2-client wakes no one for a client's responses), is the input
-    /// `wrap` makes of it (`poll` at least 1 ms). A response that does not decode is the
-    /// client's to count.
+    /// A service client of the core's: each output `request` gives a request of, with the
+    /// core's own [`RequestId`] for it, is sent on `client` (not published); each response
+    /// that came, looked for every `poll` of wall time (ros2-client wakes no one for a
+    /// client's responses), is the input `wrap` makes of it with the id of the request it
+    /// answers (`poll` at least 1 ms). So a core that asks again after a time-out can tell
+    /// a late answer to an earlier request from the answer to its latest. A response that
+    /// does not decode is the client's to count; one to a request this loop did not send
+    /// (another node's, or from before a restart) is passed over.
     pub fn client<Req: RosMsg + 'a, Resp: RosMsg + 'a>(
         &mut self,
         client: &'a ServiceClient<Req, Resp>,
-        wrap: impl Fn(Resp) -> C::Input + 'a,
-        request: fn(&C::Output) -> Option<Req>,
+        wrap: impl Fn(RequestId, Resp) -> C::Input + 'a,
+        request: fn(&C::Output) -> Option<(RequestId, Req)>,
         poll: Duration,
     ) -> &mut Self {
-        self.responders
-            .push(Box::new(move |o| request(o).map(|r| client.send(r))));
+        let sent: Rc<RefCell<BTreeMap<RmwRequestId, RequestId>>> = Rc::default();
+        let ids = Rc::clone(&sent);
+        self.responders.push(Box::new(move |o| {
+            let (key, r) = request(o)?;
+            Some(client.send(r).map(|id| {
+                ids.borrow_mut().insert(id, key);
+            }))
+        }));
         let poll = poll.max(Duration::from_millis(1));
         let responses = smol::Timer::interval(poll).flat_map(move |_| {
             let mut came = Vec::new();
             loop {
                 match client.try_response() {
-                    Ok(Some(r)) => came.push(Ok(Arrival::of(wrap(r)))),
+                    Ok(Some((id, r))) => {
+                        if let Some(key) = sent.borrow_mut().remove(&id) {
+                            came.push(Ok(Arrival::of(wrap(key, r))));
+                        }
+                    }
                     Ok(None) => break,
                     Err(e) => {
                         came.push(Err(e));
@@ -438,6 +453,7 @@ fn take<'a, C: NodeCore>(
 /// Logs a core's [`Log`] line on `log`.
 pub fn emit_log(log: &Logger, line: Log) {
     match line {
+        Log::Debug(s) => log.debug(s),
         Log::Info(s) => log.info(s),
         Log::Warn(s) => log.warn(s),
     }

@@ -32,7 +32,9 @@ pub use node::{
     discovery_range_from_env, domain_id_from_env, logger_name, new_context, new_secured_context,
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
-pub use pioneer_node::{Log, NodeCore, Output, RequestId, Streak, Wake};
+pub use pioneer_node::{
+    Log, NodeCore, Output, RequestId, Streak, Wake, WallClock, system_wall_clock,
+};
 pub use pioneer_params::{declare_params, node_params};
 pub use shutdown::{Shutdown, SignalHooks};
 

@@ -11,6 +11,7 @@ use ros2_client::{
     Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceMapping,
     ServiceTypeName, WriteError,
 };
+pub use ros2_client::service::RmwRequestId;
 
 use serde::{Deserialize, Serialize};
 
@@ -435,22 +436,23 @@ pub struct ServiceClient<Req: RosMsg, Resp: RosMsg> {
 }
 
 impl<Req: RosMsg, Resp: RosMsg> ServiceClient<Req, Resp> {
-    /// Sends `request` without waiting for its response (see [`ServiceClient::try_response`]).
-    pub fn send(&self, request: Req) -> Result<(), WireError> {
+    /// Sends `request` without waiting for its response (see [`ServiceClient::try_response`]);
+    /// the request's id, which its response carries.
+    pub fn send(&self, request: Req) -> Result<RmwRequestId, WireError> {
         self.inner
             .send_request(Wire(request))
-            .map(|_| ())
             .map_err(|e| self.failed("request", format!("{e:?}")))
     }
 
-    /// The next response that came and decodes, to any request this client sent, if any.
-    pub fn try_response(&self) -> Result<Option<Resp>, WireError> {
+    /// The next response that came and decodes, to any request this client sent, if any,
+    /// with the id of the request it answers.
+    pub fn try_response(&self) -> Result<Option<(RmwRequestId, Resp)>, WireError> {
         loop {
             match self.inner.receive_response() {
                 Ok(r) => {
-                    return Ok(r.map(|(_, Wire(resp))| {
+                    return Ok(r.map(|(id, Wire(resp))| {
                         self.bad.ok();
-                        resp
+                        (id, resp)
                     }));
                 }
                 Err(e) => self.skip(e)?,
