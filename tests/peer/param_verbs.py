@@ -26,16 +26,27 @@ from peerlib import check, main
 TIMEOUT_S = 15.0
 
 
-def call(node, srv_type, name, request, timeout=TIMEOUT_S, must_answer=True):
+# One client per service, kept for the run (as a long-lived rclpy tool keeps its clients):
+# each new client must first be matched by the server, which costs a discovery round.
+_clients = {}
+
+
+def call(node, srv_type, name, request, timeout=TIMEOUT_S, must_answer=True, fresh=False):
+    """Calls `name`; `fresh`: on a new client of its own (destroyed after the call)."""
     import rclpy
-    client = node.create_client(srv_type, name)
-    check(client.wait_for_service(timeout_sec=timeout), f"service {name} not available")
+    client = None if fresh else _clients.get(name)
+    if client is None:
+        client = node.create_client(srv_type, name)
+        check(client.wait_for_service(timeout_sec=timeout), f"service {name} not available")
+        if not fresh:
+            _clients[name] = client
     future = client.call_async(request)
     rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
     if must_answer:
         check(future.done(), f"no reply from {name} within {timeout} s")
     result = future.result() if future.done() else None
-    node.destroy_client(client)
+    if fresh:
+        node.destroy_client(client)
     return result
 
 
@@ -123,7 +134,7 @@ def mode_after_big_reply(node, target):
     names = list_names(node, target)
     t0 = time.time()
     big = call(node, GetParameters, f"{target}/get_parameters",
-               GetParameters.Request(names=names * 40), timeout=3.0, must_answer=False)
+               GetParameters.Request(names=names * 40), timeout=3.0, must_answer=False, fresh=True)
     # Whether or not that reply made it, the server must answer the next client at once.
     small = get(node, target, ["use_sim_time"])
     check(len(small) == 1 and small[0].type == ParameterType.PARAMETER_BOOL, f"after the big reply: {small}")

@@ -72,12 +72,28 @@ fn every_param_verb_behaves_as_on_rclcpp_on_every_node() {
         ("/recorder", "use_sim_time", None),
         ("/viz", "port", None),
     ];
-    for (node, read_only, run_time) in cases {
-        let mut args = vec!["verbs", *node, *read_only];
-        if let Some(r) = run_time {
-            args.push(r);
-        }
-        let out = ns.run_peer("param_verbs.py", &args, domain, PEER_TIMEOUT);
+    // The seven peers at once: a peer spends most of its time waiting (a request sent
+    // before the node matched the new client is resent at the writer's next heartbeat).
+    let outs = std::thread::scope(|s| {
+        let peers: Vec<_> = cases
+            .iter()
+            .map(|(node, read_only, run_time)| {
+                let ns = &ns;
+                s.spawn(move || {
+                    let mut args = vec!["verbs", *node, *read_only];
+                    if let Some(r) = run_time {
+                        args.push(r);
+                    }
+                    ns.run_peer("param_verbs.py", &args, domain, PEER_TIMEOUT)
+                })
+            })
+            .collect();
+        peers
+            .into_iter()
+            .map(|p| p.join().expect("a peer's thread"))
+            .collect::<Vec<_>>()
+    });
+    for ((node, _, run_time), out) in cases.iter().zip(outs) {
         let proc = nodes.iter().find(|p| format!("/{}", p.label()) == *node);
         assert_peer_ok(&out, proc);
         let j = out.json();
