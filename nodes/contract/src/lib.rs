@@ -29,8 +29,8 @@ pub trait NodeCore {
     type Input;
     /// What goes out.
     type Output: Output;
-    /// Why the node cannot go on.
-    type Error: std::fmt::Display;
+    /// Why the node cannot go on (kept typed to the loop's caller: `LoopError::Core`).
+    type Error: std::error::Error + Send + Sync + 'static;
 
     /// Outputs once the loop starts, before any input (e.g. a latched `/tf_static`).
     fn start(&mut self, _now: Time) -> Result<Vec<Self::Output>, Self::Error> {

@@ -75,9 +75,9 @@ pub enum ArmModeError {
     /// arm's joints is refused and the run goes on).
     #[error(transparent)]
     Decide(Box<ArmError>),
-    /// The episodes' loop ended on a core error it kept no typed error of (its line).
-    #[error("{0}")]
-    Loop(String),
+    /// The episodes' loop ended on an error that is not the core's.
+    #[error(transparent)]
+    Loop(LoopError),
 }
 
 impl From<ArmError> for ArmModeError {
@@ -285,7 +285,9 @@ pub async fn drive<D: Decider>(
     match ran {
         Ok(()) => Ok(core.into_parts()),
         Err(LoopError::Wire(e)) => Err(ArmModeError::Wire(e)),
-        Err(LoopError::Core(line)) => Err(core.take_failure().unwrap_or(ArmModeError::Loop(line))),
+        Err(e) => Err(e
+            .into_core::<ArmModeError>()
+            .unwrap_or_else(ArmModeError::Loop)),
     }
 }
 

@@ -84,9 +84,6 @@ pub struct ArmModeNode<D> {
     /// Joint states without the arm's joints (another publisher's): refused, said once per
     /// streak, not answered (the sim's own are).
     bad_states: Streak,
-    /// Why the run stopped, if it failed (the loop has its line; the caller takes the
-    /// typed error with [`ArmModeNode::take_failure`]).
-    failure: Option<ArmModeError>,
 }
 
 impl<D: Decider> ArmModeNode<D> {
@@ -108,22 +105,7 @@ impl<D: Decider> ArmModeNode<D> {
             reset_sent,
             heard: None,
             bad_states,
-            failure: None,
         }
-    }
-
-    /// Why the run failed, if it did (the core's last `Err`, typed).
-    pub fn take_failure(&mut self) -> Option<ArmModeError> {
-        self.failure.take()
-    }
-
-    /// Keeps `e` for [`ArmModeNode::take_failure`] and gives the loop its line.
-    fn failed<T>(&mut self, r: Result<T, ArmModeError>) -> Result<T, String> {
-        r.map_err(|e| {
-            let line = e.to_string();
-            self.failure = Some(e);
-            line
-        })
     }
 
     /// The run's end: the decider and every episode's outcome with its decisions.
@@ -176,10 +158,9 @@ impl<D: Decider> ArmModeNode<D> {
 impl<D: Decider> NodeCore for ArmModeNode<D> {
     type Input = ArmInput;
     type Output = ArmOutput;
-    /// The failure's line; the typed error is [`ArmModeNode::take_failure`]'s.
-    type Error = String;
+    type Error = ArmModeError;
 
-    fn start(&mut self, _now: Time) -> Result<Vec<ArmOutput>, String> {
+    fn start(&mut self, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
         let mut out: Vec<ArmOutput> = self.status("idle").into_iter().collect();
         out.push(ArmOutput::Log(Log::Info(format!(
             "waiting for the sim's arm on {}",
@@ -188,9 +169,8 @@ impl<D: Decider> NodeCore for ArmModeNode<D> {
         Ok(out)
     }
 
-    fn on(&mut self, input: ArmInput, _now: Time) -> Result<Vec<ArmOutput>, String> {
-        let r = self.take(input);
-        self.failed(r)
+    fn on(&mut self, input: ArmInput, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
+        self.take(input)
     }
 
     fn wake(&self) -> Option<Wake> {
@@ -202,9 +182,8 @@ impl<D: Decider> NodeCore for ArmModeNode<D> {
         retry.into_iter().chain(silent).min().map(Wake::Wall)
     }
 
-    fn on_wake(&mut self, _now: Time) -> Result<Vec<ArmOutput>, String> {
-        let r = self.limits();
-        self.failed(r)
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<ArmOutput>, ArmModeError> {
+        self.limits()
     }
 
     fn stop(&mut self, _now: Time) -> Vec<ArmOutput> {
@@ -438,15 +417,12 @@ mod tests {
         wall.pass(Duration::from_millis(1));
         let e = c.on_wake(Time::default()).unwrap_err();
         assert_eq!(
-            e,
+            e.to_string(),
             "no /arm/joint_states for 15 s: is sim running with arm_enabled?"
         );
         assert!(
-            matches!(
-                c.take_failure(),
-                Some(ArmModeError::SimSilent { secs: 15, .. })
-            ),
-            "the typed error is kept for the caller"
+            matches!(e, ArmModeError::SimSilent { secs: 15, .. }),
+            "typed: {e:?}"
         );
     }
 

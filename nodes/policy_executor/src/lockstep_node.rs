@@ -137,7 +137,7 @@ pub trait Goals {
     /// The source's own outputs (requests).
     type Output;
     /// Why the run cannot go on.
-    type Error: std::fmt::Display;
+    type Error: std::error::Error + Send + Sync + 'static;
 
     /// One of the source's inputs, at any time (kept for [`Goals::at_decision`]).
     fn on_input(&mut self, input: Self::Input);
@@ -460,8 +460,7 @@ where
         Ok(vec![
             LockstepOutput::Exec(Output::Log(Log::Info(format!(
                 "lockstep: deciding on each {} stamp, sonar at {} Hz, answers on /cmd_vel_stamped",
-                self.topics.odom,
-                self.sonar_rate_hz
+                self.topics.odom, self.sonar_rate_hz
             )))),
             LockstepOutput::Exec(Output::Status(StringMsg {
                 data: self.exec.status().text(),
@@ -498,7 +497,9 @@ where
 
     /// The robot is left standing: a zero `/cmd_vel`.
     fn stop(&mut self, _now: Time) -> Vec<Self::Output> {
-        vec![LockstepOutput::Exec(Output::CmdVel(Twist::planar(0.0, 0.0)))]
+        vec![LockstepOutput::Exec(Output::CmdVel(Twist::planar(
+            0.0, 0.0,
+        )))]
     }
 
     fn finished(&self) -> bool {
@@ -719,9 +720,16 @@ mod tests {
         let Some(Wake::Wall(u)) = c.wake() else {
             panic!("a sonar wait wakes on the wall clock, got {:?}", c.wake());
         };
-        assert_eq!(u, wall.now() + WAITS.goal, "the path not yet matched: the long wait");
+        assert_eq!(
+            u,
+            wall.now() + WAITS.goal,
+            "the path not yet matched: the long wait"
+        );
         wall.pass(Duration::from_secs(10));
-        assert!(c.on_wake(at(50 * MS)).expect("wake").is_empty(), "still waiting");
+        assert!(
+            c.on_wake(at(50 * MS)).expect("wake").is_empty(),
+            "still waiting"
+        );
         let out = on(&mut c, range(15, FIRING_NS), 50 * MS);
         let a = answers(&out);
         assert_eq!(a.len(), 1, "the last range completes the firing: {out:?}");
@@ -817,7 +825,11 @@ mod tests {
         wall.pass(Duration::from_secs(3));
         let out = on(&mut c, goal(2.25, 0.75), 10 * MS);
         let a = answers(&out);
-        assert_eq!(a.len(), 2, "the period's answer, then the repeat's: {out:?}");
+        assert_eq!(
+            a.len(),
+            2,
+            "the period's answer, then the repeat's: {out:?}"
+        );
         assert_eq!(a[0], a[1]);
         assert_eq!(a[0].0, 10 * MS);
         assert!(a[0].1 > 0.0);
@@ -873,7 +885,8 @@ mod tests {
             LockstepInput::Odom(o) => LockstepInput::<()>::Odom(o),
             _ => unreachable!(),
         };
-        c.on(LockstepInput::Bumper(false), at(10 * MS)).expect("bumper");
+        c.on(LockstepInput::Bumper(false), at(10 * MS))
+            .expect("bumper");
         let out = c.on(odom(10 * MS), at(10 * MS)).expect("held");
         assert_eq!(answers(&out), vec![(10 * MS, 0.0, 0.0)]);
         assert!(!c.finished());
@@ -882,7 +895,9 @@ mod tests {
         assert!(c.finished());
         assert_eq!(
             c.stop(at(20 * MS)),
-            vec![LockstepOutput::Exec(Output::CmdVel(Twist::planar(0.0, 0.0)))]
+            vec![LockstepOutput::Exec(Output::CmdVel(Twist::planar(
+                0.0, 0.0
+            )))]
         );
     }
 }

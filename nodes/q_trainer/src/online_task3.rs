@@ -40,9 +40,7 @@ use policy_executor::{Executor, Explore, Loaded, OptionDecision, Pose2, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::online_dds::{
-    CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, set_pose_request,
-};
+use crate::online_dds::{CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, set_pose_request};
 use crate::options::{Case, Drive, OptionsProgress, learn_episode, random_case};
 use crate::tabular::{EpsilonSchedule, QTable};
 
@@ -110,8 +108,7 @@ pub enum Task3Error {
 pub enum Task3RunError {
     #[error(transparent)]
     Wire(#[from] node_runtime::WireError),
-    /// The executor's loop ended on an error (a topic, a set-pose call refused or
-    /// unanswered).
+    /// The executor's loop ended on an error of the DDS stack.
     #[error(transparent)]
     Loop(#[from] node_runtime::LoopError),
     #[error(transparent)]
@@ -790,8 +787,10 @@ pub fn train_online(
             },
             SET_POSE_POLL,
         );
-    smol::block_on(wiring.run(&mut core, |o| w.lockstep.publish(o)))
-        .map_err(Task3RunError::Loop)?;
+    smol::block_on(wiring.run(&mut core, |o| w.lockstep.publish(o))).map_err(|e| {
+        e.into_core::<Task3RunError>()
+            .unwrap_or_else(Task3RunError::Loop)
+    })?;
     let (_, mut episodes) = core.into_parts();
     let outcomes = std::mem::take(&mut episodes.outcomes);
     let learner = episodes.into_learner();

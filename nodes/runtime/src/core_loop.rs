@@ -36,15 +36,24 @@ pub enum LoopError {
     /// The DDS stack failed (not a fault of a peer: those are counted, not fatal).
     #[error(transparent)]
     Wire(#[from] WireError),
-    /// The core cannot go on (its message).
+    /// The core cannot go on: its error, as the core gave it ([`LoopError::into_core`]).
     #[error("{0}")]
-    Core(String),
+    Core(Box<dyn std::error::Error + Send + Sync>),
 }
 
 impl LoopError {
-    /// A core's error (the core could not be made, or cannot go on).
-    pub fn core(e: impl std::fmt::Display) -> LoopError {
-        LoopError::Core(e.to_string())
+    /// A core's error (the core could not be made, or cannot go on): an error value, or
+    /// a line.
+    pub fn core(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> LoopError {
+        LoopError::Core(e.into())
+    }
+
+    /// The core's own error, if it was one of type `E`; else the loop's error unchanged.
+    pub fn into_core<E: std::error::Error + 'static>(self) -> Result<E, LoopError> {
+        match self {
+            LoopError::Core(e) => e.downcast::<E>().map(|e| *e).map_err(LoopError::Core),
+            other => Err(other),
+        }
     }
 }
 
@@ -456,5 +465,35 @@ pub fn emit_log(log: &Logger, line: Log) {
         Log::Debug(s) => log.debug(s),
         Log::Info(s) => log.info(s),
         Log::Warn(s) => log.warn(s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, thiserror::Error)]
+    #[error("no reply from {0}")]
+    struct NoReply(&'static str);
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("other")]
+    struct Other;
+
+    #[test]
+    fn a_cores_error_comes_back_typed_and_any_other_keeps_its_line() {
+        let e = LoopError::core(NoReply("/sim/set_pose"));
+        assert_eq!(e.to_string(), "no reply from /sim/set_pose");
+        assert_eq!(
+            e.into_core::<NoReply>().ok(),
+            Some(NoReply("/sim/set_pose"))
+        );
+        let not = LoopError::core(NoReply("/odometry/set_pose"))
+            .into_core::<Other>()
+            .expect_err("not an Other");
+        assert_eq!(not.to_string(), "no reply from /odometry/set_pose");
+        let line = LoopError::core("lockstep without a publisher");
+        assert_eq!(line.to_string(), "lockstep without a publisher");
+        assert!(line.into_core::<NoReply>().is_err());
     }
 }

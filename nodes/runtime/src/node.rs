@@ -7,11 +7,11 @@ use std::time::Duration;
 
 use futures::{FutureExt, StreamExt};
 use msgs::{RosMsg, Time};
+pub use ros2_client::service::RmwRequestId;
 use ros2_client::{
     Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceMapping,
     ServiceTypeName, WriteError,
 };
-pub use ros2_client::service::RmwRequestId;
 
 use serde::{Deserialize, Serialize};
 
