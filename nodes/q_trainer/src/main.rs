@@ -580,7 +580,7 @@ fn online_train(
     let progress = progress_publisher(node)?;
     let mut publish = logged(&mut episode_log, node, &progress, progress_rate_hz);
     let bar = progress_bar(budget);
-    let (policy, s) = session.run(&mut |ep, ret, ok, eps| {
+    let (policy, s) = session.run(node, &mut |ep, ret, ok, eps| {
         publish(ep, ret, ok, eps);
         bar.show(ep, ret, ok);
     })?;

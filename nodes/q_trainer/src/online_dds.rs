@@ -11,6 +11,15 @@
 //! `/odometry/set_pose` (the estimate there too, so `/odom` is in the map frame as the
 //! executor assumes).
 //!
+//! **On the node contract.** The learner is a [`NodeCore`], [`OnlineNode`], run by the
+//! runtime's one loop: its inputs are `/odom`, the ring, `/bumper` and the two set-pose
+//! answers (each with the id of its request), its outputs the commands, the answers, the
+//! set-pose requests, the progress and its log lines. The episodes are written as what
+//! they are, a sequence (place the robot, drive a leg, come to rest, learn): one coroutine
+//! ([`learn`]) that waits on the core's inputs and on wall-clock limits, which the core
+//! runs on after each input and at the instant a wait asks for ([`NodeCore::wake`]). Its
+//! unit tests drive it with a wall clock that moves only when they move it.
+//!
 //! **Lockstep** (learn.sh: the sim `lockstep`, velocity_controller `control_trigger:
 //! lockstep`, `real_time_factor 0`): every `/odom` stamped t read is answered once on
 //! `/cmd_vel_stamped` stamped t (the controller applies it to the period after t, and the
@@ -22,6 +31,10 @@
 //! ran behind the sim, braking late into border cells: grazes that depended on the load.)
 
 use std::cell::{Cell as Slot, RefCell};
+use std::collections::VecDeque;
+use std::pin::Pin;
+use std::rc::Rc;
+use std::task::{Context, Poll, Waker};
 use std::time::{Duration, Instant};
 
 use gridmap::Cell;
@@ -29,9 +42,10 @@ use msgs::{
     Bool, Header, OccupancyGrid, Odometry, PoseWithCovarianceStamped, Range, SetMapRequest,
     SetMapResponse, Time, Twist, TwistStamped,
 };
-use node_runtime::futures::{FutureExt, StreamExt, select, stream};
+use node_runtime::futures::{FutureExt, select};
 use node_runtime::{
-    Logger, NodeRuntimeCore, Pub, ServiceClient, Shutdown, Sub, WireError, qos, smol,
+    CoreLoop, Log, NodeCore, NodeRuntimeCore, Pub, RequestId, ServiceClient, Sub, Wake, WallClock,
+    WireError, qos, smol,
 };
 use policy_executor::localiser::{LocaliserConfig, RingFusion};
 use policy_executor::lockstep::RangeBuffer;
@@ -114,18 +128,200 @@ pub struct EpisodeResult {
 pub struct OnlineWires {
     odom: Sub<Odometry>,
     bumper: Sub<Bool>,
+    /// `/sonar/range_NN`, transducer by transducer.
+    ranges: Vec<Sub<Range>>,
     cmd_vel: Pub<Twist>,
     /// Lockstep: one per `/odom` read, stamped with it.
     cmd_vel_stamped: Pub<TwistStamped>,
+    sim_set_pose: SetPoseClient,
+    odom_set_pose: SetPoseClient,
+}
+
+impl OnlineWires {
+    /// The learner's endpoints.
+    pub fn new(node: &mut NodeRuntimeCore) -> Result<OnlineWires, WireError> {
+        Ok(OnlineWires {
+            ranges: policy_executor::lockstep_run::ring_subscriptions(node)?,
+            odom: node.subscription("odom", qos::reliable(10))?,
+            bumper: node.subscription("bumper", qos::reliable(10))?,
+            cmd_vel: node.publisher("cmd_vel", qos::reliable(10))?,
+            cmd_vel_stamped: node.publisher("cmd_vel_stamped", qos::reliable(10))?,
+            sim_set_pose: node.service_client("sim/set_pose", "nav_msgs", "SetMap")?,
+            odom_set_pose: node.service_client("odometry/set_pose", "nav_msgs", "SetMap")?,
+        })
+    }
+}
+
+/// A set-pose service of an episode's set-up (nav_msgs/srv/SetMap).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetPoseService {
+    /// `/sim/set_pose`: the robot (and for task 3 the map).
+    Sim,
+    /// `/odometry/set_pose`: the estimate.
+    Odometry,
+}
+
+impl SetPoseService {
+    /// The service's name, for the lines that say it refused or did not answer.
+    pub fn name(self) -> &'static str {
+        match self {
+            SetPoseService::Sim => "/sim/set_pose",
+            SetPoseService::Odometry => "/odometry/set_pose",
+        }
+    }
+}
+
+/// What comes into the online learner's core ([`OnlineNode`]).
+#[derive(Clone, Debug)]
+pub enum OnlineInput {
+    /// An `/odom` (boxed: its covariances make it the largest input).
+    Odom(Box<Odometry>),
+    /// A `/sonar/range_NN` of transducer `.0`.
+    Range(usize, Range),
+    /// A `/bumper`.
+    Bumper(bool),
+    /// A set-pose response to the request of that id.
+    SetPose(SetPoseService, RequestId, SetMapResponse),
+}
+
+/// What goes out of it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum OnlineOutput {
+    /// `/cmd_vel`.
+    CmdVel(Twist),
+    /// `/cmd_vel_stamped`: a period's answer.
+    Answer(TwistStamped),
+    /// A set-pose request (sent on its service's client).
+    SetPose(SetPoseService, RequestId, Box<SetMapRequest>),
+    /// An episode ended: its index, its return and the success over the last 100.
+    Progress {
+        episode: u64,
+        episode_return: f64,
+        success_rate: f64,
+    },
+    Log(Log),
+}
+
+impl node_runtime::Output for OnlineOutput {
+    fn log(&self) -> Option<&Log> {
+        match self {
+            OnlineOutput::Log(l) => Some(l),
+            _ => None,
+        }
+    }
+}
+
+impl OnlineOutput {
+    /// The request if it is one of `service`'s.
+    pub fn set_pose_to(&self, service: SetPoseService) -> Option<(RequestId, SetMapRequest)> {
+        match self {
+            OnlineOutput::SetPose(s, id, r) if *s == service => Some((*id, (**r).clone())),
+            _ => None,
+        }
+    }
+}
+
+/// The inputs the learner's run has been given, sorted, and the outputs it gave: shared by
+/// the core (which fills it and empties it) and its run (which reads and writes it).
+struct Io {
+    wall: WallClock,
+    odoms: RefCell<VecDeque<Odometry>>,
+    bumpers: RefCell<Vec<bool>>,
+    /// The ring's readings by firing, until a period takes them.
+    ranges: RefCell<RangeBuffer>,
+    answers: RefCell<Vec<(SetPoseService, RequestId, SetMapResponse)>>,
+    out: RefCell<Vec<OnlineOutput>>,
+    /// The earliest wall instant a wait under way wants to be looked at again.
+    wake: Slot<Option<Instant>>,
+    next_id: Slot<u64>,
+}
+
+impl Io {
+    fn new(wall: WallClock) -> Io {
+        let exec = policy_executor::Params::default();
+        Io {
+            wall,
+            odoms: RefCell::default(),
+            bumpers: RefCell::default(),
+            ranges: RefCell::new(RangeBuffer::new(
+                sonar::SONAR_COUNT,
+                1.0 / exec.lockstep_sonar_rate_hz,
+            )),
+            answers: RefCell::default(),
+            out: RefCell::default(),
+            wake: Slot::new(None),
+            next_id: Slot::new(0),
+        }
+    }
+
+    fn take(&self, input: OnlineInput) {
+        match input {
+            OnlineInput::Odom(o) => self.odoms.borrow_mut().push_back(*o),
+            OnlineInput::Range(i, r) => {
+                self.ranges
+                    .borrow_mut()
+                    .insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
+            }
+            OnlineInput::Bumper(b) => self.bumpers.borrow_mut().push(b),
+            OnlineInput::SetPose(s, id, r) => self.answers.borrow_mut().push((s, id, r)),
+        }
+    }
+
+    fn send(&self, o: OnlineOutput) {
+        self.out.borrow_mut().push(o);
+    }
+
+    fn log(&self, line: Log) {
+        self.send(OnlineOutput::Log(line));
+    }
+
+    fn now(&self) -> Instant {
+        (self.wall)()
+    }
+
+    /// Waits until `ready()` (true) or the wall clock's `deadline` (false). The core looks
+    /// again after each input, and at the earliest deadline waited for.
+    fn until<'a>(
+        &'a self,
+        deadline: Instant,
+        mut ready: impl FnMut() -> bool + 'a,
+    ) -> impl std::future::Future<Output = bool> + 'a {
+        std::future::poll_fn(move |_| {
+            if ready() {
+                return Poll::Ready(true);
+            }
+            if self.now() >= deadline {
+                return Poll::Ready(false);
+            }
+            let w = self.wake.get().map_or(deadline, |w| w.min(deadline));
+            self.wake.set(Some(w));
+            Poll::Pending
+        })
+    }
+}
+
+/// Frames of the learner's messages, as resolved.
+#[derive(Clone, Debug)]
+pub struct OnlineFrames {
+    /// The sim's set-pose frame (`map`).
+    pub map: String,
+    /// Odometry's set-pose frame (`odom`; the two coincide, DESIGN.md).
+    pub odom: String,
+    /// The frame of `/cmd_vel_stamped` (the executor's: `base_link`).
+    pub base: String,
+    /// The `/odom` topic, for the line that says it went silent.
+    pub odom_topic: String,
+}
+
+/// The learner's drive: what it keeps between the messages of its episodes.
+struct Drive {
+    io: Rc<Io>,
     /// The stamp of the last `/odom` read and not answered yet.
     unanswered: Slot<Option<Time>>,
     /// The newest stamp a command was sent for (a later `/odom` only is answered).
     answered_to: Slot<Option<Time>>,
     /// The command in force (v [m/s], ω [rad/s]): the last one sent.
     last_cmd: Slot<(f64, f64)>,
-    /// `/sonar/range_NN`, transducer by transducer, and the firings not taken yet.
-    ranges: Vec<Sub<Range>>,
-    range_buffer: RefCell<RangeBuffer>,
     /// The pose driven on: `/odom` fused with the ring on the known `arena`, as the
     /// executor localises.
     fusion: RefCell<RingFusion>,
@@ -135,16 +331,21 @@ pub struct OnlineWires {
     /// The last `/odom` as odometry gave it.
     last_odom: Slot<Pose2>,
     sonar_late_told: Slot<bool>,
-    sim_set_pose: SetPoseClient,
-    odom_set_pose: SetPoseClient,
-    /// Frames the set-pose calls give their pose in (`map` for the sim, `odom` for
-    /// odometry; the two coincide, DESIGN.md).
-    map_frame: String,
-    odom_frame: String,
-    /// The frame of `/cmd_vel_stamped` (the executor's: `base_link`).
-    base_frame: String,
-    log: Logger,
-    shutdown: Shutdown,
+    frames: OnlineFrames,
+}
+
+/// A set-pose request for `pose` in `frame`, with an empty map.
+pub fn set_pose_request(frame: &str, pose: Pose2) -> SetMapRequest {
+    let mut req = SetMapRequest {
+        initial_pose: PoseWithCovarianceStamped::default(),
+        ..SetMapRequest::default()
+    };
+    req.initial_pose.header.frame_id = frame.to_owned();
+    let p = &mut req.initial_pose.pose.pose;
+    p.position.x = pose.x_m;
+    p.position.y = pose.y_m;
+    p.orientation = msgs::Quaternion::from_yaw(pose.yaw_rad);
+    req
 }
 
 /// Why an online run could not start or go on.
@@ -183,6 +384,9 @@ pub enum OnlineError {
     Learner(#[from] crate::online::LearnerError),
     #[error("interrupted")]
     Interrupted,
+    /// The learner's loop ended on an error of the DDS stack.
+    #[error(transparent)]
+    Loop(node_runtime::LoopError),
 }
 
 /// The sim's arena from its latched `/map`, waiting up to `timeout` [wall].
@@ -204,68 +408,14 @@ pub async fn arena_from_map(
     })
 }
 
-/// A set-pose request for `pose` in `frame`, with an empty map.
-pub fn set_pose_request(frame: &str, pose: Pose2) -> SetMapRequest {
-    let mut req = SetMapRequest {
-        initial_pose: PoseWithCovarianceStamped::default(),
-        ..SetMapRequest::default()
-    };
-    req.initial_pose.header.frame_id = frame.to_owned();
-    let p = &mut req.initial_pose.pose.pose;
-    p.position.x = pose.x_m;
-    p.position.y = pose.y_m;
-    p.orientation = msgs::Quaternion::from_yaw(pose.yaw_rad);
-    req
-}
-
-/// Calls `what` with `req` (for `pose`), asking again every [`CALL_RETRY`] (a request can
-/// be lost while the service is still being discovered), up to [`CALL_ATTEMPTS`] times.
-pub async fn call_set_pose(
-    client: &SetPoseClient,
-    what: &'static str,
-    req: SetMapRequest,
-    pose: Pose2,
-    shutdown: &Shutdown,
-) -> Result<(), OnlineError> {
-    for _ in 0..CALL_ATTEMPTS {
-        let reply = select! {
-            r = client.call(req.clone()).fuse() => Some(r?),
-            _ = FutureExt::fuse(smol::Timer::after(CALL_RETRY)) => None,
-            () = shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
-        };
-        match reply {
-            Some(SetMapResponse { success: true }) => return Ok(()),
-            Some(_) => {
-                return Err(OnlineError::Refused {
-                    what,
-                    x_m: pose.x_m,
-                    y_m: pose.y_m,
-                    yaw_rad: pose.yaw_rad,
-                });
-            }
-            None => {}
-        }
-    }
-    Err(OnlineError::NoReply {
-        what,
-        attempts: CALL_ATTEMPTS,
-    })
-}
-
-impl OnlineWires {
-    /// The learner's wires; its pose is matched against `arena` (the sim's `/map`).
-    pub fn new(
-        node: &mut NodeRuntimeCore,
-        arena: gridmap::GridMap,
-    ) -> Result<OnlineWires, OnlineError> {
-        let ranges = policy_executor::lockstep_run::ring_subscriptions(node)?;
+impl Drive {
+    fn new(io: Rc<Io>, arena: gridmap::GridMap, frames: OnlineFrames) -> Drive {
         let exec = policy_executor::Params::default();
-        Ok(OnlineWires {
-            ranges,
-            range_buffer: RefCell::new(RangeBuffer::new(
-                sonar::SONAR_COUNT,
-                1.0 / exec.lockstep_sonar_rate_hz,
-            )),
+        Drive {
+            io,
+            unanswered: Slot::new(None),
+            answered_to: Slot::new(None),
+            last_cmd: Slot::new((0.0, 0.0)),
             fusion: RefCell::new(RingFusion::new(LocaliserConfig::of(&exec))),
             arena,
             ranges_from_ns: Slot::new(i64::MIN),
@@ -275,50 +425,37 @@ impl OnlineWires {
                 yaw_rad: 0.0,
             }),
             sonar_late_told: Slot::new(false),
-            odom: node.subscription("odom", qos::reliable(10))?,
-            bumper: node.subscription("bumper", qos::reliable(10))?,
-            cmd_vel: node.publisher("cmd_vel", qos::reliable(10))?,
-            cmd_vel_stamped: node.publisher("cmd_vel_stamped", qos::reliable(10))?,
-            unanswered: Slot::new(None),
-            answered_to: Slot::new(None),
-            last_cmd: Slot::new((0.0, 0.0)),
-            sim_set_pose: node.service_client("sim/set_pose", "nav_msgs", "SetMap")?,
-            odom_set_pose: node.service_client("odometry/set_pose", "nav_msgs", "SetMap")?,
-            map_frame: node.frame("map"),
-            odom_frame: node.frame("odom"),
-            base_frame: node.frame("base_link"),
-            log: node.logger().clone(),
-            shutdown: node.shutdown().clone(),
-        })
+            frames,
+        }
     }
 
-    fn stop(&self) -> Result<(), OnlineError> {
-        self.command(0.0, 0.0)
+    fn stop(&self) {
+        self.command(0.0, 0.0);
     }
 
     /// Sends (v [m/s], ω [rad/s]) on `/cmd_vel` (for whoever watches) and, stamped with the
     /// `/odom` read last if it is not answered yet, on `/cmd_vel_stamped`.
-    fn command(&self, v_mps: f64, w_radps: f64) -> Result<(), OnlineError> {
-        self.cmd_vel.publish(Twist::planar(v_mps, w_radps))?;
+    fn command(&self, v_mps: f64, w_radps: f64) {
+        self.io
+            .send(OnlineOutput::CmdVel(Twist::planar(v_mps, w_radps)));
         self.last_cmd.set((v_mps, w_radps));
         if let Some(t) = self.unanswered.take() {
-            self.answer(t, v_mps, w_radps)?;
+            self.answer(t, v_mps, w_radps);
         }
-        Ok(())
     }
 
     /// `/cmd_vel_stamped` stamped `t` (nothing for a period already answered: the sim's
     /// start hold sends its first period again until it is answered).
-    fn answer(&self, t: Time, v_mps: f64, w_radps: f64) -> Result<(), OnlineError> {
+    fn answer(&self, t: Time, v_mps: f64, w_radps: f64) {
         if self.answered_to.get().is_some_and(|a| t <= a) {
-            return Ok(());
+            return;
         }
         self.answered_to.set(Some(t));
-        let header = Header::new(t, self.base_frame.clone());
-        Ok(self.cmd_vel_stamped.publish(TwistStamped {
+        let header = Header::new(t, self.frames.base.clone());
+        self.io.send(OnlineOutput::Answer(TwistStamped {
             header,
             twist: Twist::planar(v_mps, w_radps),
-        })?)
+        }));
     }
 
     /// Zero volts with empty integrators from the `/odom` read last on, for
@@ -326,7 +463,7 @@ impl OnlineWires {
     /// (the controller answers every period up to it on the zero in force, which goes
     /// stale). Returns once an `/odom` past it is read (not answered yet).
     async fn quiet(&self) -> Result<(), OnlineError> {
-        self.cmd_vel.publish(Twist::planar(0.0, 0.0))?;
+        self.io.send(OnlineOutput::CmdVel(Twist::planar(0.0, 0.0)));
         self.last_cmd.set((0.0, 0.0));
         if self.unanswered.get().is_none() {
             self.next_odom().await?;
@@ -336,7 +473,7 @@ impl OnlineWires {
         };
         let until =
             Time::from_nanos(from.to_nanos() + (QUIET_BEFORE_SET_POSE_S * 1e9).round() as i64);
-        self.answer(until, 0.0, 0.0)?;
+        self.answer(until, 0.0, 0.0);
         loop {
             self.next_odom().await?;
             match self.unanswered.get() {
@@ -347,15 +484,52 @@ impl OnlineWires {
         }
     }
 
+    /// Calls `service` for `pose` (in `frame`), asking again every [`CALL_RETRY`] (a
+    /// request can be lost while the service is still being discovered), up to
+    /// [`CALL_ATTEMPTS`] times; an answer to any of the attempts (the same request) will do.
     async fn call(
         &self,
-        client: &SetPoseClient,
-        what: &'static str,
+        service: SetPoseService,
         frame: &str,
         pose: Pose2,
     ) -> Result<(), OnlineError> {
+        let io = &self.io;
         let req = set_pose_request(frame, pose);
-        call_set_pose(client, what, req, pose, &self.shutdown).await
+        // Late answers to an earlier call's attempts are not this call's.
+        io.answers.borrow_mut().clear();
+        let mut ids = Vec::new();
+        for _ in 0..CALL_ATTEMPTS {
+            let id = RequestId(io.next_id.get());
+            io.next_id.set(id.0 + 1);
+            ids.push(id);
+            io.send(OnlineOutput::SetPose(service, id, Box::new(req.clone())));
+            let mine = |a: &(SetPoseService, RequestId, SetMapResponse)| {
+                a.0 == service && ids.contains(&a.1)
+            };
+            if io
+                .until(io.now() + CALL_RETRY, || {
+                    io.answers.borrow().iter().any(mine)
+                })
+                .await
+            {
+                let success = io.answers.borrow().iter().any(|a| mine(a) && a.2.success);
+                io.answers.borrow_mut().clear();
+                return if success {
+                    Ok(())
+                } else {
+                    Err(OnlineError::Refused {
+                        what: service.name(),
+                        x_m: pose.x_m,
+                        y_m: pose.y_m,
+                        yaw_rad: pose.yaw_rad,
+                    })
+                };
+            }
+        }
+        Err(OnlineError::NoReply {
+            what: service.name(),
+            attempts: CALL_ATTEMPTS,
+        })
     }
 
     async fn next_odom(&self) -> Result<(Pose2, f64), OnlineError> {
@@ -367,14 +541,20 @@ impl OnlineWires {
         // A period read and not answered (a loop that only waited) gets the command in force.
         if let Some(t) = self.unanswered.take() {
             let (v, w) = self.last_cmd.get();
-            self.answer(t, v, w)?;
+            self.answer(t, v, w);
         }
-        let m = select! {
-            m = self.odom.recv().fuse() => m?,
-            _ = FutureExt::fuse(smol::Timer::after(ODOM_SILENT)) => {
-                return Err(OnlineError::OdomSilent { topic: self.odom.topic().to_owned(), secs: ODOM_SILENT.as_secs() });
-            }
-            () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
+        let io = &self.io;
+        if !io
+            .until(io.now() + ODOM_SILENT, || !io.odoms.borrow().is_empty())
+            .await
+        {
+            return Err(OnlineError::OdomSilent {
+                topic: self.frames.odom_topic.clone(),
+                secs: ODOM_SILENT.as_secs(),
+            });
+        }
+        let Some(m) = io.odoms.borrow_mut().pop_front() else {
+            unreachable!("an /odom is waiting")
         };
         let p = &m.pose.pose;
         let stamp_s = m.header.stamp.to_nanos() as f64 * 1e-9;
@@ -386,63 +566,36 @@ impl OnlineWires {
             yaw_rad: p.orientation.yaw(),
         };
         self.last_odom.set(odom);
-        let pose = self.fuse(odom, m.header.stamp).await?;
+        let pose = self.fuse(odom, m.header.stamp).await;
         Ok((pose, stamp_s, (tw.linear.x, tw.angular.z)))
     }
 
     /// The executor's lockstep order at the `/odom` stamped `t`: every ring reading stamped
     /// up to t (waiting for the whole latest firing at or before t, which the sim published
     /// before this period), oldest firing first, then the odometry; the fused pose.
-    async fn fuse(&self, odom: Pose2, t: Time) -> Result<Pose2, OnlineError> {
+    async fn fuse(&self, odom: Pose2, t: Time) -> Pose2 {
         let t_ns = t.to_nanos();
-        let waited = Instant::now();
-        loop {
-            {
-                let mut buffer = self.range_buffer.borrow_mut();
-                for (i, sub) in self.ranges.iter().enumerate() {
-                    while let Some(r) = sub.try_recv()? {
-                        buffer.insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
-                    }
-                }
-                if buffer.complete_for(t_ns) {
-                    break;
-                }
-            }
-            let Some(left) = SONAR_WAIT.checked_sub(waited.elapsed()) else {
-                if !self.sonar_late_told.replace(true) {
-                    self.log.warn(format!(
-                        "the sonar ring's readings for sim time {:.3} s did not all come within {} s: going on without them (told once)",
-                        t.to_secs_f64(),
-                        SONAR_WAIT.as_secs()
-                    ));
-                }
-                break;
-            };
-            // The next reading of any transducer (none is taken by the streams not chosen).
-            let mut any = stream::select_all(
-                self.ranges
-                    .iter()
-                    .enumerate()
-                    .map(|(i, sub)| Box::pin(sub.stream().map(move |m| (i, m)))),
-            );
-            select! {
-                r = any.select_next_some() => {
-                    let (i, m) = r;
-                    let r = m?;
-                    self.range_buffer.borrow_mut().insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
-                }
-                _ = FutureExt::fuse(smol::Timer::after(left)) => {}
-                () = self.shutdown.wait().fuse() => return Err(OnlineError::Interrupted),
-            }
+        let io = &self.io;
+        let whole = io
+            .until(io.now() + SONAR_WAIT, || {
+                io.ranges.borrow().complete_for(t_ns)
+            })
+            .await;
+        if !whole && !self.sonar_late_told.replace(true) {
+            io.log(Log::Warn(format!(
+                "the sonar ring's readings for sim time {:.3} s did not all come within {} s: going on without them (told once)",
+                t.to_secs_f64(),
+                SONAR_WAIT.as_secs()
+            )));
         }
-        let taken = self.range_buffer.borrow_mut().take_up_to(t_ns);
+        let taken = io.ranges.borrow_mut().take_up_to(t_ns);
         let mut fusion = self.fusion.borrow_mut();
         for (i, stamp_ns, r) in taken {
             if stamp_ns >= self.ranges_from_ns.get() {
                 fusion.on_range_at(&self.arena, i, r, stamp_ns as f64 * 1e-9);
             }
         }
-        Ok(fusion.predict(odom, t.to_secs_f64()))
+        fusion.predict(odom, t.to_secs_f64())
     }
 
     /// After an arrival: zero commands until `/odom` shows the robot at rest, and the pose
@@ -453,9 +606,9 @@ impl OnlineWires {
     /// of a legal move. At rest, the next leg's turn is a turn in place.
     async fn come_to_rest(&self, t0: f64) -> Result<(Pose2, bool), OnlineError> {
         loop {
-            self.stop()?;
+            self.stop();
             let (p, t, (v, w)) = self.next_odom_twist().await?;
-            if self.bumped()? {
+            if self.bumped() {
                 return Ok((p, true));
             }
             if (v.abs() < AT_REST_MPS && w.abs() < 5.0 * AT_REST_MPS) || t - t0 > REST_TIMEOUT_S {
@@ -464,37 +617,30 @@ impl OnlineWires {
         }
     }
 
-    /// True if a `/bumper` sample waiting says "in contact" (all waiting are taken).
-    fn bumped(&self) -> Result<bool, OnlineError> {
-        let mut any = false;
-        while let Some(b) = self.bumper.try_recv()? {
-            any |= b.data;
-        }
-        Ok(any)
+    /// True if a `/bumper` reading received says "in contact" (all of them are taken).
+    fn bumped(&self) -> bool {
+        let any = self.io.bumpers.borrow().iter().any(|&b| b);
+        self.io.bumpers.borrow_mut().clear();
+        any
     }
 
     /// Robot and estimate at rest at `pose`, the velocity controller at rest too
     /// ([`QUIET_BEFORE_SET_POSE_S`]); returns once `/odom` shows the pose.
     async fn place(&self, pose: Pose2) -> Result<Pose2, OnlineError> {
-        self.stop()?;
+        self.stop();
         // The `/odom` after the quiet is left unanswered: the sim holds at its period and
         // applies the set-pose there.
         self.quiet().await?;
-        self.call(&self.sim_set_pose, "/sim/set_pose", &self.map_frame, pose)
+        self.call(SetPoseService::Sim, &self.frames.map, pose)
             .await?;
-        self.call(
-            &self.odom_set_pose,
-            "/odometry/set_pose",
-            &self.odom_frame,
-            pose,
-        )
-        .await?;
+        self.call(SetPoseService::Odometry, &self.frames.odom, pose)
+            .await?;
         // The estimate starts again at odometry's new pose; the old pose's echoes left out.
         let at = self.unanswered.get().map_or(0, Time::to_nanos);
         self.ranges_from_ns
             .set(at + (RANGES_AFTER_SET_POSE_S * 1e9).round() as i64);
         self.fusion.borrow_mut().restart();
-        self.stop()?;
+        self.stop();
         loop {
             self.next_odom().await?;
             let p = self.last_odom.get();
@@ -503,7 +649,7 @@ impl OnlineWires {
                 && yaw_err.abs() < 10.0 * SETTLED_M
             {
                 // Contacts from before the set-pose are not this episode's.
-                self.bumped()?;
+                self.bumped();
                 return Ok(p);
             }
         }
@@ -521,8 +667,8 @@ impl OnlineWires {
         loop {
             let (p, t) = self.next_odom().await?;
             let t0 = *start_s.get_or_insert(t);
-            if self.bumped()? {
-                self.stop()?;
+            if self.bumped() {
+                self.stop();
                 return Ok((p, Leg::Contact));
             }
             let step = motion.step(p);
@@ -538,14 +684,14 @@ impl OnlineWires {
                 ));
             }
             if t - t0 > LEG_TIMEOUT_S {
-                self.stop()?;
-                self.log.warn(format!(
+                self.stop();
+                self.io.log(Log::Warn(format!(
                     "a leg to ({:.2}, {:.2}) took over {LEG_TIMEOUT_S} s of sim time: counted as blocked",
                     target_m.0, target_m.1
-                ));
+                )));
                 return Ok((p, Leg::Contact));
             }
-            self.command(step.v_mps, step.w_radps)?;
+            self.command(step.v_mps, step.w_radps);
         }
     }
 
@@ -553,7 +699,7 @@ impl OnlineWires {
     /// cell, greedy on Q; a completed move is backed up with its reward, a contact with
     /// [`crate::online::BUMP_REWARD`] and the robot is put back at the cell it left (as the
     /// model's blocked move leaves it).
-    pub async fn episode(
+    async fn episode(
         &self,
         learner: &mut OnlineLearner,
         motion: &mut MotionController,
@@ -586,20 +732,20 @@ impl OnlineWires {
                 // up as arrived, and the robot put back at rest at the cell's centre.
                 counts.bumps += 1;
                 counts.grazes += 1;
-                self.log.info(format!(
+                self.io.log(Log::Info(format!(
                     "graze: a legal move {cell} → {target} (goal {}) arrived, then touched while braking at ({:.3}, {:.3}) yaw {:.3}",
                     ep.goal, end.x_m, end.y_m, end.yaw_rad
-                ));
+                )));
             }
             if leg == Leg::Contact {
                 counts.bumps += 1;
                 let act = (target.m - cell.m, target.n - cell.n);
                 if arena.contains(target) && arena.move_allowed(cell, act.0, act.1) {
                     counts.grazes += 1;
-                    self.log.info(format!(
+                    self.io.log(Log::Info(format!(
                         "graze: a legal move {cell} → {target} (goal {}) ended in a contact at ({:.3}, {:.3}) yaw {:.3}, leg started at ({:.3}, {:.3}) yaw {:.3}",
                         ep.goal, end.x_m, end.y_m, end.yaw_rad, pose.x_m, pose.y_m, pose.yaw_rad
-                    ));
+                    )));
                 }
                 result.episode_return += learner.learn_bump(s, a, cell, ep.goal);
                 pose = self.place(at(cell, end.yaw_rad)).await?;
@@ -620,7 +766,7 @@ impl OnlineWires {
                 break;
             }
         }
-        self.stop()?;
+        self.stop();
         Ok(result)
     }
 }
@@ -686,6 +832,7 @@ pub struct OnlineSummary {
 pub struct OnlineSession {
     learner: OnlineLearner,
     wires: OnlineWires,
+    frames: OnlineFrames,
     run: OnlineRun,
 }
 
@@ -716,115 +863,430 @@ pub fn prepare(node: &mut NodeRuntimeCore, run: OnlineRun) -> Result<OnlineSessi
         planning: run.planning,
     };
     let learner = OnlineLearner::new(cfg, run.init.as_ref()).map_err(OnlineError::Learner)?;
-    let wires = OnlineWires::new(node, learner.arena().clone())?;
+    let wires = OnlineWires::new(node)?;
+    let frames = OnlineFrames {
+        map: node.frame("map"),
+        odom: node.frame("odom"),
+        base: node.frame("base_link"),
+        odom_topic: wires.odom.topic().to_owned(),
+    };
     Ok(OnlineSession {
         learner,
         wires,
+        frames,
         run,
     })
 }
 
+/// The learner's episodes, start to end: the report's loop, one episode after the other,
+/// until the budget or convergence; the policy and the figures. A coroutine over the
+/// core's inputs ([`Io`]): it waits where the episode waits for the robot (the next
+/// `/odom`, the ring's firing, a set-pose answer), and [`OnlineNode`] runs it on.
+async fn learn(
+    drive: Drive,
+    mut learner: OnlineLearner,
+    run: OnlineRun,
+) -> Result<(grid_policy::Policy, OnlineSummary), OnlineError> {
+    let mut motion = executor_motion();
+    let started = drive.io.now();
+    let mut summary = OnlineSummary::default();
+    let mut window = std::collections::VecDeque::with_capacity(100);
+    let budget = run.episodes.unwrap_or(MAX_EPISODES_UNTIL_CONVERGED);
+    let stop_at_convergence = run.until_converged || run.episodes.is_none();
+    let mut failing = learner.arena_check().failure.map(|f| f.pair());
+    for ep_index in 0..budget {
+        let ep = learner.draw_episode_at(failing);
+        let r = drive
+            .episode(&mut learner, &mut motion, ep, &mut summary.counts)
+            .await?;
+        summary.episodes = ep_index + 1;
+        if window.len() == 100 {
+            window.pop_front();
+        }
+        window.push_back(r.reached);
+        summary.success_rate = window.iter().filter(|&&b| b).count() as f64 / window.len() as f64;
+        drive.io.send(OnlineOutput::Progress {
+            episode: ep_index,
+            episode_return: r.episode_return,
+            success_rate: summary.success_rate,
+        });
+        // The arena check after every episode (a few thousand grid steps even on
+        // 10 × 10), so the figures say the very episode it converged at.
+        let check = learner.arena_check();
+        failing = check.failure.as_ref().map(|f| f.pair());
+        if (ep_index + 1) % LOG_EVERY == 0 {
+            let c = &summary.counts;
+            drive.io.log(Log::Info(format!(
+                    "episode {}: {} moves so far ({} ended in a contact: {} off the arena or into an obstacle, {} grazes of a legal move), last-100 success {:.0} %, {:.1} s; arena check: {}",
+                    ep_index + 1,
+                    c.moves,
+                    c.bumps,
+                    c.bumps - c.grazes,
+                    c.grazes,
+                    100.0 * summary.success_rate,
+                    drive.io.now().duration_since(started).as_secs_f64(),
+                    check.failure.as_ref().map_or_else(
+                        || format!("all {} pairs pass", check.pairs),
+                        |f| format!("fails {f}")
+                    ),
+                )));
+        }
+        if summary.converged_at.is_none() {
+            match check.failure {
+                None => {
+                    let at = (
+                        ep_index + 1,
+                        summary.counts.moves,
+                        drive.io.now().duration_since(started).as_secs_f64(),
+                    );
+                    summary.converged_at = Some(at);
+                    summary.not_converged = None;
+                    drive.io.log(Log::Info(format!(
+                            "converged: the greedy policy reaches the goal on the arena for all {} start × goal pairs after {} episodes, {} moves, {:.1} s",
+                            check.pairs, at.0, at.1, at.2
+                        )));
+                    if stop_at_convergence {
+                        break;
+                    }
+                }
+                Some(f) => summary.not_converged = Some(f.to_string()),
+            }
+        }
+    }
+    drive.stop();
+    summary.wall_time_s = drive.io.now().duration_since(started).as_secs_f64();
+    // What the file holds is judged, not a table seen earlier in the run (α = 1
+    // updates after a first convergence can undo it).
+    summary.not_converged = learner.arena_check().failure.map(|f| f.to_string());
+    let stats = grid_policy::TrainingStats {
+        method: match run.planning {
+            0 => format!("q-learning {}", run.step_size.describe()),
+            n => {
+                format!("dyna-q, {n} expected planning updates per move, aliased positions pooled")
+            }
+        },
+        // The report's greedy loop and rewards; with planning, learnt through a
+        // model of the moves as well.
+        mode: match run.planning {
+            0 => "seed-faithful-online",
+            _ => "dyna-q-online",
+        }
+        .into(),
+        episodes: summary.episodes,
+        q_updates: summary.counts.moves,
+        seed: run.seed,
+        wall_time_s: summary.wall_time_s,
+        converged: summary.not_converged.is_none(),
+        success_rate: summary.success_rate,
+    };
+    let policy = learner.policy(stats).map_err(OnlineError::Learner)?;
+    Ok((policy, summary))
+}
+
+/// What an online run gives: the policy and the figures.
+type Learnt = (grid_policy::Policy, OnlineSummary);
+
+/// The episodes' coroutine ([`learn`]) under way.
+type Run = Pin<Box<dyn std::future::Future<Output = Result<Learnt, OnlineError>>>>;
+
+/// The online learner of tasks 1 and 2 as a [`NodeCore`]: its inputs (`/odom`, the ring,
+/// `/bumper`, the set-pose answers) go to the episodes' coroutine ([`learn`]), which it
+/// runs on after each input and at the wall-clock instant its wait asks for (an `/odom`
+/// silent for 20 s, a firing incomplete for 20 s, a set-pose asked again after 2 s); its
+/// outputs are the coroutine's (commands, answers, requests, progress, log lines). The
+/// core is finished when the run is: [`OnlineNode::into_result`].
+pub struct OnlineNode {
+    io: Rc<Io>,
+    run: Option<Run>,
+    learnt: Option<Learnt>,
+}
+
+impl OnlineNode {
+    /// The run of `session` (its learner, frames and budget), waits on `wall`.
+    pub fn new(
+        learner: OnlineLearner,
+        run: OnlineRun,
+        frames: OnlineFrames,
+        wall: WallClock,
+    ) -> OnlineNode {
+        let io = Rc::new(Io::new(wall));
+        let drive = Drive::new(Rc::clone(&io), learner.arena().clone(), frames);
+        OnlineNode {
+            io,
+            run: Some(Box::pin(learn(drive, learner, run))),
+            learnt: None,
+        }
+    }
+
+    /// The policy and the figures, once the run has ended (`None` if it was stopped first).
+    pub fn into_result(self) -> Option<Learnt> {
+        self.learnt
+    }
+
+    /// Runs the coroutine on as far as its inputs allow; its outputs so far.
+    fn go_on(&mut self) -> Result<Vec<OnlineOutput>, OnlineError> {
+        self.io.wake.set(None);
+        if let Some(run) = self.run.as_mut() {
+            let mut cx = Context::from_waker(Waker::noop());
+            if let Poll::Ready(r) = run.as_mut().poll(&mut cx) {
+                self.run = None;
+                self.learnt = Some(r?);
+            }
+        }
+        Ok(std::mem::take(&mut *self.io.out.borrow_mut()))
+    }
+}
+
+impl NodeCore for OnlineNode {
+    type Input = OnlineInput;
+    type Output = OnlineOutput;
+    type Error = OnlineError;
+
+    fn start(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
+        self.go_on()
+    }
+
+    fn on(&mut self, input: OnlineInput, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
+        self.io.take(input);
+        self.go_on()
+    }
+
+    fn wake(&self) -> Option<Wake> {
+        self.io.wake.get().map(Wake::Wall)
+    }
+
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
+        self.go_on()
+    }
+
+    /// The robot is left standing.
+    fn stop(&mut self, _now: Time) -> Vec<OnlineOutput> {
+        vec![OnlineOutput::CmdVel(Twist::planar(0.0, 0.0))]
+    }
+
+    fn finished(&self) -> bool {
+        self.run.is_none()
+    }
+}
+
+/// How often the set-pose responses are looked for [wall].
+const SET_POSE_POLL: Duration = Duration::from_millis(5);
+
 impl OnlineSession {
-    /// Learns until the episode budget or convergence; returns the policy (the offline
-    /// trainer's file format) and the run's figures. `progress` gets
-    /// `(episode, return, success_rate, 0)` after every episode (seed-faithful: no ε).
+    /// Learns until the episode budget or convergence on `node`'s loop ([`OnlineNode`]);
+    /// returns the policy (the offline trainer's file format) and the run's figures.
+    /// `progress` gets `(episode, return, success_rate, 0)` after every episode
+    /// (seed-faithful: no ε).
     pub fn run(
         self,
+        node: &NodeRuntimeCore,
         progress: &mut dyn FnMut(u64, f64, f64, f64),
     ) -> Result<(grid_policy::Policy, OnlineSummary), OnlineError> {
         let OnlineSession {
-            mut learner,
+            learner,
             wires,
+            frames,
             run,
         } = self;
-        smol::block_on(async {
-            let mut motion = executor_motion();
-            let started = Instant::now();
-            let mut summary = OnlineSummary::default();
-            let mut window = std::collections::VecDeque::with_capacity(100);
-            let budget = run.episodes.unwrap_or(MAX_EPISODES_UNTIL_CONVERGED);
-            let stop_at_convergence = run.until_converged || run.episodes.is_none();
-            let mut failing = learner.arena_check().failure.map(|f| f.pair());
-            for ep_index in 0..budget {
-                let ep = learner.draw_episode_at(failing);
-                let r = wires
-                    .episode(&mut learner, &mut motion, ep, &mut summary.counts)
-                    .await?;
-                summary.episodes = ep_index + 1;
-                if window.len() == 100 {
-                    window.pop_front();
-                }
-                window.push_back(r.reached);
-                summary.success_rate =
-                    window.iter().filter(|&&b| b).count() as f64 / window.len() as f64;
-                progress(ep_index, r.episode_return, summary.success_rate, 0.0);
-                // The arena check after every episode (a few thousand grid steps even on
-                // 10 × 10), so the figures say the very episode it converged at.
-                let check = learner.arena_check();
-                failing = check.failure.as_ref().map(|f| f.pair());
-                if (ep_index + 1) % LOG_EVERY == 0 {
-                    let c = &summary.counts;
-                    wires.log.info(format!(
-                        "episode {}: {} moves so far ({} ended in a contact: {} off the arena or into an obstacle, {} grazes of a legal move), last-100 success {:.0} %, {:.1} s; arena check: {}",
-                        ep_index + 1,
-                        c.moves,
-                        c.bumps,
-                        c.bumps - c.grazes,
-                        c.grazes,
-                        100.0 * summary.success_rate,
-                        since_s(started),
-                        check.failure.as_ref().map_or_else(
-                            || format!("all {} pairs pass", check.pairs),
-                            |f| format!("fails {f}")
-                        ),
-                    ));
-                }
-                if summary.converged_at.is_none() {
-                    match check.failure {
-                        None => {
-                            let at = (ep_index + 1, summary.counts.moves, since_s(started));
-                            summary.converged_at = Some(at);
-                            summary.not_converged = None;
-                            wires.log.info(format!(
-                                "converged: the greedy policy reaches the goal on the arena for all {} start × goal pairs after {} episodes, {} moves, {:.1} s",
-                                check.pairs, at.0, at.1, at.2
-                            ));
-                            if stop_at_convergence {
-                                break;
-                            }
-                        }
-                        Some(f) => summary.not_converged = Some(f.to_string()),
-                    }
-                }
+        let mut core = OnlineNode::new(learner, run, frames, node_runtime::system_wall_clock());
+        let mut wiring = CoreLoop::new(node);
+        // A period's `/bumper` is published before its wheel states: read before its `/odom`.
+        wiring
+            .input_first(&wires.bumper, |b| OnlineInput::Bumper(b.data))
+            .input(&wires.odom, |o| OnlineInput::Odom(Box::new(o)));
+        for (i, r) in wires.ranges.iter().enumerate() {
+            wiring.input(r, move |m| OnlineInput::Range(i, m));
+        }
+        wiring
+            .client(
+                &wires.sim_set_pose,
+                |id, r| OnlineInput::SetPose(SetPoseService::Sim, id, r),
+                |o: &OnlineOutput| o.set_pose_to(SetPoseService::Sim),
+                SET_POSE_POLL,
+            )
+            .client(
+                &wires.odom_set_pose,
+                |id, r| OnlineInput::SetPose(SetPoseService::Odometry, id, r),
+                |o: &OnlineOutput| o.set_pose_to(SetPoseService::Odometry),
+                SET_POSE_POLL,
+            );
+        smol::block_on(wiring.run(&mut core, |o| match o {
+            OnlineOutput::CmdVel(t) => wires.cmd_vel.publish(t),
+            OnlineOutput::Answer(a) => wires.cmd_vel_stamped.publish(a),
+            OnlineOutput::Progress {
+                episode,
+                episode_return,
+                success_rate,
+            } => {
+                progress(episode, episode_return, success_rate, 0.0);
+                Ok(())
             }
-            wires.stop()?;
-            summary.wall_time_s = since_s(started);
-            // What the file holds is judged, not a table seen earlier in the run (α = 1
-            // updates after a first convergence can undo it).
-            summary.not_converged = learner.arena_check().failure.map(|f| f.to_string());
-            let stats = grid_policy::TrainingStats {
-                method: match run.planning {
-                    0 => format!("q-learning {}", run.step_size.describe()),
-                    n => format!(
-                        "dyna-q, {n} expected planning updates per move, aliased positions pooled"
-                    ),
-                },
-                // The report's greedy loop and rewards; with planning, learnt through a
-                // model of the moves as well.
-                mode: match run.planning {
-                    0 => "seed-faithful-online",
-                    _ => "dyna-q-online",
-                }
-                .into(),
-                episodes: summary.episodes,
-                q_updates: summary.counts.moves,
-                seed: run.seed,
-                wall_time_s: summary.wall_time_s,
-                converged: summary.not_converged.is_none(),
-                success_rate: summary.success_rate,
+            // Sent by the clients' wiring, logged by the loop.
+            OnlineOutput::SetPose(..) | OnlineOutput::Log(_) => Ok(()),
+        }))
+        .map_err(|e| match e.into_core::<OnlineError>() {
+            Ok(e) => e,
+            Err(e) => OnlineError::Loop(e),
+        })?;
+        core.into_result().ok_or(OnlineError::Interrupted)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use node_runtime::TestWall;
+
+    const MS: i64 = 1_000_000;
+
+    /// A task-1 run on the empty 3 × 3 arena of 0.5 m cells, seed 1, waits on `wall`.
+    fn core(wall: &TestWall) -> OnlineNode {
+        let arena = gridmap::GridMap::empty(3, 3, 0.5);
+        let cfg = crate::online::OnlineConfig {
+            task: grid_policy::Task::Task1,
+            arena: arena.clone(),
+            goal: None,
+            gamma: 0.9,
+            step_max: 12,
+            seed: 1,
+            step_size: crate::online::StepSize::SampleAverage,
+            planning: 0,
+        };
+        let learner = OnlineLearner::new(cfg, None).expect("a learner");
+        let run = OnlineRun {
+            task: grid_policy::Task::Task1,
+            goal: None,
+            expected_map: None,
+            episodes: Some(1),
+            until_converged: false,
+            gamma: 0.9,
+            step_max: Some(12),
+            seed: 1,
+            init: None,
+            step_size: crate::online::StepSize::SampleAverage,
+            planning: 0,
+        };
+        let frames = OnlineFrames {
+            map: "map".into(),
+            odom: "odom".into(),
+            base: "base_link".into(),
+            odom_topic: "/odom".into(),
+        };
+        OnlineNode::new(learner, run, frames, wall.clock())
+    }
+
+    fn odom(t_ns: i64) -> OnlineInput {
+        OnlineInput::Odom(Box::new(Odometry {
+            header: Header::new(Time::from_nanos(t_ns), "odom"),
+            child_frame_id: "base_link".into(),
+            ..Odometry::default()
+        }))
+    }
+
+    fn firing(c: &mut OnlineNode, stamp_ns: i64) {
+        for i in 0..sonar::SONAR_COUNT {
+            let r = Range {
+                header: Header::new(Time::from_nanos(stamp_ns), format!("sonar_{i:02}")),
+                range: 3.0,
+                max_range: 5.0,
+                ..Range::default()
             };
-            let policy = learner.policy(stats).map_err(OnlineError::Learner)?;
-            Ok((policy, summary))
-        })
+            c.on(OnlineInput::Range(i, r), Time::default())
+                .expect("a range");
+        }
+    }
+
+    fn requests(out: &[OnlineOutput]) -> Vec<(SetPoseService, RequestId)> {
+        out.iter()
+            .filter_map(|o| match o {
+                OnlineOutput::SetPose(s, id, _) => Some((*s, *id)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn answer(service: SetPoseService, id: u64, success: bool) -> OnlineInput {
+        OnlineInput::SetPose(service, RequestId(id), SetMapResponse { success })
+    }
+
+    #[test]
+    fn an_odom_silent_for_twenty_seconds_of_wall_time_ends_the_run_with_the_reason() {
+        let wall = TestWall::new();
+        let mut c = core(&wall);
+        let out = c.start(Time::default()).expect("start");
+        assert!(out.contains(&OnlineOutput::CmdVel(Twist::planar(0.0, 0.0))));
+        assert_eq!(c.wake(), Some(Wake::Wall(wall.now() + ODOM_SILENT)));
+        wall.pass(ODOM_SILENT - Duration::from_millis(1));
+        assert!(c.on_wake(Time::default()).expect("not yet").is_empty());
+        wall.pass(Duration::from_millis(1));
+        let e = c.on_wake(Time::default()).expect_err("silent");
+        assert_eq!(
+            e.to_string(),
+            "no /odom for 20 s: did odometry or the sim stop?"
+        );
+        assert!(c.finished(), "a failed run is over");
+        assert!(c.into_result().is_none(), "and gave no policy");
+    }
+
+    #[test]
+    fn a_set_pose_is_asked_again_with_a_new_id_an_earlier_attempts_answer_will_do_a_refusal_ends() {
+        let wall = TestWall::new();
+        let mut c = core(&wall);
+        c.start(Time::default()).expect("start");
+        // The quiet: the first period is answered by a zero stamped 1 s ahead.
+        let out = c.on(odom(10 * MS), Time::default()).expect("odom");
+        let stamped: Vec<i64> = out
+            .iter()
+            .filter_map(|o| match o {
+                OnlineOutput::Answer(a) => Some(a.header.stamp.to_nanos()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(stamped, vec![1010 * MS]);
+        // A period past it, its firing whole: the sim's set-pose is asked for.
+        firing(&mut c, 1000 * MS);
+        let out = c.on(odom(1020 * MS), Time::default()).expect("odom");
+        assert_eq!(requests(&out), vec![(SetPoseService::Sim, RequestId(0))]);
+        assert!(
+            !out.iter().any(|o| matches!(o, OnlineOutput::Answer(_))),
+            "the period of the set-pose stays unanswered: {out:?}"
+        );
+        assert_eq!(c.wake(), Some(Wake::Wall(wall.now() + CALL_RETRY)));
+        wall.pass(CALL_RETRY);
+        let out = c.on_wake(Time::default()).expect("retry");
+        assert_eq!(requests(&out), vec![(SetPoseService::Sim, RequestId(1))]);
+        // An answer of another service, or of no attempt of this call, is not this call's.
+        let out = c
+            .on(answer(SetPoseService::Odometry, 1, true), Time::default())
+            .expect("not this call's");
+        assert!(requests(&out).is_empty());
+        let out = c
+            .on(answer(SetPoseService::Sim, 0, true), Time::default())
+            .expect("the first attempt's answer");
+        assert_eq!(
+            requests(&out),
+            vec![(SetPoseService::Odometry, RequestId(2))]
+        );
+        let e = c
+            .on(answer(SetPoseService::Odometry, 2, false), Time::default())
+            .expect_err("refused");
+        let line = e.to_string();
+        assert!(
+            line.starts_with("/odometry/set_pose refused (")
+                && line.ends_with("(the node's log says why)"),
+            "{line}"
+        );
+        assert!(
+            matches!(
+                e,
+                OnlineError::Refused {
+                    what: "/odometry/set_pose",
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(c.finished(), "a failed run is over");
+        assert!(c.into_result().is_none(), "and gave no policy");
     }
 }

@@ -40,7 +40,9 @@ use policy_executor::{Executor, Explore, Loaded, OptionDecision, Pose2, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::online_dds::{CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, set_pose_request};
+use crate::online_dds::{
+    CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, SetPoseService, set_pose_request,
+};
 use crate::options::{Case, Drive, OptionsProgress, learn_episode, random_case};
 use crate::tabular::{EpsilonSchedule, QTable};
 
@@ -460,24 +462,6 @@ fn start_pose(plan: &EpisodePlan) -> Pose2 {
         x_m,
         y_m,
         yaw_rad: 0.0,
-    }
-}
-
-/// A set-pose service of the set-up.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SetPoseService {
-    /// `/sim/set_pose`: the map and the start.
-    Sim,
-    /// `/odometry/set_pose`: the start.
-    Odometry,
-}
-
-impl SetPoseService {
-    fn name(self) -> &'static str {
-        match self {
-            SetPoseService::Sim => "/sim/set_pose",
-            SetPoseService::Odometry => "/odometry/set_pose",
-        }
     }
 }
 

@@ -33,7 +33,7 @@ pub use node::{
 };
 pub use params::{Invalid, NodeParams, ParamValue, Refusal, check_positive, check_range};
 pub use pioneer_node::{
-    Log, NodeCore, Output, RequestId, Streak, Wake, WallClock, system_wall_clock,
+    Log, NodeCore, Output, RequestId, Streak, TestWall, Wake, WallClock, system_wall_clock,
 };
 pub use pioneer_params::{declare_params, node_params};
 pub use shutdown::{Shutdown, SignalHooks};
