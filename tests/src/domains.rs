@@ -157,6 +157,8 @@ pub const CORE_LOOP: u16 = 224;
 pub const CORE_LOOP_DUE: u16 = 225;
 /// Arm episodes while another publisher's joint states come on `/arm/joint_states`.
 pub const ARM_FOREIGN_STATES: u16 = 226;
+/// `core_loop_dds.rs`: a core that asks for the same past wake again.
+pub const CORE_LOOP_SPENT_WAKE: u16 = 227;
 /// The soak (`launch_scripts/soak.sh`, by hand, not CI): README's figures were measured on it.
 pub const SOAK: u16 = 43;
 /// Lockstep evaluation (executor_eval at rtf 0), first of two runs with the same seed.
@@ -277,6 +279,7 @@ pub const ALL: &[u16] = &[
     CORE_LOOP,
     CORE_LOOP_DUE,
     ARM_FOREIGN_STATES,
+    CORE_LOOP_SPENT_WAKE,
     SOAK,
 ];
 

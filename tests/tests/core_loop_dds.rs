@@ -5,7 +5,9 @@
 //! wake that answers, and the loop's end on shutdown. The client is the runtime's typed
 //! `ServiceClient`. And a core whose wake is always due (the sim stepping unpaced): the
 //! loop still takes every input, at most `DRAIN_MAX` between two wakes, and ends on
-//! shutdown.
+//! shutdown. And a defective core that asks again for the wake it was just given: the loop
+//! does not turn on it without a pause (the core is woken for it once, the defect is
+//! logged), and it still answers inputs and ends on shutdown.
 //! (rclpy calls the sim's deferred `/sim/reset` in `physical_loop_dds.rs`.)
 
 use std::time::{Duration, Instant};
@@ -376,5 +378,84 @@ fn a_wake_always_due_still_takes_every_input_at_most_drain_max_between_wakes_and
     println!(
         "{pings} pings taken with {wakes_during} wakes among them (at most {most_between} between two); {wakes} wakes in all; stopped {stopped_in:?} after the request"
     );
+    drop(client_node);
+}
+
+/// A defective core: it always asks for the same wake, an instant in the past, and counts
+/// the times it is woken; a ping is answered with that count.
+struct SameWake {
+    at: Instant,
+    wakes: u64,
+}
+
+impl NodeCore for SameWake {
+    type Input = In;
+    type Output = Out;
+    type Error = std::convert::Infallible;
+
+    fn on(&mut self, input: In, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        Ok(match input {
+            In::Ping(_) => vec![Out::Pong(StringMsg {
+                data: self.wakes.to_string(),
+            })],
+            In::Later(_) => Vec::new(),
+        })
+    }
+
+    fn wake(&self) -> Option<Wake> {
+        Some(Wake::Wall(self.at))
+    }
+
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<Out>, Self::Error> {
+        self.wakes += 1;
+        Ok(Vec::new())
+    }
+}
+
+#[test]
+fn a_core_asking_again_for_the_wake_it_was_given_is_woken_once_and_still_served() {
+    let d = domains::CORE_LOOP_SPENT_WAKE;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let server = std::thread::spawn(move || -> Result<u64, String> {
+        let mut n = node("same_wake", d);
+        let (ping, pong) = server_ends(&mut n, 10);
+        tx.send(n.shutdown().clone()).expect("the test waits");
+        let mut core = SameWake {
+            at: Instant::now(),
+            wakes: 0,
+        };
+        let mut wiring = CoreLoop::new(&n);
+        wiring.input(&ping, In::Ping);
+        smol::block_on(wiring.run(&mut core, pongs_on(&pong))).map_err(|e| e.to_string())?;
+        Ok(core.wakes)
+    });
+    let shutdown = rx.recv().expect("the server node started");
+    let mut client_node = node("asker_of_wakes", d);
+    let (ping, pong) = client_ends(&mut client_node, 10);
+    // Ping every 200 ms until the core answers (it has matched), then wait 1 s and ask again.
+    let ask = || {
+        smol::block_on(async {
+            for _ in 0..100 {
+                ping.publish(StringMsg { data: "n?".into() }).expect("ping");
+                let mut t = FutureExt::fuse(smol::Timer::after(Duration::from_millis(200)));
+                select! {
+                    m = pong.recv().fuse() => return Some(m.expect("pong").data),
+                    _ = t => {}
+                }
+            }
+            None
+        })
+    };
+    let first = ask().expect("the core never answered");
+    std::thread::sleep(Duration::from_secs(1));
+    let later = ask().expect("the core stopped answering");
+    shutdown.request();
+    let wakes = server
+        .join()
+        .expect("the server's thread")
+        .expect("the loop ends on shutdown");
+    // A loop that turned on the wake would have woken the core millions of times.
+    assert_eq!((first.as_str(), later.as_str()), ("1", "1"), "woken once");
+    assert_eq!(wakes, 1);
     drop(client_node);
 }

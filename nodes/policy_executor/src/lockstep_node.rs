@@ -210,8 +210,9 @@ pub struct LockstepNode<G> {
     pending: Option<(Odometry, Stage)>,
     /// After a sonar wait given up on: no more waits until a firing is complete again.
     sonar_passing: bool,
-    /// A firing was complete once (the sonar path is matched), and a `/bumper` came.
+    /// A firing was complete once (the sonar path is matched).
     sonar_matched: bool,
+    /// A `/bumper` came (or the first decision's wait for one was given up on).
     bumper_seen: bool,
     sensed_last: Option<Vec<i8>>,
     /// The source said [`Step::Stop`].
@@ -266,6 +267,19 @@ impl<G: Goals> LockstepNode<G> {
             self.waits.sonar
         } else {
             self.waits.goal
+        }
+    }
+
+    /// Keeps an `/odom` for when the decision under way is done. A copy of the period
+    /// waited on, or of the one queued last (the sim sends its period again every 0.2 s
+    /// while it waits, and odometry re-sends its `/odom`), is dropped: the period's
+    /// answer goes out when it is decided, and a 30 s goal wait would otherwise keep 150.
+    fn queue(&mut self, o: Odometry) {
+        let stamp = o.header.stamp;
+        let waited_on = self.pending.as_ref().map(|(p, _)| p.header.stamp);
+        let last = self.odoms.back().map(|q| q.header.stamp);
+        if waited_on != Some(stamp) && last != Some(stamp) {
+            self.odoms.push_back(o);
         }
     }
 
@@ -470,7 +484,7 @@ where
 
     fn on(&mut self, input: Self::Input, now: Time) -> Result<Vec<Self::Output>, G::Error> {
         match input {
-            LockstepInput::Odom(o) => self.odoms.push_back(*o),
+            LockstepInput::Odom(o) => self.queue(*o),
             LockstepInput::Range(i, m) => self.decider.on_range(i, &m),
             LockstepInput::Bumper(b) => self.bumpers.push(b),
             LockstepInput::Goals(g) => self.goals.on_input(g),
@@ -815,7 +829,7 @@ mod tests {
     }
 
     #[test]
-    fn a_goal_that_comes_during_the_wait_is_taken_at_that_period_and_a_repeat_is_answered_alike() {
+    fn a_goal_that_comes_during_the_wait_is_taken_there_and_a_later_repeat_is_answered_alike() {
         let wall = TestWall::new();
         let mut c = core(&wall);
         on(&mut c, LockstepInput::Bumper(false), 10 * MS);
@@ -827,19 +841,46 @@ mod tests {
         let a = answers(&out);
         assert_eq!(
             a.len(),
-            2,
-            "the period's answer, then the repeat's: {out:?}"
+            1,
+            "the period's answer (its copy not kept): {out:?}"
         );
-        assert_eq!(a[0], a[1]);
         assert_eq!(a[0].0, 10 * MS);
         assert!(a[0].1 > 0.0);
         assert!(out.contains(&LockstepOutput::Exec(Output::Log(Log::Info(
             "goal (2.250, 0.750) m in `map` at sim time 0.010 s".into()
         )))));
-        // One more repeat gets the same answer; an older period none.
+        // A repeat after the decision gets the same answer; an older period none.
         let again = on(&mut c, odom(10 * MS), 10 * MS);
-        assert_eq!(answers(&again), a[..1]);
+        assert_eq!(answers(&again), a);
         assert!(answers(&on(&mut c, odom(5 * MS), 10 * MS)).is_empty());
+    }
+
+    #[test]
+    fn copies_of_the_period_waited_on_are_not_kept_and_the_next_period_is_decided_after_it() {
+        let wall = TestWall::new();
+        let mut c = core(&wall);
+        on(&mut c, LockstepInput::Bumper(false), 10 * MS);
+        assert!(answers(&on(&mut c, odom(10 * MS), 10 * MS)).is_empty());
+        // The sim's resends of 10 ms over a long goal wait: none kept.
+        for _ in 0..150 {
+            assert!(answers(&on(&mut c, odom(10 * MS), 10 * MS)).is_empty());
+        }
+        let out = on(&mut c, goal(2.25, 0.75), 10 * MS);
+        assert_eq!(answers(&out).len(), 1, "the period's answer only: {out:?}");
+        // The next period waits for its firing; its copies and an old period meanwhile
+        // change nothing: it is decided once, when the firing is whole.
+        assert!(answers(&on(&mut c, odom(40 * MS), 40 * MS)).is_empty());
+        for _ in 0..5 {
+            assert!(answers(&on(&mut c, odom(40 * MS), 40 * MS)).is_empty());
+        }
+        assert!(answers(&on(&mut c, odom(10 * MS), 40 * MS)).is_empty());
+        for i in 0..15 {
+            assert!(answers(&on(&mut c, range(i, FIRING_NS), 40 * MS)).is_empty());
+        }
+        let out = on(&mut c, range(15, FIRING_NS), 40 * MS);
+        let a = answers(&out);
+        assert_eq!(a.len(), 1, "{out:?}");
+        assert_eq!(a[0].0, 40 * MS);
     }
 
     /// A source that holds the period at 10 ms and stops the run at 20 ms.

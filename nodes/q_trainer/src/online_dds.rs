@@ -73,7 +73,7 @@ const SETTLED_M: f64 = 0.01;
 /// stale, braked its reference to zero and emptied its integrators (0 V on the motors).
 /// In lockstep the learner says so with one zero command stamped this far ahead: the
 /// controller answers the periods up to that stamp at once, on the command in force, which
-/// ages past its timeout ([`OnlineWires::quiet`]).
+/// ages past its timeout (`Drive::quiet`).
 /// Without it the PI state of the leg before — wound up while the bumper held the robot
 /// against a wall — drove the robot, put back at rest at a cell centre, 5–7 cm along its
 /// heading in the next half second: into the wall it had just touched, a graze of the next
@@ -256,7 +256,15 @@ impl Io {
 
     fn take(&self, input: OnlineInput) {
         match input {
-            OnlineInput::Odom(o) => self.odoms.borrow_mut().push_back(*o),
+            OnlineInput::Odom(o) => {
+                // A copy of the `/odom` queued last (the sim sends its period again every
+                // 0.2 s while it waits, e.g. on a set-pose call) is not kept: the queue
+                // stays short however long a wait lasts.
+                let mut q = self.odoms.borrow_mut();
+                if q.back().map(|b| b.header.stamp) != Some(o.header.stamp) {
+                    q.push_back(*o);
+                }
+            }
             OnlineInput::Range(i, r) => {
                 self.ranges
                     .borrow_mut()
@@ -512,7 +520,13 @@ impl Drive {
                 })
                 .await
             {
-                let success = io.answers.borrow().iter().any(|a| mine(a) && a.2.success);
+                // The first answer that came is the call's.
+                let success = io
+                    .answers
+                    .borrow()
+                    .iter()
+                    .find(|a| mine(a))
+                    .is_some_and(|a| a.2.success);
                 io.answers.borrow_mut().clear();
                 return if success {
                     Ok(())
@@ -998,11 +1012,13 @@ type Run = Pin<Box<dyn std::future::Future<Output = Result<Learnt, OnlineError>>
 pub struct OnlineNode {
     io: Rc<Io>,
     run: Option<Run>,
-    learnt: Option<Learnt>,
+    /// How the run ended.
+    ended: Option<Result<Learnt, OnlineError>>,
 }
 
 impl OnlineNode {
-    /// The run of `session` (its learner, frames and budget), waits on `wall`.
+    /// The run of `learner` as `run` asks (its budget, its stop at convergence), its
+    /// messages in `frames`, its waits on `wall`.
     pub fn new(
         learner: OnlineLearner,
         run: OnlineRun,
@@ -1014,49 +1030,52 @@ impl OnlineNode {
         OnlineNode {
             io,
             run: Some(Box::pin(learn(drive, learner, run))),
-            learnt: None,
+            ended: None,
         }
     }
 
-    /// The policy and the figures, once the run has ended (`None` if it was stopped first).
-    pub fn into_result(self) -> Option<Learnt> {
-        self.learnt
+    /// How the run ended: the policy and the figures, or why it could not go on (`None`
+    /// if it was stopped first).
+    pub fn into_result(self) -> Option<Result<Learnt, OnlineError>> {
+        self.ended
     }
 
-    /// Runs the coroutine on as far as its inputs allow; its outputs so far.
-    fn go_on(&mut self) -> Result<Vec<OnlineOutput>, OnlineError> {
+    /// Runs the coroutine on as far as its inputs allow; its outputs so far (also those
+    /// of a run that just failed: its last log lines go out before the loop ends).
+    fn go_on(&mut self) -> Vec<OnlineOutput> {
         self.io.wake.set(None);
         if let Some(run) = self.run.as_mut() {
             let mut cx = Context::from_waker(Waker::noop());
             if let Poll::Ready(r) = run.as_mut().poll(&mut cx) {
                 self.run = None;
-                self.learnt = Some(r?);
+                self.ended = Some(r);
             }
         }
-        Ok(std::mem::take(&mut *self.io.out.borrow_mut()))
+        std::mem::take(&mut *self.io.out.borrow_mut())
     }
 }
 
+/// The run's failures are its result ([`OnlineNode::into_result`]), not the loop's.
 impl NodeCore for OnlineNode {
     type Input = OnlineInput;
     type Output = OnlineOutput;
-    type Error = OnlineError;
+    type Error = std::convert::Infallible;
 
-    fn start(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
-        self.go_on()
+    fn start(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, Self::Error> {
+        Ok(self.go_on())
     }
 
-    fn on(&mut self, input: OnlineInput, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
+    fn on(&mut self, input: OnlineInput, _now: Time) -> Result<Vec<OnlineOutput>, Self::Error> {
         self.io.take(input);
-        self.go_on()
+        Ok(self.go_on())
     }
 
     fn wake(&self) -> Option<Wake> {
         self.io.wake.get().map(Wake::Wall)
     }
 
-    fn on_wake(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, OnlineError> {
-        self.go_on()
+    fn on_wake(&mut self, _now: Time) -> Result<Vec<OnlineOutput>, Self::Error> {
+        Ok(self.go_on())
     }
 
     /// The robot is left standing.
@@ -1124,11 +1143,8 @@ impl OnlineSession {
             // Sent by the clients' wiring, logged by the loop.
             OnlineOutput::SetPose(..) | OnlineOutput::Log(_) => Ok(()),
         }))
-        .map_err(|e| match e.into_core::<OnlineError>() {
-            Ok(e) => e,
-            Err(e) => OnlineError::Loop(e),
-        })?;
-        core.into_result().ok_or(OnlineError::Interrupted)
+        .map_err(OnlineError::Loop)?;
+        core.into_result().unwrap_or(Err(OnlineError::Interrupted))
     }
 }
 
@@ -1219,13 +1235,14 @@ mod tests {
         wall.pass(ODOM_SILENT - Duration::from_millis(1));
         assert!(c.on_wake(Time::default()).expect("not yet").is_empty());
         wall.pass(Duration::from_millis(1));
-        let e = c.on_wake(Time::default()).expect_err("silent");
+        let out = c.on_wake(Time::default()).expect("the run's end");
+        assert!(out.is_empty(), "{out:?}");
+        assert!(c.finished(), "a failed run is over");
+        let e = ended_with(c);
         assert_eq!(
             e.to_string(),
             "no /odom for 20 s: did odometry or the sim stop?"
         );
-        assert!(c.finished(), "a failed run is over");
-        assert!(c.into_result().is_none(), "and gave no policy");
     }
 
     #[test]
@@ -1267,9 +1284,10 @@ mod tests {
             requests(&out),
             vec![(SetPoseService::Odometry, RequestId(2))]
         );
-        let e = c
-            .on(answer(SetPoseService::Odometry, 2, false), Time::default())
-            .expect_err("refused");
+        c.on(answer(SetPoseService::Odometry, 2, false), Time::default())
+            .expect("the run's end");
+        assert!(c.finished(), "a failed run is over");
+        let e = ended_with(c);
         let line = e.to_string();
         assert!(
             line.starts_with("/odometry/set_pose refused (")
@@ -1286,7 +1304,14 @@ mod tests {
             ),
             "{e:?}"
         );
-        assert!(c.finished(), "a failed run is over");
-        assert!(c.into_result().is_none(), "and gave no policy");
+    }
+
+    /// The error a run ended with.
+    fn ended_with(c: OnlineNode) -> OnlineError {
+        match c.into_result() {
+            Some(Err(e)) => e,
+            Some(Ok(_)) => panic!("the run gave a policy"),
+            None => panic!("the run has not ended"),
+        }
     }
 }

@@ -342,11 +342,15 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
         let started = core.start(clock.now()).map_err(LoopError::core)?;
         started.into_iter().try_for_each(&mut *emit)?;
         let mut firsts = std::mem::take(&mut self.firsts);
+        // A wake the core still asks for, still due, right after it was woken for it would
+        // turn this loop without a pause: a defect of the core, logged once, and that wake
+        // is not given again (the core's next other wake, or its inputs, go on).
+        let mut spent: Option<Wake> = None;
         loop {
             if core.finished() {
                 return Ok(());
             }
-            let wake = core.wake();
+            let wake = core.wake().filter(|w| Some(*w) != spent);
             if due(wake, &clock) {
                 // A wake already due (a sim stepping unpaced): first the inputs that came
                 // meanwhile, as a loop that polls between its steps takes them (at most
@@ -364,9 +368,19 @@ impl<'a, C: NodeCore + 'a> CoreLoop<'a, C> {
                 if shutdown.is_requested() {
                     return Ok(());
                 }
-                if due(core.wake(), &clock) {
+                let again = core.wake().filter(|w| Some(*w) != spent);
+                if due(again, &clock) {
                     let outs = core.on_wake(clock.now()).map_err(LoopError::core)?;
                     outs.into_iter().try_for_each(&mut *emit)?;
+                    if let Some(w) = core.wake()
+                        && Some(w) == again
+                        && due(Some(w), &clock)
+                    {
+                        log.error(format!(
+                            "the node's core asked again for the wake it was just given ({w:?}): not woken for it again"
+                        ));
+                        spent = Some(w);
+                    }
                 }
                 continue;
             }
