@@ -78,6 +78,8 @@ struct Subscribed {
     /// Samples taken so far (up to [`SIZE_PROBE`]) and the largest payload among them.
     probed: u64,
     largest: usize,
+    /// Takes that failed, counted and logged once per streak.
+    takes: node_runtime::Streak,
 }
 
 impl Subscribed {
@@ -165,6 +167,9 @@ pub fn record(
             for _ in 0..TAKE_BATCH {
                 match s.reader.try_take_one() {
                     Ok(Some(sample)) => {
+                        if let Some(line) = s.takes.ok() {
+                            info!("{line}");
+                        }
                         let log_ns = timestamp_ns(sample.receive_instant);
                         let publish_ns = sample.source_timestamp().map_or(log_ns, timestamp_ns);
                         bag.write(s.id, log_ns, publish_ns, &sample.sample.0)
@@ -174,7 +179,9 @@ pub fn record(
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        warn!("{}: dropped a sample: {e:?}", s.name);
+                        if let Some(line) = s.takes.fault(|| format!("{e:?}")) {
+                            warn!("{line}");
+                        }
                         break;
                     }
                 }
@@ -260,6 +267,7 @@ fn subscribe(
         request,
         probed: 0,
         largest: 0,
+        takes: node_runtime::Streak::new(format!("take on {topic}")),
     })
 }
 

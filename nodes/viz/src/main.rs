@@ -52,6 +52,8 @@ struct Forwarded {
     channel: Arc<RawChannel>,
     latched: bool,
     limit: RateLimit,
+    /// Takes that failed, counted and logged once per streak.
+    takes: node_runtime::Streak,
 }
 
 fn channel(topic: &str, schema: &ChannelSchema) -> anyhow::Result<Arc<RawChannel>> {
@@ -168,6 +170,7 @@ fn run(node: &mut NodeRuntime<VizParams>) -> anyhow::Result<()> {
                     Ok((channel, raw)) => {
                         let latched = raw.request.is_transient_local();
                         log.info(format!("forwarding {topic} [{ty}]"));
+                        let takes = node_runtime::Streak::new(format!("take on {topic}"));
                         forwarded.insert(
                             topic,
                             Forwarded {
@@ -175,6 +178,7 @@ fn run(node: &mut NodeRuntime<VizParams>) -> anyhow::Result<()> {
                                 channel,
                                 latched,
                                 limit: RateLimit::new(p.max_rate_hz),
+                                takes,
                             },
                         );
                     }
@@ -188,6 +192,9 @@ fn run(node: &mut NodeRuntime<VizParams>) -> anyhow::Result<()> {
                 match f.raw.reader.try_take_one() {
                     Ok(Some(sample)) => {
                         taken += 1;
+                        if let Some(line) = f.takes.ok() {
+                            log.info(line);
+                        }
                         // A latched sample always passes: it is what a late client gets.
                         if !f.latched && !f.limit.admit(started.elapsed().as_secs_f64()) {
                             continue;
@@ -211,7 +218,9 @@ fn run(node: &mut NodeRuntime<VizParams>) -> anyhow::Result<()> {
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        log.warn(format!("{topic}: dropped a sample: {e:?}"));
+                        if let Some(line) = f.takes.fault(|| format!("{e:?}")) {
+                            log.warn(line);
+                        }
                         break;
                     }
                 }
