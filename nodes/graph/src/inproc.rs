@@ -12,9 +12,10 @@
 //! 2. at t the sim sends `/bumper`, `/wheel_states` and `/ground_truth/odom` (goal_sender
 //!    measures on the truth and the bumper); odometry turns the wheel states into `/odom`
 //!    stamped t, which reaches the controller and the executor;
-//! 3. the executor decides at t ([`Decider`]): the ranges stamped ≤ t, the bumper, a goal
-//!    if it is idle and the client has one (goal_sender sends the next goal once a goal has
-//!    ended, and the executor waits for it at this point of its next decision), the 50 ms
+//! 3. the executor decides at t (the node's own core, [`LockstepNode`]): the ranges stamped
+//!    ≤ t, the bumper, a goal if it is idle and the client has one (goal_sender sends the
+//!    next goal once a goal has ended, and the executor waits for it at this point of its
+//!    next decision: here the core's goal source asks the client, [`Relay`]), the 50 ms
 //!    check, `on_odom`; its answer stamped t goes to the controller;
 //! 4. the controller answers `/odom` t on that command (its core's
 //!    `velocity_controller::lockstep::CmdLockstep`), and the sim
@@ -27,14 +28,21 @@
 //! latched status reader keeping only the newest status, which on a stalled machine could
 //! miss a `recovering` that [`GoalClient`] counts.
 
+use std::collections::VecDeque;
+use std::time::Duration;
+
 use gridmap::GridMap;
 use msgs::{
     Float64MultiArray, Header, JointState, Odometry, Point, Pose, PoseStamped, Quaternion, Time,
 };
-use node_runtime::{NodeCore, NodeParams, configure};
-use policy_executor::lockstep::{Decider, Period};
+use node_runtime::{NodeCore, NodeParams, TestWall, Wake, configure};
+use policy_executor::Executor;
+use policy_executor::lockstep_node::{
+    At, GoalStep, Goals, LockstepInput, LockstepNode, LockstepOutput, LockstepTopics, NoOutput,
+    Step as GoalsStep, Waits,
+};
+use policy_executor::node::Output as ExecOutput;
 use policy_executor::report::{GoalResult, GoalStart, StatusEvent, Track};
-use policy_executor::{Executor, Outputs};
 use sim::World;
 use sim::node_core::{Input as SimInput, Output as SimOutput, SimNode};
 use velocity_controller::ControlTrigger;
@@ -121,8 +129,8 @@ fn node_err(node: &'static str, reason: impl std::fmt::Display) -> InProcError {
 pub trait Client {
     /// `/ground_truth/odom` and `/bumper` of the period ending at `t_s` [s sim].
     fn on_period(&mut self, t_s: f64, truth: &Odometry, bumper: bool);
-    /// One output of the executor, in the order they come.
-    fn on_outputs(&mut self, out: &Outputs);
+    /// One `/executor/status` (its text), in the order they come.
+    fn on_status(&mut self, status: &str);
     /// At step 3 of a decision at `now_s`: the next goal to send, if any (asked again
     /// until `None`; an executor that is idle waits here for it).
     fn next_goal(&mut self, now_s: f64) -> Option<(f64, f64)>;
@@ -146,11 +154,69 @@ pub struct Chain {
     sonar: sonar::node::SonarNode,
     odom: odometry::node::OdomNode,
     ctrl: VelNode,
-    pub exec: Executor,
-    decider: Decider,
-    map_frame: String,
+    /// The executor node's lockstep core, its goals from the client ([`Relay`]), on a wall
+    /// clock that moves only past a wait for an input that will not come.
+    exec: LockstepNode<Relay>,
+    wall: TestWall,
     /// Control periods run.
     pub periods: u64,
+}
+
+/// What the in-process client gives the executor's core at step 3 of a decision.
+#[derive(Clone, Debug)]
+pub enum RelayIn {
+    /// A goal.
+    Goal(PoseStamped),
+    /// No more goals at this decision; whether the run is over.
+    Done { finished: bool },
+}
+
+/// The executor core's goal source in process: at step 3 of a decision it waits (the
+/// chain's wall clock stands still) until the chain has asked the client for its goals
+/// and said it is done, as the node's waits for `/goal_pose` while goal_sender answers.
+#[derive(Debug, Default)]
+pub struct Relay {
+    queued: VecDeque<PoseStamped>,
+    done: Option<bool>,
+    /// A decision waits at step 3 for the client.
+    asking: bool,
+}
+
+/// Longer than any wait of the chain: a decision at step 3 waits for the client, not for
+/// the clock (which stands still).
+const RELAY_WAIT: Duration = Duration::from_secs(3600);
+
+impl Goals for Relay {
+    type Input = RelayIn;
+    type Output = NoOutput;
+    type Error = std::convert::Infallible;
+
+    fn on_input(&mut self, input: RelayIn) {
+        match input {
+            RelayIn::Goal(g) => self.queued.push_back(g),
+            RelayIn::Done { finished } => self.done = Some(finished),
+        }
+    }
+
+    fn at_decision(&mut self, mut at: At<'_, NoOutput>) -> Result<GoalStep, Self::Error> {
+        while let Some(g) = self.queued.pop_front() {
+            at.goal(&g);
+        }
+        Ok(match self.done.take() {
+            Some(finished) => {
+                self.asking = false;
+                GoalStep::Go(if finished {
+                    GoalsStep::Stop
+                } else {
+                    GoalsStep::Decide
+                })
+            }
+            None => {
+                self.asking = true;
+                GoalStep::WaitUntil(at.wall + RELAY_WAIT)
+            }
+        })
+    }
 }
 
 impl Chain {
@@ -180,6 +246,19 @@ impl Chain {
             return Err(InProcError::NotLockstep("policy_executor"));
         }
         let map_frame = exec_p.map_frame_id.clone();
+        let wall = TestWall::new();
+        let exec = LockstepNode::new(
+            exec,
+            Relay::default(),
+            exec_p.lockstep_sonar_rate_hz,
+            Waits::of(exec_p),
+            &map_frame,
+            LockstepTopics {
+                odom: "/odom".into(),
+                bumper: "/bumper".into(),
+            },
+            wall.clock(),
+        );
         Ok(Chain {
             sim: SimNode::in_process(world, map_frame.clone()),
             sonar: sonar::node::SonarNode::new(sonar_p).map_err(|e| node_err("sonar", e))?,
@@ -189,10 +268,14 @@ impl Chain {
             ctrl: VelNode::new(ctrl_p, "/cmd_vel")
                 .map_err(|e| node_err("velocity_controller", e))?,
             exec,
-            decider: Decider::new(sonar::SONAR_COUNT, exec_p.lockstep_sonar_rate_hz),
-            map_frame,
+            wall,
             periods: 0,
         })
+    }
+
+    /// The executor (its pose, its sensed map).
+    pub fn exec(&self) -> &Executor {
+        self.exec.exec()
     }
 
     /// The chain of the loop nodes in `nodes` ([`crate::nav::NavRun::loop_nodes`]), each
@@ -249,28 +332,52 @@ impl Chain {
         let t_s = now.to_secs_f64();
         client.on_period(t_s, &sim::ground_truth_msg(self.sim.world()), bumper);
         let o = self.odometry(wheels, now)?;
-        let t_ns = o.header.stamp.to_nanos();
         self.controller(CtrlInput::Odom(Box::new(o.clone())), now)?;
-        if self.decider.period(t_ns) == Period::New {
-            let exec = &mut self.exec;
-            self.decider.take_ranges(exec, t_ns);
-            client.on_outputs(&self.decider.on_bumper(exec, bumper));
+        // The period's `/bumper` is in before its `/odom`, as the node's wiring takes it.
+        let mut outs = self.executor(LockstepInput::Bumper(bumper), now);
+        outs.extend(self.executor(LockstepInput::Odom(Box::new(o)), now));
+        // A wait for an input that will not come (a firing the sonar refused) ends at its
+        // limit, as over DDS: the clock is moved there.
+        while !self.exec.goals().asking
+            && let Some(Wake::Wall(until)) = self.exec.wake()
+        {
+            self.wall
+                .pass(until.saturating_duration_since(self.wall.now()));
+            let more = self.exec.on_wake(now);
+            outs.extend(more.unwrap_or_else(|e| match e {}));
+        }
+        let mut answer = shown(client, outs);
+        if self.exec.goals().asking {
             while let Some(goal) = client.next_goal(t_s) {
-                client.on_outputs(&self.decider.on_goal(exec, &goal_msg(goal, now), t_s));
+                let out = self.executor(
+                    LockstepInput::Goals(RelayIn::Goal(goal_msg(goal, now))),
+                    now,
+                );
+                answer = answer.or(shown(client, out));
             }
-            if client.finished() {
+            let finished = client.finished();
+            let out = self.executor(LockstepInput::Goals(RelayIn::Done { finished }), now);
+            if finished {
                 return Ok(Step::Finished);
             }
-            let d = self.decider.decide(exec, &o, &self.map_frame);
-            for out in &d.outputs {
-                client.on_outputs(out);
-            }
-            self.controller(CtrlInput::CmdStamped(d.answer), now)?;
+            answer = answer.or(shown(client, out));
+        }
+        if let Some(a) = answer {
+            self.controller(CtrlInput::CmdStamped(a), now)?;
         }
         if self.sim.waits_for_answer() {
             return Err(InProcError::NoAnswer { time_s: t_s });
         }
         Ok(Step::Running)
+    }
+
+    /// One input of the executor's core, its outputs.
+    fn executor(
+        &mut self,
+        input: LockstepInput<RelayIn>,
+        now: Time,
+    ) -> Vec<LockstepOutput<NoOutput>> {
+        self.exec.on(input, now).unwrap_or_else(|e| match e {})
     }
 
     /// sim → `/sonar/echo` → the sonar node → `/sonar/range_NN` → the executor's buffer.
@@ -283,7 +390,8 @@ impl Chain {
         };
         for o in out {
             if let sonar::node::Output::Range(i, m) = o {
-                self.decider.on_range(i, &m);
+                // The core only keeps a range (no decision waits at a firing).
+                let _ = self.executor(LockstepInput::Range(i, m), now);
             }
         }
     }
@@ -330,6 +438,23 @@ impl Chain {
         }
         Err(refused(why))
     }
+}
+
+/// Shows `client` the executor's statuses among `outs`; the period's answer, if one is
+/// there.
+fn shown(
+    client: &mut dyn Client,
+    outs: Vec<LockstepOutput<NoOutput>>,
+) -> Option<msgs::TwistStamped> {
+    let mut answer = None;
+    for o in outs {
+        match o {
+            LockstepOutput::Exec(ExecOutput::Status(s)) => client.on_status(&s.data),
+            LockstepOutput::Answer(a) => answer = Some(a),
+            _ => {}
+        }
+    }
+    answer
 }
 
 /// A goal sent: where it started, its `recovering` statuses, and its final status once it
@@ -382,17 +507,16 @@ impl Client for GoalClient<'_> {
     }
 
     /// An `/executor/status`, by goal_sender's rules ([`StatusEvent`]).
-    fn on_outputs(&mut self, out: &Outputs) {
-        let (Some(s), Some(g)) = (&out.status, self.current.as_mut()) else {
+    fn on_status(&mut self, text: &str) {
+        let Some(g) = self.current.as_mut() else {
             return;
         };
         if g.ended.is_some() {
             return;
         }
-        let text = s.text();
-        match StatusEvent::of(&text) {
+        match StatusEvent::of(text) {
             StatusEvent::Recovering => g.recoveries += 1,
-            StatusEvent::Ended => g.ended = Some(text),
+            StatusEvent::Ended => g.ended = Some(text.to_owned()),
             StatusEvent::Driving | StatusEvent::Other => {}
         }
     }

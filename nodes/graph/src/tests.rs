@@ -5,7 +5,7 @@
 use gridmap::GridMap;
 use msgs::Odometry;
 use policy_executor::testing::{loaded, options_policy, task1_policy};
-use policy_executor::{Executor, Explore, OptionDecision, Outputs, Params, Status};
+use policy_executor::{Executor, Explore, OptionDecision, Params, Status};
 
 use crate::inproc::{Chain, Client, Step};
 
@@ -30,13 +30,12 @@ impl Client for OneGoal {
         self.bumper_was = bumper;
     }
 
-    fn on_outputs(&mut self, out: &Outputs) {
-        if let Some(s) = &out.status {
-            if self.statuses.last() != Some(s) {
-                self.statuses.push(s.clone());
-            }
-            self.done |= matches!(s, Status::Reached | Status::Failed(_));
+    fn on_status(&mut self, text: &str) {
+        let s = Status::from_text(text).unwrap_or_else(|| panic!("not a status: {text}"));
+        if self.statuses.last() != Some(&s) {
+            self.statuses.push(s.clone());
         }
+        self.done |= matches!(s, Status::Reached | Status::Failed(_));
     }
 
     fn next_goal(&mut self, _now_s: f64) -> Option<(f64, f64)> {
@@ -107,7 +106,7 @@ impl Run {
                 return client;
             }
             let truth = self.chain.sim.world().pose();
-            if let Some(p) = self.chain.exec.pose() {
+            if let Some(p) = self.chain.exec().pose() {
                 let e = (p.x_m - truth.x_m).hypot(p.y_m - truth.y_m);
                 self.max_pose_error_m = self.max_pose_error_m.max(e);
             }
@@ -200,7 +199,7 @@ fn wall_map(col: usize) -> GridMap {
 fn options_decisions(exec: fn(&Params) -> Executor) -> (Status, Vec<OptionDecision>, f64) {
     let mut r = Run::new(wall_map(6), exec, 0.01, 11);
     let g = r.goal(1.75, 0.25, 300.0);
-    let e = &r.chain.exec;
+    let e = r.chain.exec();
     (g.status(), e.option_decisions().to_vec(), e.option_path_m())
 }
 
@@ -256,7 +255,7 @@ fn task3_options_closed_loop_goes_around_a_wall_it_only_sees_by_sonar() {
         "options around the wall: {} at t = {:.1} s, error {err:.3} m, sensed {:?}",
         g.status().text(),
         r.chain.sim.world().time_s(),
-        r.chain.exec.sensed_obstacles()
+        r.chain.exec().sensed_obstacles()
     );
     assert_eq!(g.status(), Status::Reached);
     assert!(err < 0.25);

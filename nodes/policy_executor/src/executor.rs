@@ -49,6 +49,26 @@ impl Status {
             Status::Failed(why) => format!("failed: {why}"),
         }
     }
+
+    /// The status a wire text says ([`Status::text`] read back); `None` for a text that
+    /// is no status.
+    pub fn from_text(text: &str) -> Option<Status> {
+        Some(match text {
+            "idle" => Status::Idle,
+            "driving" => Status::Driving,
+            "reached" => Status::Reached,
+            _ => {
+                let (kind, rest) = text.split_once(": ")?;
+                let rest = rest.to_owned();
+                match kind {
+                    "waiting" => Status::Waiting(rest),
+                    "recovering" => Status::Recovering(rest),
+                    "failed" => Status::Failed(rest),
+                    _ => return None,
+                }
+            }
+        })
+    }
 }
 
 /// What the wrapper must publish after an input.

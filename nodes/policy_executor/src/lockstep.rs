@@ -133,9 +133,10 @@ pub enum Period {
     New,
 }
 
-/// The executor's lockstep decisions without DDS: the same calls in the same order, for
-/// the node's core ([`crate::lockstep_node::LockstepNode`], which adds the waits) and for the in-process
-/// runner (`pioneer_graph`). One decision per new `/odom` stamp t:
+/// The executor's lockstep decisions without their waits: the calls in their order, for
+/// the node's core ([`crate::lockstep_node::LockstepNode`], which adds the waits; the
+/// in-process runner, `pioneer_graph`, runs that core too). One decision per new `/odom`
+/// stamp t:
 /// [`Decider::period`], then [`Decider::take_ranges`], every `/bumper` up to t
 /// ([`Decider::on_bumper`]), the goals ([`Decider::on_goal`]), and [`Decider::decide`]
 /// (the 50 ms check on sim time, then `on_odom`, then the answer stamped t on

@@ -256,6 +256,16 @@ impl<G: Goals> LockstepNode<G> {
         &self.goals
     }
 
+    /// The goal source, to change.
+    pub fn goals_mut(&mut self) -> &mut G {
+        &mut self.goals
+    }
+
+    /// The executor.
+    pub fn exec(&self) -> &Executor {
+        &self.exec
+    }
+
     /// The executor and the goal source, as the run left them.
     pub fn into_parts(self) -> (Executor, G) {
         (self.exec, self.goals)

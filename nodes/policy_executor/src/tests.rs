@@ -670,3 +670,32 @@ fn a_new_goal_replaces_the_old_and_the_same_goal_is_ignored() {
         Some(Status::Driving)
     );
 }
+
+#[test]
+fn every_status_reads_back_from_its_wire_text_and_other_text_is_none() {
+    let all = [
+        Status::Idle,
+        Status::Driving,
+        Status::Waiting("no /odom for 0.5 s".into()),
+        Status::Recovering("backing off: bumper".into()),
+        Status::Reached,
+        Status::Failed("goal timeout after 120.0 s".into()),
+    ];
+    for s in all {
+        assert_eq!(
+            Status::from_text(&s.text()),
+            Some(s.clone()),
+            "{}",
+            s.text()
+        );
+    }
+    for bad in [
+        "",
+        "Reached",
+        "failed",
+        "going: somewhere",
+        "reached: twice",
+    ] {
+        assert_eq!(Status::from_text(bad), None, "{bad:?}");
+    }
+}
