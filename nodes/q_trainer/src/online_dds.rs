@@ -180,8 +180,8 @@ pub enum OnlineInput {
     Range(usize, Range),
     /// A `/bumper`.
     Bumper(bool),
-    /// A set-pose response to the request of that id.
-    SetPose(SetPoseService, RequestId, SetMapResponse),
+    /// A set-pose response to the request of its id.
+    SetPose(SetPoseAnswer),
 }
 
 /// What goes out of it.
@@ -192,7 +192,7 @@ pub enum OnlineOutput {
     /// `/cmd_vel_stamped`: a period's answer.
     Answer(TwistStamped),
     /// A set-pose request (sent on its service's client).
-    SetPose(SetPoseService, RequestId, Box<SetMapRequest>),
+    SetPose(Box<SetPoseAsk>),
     /// An episode ended: its index, its return and the success over the last 100.
     Progress {
         episode: u64,
@@ -215,8 +215,126 @@ impl OnlineOutput {
     /// The request if it is one of `service`'s.
     pub fn set_pose_to(&self, service: SetPoseService) -> Option<(RequestId, SetMapRequest)> {
         match self {
-            OnlineOutput::SetPose(s, id, r) if *s == service => Some((*id, (**r).clone())),
+            OnlineOutput::SetPose(a) => a.to(service),
             _ => None,
+        }
+    }
+}
+
+/// A set-pose request of an episode's set-up (sent on its service's client).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SetPoseAsk {
+    pub service: SetPoseService,
+    pub id: RequestId,
+    pub request: SetMapRequest,
+}
+
+impl node_runtime::Output for SetPoseAsk {
+    fn log(&self) -> Option<&Log> {
+        None
+    }
+}
+
+impl SetPoseAsk {
+    /// The request if it is `service`'s.
+    pub fn to(&self, service: SetPoseService) -> Option<(RequestId, SetMapRequest)> {
+        (self.service == service).then(|| (self.id, self.request.clone()))
+    }
+}
+
+/// A set-pose response, with the id of the request it answers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SetPoseAnswer {
+    pub service: SetPoseService,
+    pub id: RequestId,
+    pub response: SetMapResponse,
+}
+
+/// A set-pose call under way (both learners' set-ups): the same request asked again every
+/// [`CALL_RETRY`] (a request can be lost while the service is still being discovered), up
+/// to [`CALL_ATTEMPTS`] times, each attempt with its own id; the first answer to any of
+/// its attempts is the call's.
+#[derive(Debug)]
+pub struct SetPoseCall {
+    service: SetPoseService,
+    request: SetMapRequest,
+    /// The pose asked for, for the line of a refusal.
+    pose: Pose2,
+    /// Its attempts' ids.
+    ids: Vec<RequestId>,
+    /// The end of the latest attempt's wait [wall].
+    until: Instant,
+}
+
+impl SetPoseCall {
+    /// `request` (for `pose`) to `service`, its first attempt `id` sent at `now`.
+    pub fn new(
+        service: SetPoseService,
+        request: SetMapRequest,
+        pose: Pose2,
+        id: RequestId,
+        now: Instant,
+    ) -> (SetPoseCall, SetPoseAsk) {
+        let mut call = SetPoseCall {
+            service,
+            request,
+            pose,
+            ids: Vec::new(),
+            until: now,
+        };
+        let ask = call.attempt(id, now);
+        (call, ask)
+    }
+
+    /// The next attempt, `id`, sent at `now`: the request to send.
+    pub fn attempt(&mut self, id: RequestId, now: Instant) -> SetPoseAsk {
+        self.ids.push(id);
+        self.until = now + CALL_RETRY;
+        SetPoseAsk {
+            service: self.service,
+            id,
+            request: self.request.clone(),
+        }
+    }
+
+    /// The service called.
+    pub fn service(&self) -> SetPoseService {
+        self.service
+    }
+
+    /// The end of the latest attempt's wait [wall].
+    pub fn until(&self) -> Instant {
+        self.until
+    }
+
+    /// What `answers` say of the call: `None` if none of them is its; else done, or
+    /// refused.
+    pub fn answered(&self, answers: &[SetPoseAnswer]) -> Option<Result<(), OnlineError>> {
+        let a = answers
+            .iter()
+            .find(|a| a.service == self.service && self.ids.contains(&a.id))?;
+        Some(if a.response.success {
+            Ok(())
+        } else {
+            Err(OnlineError::Refused {
+                what: self.service.name(),
+                x_m: self.pose.x_m,
+                y_m: self.pose.y_m,
+                yaw_rad: self.pose.yaw_rad,
+            })
+        })
+    }
+
+    /// No answer within the latest attempt's wait: `Ok` if it may be asked again, else
+    /// why the call failed.
+    pub fn unanswered(&self) -> Result<(), OnlineError> {
+        if self.ids.len() < CALL_ATTEMPTS as usize {
+            Ok(())
+        } else {
+            Err(OnlineError::NoReply {
+                what: self.service.name(),
+                attempts: CALL_ATTEMPTS,
+            })
         }
     }
 }
@@ -229,7 +347,7 @@ struct Io {
     bumpers: RefCell<Vec<bool>>,
     /// The ring's readings by firing, until a period takes them.
     ranges: RefCell<RangeBuffer>,
-    answers: RefCell<Vec<(SetPoseService, RequestId, SetMapResponse)>>,
+    answers: RefCell<Vec<SetPoseAnswer>>,
     out: RefCell<Vec<OnlineOutput>>,
     /// The earliest wall instant a wait under way wants to be looked at again.
     wake: Slot<Option<Instant>>,
@@ -271,7 +389,7 @@ impl Io {
                     .insert(i, r.header.stamp.to_nanos(), f64::from(r.range));
             }
             OnlineInput::Bumper(b) => self.bumpers.borrow_mut().push(b),
-            OnlineInput::SetPose(s, id, r) => self.answers.borrow_mut().push((s, id, r)),
+            OnlineInput::SetPose(a) => self.answers.borrow_mut().push(a),
         }
     }
 
@@ -285,6 +403,13 @@ impl Io {
 
     fn now(&self) -> Instant {
         (self.wall)()
+    }
+
+    /// The id of the next set-pose request.
+    fn new_id(&self) -> RequestId {
+        let id = RequestId(self.next_id.get());
+        self.next_id.set(id.0 + 1);
+        id
     }
 
     /// Waits until `ready()` (true) or the wall clock's `deadline` (false). The core looks
@@ -492,9 +617,8 @@ impl Drive {
         }
     }
 
-    /// Calls `service` for `pose` (in `frame`), asking again every [`CALL_RETRY`] (a
-    /// request can be lost while the service is still being discovered), up to
-    /// [`CALL_ATTEMPTS`] times; an answer to any of the attempts (the same request) will do.
+    /// Calls `service` for `pose` (in `frame`): a [`SetPoseCall`], asked again until
+    /// answered.
     async fn call(
         &self,
         service: SetPoseService,
@@ -502,48 +626,28 @@ impl Drive {
         pose: Pose2,
     ) -> Result<(), OnlineError> {
         let io = &self.io;
-        let req = set_pose_request(frame, pose);
         // Late answers to an earlier call's attempts are not this call's.
         io.answers.borrow_mut().clear();
-        let mut ids = Vec::new();
-        for _ in 0..CALL_ATTEMPTS {
-            let id = RequestId(io.next_id.get());
-            io.next_id.set(id.0 + 1);
-            ids.push(id);
-            io.send(OnlineOutput::SetPose(service, id, Box::new(req.clone())));
-            let mine = |a: &(SetPoseService, RequestId, SetMapResponse)| {
-                a.0 == service && ids.contains(&a.1)
-            };
-            if io
-                .until(io.now() + CALL_RETRY, || {
-                    io.answers.borrow().iter().any(mine)
-                })
-                .await
-            {
-                // The first answer that came is the call's.
-                let success = io
-                    .answers
-                    .borrow()
-                    .iter()
-                    .find(|a| mine(a))
-                    .is_some_and(|a| a.2.success);
+        let (mut call, mut ask) = SetPoseCall::new(
+            service,
+            set_pose_request(frame, pose),
+            pose,
+            io.new_id(),
+            io.now(),
+        );
+        loop {
+            io.send(OnlineOutput::SetPose(Box::new(ask)));
+            let c = &call;
+            io.until(c.until(), || c.answered(&io.answers.borrow()).is_some())
+                .await;
+            let answered = call.answered(&io.answers.borrow());
+            if let Some(r) = answered {
                 io.answers.borrow_mut().clear();
-                return if success {
-                    Ok(())
-                } else {
-                    Err(OnlineError::Refused {
-                        what: service.name(),
-                        x_m: pose.x_m,
-                        y_m: pose.y_m,
-                        yaw_rad: pose.yaw_rad,
-                    })
-                };
+                return r;
             }
+            call.unanswered()?;
+            ask = call.attempt(io.new_id(), io.now());
         }
-        Err(OnlineError::NoReply {
-            what: service.name(),
-            attempts: CALL_ATTEMPTS,
-        })
     }
 
     async fn next_odom(&self) -> Result<(Pose2, f64), OnlineError> {
@@ -1119,13 +1223,25 @@ impl OnlineSession {
         wiring
             .client(
                 &wires.sim_set_pose,
-                |id, r| OnlineInput::SetPose(SetPoseService::Sim, id, r),
+                |id, response| {
+                    OnlineInput::SetPose(SetPoseAnswer {
+                        service: SetPoseService::Sim,
+                        id,
+                        response,
+                    })
+                },
                 |o: &OnlineOutput| o.set_pose_to(SetPoseService::Sim),
                 SET_POSE_POLL,
             )
             .client(
                 &wires.odom_set_pose,
-                |id, r| OnlineInput::SetPose(SetPoseService::Odometry, id, r),
+                |id, response| {
+                    OnlineInput::SetPose(SetPoseAnswer {
+                        service: SetPoseService::Odometry,
+                        id,
+                        response,
+                    })
+                },
                 |o: &OnlineOutput| o.set_pose_to(SetPoseService::Odometry),
                 SET_POSE_POLL,
             );
@@ -1215,14 +1331,18 @@ mod tests {
     fn requests(out: &[OnlineOutput]) -> Vec<(SetPoseService, RequestId)> {
         out.iter()
             .filter_map(|o| match o {
-                OnlineOutput::SetPose(s, id, _) => Some((*s, *id)),
+                OnlineOutput::SetPose(a) => Some((a.service, a.id)),
                 _ => None,
             })
             .collect()
     }
 
     fn answer(service: SetPoseService, id: u64, success: bool) -> OnlineInput {
-        OnlineInput::SetPose(service, RequestId(id), SetMapResponse { success })
+        OnlineInput::SetPose(SetPoseAnswer {
+            service,
+            id: RequestId(id),
+            response: SetMapResponse { success },
+        })
     }
 
     #[test]

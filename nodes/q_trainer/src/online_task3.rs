@@ -30,8 +30,8 @@ use std::time::Instant;
 use grid_policy::navigator::{N_DECISION_STATES, N_OPTIONS, option_actions};
 use grid_policy::{GridInfo, Policy, StateEncoding, Task, TrainingStats};
 use gridmap::GridMap;
-use msgs::{OccupancyGrid, PoseStamped, SetMapRequest, SetMapResponse};
-use node_runtime::{CoreLoop, Log, NodeRuntimeCore, RequestId, smol};
+use msgs::{OccupancyGrid, PoseStamped, SetMapRequest};
+use node_runtime::{CoreLoop, NodeRuntimeCore, RequestId, smol};
 use policy_executor::lockstep_node::{
     At, GoalStep, Goals, LockstepInput, LockstepNode, LockstepOutput, Step, Waits, idle,
 };
@@ -41,7 +41,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::online_dds::{
-    CALL_ATTEMPTS, CALL_RETRY, OnlineError, SetPoseClient, SetPoseService, set_pose_request,
+    OnlineError, SetPoseAnswer, SetPoseAsk, SetPoseCall, SetPoseClient, SetPoseService,
+    set_pose_request,
 };
 use crate::options::{Case, Drive, OptionsProgress, learn_episode, random_case};
 use crate::tabular::{EpsilonSchedule, QTable};
@@ -317,7 +318,7 @@ enum Phase {
     /// The next case is to be put into the sim.
     SetUp,
     /// The case is being put into the sim, then into odometry: the call under way.
-    Placing(EpisodePlan, Box<Call>),
+    Placing(EpisodePlan, Box<SetPoseCall>),
     /// The case is in the sim; the robot stands still until this sim time [s] (the
     /// periods answered with a stop, no decision), then a fresh executor gets the goal.
     Settling(EpisodePlan, f64),
@@ -408,7 +409,7 @@ impl<'a> Episodes<'a> {
     }
 
     /// The first call of `plan`'s set-up: its map and start into the sim.
-    fn sim_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<Call> {
+    fn sim_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<SetPoseCall> {
         let pose = start_pose(plan);
         let mut req: SetMapRequest = set_pose_request(&self.map_frame, pose);
         req.map = map_msg(&plan.case.map, &self.map_frame);
@@ -416,7 +417,7 @@ impl<'a> Episodes<'a> {
     }
 
     /// The second: odometry re-seeded at the start.
-    fn odom_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<Call> {
+    fn odom_call(&mut self, plan: &EpisodePlan, at: &mut At<'_, SetPoseAsk>) -> Box<SetPoseCall> {
         let pose = start_pose(plan);
         let req = set_pose_request(&self.odom_frame, pose);
         self.call(SetPoseService::Odometry, req, pose, at)
@@ -429,29 +430,17 @@ impl<'a> Episodes<'a> {
         request: SetMapRequest,
         pose: Pose2,
         at: &mut At<'_, SetPoseAsk>,
-    ) -> Box<Call> {
-        let mut c = Box::new(Call {
-            service,
-            request,
-            pose,
-            ids: Vec::new(),
-            until: at.wall,
-        });
-        self.attempt(&mut c, at);
-        c
+    ) -> Box<SetPoseCall> {
+        let (call, ask) = SetPoseCall::new(service, request, pose, self.new_id(), at.wall);
+        at.send(ask);
+        Box::new(call)
     }
 
-    /// Sends `c`'s request once more, with a new id, and waits [`CALL_RETRY`] for it.
-    fn attempt(&mut self, c: &mut Call, at: &mut At<'_, SetPoseAsk>) {
+    /// The id of the next set-pose request.
+    fn new_id(&mut self) -> RequestId {
         let id = RequestId(self.next_id);
         self.next_id += 1;
-        c.ids.push(id);
-        c.until = at.wall + CALL_RETRY;
-        at.send(SetPoseAsk {
-            service: c.service,
-            id,
-            request: c.request.clone(),
-        });
+        id
     }
 }
 
@@ -463,49 +452,6 @@ fn start_pose(plan: &EpisodePlan) -> Pose2 {
         y_m,
         yaw_rad: 0.0,
     }
-}
-
-/// A set-pose request of the set-up (what the episodes send).
-#[derive(Clone, Debug, PartialEq)]
-pub struct SetPoseAsk {
-    pub service: SetPoseService,
-    pub id: RequestId,
-    pub request: SetMapRequest,
-}
-
-impl node_runtime::Output for SetPoseAsk {
-    fn log(&self) -> Option<&Log> {
-        None
-    }
-}
-
-impl SetPoseAsk {
-    /// The request if it is `service`'s.
-    fn to(&self, service: SetPoseService) -> Option<(RequestId, SetMapRequest)> {
-        (self.service == service).then(|| (self.id, self.request.clone()))
-    }
-}
-
-/// A set-pose response (what the episodes take in).
-#[derive(Clone, Debug, PartialEq)]
-pub struct SetPoseAnswer {
-    pub service: SetPoseService,
-    /// The request it answers.
-    pub id: RequestId,
-    pub response: SetMapResponse,
-}
-
-/// A set-pose call under way: asked again every [`CALL_RETRY`], up to [`CALL_ATTEMPTS`]
-/// times; an answer to any of its attempts (the same request) will do.
-#[derive(Debug)]
-struct Call {
-    service: SetPoseService,
-    request: SetMapRequest,
-    pose: Pose2,
-    /// Its attempts' ids.
-    ids: Vec<RequestId>,
-    /// The end of the latest attempt's wait [wall].
-    until: Instant,
 }
 
 /// `map` as the OccupancyGrid a `/sim/set_pose` carries (as the sim publishes `/map`).
@@ -559,54 +505,34 @@ impl Goals for Episodes<'_> {
                 Phase::SetUp => {
                     let plan = self.learner.plan();
                     let call = self.sim_call(&plan, &mut at);
-                    let until = call.until;
+                    let until = call.until();
                     self.phase = Phase::Placing(plan, call);
                     return Ok(GoalStep::WaitUntil(until));
                 }
                 Phase::Placing(plan, mut call) => {
-                    let answer = std::mem::take(&mut self.answers)
-                        .into_iter()
-                        .find(|a| a.service == call.service && call.ids.contains(&a.id));
-                    match answer {
-                        Some(a) if !a.response.success => {
-                            return Err(OnlineError::Refused {
-                                what: call.service.name(),
-                                x_m: call.pose.x_m,
-                                y_m: call.pose.y_m,
-                                yaw_rad: call.pose.yaw_rad,
-                            }
-                            .into());
-                        }
-                        Some(_) if call.service == SetPoseService::Sim => {
+                    let answered = call.answered(&std::mem::take(&mut self.answers));
+                    match answered {
+                        Some(Err(refused)) => return Err(refused.into()),
+                        Some(Ok(())) if call.service() == SetPoseService::Sim => {
                             let next = self.odom_call(&plan, &mut at);
-                            let until = next.until;
+                            let until = next.until();
                             self.phase = Phase::Placing(plan, next);
                             return Ok(GoalStep::WaitUntil(until));
                         }
-                        Some(_) => {
+                        Some(Ok(())) => {
                             self.phase = Phase::Settling(plan, at.t_s + SETTLE_S);
                             return Ok(GoalStep::Go(Step::Hold));
                         }
-                        None if at.wall < call.until => {
-                            let until = call.until;
-                            self.phase = Phase::Placing(plan, call);
-                            return Ok(GoalStep::WaitUntil(until));
-                        }
+                        None if at.wall < call.until() => {}
                         // Lost while the service is still being discovered: asked again.
-                        None if call.ids.len() < CALL_ATTEMPTS as usize => {
-                            self.attempt(&mut call, &mut at);
-                            let until = call.until;
-                            self.phase = Phase::Placing(plan, call);
-                            return Ok(GoalStep::WaitUntil(until));
-                        }
                         None => {
-                            return Err(OnlineError::NoReply {
-                                what: call.service.name(),
-                                attempts: CALL_ATTEMPTS,
-                            }
-                            .into());
+                            call.unanswered()?;
+                            at.send(call.attempt(self.new_id(), at.wall));
                         }
                     }
+                    let until = call.until();
+                    self.phase = Phase::Placing(plan, call);
+                    return Ok(GoalStep::WaitUntil(until));
                 }
                 Phase::Settling(plan, until_s) => {
                     if at.t_s < until_s {
