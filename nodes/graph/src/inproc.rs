@@ -178,8 +178,6 @@ pub enum RelayIn {
 pub struct Relay {
     queued: VecDeque<PoseStamped>,
     done: Option<bool>,
-    /// A decision waits at step 3 for the client.
-    asking: bool,
 }
 
 /// Longer than any wait of the chain: a decision at step 3 waits for the client, not for
@@ -203,18 +201,9 @@ impl Goals for Relay {
             at.goal(&g);
         }
         Ok(match self.done.take() {
-            Some(finished) => {
-                self.asking = false;
-                GoalStep::Go(if finished {
-                    GoalsStep::Stop
-                } else {
-                    GoalsStep::Decide
-                })
-            }
-            None => {
-                self.asking = true;
-                GoalStep::WaitUntil(at.wall + RELAY_WAIT)
-            }
+            Some(true) => GoalStep::Go(GoalsStep::Stop),
+            Some(false) => GoalStep::Go(GoalsStep::Decide),
+            None => GoalStep::WaitUntil(at.wall + RELAY_WAIT),
         })
     }
 }
@@ -338,7 +327,7 @@ impl Chain {
         outs.extend(self.executor(LockstepInput::Odom(Box::new(o)), now));
         // A wait for an input that will not come (a firing the sonar refused) ends at its
         // limit, as over DDS: the clock is moved there.
-        while !self.exec.goals().asking
+        while !self.exec.waits_for_goals()
             && let Some(Wake::Wall(until)) = self.exec.wake()
         {
             self.wall
@@ -347,7 +336,7 @@ impl Chain {
             outs.extend(more.unwrap_or_else(|e| match e {}));
         }
         let mut answer = shown(client, outs);
-        if self.exec.goals().asking {
+        if self.exec.waits_for_goals() {
             while let Some(goal) = client.next_goal(t_s) {
                 let out = self.executor(
                     LockstepInput::Goals(RelayIn::Goal(goal_msg(goal, now))),

@@ -266,6 +266,11 @@ impl<G: Goals> LockstepNode<G> {
         &self.exec
     }
 
+    /// A decision waits for its goal source (step 3: [`GoalStep::WaitUntil`]).
+    pub fn waits_for_goals(&self) -> bool {
+        matches!(self.pending, Some((_, Stage::Goals(Some(_)))))
+    }
+
     /// The executor and the goal source, as the run left them.
     pub fn into_parts(self) -> (Executor, G) {
         (self.exec, self.goals)
@@ -637,13 +642,18 @@ mod tests {
     type Out = LockstepOutput<NoOutput>;
 
     fn core(wall: &TestWall) -> Core {
+        core_with(wall, GoalTopic::new(WAITS.goal))
+    }
+
+    /// The core on a task-1 policy for the empty 10 × 10 arena, its goals from `goals`.
+    fn core_with<G: Goals>(wall: &TestWall, goals: G) -> LockstepNode<G> {
         let exec = Executor::new(
             crate::Params::default(),
             loaded(task1_policy(10, 10), gridmap::GridMap::empty(10, 10, 0.5)),
         );
         LockstepNode::new(
             exec,
-            GoalTopic::new(WAITS.goal),
+            goals,
             25.0,
             WAITS,
             "map",
@@ -916,22 +926,7 @@ mod tests {
     fn a_held_period_is_answered_with_a_stop_a_stopped_run_finishes_and_leaves_the_robot_standing()
     {
         let wall = TestWall::new();
-        let exec = Executor::new(
-            crate::Params::default(),
-            loaded(task1_policy(10, 10), gridmap::GridMap::empty(10, 10, 0.5)),
-        );
-        let mut c = LockstepNode::new(
-            exec,
-            HoldThenStop,
-            25.0,
-            WAITS,
-            "map",
-            LockstepTopics {
-                odom: "/odom".into(),
-                bumper: "/bumper".into(),
-            },
-            wall.clock(),
-        );
+        let mut c = core_with(&wall, HoldThenStop);
         let odom = |ns| match odom(ns) {
             LockstepInput::Odom(o) => LockstepInput::<()>::Odom(o),
             _ => unreachable!(),
